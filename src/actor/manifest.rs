@@ -1,0 +1,241 @@
+//! Sm-function manifests (`sm_functions/<name>.toml`): the single
+//! declaration of each function's data, mode, rate and resources.
+//!
+//! Unknown keys, a missing `name`, a name that differs from the file name,
+//! a bad `mode` or `sync`, a non-positive rate are errors naming the file and
+//! the key. Whether every datum used is produced is checked on a catalogue
+//! (a set of manifests plus what the task makes available), see
+//! [`Catalogue::check_produced`].
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{parse_toml, read_file, Error, Result};
+
+/// When an sm function runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Runs periodically at `frequency_hz` while started.
+    Cyclic,
+    /// Runs when another function or the executive requests it; `frequency_hz`,
+    /// if given, caps how often.
+    OnRequest,
+}
+
+/// How a cyclic function relates to its inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Sync {
+    /// Runs at its own pace on whatever data is latest.
+    #[default]
+    Asynchronous,
+    /// Runs when its inputs are new (at most at `frequency_hz`).
+    Synchronous,
+}
+
+/// Resources a function claims.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Resources {
+    /// Physical devices claimed exclusively.
+    #[serde(default)]
+    pub devices: Vec<String>,
+    /// Share of one core the function needs.
+    #[serde(default)]
+    pub cpu: f64,
+    #[serde(default)]
+    pub memory_mb: Option<f64>,
+}
+
+/// One sm function's manifest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Data consumed, in order.
+    #[serde(default)]
+    pub needs: Vec<String>,
+    /// Data produced.
+    #[serde(default)]
+    pub produces: Vec<String>,
+    pub mode: Mode,
+    #[serde(default)]
+    pub frequency_hz: Option<f64>,
+    #[serde(default)]
+    pub sync: Sync,
+    #[serde(default)]
+    pub resources: Resources,
+}
+
+impl Manifest {
+    /// Reads and validates one manifest file.
+    pub fn load(path: &Path) -> Result<Manifest> {
+        let text = read_file(path)?;
+        Self::parse(path, &text)
+    }
+
+    /// Parses and validates manifest text; `path` names it in errors and its
+    /// stem must equal `name`.
+    pub fn parse(path: &Path, text: &str) -> Result<Manifest> {
+        let m: Manifest = parse_toml(path, text)?;
+        m.validate(path)?;
+        Ok(m)
+    }
+
+    fn validate(&self, path: &Path) -> Result<()> {
+        let bad = |key: &str, what: String| Err(Error::file(path, format!("key '{key}': {what}")));
+        if self.name.is_empty() || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.') {
+            return bad("name", format!("expected a non-empty identifier of [A-Za-z0-9_.], found \"{}\"", self.name));
+        }
+        if let Some(stem) = path.file_stem().and_then(|s| s.to_str()) {
+            if stem != self.name {
+                return bad("name", format!("expected \"{stem}\" (the file name), found \"{}\"", self.name));
+            }
+        }
+        if self.produces.is_empty() {
+            return bad("produces", "expected at least one datum".into());
+        }
+        for (key, list) in [("needs", &self.needs), ("produces", &self.produces)] {
+            let mut seen = std::collections::BTreeSet::new();
+            for d in list {
+                if d.is_empty() || !d.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.') {
+                    return bad(key, format!("expected datum identifiers, found \"{d}\""));
+                }
+                if !seen.insert(d) {
+                    return bad(key, format!("datum \"{d}\" listed twice"));
+                }
+            }
+        }
+        if let Some(d) = self.needs.iter().find(|d| self.produces.contains(d)) {
+            return bad("needs", format!("datum \"{d}\" is both needed and produced"));
+        }
+        match (self.mode, self.frequency_hz) {
+            (Mode::Cyclic, None) => return bad("frequency_hz", "required for mode = \"cyclic\"".into()),
+            (_, Some(f)) if !(f.is_finite() && f > 0.0) => {
+                return bad("frequency_hz", format!("expected a positive number, found {f}"))
+            }
+            _ => {}
+        }
+        if !(self.resources.cpu.is_finite() && self.resources.cpu >= 0.0) {
+            return bad("resources.cpu", format!("expected a non-negative number, found {}", self.resources.cpu));
+        }
+        Ok(())
+    }
+
+    /// The period of a cyclic function, in nanoseconds.
+    pub fn period_ns(&self) -> Option<u64> {
+        self.frequency_hz.map(|f| (1e9 / f).round() as u64)
+    }
+}
+
+/// A set of manifests, keyed by function name.
+#[derive(Debug, Clone, Default)]
+pub struct Catalogue {
+    pub functions: BTreeMap<String, Manifest>,
+}
+
+impl Catalogue {
+    /// Loads every `*.toml` directly inside `dir` (not subfolders).
+    pub fn load_dir(dir: &Path) -> Result<Catalogue> {
+        let entries = std::fs::read_dir(dir).map_err(|e| Error::file(dir, format!("cannot read directory: {e}")))?;
+        let mut paths: Vec<_> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        paths.sort();
+        if paths.is_empty() {
+            return Err(Error::file(dir, "no sm-function manifests (*.toml) found"));
+        }
+        let mut cat = Catalogue::default();
+        for p in paths {
+            let m = Manifest::load(&p)?;
+            if cat.functions.contains_key(&m.name) {
+                return Err(Error::file(&p, format!("key 'name': function \"{}\" is declared twice", m.name)));
+            }
+            cat.functions.insert(m.name.clone(), m);
+        }
+        Ok(cat)
+    }
+
+    pub fn get(&self, name: &str) -> Option<&Manifest> {
+        self.functions.get(name)
+    }
+
+    /// The functions that produce a datum, in name order.
+    pub fn producers_of<'a>(&'a self, datum: &'a str) -> impl Iterator<Item = &'a Manifest> + 'a {
+        self.functions.values().filter(move |m| m.produces.iter().any(|d| d == datum))
+    }
+
+    /// Checks that every datum some function needs is produced by a function
+    /// or made `available` by the task; the error names the datum and who needs it.
+    pub fn check_produced(&self, available: &[String]) -> Result<()> {
+        for m in self.functions.values() {
+            for d in &m.needs {
+                if !available.contains(d) && self.producers_of(d).next().is_none() {
+                    return Err(Error::invalid(format!(
+                        "datum \"{d}\" needed by \"{}\" is produced by no function and not available from the task",
+                        m.name
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+name = "segment_loc"
+description = "x"
+needs = ["laser_scan", "odo_pose"]
+produces = ["pose"]
+mode = "cyclic"
+frequency_hz = 10.0
+sync = "asynchronous"
+[resources]
+devices = []
+cpu = 0.15
+"#;
+
+    #[test]
+    fn parses_the_documented_schema() {
+        let m = Manifest::parse(Path::new("sm_functions/segment_loc.toml"), GOOD).unwrap();
+        assert_eq!(m.needs, vec!["laser_scan", "odo_pose"]);
+        assert_eq!(m.period_ns(), Some(100_000_000));
+    }
+
+    #[test]
+    fn a_bad_mode_names_file_line_and_key() {
+        let text = GOOD.replace("mode = \"cyclic\"", "mode = \"cycle\"");
+        let e = Manifest::parse(Path::new("sm_functions/segment_loc.toml"), &text).unwrap_err().to_string();
+        assert!(e.contains("segment_loc.toml") && e.contains("line 6") && e.contains("cycle"), "{e}");
+    }
+
+    #[test]
+    fn an_unknown_key_is_refused() {
+        let text = format!("{GOOD}\nspeed = 3\n");
+        let e = Manifest::parse(Path::new("segment_loc.toml"), &text).unwrap_err().to_string();
+        assert!(e.contains("speed"), "{e}");
+    }
+
+    #[test]
+    fn the_name_must_match_the_file() {
+        let e = Manifest::parse(Path::new("other.toml"), GOOD).unwrap_err().to_string();
+        assert!(e.contains("key 'name'") && e.contains("other"), "{e}");
+    }
+
+    #[test]
+    fn missing_name_is_an_error() {
+        let text = GOOD.replace("name = \"segment_loc\"\n", "");
+        let e = Manifest::parse(Path::new("segment_loc.toml"), &text).unwrap_err().to_string();
+        assert!(e.contains("name"), "{e}");
+    }
+}

@@ -1,0 +1,18 @@
+//! The `robel` command line: one subcommand per file.
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "robel", version, about = "Robel: synthesize robot modalities and learn which to use when")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {}
+
+/// Runs the CLI; returns the process exit code.
+pub fn run(cli: Cli) -> crate::Result<i32> {
+    match cli.command {}
+}

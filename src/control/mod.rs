@@ -1,0 +1,1 @@
+//! The controller: control variables, topological routes, the control automaton, goal projection, policy.

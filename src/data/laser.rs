@@ -1,0 +1,58 @@
+//! A planar laser range scan (SICK LMS-like: 180°, 0.5° steps).
+
+use super::ZeroCopySend;
+
+/// Number of beams of a scan: 180° at 0.5° resolution, both ends included.
+pub const LASER_BEAMS: usize = 361;
+
+/// One laser scan in the sensor frame (which coincides with the robot frame).
+/// Beam `i` points at `angle_min_rad + i * angle_increment_rad`. A beam with
+/// no return holds a range greater than `range_max_m`; `valid_beams` counts
+/// the beams with a return. Datum `laser_scan`.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("robel::LaserScan")]
+pub struct LaserScan {
+    pub stamp_ns: u64,
+    pub angle_min_rad: f32,
+    pub angle_increment_rad: f32,
+    pub range_max_m: f32,
+    pub valid_beams: u32,
+    pub ranges_m: [f32; LASER_BEAMS],
+}
+
+impl Default for LaserScan {
+    fn default() -> Self {
+        Self {
+            stamp_ns: 0,
+            angle_min_rad: -std::f32::consts::FRAC_PI_2,
+            angle_increment_rad: std::f32::consts::PI / (LASER_BEAMS as f32 - 1.0),
+            range_max_m: 8.0,
+            valid_beams: 0,
+            ranges_m: [f32::INFINITY; LASER_BEAMS],
+        }
+    }
+}
+
+impl LaserScan {
+    /// The bearing of beam `i` in the robot frame, in radians.
+    pub fn angle_rad(&self, i: usize) -> f64 {
+        self.angle_min_rad as f64 + i as f64 * self.angle_increment_rad as f64
+    }
+
+    /// Whether beam `i` saw an obstacle within range.
+    pub fn has_return(&self, i: usize) -> bool {
+        let r = self.ranges_m[i];
+        r.is_finite() && r > 0.0 && r <= self.range_max_m
+    }
+
+    /// The beams with a return, as (bearing rad, range m), robot frame.
+    pub fn returns(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        (0..LASER_BEAMS).filter(|&i| self.has_return(i)).map(|i| (self.angle_rad(i), self.ranges_m[i] as f64))
+    }
+
+    /// The beams with a return as points in the robot frame (x forward, y left).
+    pub fn points(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.returns().map(|(a, r)| (r * a.cos(), r * a.sin()))
+    }
+}

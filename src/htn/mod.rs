@@ -1,0 +1,1 @@
+//! A general SHOP-style total-order HTN planner.

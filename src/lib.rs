@@ -1,0 +1,23 @@
+//! Robel: a real-time robot executive that synthesizes robust behaviours
+//! (modalities) from sensory-motor functions and learns from its own
+//! experience which one to use when.
+//!
+//! Modules, lower never importing higher: [`data`], [`map`], [`device`],
+//! [`error`] → [`actor`], [`modality`] → [`sim`], [`sm`] → [`htn`] →
+//! [`synth`] → [`control`] → [`cli`].
+
+pub mod actor;
+pub mod cli;
+pub mod control;
+pub mod data;
+pub mod device;
+pub mod error;
+pub mod htn;
+pub mod map;
+pub mod modality;
+pub mod rng;
+pub mod sim;
+pub mod sm;
+pub mod synth;
+
+pub use error::{Error, Result};

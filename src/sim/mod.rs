@@ -1,0 +1,1 @@
+//! The simulated world: parry2d geometry, differential-drive kinematics, simulated devices.

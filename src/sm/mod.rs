@@ -1,0 +1,39 @@
+//! The sm-function implementations, one file each, and the registry that
+//! creates one from its manifest and a modality's parameters.
+//!
+//! Each file holds the function's state, a pure core that turns inputs into
+//! outputs (unit-tested beside it) and its [`SmFunction`] impl. Parameters
+//! come from the modality file (`[parameters.<function>]`); unknown keys are
+//! errors naming the function and the key.
+
+use std::sync::Arc;
+
+use serde::de::DeserializeOwned;
+
+use crate::actor::{Manifest, SmFunction};
+use crate::device::{Devices, RobotSpec};
+use crate::error::{Error, Result};
+use crate::map::Map;
+
+/// What a function may use when it is created: the robot's map and
+/// geometry, the devices (a driver takes the one it claims), a seed for
+/// any randomness.
+pub struct FunctionEnv {
+    pub map: Arc<Map>,
+    pub robot: RobotSpec,
+    pub devices: Devices,
+    pub seed: u64,
+}
+
+/// Creates the sm function a manifest declares, with a modality's parameters.
+pub fn create(manifest: &Manifest, params: &toml::Table, env: &mut FunctionEnv) -> Result<Box<dyn SmFunction>> {
+    let _ = (params, &env);
+    Err(Error::invalid(format!("sm function \"{}\" has no implementation in this build", manifest.name)))
+}
+
+/// Parses a function's parameter table into its typed parameters
+/// (`#[serde(deny_unknown_fields, default)]`); the error names the function and key.
+pub fn parse_params<P: DeserializeOwned>(function: &str, params: &toml::Table) -> Result<P> {
+    P::deserialize(toml::Value::Table(params.clone()))
+        .map_err(|e| Error::invalid(format!("parameters of \"{function}\": {}", e.message())))
+}

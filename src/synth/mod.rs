@@ -1,0 +1,1 @@
+//! Modality synthesis: manifests + task -> planner problem -> modalities.
