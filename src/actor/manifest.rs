@@ -239,3 +239,18 @@ cpu = 0.15
         assert!(e.contains("name"), "{e}");
     }
 }
+
+#[cfg(test)]
+mod catalogue_tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_catalogue_loads_and_every_datum_is_produced() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("sm_functions");
+        let cat = Catalogue::load_dir(&dir).unwrap();
+        assert!(cat.get("segment_loc").is_some());
+        cat.check_produced(&["goal".to_string()]).unwrap();
+        let e = cat.check_produced(&[]).unwrap_err().to_string();
+        assert!(e.contains("\"goal\""), "{e}");
+    }
+}

@@ -7,8 +7,8 @@ pub const WAYPOINTS_CAPACITY: usize = 64;
 
 /// A path in the map frame from (near) the robot to the goal, in metres.
 /// Only the first `len` entries of `xy_m` are meaningful. `plan_id` changes
-/// with every new plan; `status` is 0 for a valid plan and 1 when no path
-/// exists. Datum `waypoints`.
+/// with every new plan; `goal_id` is the [`Goal`](super::Goal) it leads to;
+/// `status` is 0 for a valid plan and 1 when no path exists. Datum `waypoints`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("robel::Waypoints")]
@@ -17,13 +17,13 @@ pub struct Waypoints {
     pub plan_id: u32,
     pub status: u32,
     pub len: u32,
-    pub _pad: u32,
+    pub goal_id: u32,
     pub xy_m: [[f64; 2]; WAYPOINTS_CAPACITY],
 }
 
 impl Default for Waypoints {
     fn default() -> Self {
-        Self { stamp_ns: 0, plan_id: 0, status: 0, len: 0, _pad: 0, xy_m: [[0.0; 2]; WAYPOINTS_CAPACITY] }
+        Self { stamp_ns: 0, plan_id: 0, status: 0, len: 0, goal_id: 0, xy_m: [[0.0; 2]; WAYPOINTS_CAPACITY] }
     }
 }
 
