@@ -7,7 +7,9 @@
 //! [`synth`] → [`control`] → [`cli`].
 
 pub mod actor;
+pub mod bus;
 pub mod cli;
+pub mod clock;
 pub mod control;
 pub mod data;
 pub mod device;

@@ -1,0 +1,1 @@
+//! Real-time execution of actors.

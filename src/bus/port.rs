@@ -1,0 +1,129 @@
+//! Typed ports: a publisher that also wakes synchronous readers, and a
+//! subscriber that keeps the latest sample.
+
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher as IoxPublisher;
+use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
+
+use super::node::BusStats;
+use super::{Bus, Service};
+use crate::data::Datum;
+use crate::error::{Error, Result};
+
+const HISTORY: usize = 1;
+const BUFFER: usize = 2;
+const MAX_PUBLISHERS: usize = 8;
+const MAX_SUBSCRIBERS: usize = 32;
+const MAX_EVENT_PORTS: usize = 32;
+
+fn bus_err(what: &str, datum: &str, e: impl std::fmt::Debug) -> Error {
+    Error::Bus(format!("{what} of \"{datum}\": {e:?}"))
+}
+
+fn pubsub<T: Datum>(
+    bus: &Bus,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Service, T, ()>> {
+    bus.node()
+        .service_builder(&bus.iceoryx_name(T::NAME)?)
+        .publish_subscribe::<T>()
+        .history_size(HISTORY)
+        .subscriber_max_buffer_size(BUFFER)
+        .enable_safe_overflow(true)
+        .max_publishers(MAX_PUBLISHERS)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .open_or_create()
+        .map_err(|e| bus_err("service", T::NAME, e))
+}
+
+pub(super) fn event_service(
+    bus: &Bus,
+    datum: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<Service>> {
+    bus.node()
+        .service_builder(&bus.iceoryx_name(datum)?)
+        .event()
+        .max_notifiers(MAX_EVENT_PORTS)
+        .max_listeners(MAX_EVENT_PORTS)
+        .open_or_create()
+        .map_err(|e| bus_err("event service", datum, e))
+}
+
+/// Publishes samples of `T` and notifies the datum's listeners.
+pub struct Publisher<T: Datum> {
+    port: IoxPublisher<Service, T, ()>,
+    notifier: Notifier<Service>,
+    stats: Arc<BusStats>,
+}
+
+impl<T: Datum> Publisher<T> {
+    pub(super) fn create(bus: &Bus) -> Result<Self> {
+        let port = pubsub::<T>(bus)?.publisher_builder().create().map_err(|e| bus_err("publisher", T::NAME, e))?;
+        let notifier =
+            event_service(bus, T::NAME)?.notifier_builder().create().map_err(|e| bus_err("notifier", T::NAME, e))?;
+        Ok(Self { port, notifier, stats: bus.stats().clone() })
+    }
+
+    /// Writes `value` straight into a loaned shared-memory sample, sends it
+    /// and wakes the synchronous readers.
+    pub fn publish(&self, value: &T) -> Result<()> {
+        let sample = self.port.loan_uninit().map_err(|e| bus_err("loan", T::NAME, e))?;
+        sample.write_payload(*value).send().map_err(|e| bus_err("send", T::NAME, e))?;
+        self.notifier.notify().map_err(|e| bus_err("notify", T::NAME, e))?;
+        self.stats.published.fetch_add(1, Ordering::Relaxed);
+        Ok(())
+    }
+
+    /// Connects subscribers created since the last send and delivers them
+    /// the history (the last sample), without sending anything new.
+    pub fn update_connections(&self) -> Result<()> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.port.update_connections().map_err(|e| bus_err("update connections", T::NAME, e))
+    }
+}
+
+/// Receives samples of `T`, keeping the latest one.
+pub struct Subscriber<T: Datum> {
+    port: IoxSubscriber<Service, T, ()>,
+    listener: Listener<Service>,
+    latest: Option<T>,
+    stats: Arc<BusStats>,
+}
+
+impl<T: Datum> Subscriber<T> {
+    pub(super) fn create(bus: &Bus) -> Result<Self> {
+        let port = pubsub::<T>(bus)?.subscriber_builder().create().map_err(|e| bus_err("subscriber", T::NAME, e))?;
+        let listener =
+            event_service(bus, T::NAME)?.listener_builder().create().map_err(|e| bus_err("listener", T::NAME, e))?;
+        Ok(Self { port, listener, latest: None, stats: bus.stats().clone() })
+    }
+
+    /// Drains what arrived and keeps the newest sample; true if anything arrived.
+    pub fn refresh(&mut self) -> Result<bool> {
+        let mut got = false;
+        while let Some(sample) = self.port.receive().map_err(|e| bus_err("receive", T::NAME, e))? {
+            self.latest = Some(*sample);
+            got = true;
+            self.stats.received.fetch_add(1, Ordering::Relaxed);
+        }
+        Ok(got)
+    }
+
+    /// The newest sample received so far.
+    pub fn latest(&self) -> Option<&T> {
+        self.latest.as_ref()
+    }
+
+    /// The event listener that fires when a publisher sends (for wake-ups).
+    pub fn listener(&self) -> &Listener<Service> {
+        &self.listener
+    }
+
+    /// Drops pending wake-up notifications without blocking.
+    pub fn drain_wakeups(&self) {
+        let _ = self.listener.try_wait(|_| {});
+    }
+}
