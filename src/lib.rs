@@ -20,6 +20,7 @@ pub mod modality;
 pub mod rng;
 pub mod sim;
 pub mod sm;
+pub mod supervisor;
 pub mod synth;
 
 pub use error::{Error, Result};

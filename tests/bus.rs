@@ -161,12 +161,12 @@ fn lockstep_carries_data_down_the_graph_in_one_tick_and_refuses_double_claims() 
     modality.name = "m2".into();
     graph.switch_to(&bus, &modality, &[], &mut Factory, 0).unwrap();
     for tick in 0..10u64 {
-        graph.step_due(tick * 10_000_000).unwrap();
+        graph.step_due(tick * 10_000_000, robel::actor::StepOrder::DataFlow).unwrap();
     }
     assert!(out.refresh().unwrap());
     // 10 Hz over 0..90 ms: one step at t=0; the follower saw the source's goal of the same tick.
     assert_eq!(out.latest().unwrap().v_mps, 1.0);
-    graph.step_due(100_000_000).unwrap();
+    graph.step_due(100_000_000, robel::actor::StepOrder::DataFlow).unwrap();
     out.refresh().unwrap();
     assert_eq!(out.latest().unwrap().v_mps, 2.0);
     let reports = graph.reports();

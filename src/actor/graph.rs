@@ -9,6 +9,17 @@ use crate::bus::Bus;
 use crate::error::Result;
 use crate::modality::{diff, Modality, ModalityDiff};
 
+/// The order in which due actors step within one pass.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepOrder {
+    /// Producers before consumers: data crosses the whole graph in one pass
+    /// (the lock-step executor).
+    DataFlow,
+    /// Shortest period first (rate-monotonic priority): fast actors are not
+    /// delayed by slow ones that fall due at the same instant (real time).
+    RateMonotonic,
+}
+
 /// Creates sm functions for the graph (the robot decides what devices and
 /// map a function gets).
 pub trait ActorFactory {
@@ -116,11 +127,11 @@ impl ActorGraph {
         self.pending_requests.push(name.to_string());
     }
 
-    /// Lock-step: runs, in data-flow order, every actor due at `now_ns`.
-    /// An on-request run asked for during the tick happens in the same tick
-    /// if the requested actor comes later in the order, else in the next.
-    /// Returns the first actor error (the other actors still ran).
-    pub fn step_due(&mut self, now_ns: u64) -> Result<()> {
+    /// Runs every actor due at `now_ns`, fixed actors first, then the sm
+    /// functions in `order`. An on-request run asked for during the pass
+    /// happens in the same pass if the requested actor comes later, else in
+    /// the next. Returns the first actor error (the other actors still ran).
+    pub fn step_due(&mut self, now_ns: u64, order: StepOrder) -> Result<()> {
         let mut first_error = None;
         let mut requests = std::mem::take(&mut self.pending_requests);
         for a in &mut self.fixed {
@@ -131,7 +142,11 @@ impl ActorGraph {
                 }
             }
         }
-        for i in 0..self.actors.len() {
+        let mut sequence: Vec<usize> = (0..self.actors.len()).collect();
+        if order == StepOrder::RateMonotonic {
+            sequence.sort_by_key(|&i| (self.actors[i].period_ns().unwrap_or(u64::MAX), i));
+        }
+        for i in sequence {
             dispatch_requests(&mut self.actors, &mut requests);
             let a = &mut self.actors[i];
             if a.is_due(now_ns)? {
@@ -142,10 +157,32 @@ impl ActorGraph {
             }
         }
         dispatch_requests(&mut self.actors, &mut requests);
+        self.pending_requests = requests;
         match first_error {
             Some(e) => Err(e),
             None => Ok(()),
         }
+    }
+
+    /// The earliest deadline of a running actor (now, if an on-request run is pending).
+    pub fn next_deadline_ns(&self) -> Option<u64> {
+        self.fixed
+            .iter()
+            .chain(&self.actors)
+            .filter(|a| a.is_running() && (a.manifest.mode == Mode::Cyclic || a.is_requested()))
+            .map(|a| a.next_due_ns())
+            .chain((!self.pending_requests.is_empty()).then_some(0))
+            .min()
+    }
+
+    /// The wake-up descriptors of the inputs of running synchronous actors.
+    pub fn synchronous_input_fds(&self) -> Vec<std::os::fd::RawFd> {
+        self.fixed
+            .iter()
+            .chain(&self.actors)
+            .filter(|a| a.is_running() && a.manifest.sync == super::Sync::Synchronous)
+            .flat_map(|a| a.input_fds())
+            .collect()
     }
 
     /// Per-actor statistics, fixed actors first.

@@ -81,6 +81,15 @@ impl Actor {
         self.requested = true;
     }
 
+    /// The wake-up descriptors of the actor's inputs.
+    pub fn input_fds(&self) -> Vec<std::os::fd::RawFd> {
+        self.inputs.iter().map(|p| p.wakeup_fd()).collect()
+    }
+
+    pub fn is_requested(&self) -> bool {
+        self.requested
+    }
+
     /// Whether the actor should step at `now_ns`; refreshes its inputs.
     pub fn is_due(&mut self, now_ns: u64) -> Result<bool> {
         if !self.running {

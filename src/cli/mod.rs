@@ -2,6 +2,12 @@
 
 use clap::{Parser, Subcommand};
 
+use crate::data::Pose;
+use crate::sim::plot::PlotData;
+use crate::supervisor::NavLog;
+
+pub mod sim;
+
 #[derive(Debug, Parser)]
 #[command(name = "robel", version, about = "Robel: synthesize robot modalities and learn which to use when")]
 pub struct Cli {
@@ -10,9 +16,26 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Run one navigation of the simulated robot with one modality.
+    Sim(sim::SimArgs),
+}
 
 /// Runs the CLI; returns the process exit code.
 pub fn run(cli: Cli) -> crate::Result<i32> {
-    match cli.command {}
+    match cli.command {
+        Command::Sim(args) => sim::run(args),
+    }
+}
+
+/// The plot of a navigation log.
+pub fn plot_data(log: &NavLog, start: Pose, goal: [f64; 2]) -> PlotData {
+    PlotData {
+        trajectory_true: log.truth.clone(),
+        trajectory_est: log.estimate.clone(),
+        planned: log.planned.clone(),
+        events: log.events.iter().map(|e| (e.x_m, e.y_m, format!("{} {}", e.kind, e.detail))).collect(),
+        start: [start.x_m, start.y_m],
+        goal,
+    }
 }

@@ -1,0 +1,136 @@
+//! The two executors. Both step the same [`ActorGraph`] over the same bus
+//! services and call a [`ControlHook`] (the supervisor) at its period.
+//!
+//! - [`run_lockstep`]: virtual time advanced in fixed ticks; in each tick
+//!   every due actor steps once in data-flow order. Nothing waits on the
+//!   kernel, so a run is identical for the same world, modality and seed,
+//!   and as fast as the actors compute.
+//! - [`run_realtime`]: real time on one dedicated thread, a cyclic
+//!   executive: it sleeps until the earliest deadline (coarse tokio sleep,
+//!   then a precise `nanosleep` for the last stretch, since tokio timers have
+//!   millisecond granularity), or until a synchronous actor's input is
+//!   published (iceoryx2 event via `AsyncFd`), then steps the due actors
+//!   shortest period first.
+
+use std::os::fd::RawFd;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use super::{ActorGraph, StepOrder};
+use crate::bus::Wakeup;
+use crate::clock::{Clock, RealClock, VirtualClock};
+use crate::error::{Error, Result};
+
+/// Whether the loop goes on after a control step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoopEnd {
+    Continue,
+    Stop,
+}
+
+/// What runs beside the actors at a fixed period: the supervisor.
+pub trait ControlHook {
+    /// The control period, nanoseconds.
+    fn period_ns(&self) -> u64;
+    /// One control step; may switch modalities on `graph`.
+    fn control(&mut self, now_ns: u64, graph: &mut ActorGraph) -> Result<LoopEnd>;
+    /// An actor's step failed. The default ends the loop with the error.
+    fn actor_failed(&mut self, _now_ns: u64, error: Error, _graph: &mut ActorGraph) -> Result<()> {
+        Err(error)
+    }
+}
+
+/// Runs the graph on virtual time from the clock's current time, in ticks
+/// of `tick_ns`, until the hook stops or `until_ns` passes. Returns the end time.
+pub fn run_lockstep(
+    graph: &mut ActorGraph,
+    hook: &mut dyn ControlHook,
+    clock: &VirtualClock,
+    tick_ns: u64,
+    until_ns: u64,
+) -> Result<u64> {
+    let mut next_control = clock.now_ns();
+    loop {
+        let now = clock.now_ns();
+        if let Err(e) = graph.step_due(now, StepOrder::DataFlow) {
+            hook.actor_failed(now, e, graph)?;
+        }
+        if now >= next_control {
+            if hook.control(now, graph)? == LoopEnd::Stop {
+                return Ok(now);
+            }
+            next_control += hook.period_ns();
+        }
+        if now >= until_ns {
+            return Ok(now);
+        }
+        clock.advance_to(now + tick_ns);
+    }
+}
+
+/// Runs the graph on real time until the hook stops or `stop` is set.
+/// Call it on a thread dedicated to the robot: it blocks that thread for
+/// the final stretch of each sleep.
+pub fn run_realtime(
+    graph: &mut ActorGraph,
+    hook: &mut dyn ControlHook,
+    clock: &RealClock,
+    stop: &AtomicBool,
+) -> Result<()> {
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| Error::invalid(format!("cannot start the real-time executor's runtime: {e}")))?;
+    runtime.block_on(async {
+        let mut next_control = clock.now_ns();
+        let mut wake_fds: Vec<RawFd> = Vec::new();
+        let mut wakeup: Option<Wakeup> = None;
+        while !stop.load(Ordering::Relaxed) {
+            let fds = graph.synchronous_input_fds();
+            if fds != wake_fds {
+                wakeup = if fds.is_empty() { None } else { Some(Wakeup::new(&fds)?) };
+                wake_fds = fds;
+            }
+            let deadline = graph.next_deadline_ns().unwrap_or(u64::MAX).min(next_control);
+            sleep_until(clock, deadline, wakeup.as_ref()).await;
+            let now = clock.now_ns();
+            if let Err(e) = graph.step_due(now, StepOrder::RateMonotonic) {
+                hook.actor_failed(now, e, graph)?;
+            }
+            if now >= next_control {
+                if hook.control(now, graph)? == LoopEnd::Stop {
+                    break;
+                }
+                next_control = (next_control + hook.period_ns()).max(now);
+            }
+        }
+        Ok(())
+    })
+}
+
+/// The stretch before a deadline that is slept precisely rather than with
+/// tokio's millisecond timer.
+const PRECISE_SLEEP_NS: u64 = 2_000_000;
+
+async fn sleep_until(clock: &RealClock, deadline_ns: u64, wakeup: Option<&Wakeup>) {
+    let now = clock.now_ns();
+    if deadline_ns <= now {
+        return;
+    }
+    let remaining = deadline_ns - now;
+    if remaining > PRECISE_SLEEP_NS {
+        let coarse = Duration::from_nanos(remaining - PRECISE_SLEEP_NS);
+        match wakeup {
+            Some(w) => {
+                if w.wait(coarse).await {
+                    return;
+                }
+            }
+            None => tokio::time::sleep(coarse).await,
+        }
+    }
+    let now = clock.now_ns();
+    if deadline_ns > now {
+        std::thread::sleep(Duration::from_nanos(deadline_ns - now));
+    }
+}

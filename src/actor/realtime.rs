@@ -1,1 +1,0 @@
-//! Real-time execution of actors.

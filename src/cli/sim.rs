@@ -1,0 +1,155 @@
+//! `robel sim`: one navigation of the simulated robot with one modality.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use clap::Args;
+
+use crate::actor::Catalogue;
+use crate::clock::{RealClock, VirtualClock};
+use crate::data::Pose;
+use crate::error::{Error, Result};
+use crate::rng::Rng;
+use crate::sim::World;
+use crate::supervisor::{
+    load_modalities, world_path, ClockMode, FixedModality, NavLog, RobotSetup, SimRobot, SupervisorConfig,
+};
+
+#[derive(Debug, Args)]
+pub struct SimArgs {
+    /// World file, or the name of one in config/worlds/.
+    #[arg(long, default_value = "open_hall")]
+    pub world: String,
+    /// Modality name (a file in --modalities-dir).
+    #[arg(long, default_value = "M1")]
+    pub modality: String,
+    /// Goal x,y in metres; default: a random free point (from the seed).
+    #[arg(long, value_parser = parse_xy)]
+    pub goal: Option<[f64; 2]>,
+    /// Start x,y in metres; default: a random free point (from the seed).
+    #[arg(long, value_parser = parse_xy)]
+    pub start: Option<[f64; 2]>,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Run on the real clock instead of the virtual one.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Draw the world, trajectories, planned path and events (SVG).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    #[arg(long, default_value = "modalities/handwritten")]
+    pub modalities_dir: PathBuf,
+    #[arg(long, default_value = "sm_functions")]
+    pub sm_dir: PathBuf,
+    #[arg(long, default_value = "config")]
+    pub config_dir: PathBuf,
+}
+
+pub fn parse_xy(s: &str) -> std::result::Result<[f64; 2], String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    match parts.as_slice() {
+        [x, y] => {
+            let x: f64 = x.trim().parse().map_err(|_| format!("expected X,Y in metres, found \"{s}\""))?;
+            let y: f64 = y.trim().parse().map_err(|_| format!("expected X,Y in metres, found \"{s}\""))?;
+            if x.is_finite() && y.is_finite() {
+                Ok([x, y])
+            } else {
+                Err(format!("expected finite X,Y, found \"{s}\""))
+            }
+        }
+        _ => Err(format!("expected X,Y in metres, found \"{s}\"")),
+    }
+}
+
+/// Start and goal: given, or random free points drawn from the seed, at
+/// least a third of the world's diagonal apart.
+pub fn start_and_goal(world: &World, seed: u64, start: Option<[f64; 2]>, goal: Option<[f64; 2]>) -> (Pose, [f64; 2]) {
+    let mut rng = Rng::new(seed, 0x5747);
+    let b = world.map.bounds_m;
+    let min_gap = ((b[2] - b[0]).hypot(b[3] - b[1]) / 3.0).min(25.0);
+    let clearance = world.robot.radius_m + 0.5;
+    let s = start.unwrap_or_else(|| world.random_free_point(&mut rng, clearance));
+    let g = goal.unwrap_or_else(|| loop {
+        let g = world.random_free_point(&mut rng, clearance);
+        if (g[0] - s[0]).hypot(g[1] - s[1]) >= min_gap {
+            break g;
+        }
+    });
+    let heading = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
+    (Pose::new(s[0], s[1], heading), g)
+}
+
+/// A process-unique iceoryx2 prefix, so concurrent runs never collide.
+pub fn unique_prefix(tag: &str) -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!("robel_{tag}_{}_{}_", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
+}
+
+pub fn run(args: SimArgs) -> Result<i32> {
+    let world = World::load(&world_path(&args.config_dir, &args.world))?;
+    let catalogue = Catalogue::load_dir(&args.sm_dir)?;
+    let modalities = load_modalities(&args.modalities_dir, std::slice::from_ref(&args.modality))?;
+    let (start, goal) = start_and_goal(&world, args.seed, args.start, args.goal);
+    let clock = if args.realtime { ClockMode::Real(RealClock::new()) } else { ClockMode::Virtual(VirtualClock::new()) };
+    let prefix = unique_prefix("sim");
+    let setup = RobotSetup {
+        world: world.clone(),
+        catalogue,
+        modalities,
+        available: vec!["goal".into()],
+        start,
+        seed: args.seed,
+        instance: "sim".into(),
+        prefix: prefix.clone(),
+        supervisor: SupervisorConfig::default(),
+    };
+    if !args.json {
+        eprintln!(
+            "robel sim: {} with {}, start ({:.1}, {:.1}) -> goal ({:.1}, {:.1}), seed {}, {} clock",
+            world.name,
+            args.modality,
+            start.x_m,
+            start.y_m,
+            goal[0],
+            goal[1],
+            args.seed,
+            if args.realtime { "real" } else { "virtual" }
+        );
+    }
+    let mut log = NavLog::new();
+    let result = {
+        let mut robot = SimRobot::new(setup, clock)?;
+        let mut policy = FixedModality::new(&args.modality);
+        robot.navigate(goal, &mut policy, &mut log, &AtomicBool::new(false))?
+    };
+    let _ = crate::bus::remove_unused_prefix(&prefix);
+    if let Some(path) = &args.plot {
+        crate::sim::plot::write_svg(&world, &super::plot_data(&log, start, goal), path)?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&result).map_err(|e| Error::invalid(e.to_string()))?);
+    } else {
+        let verdict = match &result.failure {
+            None => "reached the goal".to_string(),
+            Some(f) => format!("FAILED ({f})"),
+        };
+        println!(
+            "{verdict} in {:.1} s of robot time ({:.2} s wall, {:.0}x), {:.1} m travelled, {} failure(s) on the way, final error {:.2} m, trajectory {}",
+            result.sim_time_s,
+            result.wall_time_s,
+            result.sim_time_s / result.wall_time_s.max(1e-9),
+            result.distance_m,
+            result.failures.len(),
+            result.final_error_m,
+            result.trajectory_hash
+        );
+        if let Some(p) = &args.plot {
+            println!("plot: {}", p.display());
+        }
+    }
+    Ok(if result.reached { 0 } else { 1 })
+}

@@ -1,0 +1,21 @@
+//! The supervisor: instantiates a modality's actor graph, publishes the
+//! goal, switches modalities when its policy says so (starting and stopping
+//! only the actors that differ), detects success and failure from the
+//! robot's own signals, and recovers. [`SimRobot`] puts it together with
+//! the simulator for `robel sim`, the experiments and the daemon.
+
+mod factory;
+mod log;
+mod navigation;
+mod outcome;
+mod policy;
+mod ports;
+mod robot;
+
+pub use factory::{DeviceSource, RobotFactory};
+pub use log::{NavEvent, NavLog};
+pub use navigation::NavigationHook;
+pub use outcome::{FailureReason, Outcome, OutcomeConfig, OutcomeDetector};
+pub use policy::{FixedModality, ModalityPolicy, Observation};
+pub use ports::SupervisorPorts;
+pub use robot::{load_modalities, world_path, ClockMode, NavResult, RobotSetup, SimRobot, SupervisorConfig};

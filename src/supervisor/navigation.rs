@@ -1,0 +1,226 @@
+//! One navigation as a control hook: publishes the goal, asks the policy
+//! for a modality at each control step and switches when it changes,
+//! detects the outcome from the robot's own signals, recovers from failures
+//! with the modality the policy proposes, and logs for scoring and plots.
+
+use crate::actor::{ActorGraph, ControlHook, LoopEnd};
+use crate::bus::Bus;
+use crate::data::Goal;
+use crate::error::{Error, Result};
+use crate::map::Map;
+use crate::modality::ModalitySet;
+
+use super::{
+    FailureReason, ModalityPolicy, NavLog, Observation, Outcome, OutcomeConfig, OutcomeDetector, RobotFactory,
+    SupervisorPorts,
+};
+
+/// The supervisor of one navigation.
+pub struct NavigationHook<'a> {
+    pub bus: &'a Bus,
+    pub ports: &'a mut SupervisorPorts,
+    pub factory: &'a mut RobotFactory,
+    pub modalities: &'a ModalitySet,
+    pub available: &'a [String],
+    pub map: &'a Map,
+    pub policy: &'a mut dyn ModalityPolicy,
+    pub log: &'a mut NavLog,
+    pub goal: Goal,
+    pub period_ns: u64,
+    pub outcome_config: OutcomeConfig,
+    detector: Option<OutcomeDetector>,
+    started_ns: u64,
+    pending_failure: Option<FailureReason>,
+    last_estimate: Option<[f64; 2]>,
+    /// The result, once the navigation ended.
+    pub outcome: Option<Outcome>,
+    pub failures: Vec<FailureReason>,
+    pub modalities_used: Vec<String>,
+    pub switches: u32,
+    pub policy_choices: u32,
+    pub choices: u32,
+}
+
+impl<'a> NavigationHook<'a> {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        bus: &'a Bus,
+        ports: &'a mut SupervisorPorts,
+        factory: &'a mut RobotFactory,
+        modalities: &'a ModalitySet,
+        available: &'a [String],
+        map: &'a Map,
+        policy: &'a mut dyn ModalityPolicy,
+        log: &'a mut NavLog,
+        goal: Goal,
+        period_ns: u64,
+        outcome_config: OutcomeConfig,
+    ) -> Self {
+        Self {
+            bus,
+            ports,
+            factory,
+            modalities,
+            available,
+            map,
+            policy,
+            log,
+            goal,
+            period_ns,
+            outcome_config,
+            detector: None,
+            started_ns: 0,
+            pending_failure: None,
+            last_estimate: None,
+            outcome: None,
+            failures: Vec::new(),
+            modalities_used: Vec::new(),
+            switches: 0,
+            policy_choices: 0,
+            choices: 0,
+        }
+    }
+
+    fn switch(&mut self, graph: &mut ActorGraph, name: &str, now_ns: u64, kind: &str) -> Result<()> {
+        let modality = self
+            .modalities
+            .get(name)
+            .ok_or_else(|| Error::invalid(format!("the policy chose \"{name}\", which is not a loaded modality")))?;
+        if kind == "recovery" {
+            // Restart every actor: their start hooks reset transient state
+            // (a trapped band, a stale plan) for the new attempt.
+            graph.stop_all(now_ns);
+        }
+        graph.switch_to(self.bus, modality, self.available, self.factory, now_ns)?;
+        graph.request("m2d");
+        self.switches += 1;
+        if !self.modalities_used.iter().any(|m| m == name) {
+            self.modalities_used.push(name.to_string());
+        }
+        let at = self.last_estimate.unwrap_or([f64::NAN, f64::NAN]);
+        self.log.event(secs(now_ns - self.started_ns), at, kind, name);
+        Ok(())
+    }
+
+    fn finish(&mut self, outcome: Outcome, now_ns: u64) -> LoopEnd {
+        let at = self.last_estimate.unwrap_or([f64::NAN, f64::NAN]);
+        let (kind, detail) = match &outcome {
+            Outcome::Reached => ("reached", String::new()),
+            Outcome::Failed(r) => ("global_failure", r.to_string()),
+        };
+        self.log.event(secs(now_ns - self.started_ns), at, kind, detail);
+        self.outcome = Some(outcome);
+        LoopEnd::Stop
+    }
+}
+
+fn secs(ns: u64) -> f64 {
+    ns as f64 * 1e-9
+}
+
+impl ControlHook for NavigationHook<'_> {
+    fn period_ns(&self) -> u64 {
+        self.period_ns
+    }
+
+    fn control(&mut self, now_ns: u64, graph: &mut ActorGraph) -> Result<LoopEnd> {
+        self.ports.refresh()?;
+        self.goal.stamp_ns = now_ns;
+        self.ports.goal.publish(&self.goal)?;
+        let pose = self.ports.pose.latest().copied();
+        let estimate = pose.map(|p| [p.pose.x_m, p.pose.y_m]);
+        let step_distance_m = match (estimate, self.last_estimate) {
+            (Some(a), Some(b)) => (a[0] - b[0]).hypot(a[1] - b[1]),
+            _ => 0.0,
+        };
+        if let Some(t) = self.ports.truth.latest() {
+            self.log.record([t.pose.x_m, t.pose.y_m, t.pose.theta_rad], estimate);
+        }
+        if estimate.is_some() {
+            self.last_estimate = estimate;
+        }
+        if let Some(w) = self.ports.waypoints.latest() {
+            if w.goal_id == self.goal.goal_id && w.status == crate::data::Waypoints::STATUS_OK {
+                self.log.planned = w.as_slice().to_vec();
+            }
+        }
+        let scan = self.ports.scan.latest().copied();
+        let current = graph.current().map(|m| m.name.clone());
+        let obs = Observation {
+            now_ns,
+            goal: &self.goal,
+            pose: pose.as_ref(),
+            scan: scan.as_ref(),
+            map: self.map,
+            modality: current.as_deref(),
+            step_distance_m,
+        };
+
+        let Some(detector) = self.detector.as_mut() else {
+            // First control step: start the navigation.
+            self.started_ns = now_ns;
+            self.policy.begin(&obs);
+            let first = self.policy.choose(&obs);
+            self.count_choice();
+            self.detector = Some(OutcomeDetector::new(self.outcome_config.clone(), now_ns));
+            self.switch(graph, &first, now_ns, "switch")?;
+            return Ok(LoopEnd::Continue);
+        };
+
+        let observed = match self.pending_failure.take() {
+            Some(reason) => Some(Outcome::Failed(reason)),
+            None => detector.observe(now_ns, &self.goal, pose.as_ref(), self.ports.bumper.latest()),
+        };
+        match observed {
+            Some(Outcome::Reached) => {
+                self.policy.end(&obs, true);
+                Ok(self.finish(Outcome::Reached, now_ns))
+            }
+            Some(Outcome::Failed(reason)) => {
+                self.failures.push(reason.clone());
+                let at = self.last_estimate.unwrap_or([f64::NAN, f64::NAN]);
+                self.log.event(secs(now_ns - self.started_ns), at, "failure", reason.to_string());
+                let terminal = matches!(reason, FailureReason::Timeout);
+                match (terminal, self.policy.recover(&obs, &reason)) {
+                    (false, Some(next)) => {
+                        self.count_choice();
+                        let mut fresh = OutcomeDetector::new(self.outcome_config.clone(), self.started_ns);
+                        fresh.reset_progress(now_ns);
+                        self.detector = Some(fresh);
+                        self.switch(graph, &next, now_ns, "recovery")?;
+                        Ok(LoopEnd::Continue)
+                    }
+                    _ => {
+                        self.policy.end(&obs, false);
+                        graph.stop_all(now_ns);
+                        let final_reason = if terminal { reason } else { FailureReason::GlobalFailure };
+                        Ok(self.finish(Outcome::Failed(final_reason), now_ns))
+                    }
+                }
+            }
+            None => {
+                let next = self.policy.choose(&obs);
+                self.count_choice();
+                if current.as_deref() != Some(next.as_str()) {
+                    self.switch(graph, &next, now_ns, "switch")?;
+                }
+                Ok(LoopEnd::Continue)
+            }
+        }
+    }
+
+    fn actor_failed(&mut self, _now_ns: u64, error: Error, _graph: &mut ActorGraph) -> Result<()> {
+        tracing::warn!(%error, "actor failed; the modality fails");
+        self.pending_failure.get_or_insert(FailureReason::ActorError(error.to_string()));
+        Ok(())
+    }
+}
+
+impl NavigationHook<'_> {
+    fn count_choice(&mut self) {
+        self.choices += 1;
+        if self.policy.last_choice_was_policy() {
+            self.policy_choices += 1;
+        }
+    }
+}

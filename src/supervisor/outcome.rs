@@ -1,0 +1,216 @@
+//! Success and failure of a navigation, detected from the robot's own
+//! signals only: the localizer's pose and confidence, the bumper, the clock.
+//! Ground truth is never an input here (it is for scoring).
+
+use serde::{Deserialize, Serialize};
+
+use crate::data::{Bumper, Goal, PoseEstimate};
+
+/// Why a navigation (or a modality within it) failed.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FailureReason {
+    /// The bumper touched an obstacle (a new contact event since the watch began).
+    Contact,
+    /// The estimated distance to the goal did not shrink for too long.
+    NoProgress,
+    /// The localizer's own confidence stayed below the threshold.
+    LocalizationLost,
+    /// The navigation took longer than allowed.
+    Timeout,
+    /// An actor failed (its error message).
+    ActorError(String),
+    /// No modality is left to try (recovery exhausted).
+    GlobalFailure,
+    /// The navigation was cancelled.
+    Cancelled,
+}
+
+impl std::fmt::Display for FailureReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FailureReason::ActorError(m) => write!(f, "actor_error: {m}"),
+            other => {
+                let s = serde_json::to_value(other).ok().and_then(|v| v.as_str().map(str::to_string));
+                f.write_str(&s.unwrap_or_default())
+            }
+        }
+    }
+}
+
+/// How a navigation ended.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Outcome {
+    Reached,
+    Failed(FailureReason),
+}
+
+/// Thresholds of the outcome detector. Durations in seconds of clock time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutcomeConfig {
+    /// Reached when the estimated pose is this close to the goal (metres),
+    /// unless the goal carries its own tolerance.
+    pub goal_tolerance_m: f64,
+    /// Failure when the best distance to the goal has not improved by
+    /// `progress_m` for `no_progress_s`.
+    pub no_progress_s: f64,
+    pub progress_m: f64,
+    /// Failure when the localizer's confidence stays below `min_confidence`
+    /// for `lost_s`.
+    pub min_confidence: f64,
+    pub lost_s: f64,
+    /// Failure when a navigation lasts longer than this.
+    pub timeout_s: f64,
+}
+
+impl Default for OutcomeConfig {
+    fn default() -> Self {
+        Self {
+            goal_tolerance_m: 0.4,
+            no_progress_s: 12.0,
+            progress_m: 0.3,
+            min_confidence: 0.15,
+            lost_s: 5.0,
+            timeout_s: 240.0,
+        }
+    }
+}
+
+/// Watches one navigation (or one modality's attempt) and reports how it ended.
+#[derive(Debug, Clone)]
+pub struct OutcomeDetector {
+    config: OutcomeConfig,
+    started_ns: u64,
+    best_distance_m: f64,
+    best_at_ns: u64,
+    low_confidence_since_ns: Option<u64>,
+    contacts_at_start: Option<u32>,
+}
+
+fn secs(ns: u64) -> f64 {
+    ns as f64 * 1e-9
+}
+
+impl OutcomeDetector {
+    pub fn new(config: OutcomeConfig, now_ns: u64) -> Self {
+        Self {
+            config,
+            started_ns: now_ns,
+            best_distance_m: f64::INFINITY,
+            best_at_ns: now_ns,
+            low_confidence_since_ns: None,
+            contacts_at_start: None,
+        }
+    }
+
+    /// Restarts the progress watch (e.g. after a modality switch), keeping
+    /// the navigation's start time for the timeout.
+    pub fn reset_progress(&mut self, now_ns: u64) {
+        self.best_distance_m = f64::INFINITY;
+        self.best_at_ns = now_ns;
+        self.low_confidence_since_ns = None;
+    }
+
+    /// One observation; `Some` when the navigation has ended.
+    pub fn observe(
+        &mut self,
+        now_ns: u64,
+        goal: &Goal,
+        pose: Option<&PoseEstimate>,
+        bumper: Option<&Bumper>,
+    ) -> Option<Outcome> {
+        let c = &self.config;
+        if let Some(b) = bumper {
+            let base = *self.contacts_at_start.get_or_insert(b.contacts);
+            if b.contacts > base {
+                return Some(Outcome::Failed(FailureReason::Contact));
+            }
+        }
+        if secs(now_ns.saturating_sub(self.started_ns)) > c.timeout_s {
+            return Some(Outcome::Failed(FailureReason::Timeout));
+        }
+        let Some(pose) = pose else {
+            return None;
+        };
+        let d = (pose.pose.x_m - goal.x_m).hypot(pose.pose.y_m - goal.y_m);
+        let tolerance = if goal.tolerance_m > 0.0 { goal.tolerance_m } else { c.goal_tolerance_m };
+        if d <= tolerance {
+            return Some(Outcome::Reached);
+        }
+        if d < self.best_distance_m - c.progress_m || self.best_distance_m.is_infinite() {
+            self.best_distance_m = d;
+            self.best_at_ns = now_ns;
+        } else if secs(now_ns - self.best_at_ns) > c.no_progress_s {
+            return Some(Outcome::Failed(FailureReason::NoProgress));
+        }
+        if pose.confidence < c.min_confidence {
+            let since = *self.low_confidence_since_ns.get_or_insert(now_ns);
+            if secs(now_ns - since) > c.lost_s {
+                return Some(Outcome::Failed(FailureReason::LocalizationLost));
+            }
+        } else {
+            self.low_confidence_since_ns = None;
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const S: u64 = 1_000_000_000;
+
+    fn pose_at(x: f64, confidence: f64) -> PoseEstimate {
+        let mut p = PoseEstimate { confidence, ..Default::default() };
+        p.pose.x_m = x;
+        p
+    }
+
+    fn goal() -> Goal {
+        Goal { x_m: 10.0, ..Default::default() }
+    }
+
+    #[test]
+    fn reached_within_tolerance() {
+        let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
+        assert_eq!(d.observe(S, &goal(), Some(&pose_at(5.0, 1.0)), None), None);
+        assert_eq!(d.observe(2 * S, &goal(), Some(&pose_at(9.7, 1.0)), None), Some(Outcome::Reached));
+    }
+
+    #[test]
+    fn no_progress_after_the_configured_time() {
+        let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
+        for t in 0..12 {
+            assert_eq!(d.observe(t * S, &goal(), Some(&pose_at(5.0 + 0.01 * t as f64, 1.0)), None), None);
+        }
+        assert_eq!(
+            d.observe(13 * S, &goal(), Some(&pose_at(5.1, 1.0)), None),
+            Some(Outcome::Failed(FailureReason::NoProgress))
+        );
+    }
+
+    #[test]
+    fn contact_and_lost_localization() {
+        let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
+        let b0 = Bumper { contacts: 2, contact: 1, ..Default::default() };
+        assert_eq!(d.observe(0, &goal(), None, Some(&b0)), None, "contacts from before the watch do not count");
+        let b1 = Bumper { contacts: 3, ..Default::default() };
+        assert_eq!(d.observe(S, &goal(), None, Some(&b1)), Some(Outcome::Failed(FailureReason::Contact)));
+
+        let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
+        let mut out = None;
+        for t in 0..8 {
+            out = out.or(d.observe(t * S, &goal(), Some(&pose_at(t as f64, 0.05)), None));
+        }
+        assert_eq!(out, Some(Outcome::Failed(FailureReason::LocalizationLost)));
+    }
+
+    #[test]
+    fn timeout() {
+        let cfg = OutcomeConfig { timeout_s: 3.0, ..Default::default() };
+        let mut d = OutcomeDetector::new(cfg, 0);
+        assert_eq!(d.observe(4 * S, &goal(), None, None), Some(Outcome::Failed(FailureReason::Timeout)));
+    }
+}

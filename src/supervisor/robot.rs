@@ -1,0 +1,279 @@
+//! A simulated robot: a world, the simulator, the bus, the actor graph and
+//! the supervisor's ports, ready to run navigations one after another on
+//! the virtual clock (deterministic) or on the real clock.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::actor::{run_lockstep, run_realtime, Actor, ActorGraph, Catalogue, Manifest};
+use crate::bus::Bus;
+use crate::clock::{Clock, RealClock, VirtualClock};
+use crate::data::{Goal, Pose};
+use crate::error::{Error, Result};
+use crate::modality::ModalitySet;
+use crate::sim::{Simulation, World, WorldActor};
+
+use super::{ModalityPolicy, NavLog, NavigationHook, Outcome, OutcomeConfig, RobotFactory, SupervisorPorts};
+
+/// Everything needed to build a simulated robot.
+#[derive(Debug, Clone)]
+pub struct RobotSetup {
+    pub world: World,
+    pub catalogue: Catalogue,
+    pub modalities: ModalitySet,
+    /// Data the task provides (e.g. `goal`).
+    pub available: Vec<String>,
+    pub start: Pose,
+    pub seed: u64,
+    /// Bus instance name and iceoryx2 prefix (unique per test or instance).
+    pub instance: String,
+    pub prefix: String,
+    pub supervisor: SupervisorConfig,
+}
+
+/// The supervisor's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisorConfig {
+    /// Control steps per second.
+    pub control_hz: f64,
+    /// Lock-step tick of the virtual clock, seconds.
+    pub tick_s: f64,
+    pub outcome: OutcomeConfig,
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        Self { control_hz: 10.0, tick_s: 0.01, outcome: OutcomeConfig::default() }
+    }
+}
+
+/// Which clock runs the robot.
+pub enum ClockMode {
+    Virtual(VirtualClock),
+    Real(RealClock),
+}
+
+impl ClockMode {
+    pub fn now_ns(&self) -> u64 {
+        match self {
+            ClockMode::Virtual(c) => c.now_ns(),
+            ClockMode::Real(c) => c.now_ns(),
+        }
+    }
+}
+
+/// The result of one navigation.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct NavResult {
+    pub reached: bool,
+    /// None, or why the navigation failed for good.
+    pub failure: Option<String>,
+    /// Failures the supervisor recovered from along the way.
+    pub failures: Vec<String>,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    /// Distance actually travelled (ground truth), metres.
+    pub distance_m: f64,
+    /// The first modality run (the only one when none was switched).
+    pub modality: String,
+    pub modalities_used: Vec<String>,
+    pub switches: u32,
+    pub choices: u32,
+    pub policy_choices: u32,
+    pub start: [f64; 2],
+    pub goal: [f64; 2],
+    /// True distance to the goal at the end, metres (scoring only).
+    pub final_error_m: f64,
+    pub trajectory_hash: String,
+}
+
+/// A simulated robot.
+pub struct SimRobot {
+    pub world: World,
+    pub sim: Simulation,
+    bus: Bus,
+    graph: ActorGraph,
+    factory: RobotFactory,
+    ports: SupervisorPorts,
+    modalities: ModalitySet,
+    available: Vec<String>,
+    config: SupervisorConfig,
+    clock: ClockMode,
+    next_goal_id: u32,
+    prefix: String,
+}
+
+/// The world actor's manifest: the simulator publishes what a bumper driver
+/// and a motion-capture system would.
+fn world_manifest() -> Manifest {
+    let text = "name = \"sim_world\"\nneeds = []\nproduces = [\"bumper\", \"ground_truth\"]\nmode = \"cyclic\"\nfrequency_hz = 100.0\n";
+    Manifest::parse(Path::new("sim_world.toml"), text).expect("the built-in manifest is valid")
+}
+
+impl SimRobot {
+    pub fn new(setup: RobotSetup, clock: ClockMode) -> Result<SimRobot> {
+        let RobotSetup { world, catalogue, modalities, available, start, seed, instance, prefix, supervisor } = setup;
+        for m in &modalities.modalities {
+            m.validate(&catalogue, &available)?;
+        }
+        let bus = Bus::open(&instance, &prefix)?;
+        let sim = Simulation::new(world.clone(), start, seed);
+        let mut graph = ActorGraph::new(catalogue);
+        let now = clock.now_ns();
+        graph.add_fixed(Actor::new(&bus, world_manifest(), Default::default(), Box::new(WorldActor::new(sim.clone())))?, now)?;
+        let factory = RobotFactory {
+            map: Arc::new(world.map.clone()),
+            robot: world.robot,
+            devices: Box::new(sim.clone()),
+            seed,
+            start,
+        };
+        let ports = SupervisorPorts::open(&bus)?;
+        Ok(SimRobot {
+            world,
+            sim,
+            bus,
+            graph,
+            factory,
+            ports,
+            modalities,
+            available,
+            config: supervisor,
+            clock,
+            next_goal_id: 1,
+            prefix,
+        })
+    }
+
+    pub fn modalities(&self) -> &ModalitySet {
+        &self.modalities
+    }
+
+    pub fn graph(&self) -> &ActorGraph {
+        &self.graph
+    }
+
+    pub fn bus(&self) -> &Bus {
+        &self.bus
+    }
+
+    pub fn now_ns(&self) -> u64 {
+        self.clock.now_ns()
+    }
+
+    /// Navigates to `goal` (map frame), choosing modalities with `policy`,
+    /// until the navigation succeeds or fails for good. On the real clock,
+    /// `stop` ends it early (reported as cancelled).
+    pub fn navigate(
+        &mut self,
+        goal_xy: [f64; 2],
+        policy: &mut dyn ModalityPolicy,
+        log: &mut NavLog,
+        stop: &AtomicBool,
+    ) -> Result<NavResult> {
+        let goal_id = self.next_goal_id;
+        self.next_goal_id += 1;
+        let goal = Goal {
+            stamp_ns: self.clock.now_ns(),
+            goal_id,
+            _pad: 0,
+            x_m: goal_xy[0],
+            y_m: goal_xy[1],
+            tolerance_m: self.config.outcome.goal_tolerance_m,
+        };
+        let start_truth = self.sim.ground_truth().pose;
+        let period_ns = (1e9 / self.config.control_hz).round() as u64;
+        let started_sim = self.clock.now_ns();
+        let started_wall = Instant::now();
+        let map = self.world.map.clone();
+        let mut hook = NavigationHook::new(
+            &self.bus,
+            &mut self.ports,
+            &mut self.factory,
+            &self.modalities,
+            &self.available,
+            &map,
+            policy,
+            log,
+            goal,
+            period_ns,
+            self.config.outcome.clone(),
+        );
+        match &self.clock {
+            ClockMode::Virtual(clock) => {
+                let tick_ns = (self.config.tick_s * 1e9).round().max(1.0) as u64;
+                // The detector's timeout ends the run; the bound here only guards a hook that never stops.
+                let until = started_sim + ((self.config.outcome.timeout_s + 60.0) * 1e9) as u64;
+                run_lockstep(&mut self.graph, &mut hook, clock, tick_ns, until)?;
+            }
+            ClockMode::Real(clock) => run_realtime(&mut self.graph, &mut hook, clock, stop)?,
+        }
+        let outcome = hook.outcome.clone().unwrap_or(Outcome::Failed(super::FailureReason::Cancelled));
+        let (failures, modalities_used, switches, choices, policy_choices) =
+            (hook.failures.clone(), hook.modalities_used.clone(), hook.switches, hook.choices, hook.policy_choices);
+        drop(hook);
+        self.graph.stop_all(self.clock.now_ns());
+        let truth = self.sim.ground_truth().pose;
+        Ok(NavResult {
+            reached: outcome == Outcome::Reached,
+            failure: match &outcome {
+                Outcome::Reached => None,
+                Outcome::Failed(r) => Some(r.to_string()),
+            },
+            failures: failures.iter().map(|f| f.to_string()).collect(),
+            sim_time_s: (self.clock.now_ns() - started_sim) as f64 * 1e-9,
+            wall_time_s: started_wall.elapsed().as_secs_f64(),
+            distance_m: log.distance_m,
+            modality: modalities_used.first().cloned().unwrap_or_default(),
+            modalities_used,
+            switches,
+            choices,
+            policy_choices,
+            start: [start_truth.x_m, start_truth.y_m],
+            goal: goal_xy,
+            final_error_m: (truth.x_m - goal_xy[0]).hypot(truth.y_m - goal_xy[1]),
+            trajectory_hash: log.trajectory_hash(),
+        })
+    }
+
+    /// Per-actor statistics.
+    pub fn actor_reports(&self) -> Vec<crate::actor::ActorReport> {
+        self.graph.reports()
+    }
+}
+
+impl Drop for SimRobot {
+    fn drop(&mut self) {
+        self.graph.stop_all(self.clock.now_ns());
+    }
+}
+
+/// Resolves a world given by name (`open_hall`) or path.
+pub fn world_path(config_dir: &Path, world: &str) -> PathBuf {
+    let p = PathBuf::from(world);
+    if p.extension().is_some() || p.components().count() > 1 {
+        p
+    } else {
+        config_dir.join("worlds").join(format!("{world}.toml"))
+    }
+}
+
+/// Loads the modalities named, from `modalities/handwritten` or a path.
+pub fn load_modalities(dir: &Path, names: &[String]) -> Result<ModalitySet> {
+    if names.is_empty() {
+        return Err(Error::invalid("no modality named"));
+    }
+    ModalitySet::load(dir, names)
+}
+
+impl SimRobot {
+    /// The iceoryx2 prefix this robot uses.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+}
