@@ -7,6 +7,7 @@
 //! [`synth`] → [`control`] → [`cli`].
 
 pub mod actor;
+pub mod bench;
 pub mod bus;
 pub mod cli;
 pub mod clock;

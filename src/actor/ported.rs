@@ -97,7 +97,12 @@ impl Actor {
         }
         match (self.manifest.mode, self.manifest.sync) {
             (Mode::Cyclic, Sync::Asynchronous) => Ok(now_ns >= self.next_due_ns),
-            (Mode::Cyclic, Sync::Synchronous) => Ok(now_ns >= self.next_due_ns && self.refresh_inputs()?),
+            (Mode::Cyclic, Sync::Synchronous) => {
+                // Consume the wake-up notifications so the descriptors are
+                // quiet until the next publish.
+                self.inputs.iter().for_each(|p| p.drain_wakeups());
+                Ok(now_ns >= self.next_due_ns && self.refresh_inputs()?)
+            }
             (Mode::OnRequest, _) => Ok(self.requested && now_ns >= self.next_due_ns),
         }
     }

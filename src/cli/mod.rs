@@ -6,6 +6,7 @@ use crate::data::Pose;
 use crate::sim::plot::PlotData;
 use crate::supervisor::NavLog;
 
+pub mod bench;
 pub mod sim;
 
 #[derive(Debug, Parser)]
@@ -19,12 +20,15 @@ pub struct Cli {
 pub enum Command {
     /// Run one navigation of the simulated robot with one modality.
     Sim(sim::SimArgs),
+    /// Benchmarks of the runtime (build with --release).
+    Bench(bench::BenchArgs),
 }
 
 /// Runs the CLI; returns the process exit code.
 pub fn run(cli: Cli) -> crate::Result<i32> {
     match cli.command {
         Command::Sim(args) => sim::run(args),
+        Command::Bench(args) => bench::run(args),
     }
 }
 

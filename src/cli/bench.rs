@@ -1,0 +1,111 @@
+//! `robel bench`: the runtime's benchmarks, each beside its baseline.
+//! Build with `--release` for meaningful numbers.
+
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand};
+
+use crate::actor::Catalogue;
+use crate::bench::{bus_hop, realtime, virtual_speed};
+use crate::error::{Error, Result};
+use crate::sim::World;
+use crate::supervisor::{load_modalities, world_path};
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    pub which: Bench,
+    /// Print JSON instead of text.
+    #[arg(long, global = true)]
+    pub json: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Bench {
+    /// One actor-to-actor hop through the bus vs raw iceoryx2 (event and poll wake-ups).
+    Bus {
+        #[arg(long, default_value_t = 20_000)]
+        hops: usize,
+    },
+    /// Virtual-clock speed of whole navigations vs the simulator alone.
+    Sim {
+        #[arg(long, default_value = "open_hall")]
+        world: String,
+        #[arg(long, default_value = "M1")]
+        modality: String,
+        #[arg(long, default_value_t = 5)]
+        navigations: u64,
+    },
+    /// Real-time mode: per-actor start jitter and overruns vs a bare 50 Hz sleeper.
+    Realtime {
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+        #[arg(long, default_value = "open_hall")]
+        world: String,
+        #[arg(long, default_value = "M1")]
+        modality: String,
+    },
+}
+
+fn setup(world: &str, modality: &str, seeds: Vec<u64>) -> Result<virtual_speed::SpeedSetup> {
+    Ok(virtual_speed::SpeedSetup {
+        world: World::load(&world_path(&PathBuf::from("config"), world))?,
+        catalogue: Catalogue::load_dir(&PathBuf::from("sm_functions"))?,
+        modalities: load_modalities(&PathBuf::from("modalities/handwritten"), &[modality.to_string()])?,
+        modality: modality.to_string(),
+        seeds,
+    })
+}
+
+fn print(json: bool, value: &impl serde::Serialize, text: String) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(value).map_err(|e| Error::invalid(e.to_string()))?);
+    } else {
+        println!("{text}");
+    }
+    Ok(())
+}
+
+pub fn run(args: BenchArgs) -> Result<i32> {
+    match args.which {
+        Bench::Bus { hops } => {
+            for mode in [bus_hop::WakeMode::Event, bus_hop::WakeMode::Poll] {
+                let r = bus_hop::run(mode, hops)?;
+                let text = format!(
+                    "bus hop ({:?}, {} hops, LaserScan ping / pose echo): robel p50 {:.2} us p99 {:.2} us | raw iceoryx2 p50 {:.2} us p99 {:.2} us | ratio p50 {:.2}x p99 {:.2}x",
+                    r.mode, r.hops, r.robel_p50_us, r.robel_p99_us, r.raw_p50_us, r.raw_p99_us, r.ratio_p50, r.ratio_p99
+                );
+                print(args.json, &r, text)?;
+            }
+        }
+        Bench::Sim { world, modality, navigations } => {
+            let r = virtual_speed::run(setup(&world, &modality, (1..=navigations).collect())?)?;
+            let text = format!(
+                "virtual clock, {} x {} navigations in {world} ({} reached): {:.1} s simulated in {:.2} s wall = {:.0}x real time | simulator alone {:.0}x",
+                r.navigations, r.modality, r.reached, r.sim_time_s, r.wall_time_s, r.speed_x, r.simulator_only_speed_x
+            );
+            print(args.json, &r, text)?;
+        }
+        Bench::Realtime { seconds, world, modality } => {
+            let r = realtime::run(setup(&world, &modality, vec![1])?, seconds)?;
+            let mut text = format!(
+                "real time, {modality} in {world} for {:.0} s ({} navigations); baseline 50 Hz sleeper start jitter p50 {:.0} us p99 {:.0} us\n",
+                r.seconds, r.navigations, r.baseline_50hz_jitter_p50_us, r.baseline_50hz_jitter_p99_us
+            );
+            for a in &r.actors {
+                text += &format!(
+                    "  {:<14} {:>6.1} Hz  ticks {:>6}  overruns {:>3}  step p50 {:>8.1} us p99 {:>8.1} us  start jitter p99 {:>7.1} us\n",
+                    a.name,
+                    a.frequency_hz.unwrap_or(0.0),
+                    a.ticks,
+                    a.overruns,
+                    a.step_p50_us,
+                    a.step_p99_us,
+                    a.start_jitter_p99_us
+                );
+            }
+            print(args.json, &r, text)?;
+        }
+    }
+    Ok(0)
+}
