@@ -14,8 +14,8 @@ mod manifest;
 mod ported;
 mod stats;
 
-pub use function::{InputSource, MemoryIo, OutputSink, SmFunction, StepIo};
 pub use executor::{run_lockstep, run_realtime, ControlHook, LoopEnd};
+pub use function::{InputSource, MemoryIo, OutputSink, SmFunction, StepIo};
 pub use graph::{data_flow_order, ActorFactory, ActorGraph, StepOrder};
 pub use manifest::{Catalogue, Manifest, Mode, Resources, Sync};
 pub use ported::Actor;

@@ -152,8 +152,13 @@ fn raw_round_trips(mode: WakeMode, hops: usize) -> Result<Vec<u64>> {
         .create::<RawService>()
         .map_err(raw_err)?;
     let name = |s: &str| ServiceName::new(s).map_err(raw_err);
-    let ping_svc = node.service_builder(&name("raw/ping")?).publish_subscribe::<LaserScan>().open_or_create().map_err(raw_err)?;
-    let pong_svc = node.service_builder(&name("raw/pong")?).publish_subscribe::<PoseEstimate>().open_or_create().map_err(raw_err)?;
+    let ping_svc =
+        node.service_builder(&name("raw/ping")?).publish_subscribe::<LaserScan>().open_or_create().map_err(raw_err)?;
+    let pong_svc = node
+        .service_builder(&name("raw/pong")?)
+        .publish_subscribe::<PoseEstimate>()
+        .open_or_create()
+        .map_err(raw_err)?;
     let ping_ev = node.service_builder(&name("raw/ping")?).event().open_or_create().map_err(raw_err)?;
     let pong_ev = node.service_builder(&name("raw/pong")?).event().open_or_create().map_err(raw_err)?;
     let ping_pub = ping_svc.publisher_builder().create().map_err(raw_err)?;

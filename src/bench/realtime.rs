@@ -52,6 +52,7 @@ pub fn run(setup: super::virtual_speed::SpeedSetup, seconds: f64) -> Result<Real
     let seed = setup.seeds.first().copied().unwrap_or(1);
     let (start, _) = start_and_goal(&setup.world, seed, None, None);
     let prefix = unique_prefix("rt");
+    let _cleanup = crate::bus::PrefixGuard(prefix.clone());
     let mut navigations = 0;
     let actors = {
         let mut robot = SimRobot::new(
@@ -77,7 +78,6 @@ pub fn run(setup: super::virtual_speed::SpeedSetup, seconds: f64) -> Result<Real
         }
         robot.actor_reports()
     };
-    let _ = crate::bus::remove_unused_prefix(&prefix);
     timer.join().ok();
     let mut late = baseline.join().unwrap_or_default();
     let (p50, p99) = percentiles_us(&mut late);

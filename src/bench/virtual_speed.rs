@@ -39,6 +39,7 @@ pub fn run(setup: SpeedSetup) -> Result<SpeedReport> {
     for &seed in &setup.seeds {
         let (start, goal) = start_and_goal(&setup.world, seed, None, None);
         let prefix = unique_prefix("speed");
+        let _cleanup = crate::bus::PrefixGuard(prefix.clone());
         {
             let mut robot = SimRobot::new(
                 RobotSetup {
@@ -60,7 +61,6 @@ pub fn run(setup: SpeedSetup) -> Result<SpeedReport> {
             wall_s += r.wall_time_s;
             reached += r.reached as usize;
         }
-        let _ = crate::bus::remove_unused_prefix(&prefix);
     }
     let simulator_only_speed_x = simulator_only(&setup.world, sim_s);
     Ok(SpeedReport {

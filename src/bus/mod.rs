@@ -29,7 +29,7 @@ mod port;
 mod wakeup;
 
 pub use erased::{input_port, output_port, InputPort, OutputPort};
-pub use node::{remove_unused_prefix, Bus, BusStats};
+pub use node::{remove_unused_prefix, Bus, BusStats, PrefixGuard};
 pub use port::{Publisher, Subscriber};
 pub use wakeup::Wakeup;
 

@@ -126,3 +126,13 @@ pub fn remove_unused_prefix(prefix: &str) -> Result<usize> {
     }
     Ok(removed)
 }
+
+/// Removes a prefix's leftovers when dropped (see [`remove_unused_prefix`]):
+/// keep one alive for as long as the prefix is used.
+pub struct PrefixGuard(pub String);
+
+impl Drop for PrefixGuard {
+    fn drop(&mut self) {
+        let _ = remove_unused_prefix(&self.0);
+    }
+}

@@ -33,13 +33,14 @@ pub fn run(cli: Cli) -> crate::Result<i32> {
 }
 
 /// The plot of a navigation log.
-pub fn plot_data(log: &NavLog, start: Pose, goal: [f64; 2]) -> PlotData {
+pub fn plot_data(title: String, log: &NavLog, start: Pose, goal: [f64; 2]) -> PlotData {
     PlotData {
+        title,
         trajectory_true: log.truth.clone(),
         trajectory_est: log.estimate.clone(),
         planned: log.planned.clone(),
         events: log.events.iter().map(|e| (e.x_m, e.y_m, format!("{} {}", e.kind, e.detail))).collect(),
-        start: [start.x_m, start.y_m],
-        goal,
+        start: Some([start.x_m, start.y_m]),
+        goal: Some(goal),
     }
 }

@@ -96,6 +96,7 @@ pub fn run(args: SimArgs) -> Result<i32> {
     let (start, goal) = start_and_goal(&world, args.seed, args.start, args.goal);
     let clock = if args.realtime { ClockMode::Real(RealClock::new()) } else { ClockMode::Virtual(VirtualClock::new()) };
     let prefix = unique_prefix("sim");
+    let _cleanup = crate::bus::PrefixGuard(prefix.clone());
     let setup = RobotSetup {
         world: world.clone(),
         catalogue,
@@ -126,9 +127,12 @@ pub fn run(args: SimArgs) -> Result<i32> {
         let mut policy = FixedModality::new(&args.modality);
         robot.navigate(goal, &mut policy, &mut log, &AtomicBool::new(false))?
     };
-    let _ = crate::bus::remove_unused_prefix(&prefix);
     if let Some(path) = &args.plot {
-        crate::sim::plot::write_svg(&world, &super::plot_data(&log, start, goal), path)?;
+        crate::sim::plot::write_svg(
+            &world,
+            &super::plot_data(format!("{} — {} — seed {}", world.name, args.modality, args.seed), &log, start, goal),
+            path,
+        )?;
     }
     if args.json {
         println!("{}", serde_json::to_string(&result).map_err(|e| Error::invalid(e.to_string()))?);

@@ -36,7 +36,10 @@ impl ActorFactory for RobotFactory {
         let mut params = parameters.clone();
         if manifest.name == "odometry" && !params.contains_key("initial_pose_m_rad") {
             let p = self.start;
-            params.insert("initial_pose_m_rad".into(), toml::Value::Array(vec![p.x_m.into(), p.y_m.into(), p.theta_rad.into()]));
+            params.insert(
+                "initial_pose_m_rad".into(),
+                toml::Value::Array(vec![p.x_m.into(), p.y_m.into(), p.theta_rad.into()]),
+            );
         }
         let name_seed = manifest.name.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64));
         let mut env = FunctionEnv {

@@ -125,7 +125,10 @@ impl SimRobot {
         let sim = Simulation::new(world.clone(), start, seed);
         let mut graph = ActorGraph::new(catalogue);
         let now = clock.now_ns();
-        graph.add_fixed(Actor::new(&bus, world_manifest(), Default::default(), Box::new(WorldActor::new(sim.clone())))?, now)?;
+        graph.add_fixed(
+            Actor::new(&bus, world_manifest(), Default::default(), Box::new(WorldActor::new(sim.clone())))?,
+            now,
+        )?;
         let factory = RobotFactory {
             map: Arc::new(world.map.clone()),
             robot: world.robot,
