@@ -11,7 +11,7 @@ mod segment;
 mod topology;
 
 pub use cell::{Cell, CellColour};
-pub use segment::Segment;
+pub use segment::{normalize_angle, Segment};
 pub use topology::{Edge, Topology};
 
 /// What the robot knows of the world before it moves.

@@ -6,6 +6,14 @@
 //! come from the modality file (`[parameters.<function>]`); unknown keys are
 //! errors naming the function and the key.
 
+pub mod effector;
+pub mod grid_planner;
+pub mod line_extraction;
+pub mod m2d;
+pub mod odometry;
+pub mod segment_loc;
+pub mod sick;
+
 use std::sync::Arc;
 
 use serde::de::DeserializeOwned;
@@ -27,8 +35,14 @@ pub struct FunctionEnv {
 
 /// Creates the sm function a manifest declares, with a modality's parameters.
 pub fn create(manifest: &Manifest, params: &toml::Table, env: &mut FunctionEnv) -> Result<Box<dyn SmFunction>> {
-    let _ = (params, &env);
-    Err(Error::invalid(format!("sm function \"{}\" has no implementation in this build", manifest.name)))
+    match manifest.name.as_str() {
+        "sick" => sick::create(params, env),
+        "odometry" => odometry::create(params, env),
+        "segment_loc" => segment_loc::create(params, env),
+        "m2d" => m2d::create(params, env),
+        "effector" => effector::create(params, env),
+        _ => Err(Error::invalid(format!("sm function \"{}\" has no implementation in this build", manifest.name))),
+    }
 }
 
 /// Parses a function's parameter table into its typed parameters
