@@ -107,7 +107,10 @@ pub fn create(params: &toml::Table, env: &mut FunctionEnv) -> Result<Box<dyn SmF
     let r = env.robot;
     let limits = [r.max_v_mps, r.max_omega_radps, r.max_accel_mps2, r.max_angular_accel_radps2];
     if limits.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
-        return Err(Error::actor(NAME, format!("robot speed and acceleration limits must be non-negative: {limits:?}")));
+        return Err(Error::actor(
+            NAME,
+            format!("robot speed and acceleration limits must be non-negative: {limits:?}"),
+        ));
     }
     let motors = env
         .devices

@@ -83,7 +83,10 @@ impl OccupancyGrid {
     }
 
     fn cell_unclamped(&self, x: f64, y: f64) -> (i64, i64) {
-        (((x - self.origin[0]) / self.resolution_m).floor() as i64, ((y - self.origin[1]) / self.resolution_m).floor() as i64)
+        (
+            ((x - self.origin[0]) / self.resolution_m).floor() as i64,
+            ((y - self.origin[1]) / self.resolution_m).floor() as i64,
+        )
     }
 
     /// The cell (column, row) containing a point, if inside the grid.
@@ -92,7 +95,8 @@ impl OccupancyGrid {
             return None;
         }
         let (i, j) = self.cell_unclamped(x, y);
-        (i >= 0 && j >= 0 && (i as usize) < self.width && (j as usize) < self.height).then_some((i as usize, j as usize))
+        (i >= 0 && j >= 0 && (i as usize) < self.width && (j as usize) < self.height)
+            .then_some((i as usize, j as usize))
     }
 
     /// The centre of a cell, metres.
@@ -247,7 +251,12 @@ impl AStar {
     }
 
     /// The cell path from `s` to `t`, both included.
-    pub fn plan_cells(&mut self, grid: &OccupancyGrid, s: (usize, usize), t: (usize, usize)) -> Option<Vec<(usize, usize)>> {
+    pub fn plan_cells(
+        &mut self,
+        grid: &OccupancyGrid,
+        s: (usize, usize),
+        t: (usize, usize),
+    ) -> Option<Vec<(usize, usize)>> {
         let w = grid.width;
         let n = w * grid.height;
         if !grid.is_free(s.0 as i64, s.1 as i64) || !grid.is_free(t.0 as i64, t.1 as i64) {

@@ -122,8 +122,7 @@ pub fn fit_line(points: &[[f64; 2]], sigma_m: f64) -> Option<LineFeature> {
     let tc = mx * tangent[0] + my * tangent[1];
     let var_alpha = sigma2 / along2;
     let var_rc = sigma2 / nf;
-    let covariance =
-        Matrix2::new(var_alpha, tc * var_alpha, tc * var_alpha, var_rc + tc * tc * var_alpha);
+    let covariance = Matrix2::new(var_alpha, tc * var_alpha, tc * var_alpha, var_rc + tc * tc * var_alpha);
     let project = |p: &[f64; 2]| {
         let e = p[0] * c + p[1] * s - r;
         [p[0] - e * c, p[1] - e * s]
@@ -194,9 +193,13 @@ fn split(points: &[[f64; 2]], lo: usize, hi: usize, threshold: f64, out: &mut Ve
         return;
     }
     let (a, b) = (points[lo], points[hi - 1]);
-    let (far, dist) = (lo + 1..hi - 1)
-        .map(|i| (i, chord_distance(points[i], a, b)))
-        .fold((lo, -1.0), |best, x| if x.1 > best.1 { x } else { best });
+    let (far, dist) = (lo + 1..hi - 1).map(|i| (i, chord_distance(points[i], a, b))).fold((lo, -1.0), |best, x| {
+        if x.1 > best.1 {
+            x
+        } else {
+            best
+        }
+    });
     if dist > threshold {
         // The farthest point is a corner shared by both pieces' ends; it goes to the first.
         split(points, lo, far + 1, threshold, out);
@@ -289,8 +292,7 @@ mod tests {
         let sigma = 0.02;
         let fits: Vec<LineFeature> = (0..400)
             .map(|_| {
-                let pts: Vec<[f64; 2]> =
-                    (0..50).map(|i| [2.0 + i as f64 * 0.04, 1.5 + rng.normal(sigma)]).collect();
+                let pts: Vec<[f64; 2]> = (0..50).map(|i| [2.0 + i as f64 * 0.04, 1.5 + rng.normal(sigma)]).collect();
                 fit_line(&pts, sigma).unwrap()
             })
             .collect();

@@ -109,9 +109,13 @@ pub fn create(params: &toml::Table, env: &mut FunctionEnv) -> Result<Box<dyn SmF
 
 fn build(params: &toml::Table, env: &mut FunctionEnv) -> Result<M2d> {
     let p: M2dParams = parse_params(NAME, params)?;
-    for (key, v, min) in [("resolution_m", p.resolution_m, 0.01), ("margin_m", p.margin_m, 0.0), ("snap_radius_m", p.snap_radius_m, 0.0)] {
+    for (key, v, min) in
+        [("resolution_m", p.resolution_m, 0.01), ("margin_m", p.margin_m, 0.0), ("snap_radius_m", p.snap_radius_m, 0.0)]
+    {
         if !(v.is_finite() && v >= min) {
-            return Err(Error::invalid(format!("parameters of \"{NAME}\": key '{key}': expected a number >= {min}, found {v}")));
+            return Err(Error::invalid(format!(
+                "parameters of \"{NAME}\": key '{key}': expected a number >= {min}, found {v}"
+            )));
         }
     }
     let b = env.map.bounds_m;
@@ -136,7 +140,12 @@ impl SmFunction for M2d {
         let now = io.now_ns();
         let mut w = match self.planner.plan(start, [goal.x_m, goal.y_m]) {
             Some(path) => Waypoints::from_points(now, self.plan_id, &path),
-            None => Waypoints { stamp_ns: now, plan_id: self.plan_id, status: Waypoints::STATUS_NO_PATH, ..Default::default() },
+            None => Waypoints {
+                stamp_ns: now,
+                plan_id: self.plan_id,
+                status: Waypoints::STATUS_NO_PATH,
+                ..Default::default()
+            },
         };
         w.goal_id = goal.goal_id;
         io.publish(w);
@@ -236,8 +245,9 @@ mod tests {
         let mut walls = Vec::new();
         rect(&mut walls, 0.0, 0.0, 10.0, 10.0);
         rect(&mut walls, 6.0, 6.0, 9.0, 9.0); // a closed room
-        let mut f = build(&toml::Table::new(), &mut env(Map { walls, bounds_m: [0.0, 0.0, 10.0, 10.0], ..Default::default() }))
-            .unwrap();
+        let mut f =
+            build(&toml::Table::new(), &mut env(Map { walls, bounds_m: [0.0, 0.0, 10.0, 10.0], ..Default::default() }))
+                .unwrap();
         let mut io = MemoryIo::new();
         // Nothing known yet: nothing published.
         io.step(&mut f, 1).unwrap();

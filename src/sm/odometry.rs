@@ -158,7 +158,8 @@ impl DeadReckoning {
 
     /// The estimate as the `odo_pose` datum.
     pub fn odo_pose(&self, stamp_ns: u64) -> OdoPose {
-        let mut estimate = PoseEstimate { stamp_ns, pose: self.pose, confidence: self.confidence(), ..Default::default() };
+        let mut estimate =
+            PoseEstimate { stamp_ns, pose: self.pose, confidence: self.confidence(), ..Default::default() };
         estimate.set_covariance(&self.covariance);
         OdoPose { stamp_ns, estimate, travelled_m: self.travelled_m }
     }
@@ -176,13 +177,15 @@ pub fn create(params: &toml::Table, env: &mut FunctionEnv) -> Result<Box<dyn SmF
     let p: OdometryParams = parse_params(NAME, params)?;
     p.validate()?;
     if !(env.robot.wheel_base_m.is_finite() && env.robot.wheel_base_m > 0.0) {
-        return Err(Error::actor(NAME, format!("robot wheel_base_m must be positive, found {}", env.robot.wheel_base_m)));
+        return Err(Error::actor(
+            NAME,
+            format!("robot wheel_base_m must be positive, found {}", env.robot.wheel_base_m),
+        ));
     }
-    let encoders = env
-        .devices
-        .encoders
-        .take()
-        .ok_or_else(|| Error::actor(NAME, "device \"wheel_encoders\" is not available (absent or already claimed)"))?;
+    let encoders =
+        env.devices.encoders.take().ok_or_else(|| {
+            Error::actor(NAME, "device \"wheel_encoders\" is not available (absent or already claimed)")
+        })?;
     Ok(Box::new(Odometry { encoders, state: DeadReckoning::new(p, env.robot.wheel_base_m) }))
 }
 

@@ -47,7 +47,11 @@ pub fn no_return_m(range_max_m: f32) -> f32 {
 
 /// Checks a scan's angle and range fields and normalizes its ranges (see the
 /// module doc). The error names the offending field.
-pub fn validate_scan(mut scan: LaserScan, range_min_m: f64, range_limit_m: f64) -> std::result::Result<LaserScan, String> {
+pub fn validate_scan(
+    mut scan: LaserScan,
+    range_min_m: f64,
+    range_limit_m: f64,
+) -> std::result::Result<LaserScan, String> {
     use std::f32::consts::PI;
     let field = |name: &str, what: &str, v: f32| Err(format!("field '{name}': {what}, found {v}"));
     if !(scan.angle_min_rad.is_finite() && (-PI - 1e-4..=PI + 1e-4).contains(&scan.angle_min_rad)) {
