@@ -6,6 +6,13 @@
 //! come from the modality file (`[parameters.<function>]`); unknown keys are
 //! errors naming the function and the key.
 
+pub mod bubble_band;
+pub mod elastic_band;
+#[cfg(test)]
+mod motion_scene;
+pub mod nd;
+pub mod nearness_diagram;
+
 use std::sync::Arc;
 
 use serde::de::DeserializeOwned;
@@ -27,8 +34,11 @@ pub struct FunctionEnv {
 
 /// Creates the sm function a manifest declares, with a modality's parameters.
 pub fn create(manifest: &Manifest, params: &toml::Table, env: &mut FunctionEnv) -> Result<Box<dyn SmFunction>> {
-    let _ = (params, &env);
-    Err(Error::invalid(format!("sm function \"{}\" has no implementation in this build", manifest.name)))
+    match manifest.name.as_str() {
+        nd::NAME => nd::create(params, env),
+        elastic_band::NAME => elastic_band::create(params, env),
+        _ => Err(Error::invalid(format!("sm function \"{}\" has no implementation in this build", manifest.name))),
+    }
 }
 
 /// Parses a function's parameter table into its typed parameters

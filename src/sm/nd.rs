@@ -1,0 +1,343 @@
+//! `nd`: Nearness Diagram reactive navigation (Minguez & Montano, IEEE TRA
+//! 20(1), 2004). Needs `goal`, `laser_scan`, `pose`; produces `speed_ref`.
+//!
+//! Each step builds the nearness diagram of the scan ([`NearnessDiagram`]),
+//! brings the goal into the robot frame with the pose estimate, chooses the
+//! navigable valley nearest to the goal, classifies the situation with the
+//! decision tree LS1 → LS2 → HSGR → HSWR → HSNR and applies its action and
+//! the speed laws ([`decide`], a pure function of scan and goal).
+//!
+//! The laser sees only the front 180°: the unseen rear is free in the
+//! diagram (see [`super::nearness_diagram`]); a goal behind the robot is
+//! reached by turning in place (v = 0 for a heading error ≥ 90°) until it is
+//! in view. ND has no memory and no global plan: in a U-shaped obstacle
+//! facing the goal it turns back and forth forever (the local minimum the
+//! paper names as its weakness).
+//!
+//! Situations and actions, with θ_rd the bearing of the chosen valley's
+//! rising discontinuity nearest to the goal, σ = ±1 the side of the valley
+//! from it, D_s the security distance from the robot's boundary and
+//! i = (D_s − c)/D_s the intrusion of an obstacle at clearance c:
+//! - LS1 (obstacles within D_s on one side of θ_rd): θ = θ_f ∓ i·π/2 with
+//!   θ_f = θ_rd + σ·min(w_wide/2, w/2), turned away from the closest obstacle.
+//! - LS2 (obstacles within D_s on both sides): θ = bisector of the two
+//!   closest obstacles (the one facing the valley) + (i_a − i_b)·h/2 toward
+//!   the less intruding side, h the half angle between them.
+//! - HSGR (goal in the valley, or the straight corridor to it free): θ = θ_goal.
+//! - HSWR (valley width w ≥ w_wide): θ = θ_rd + σ·w_wide/2.
+//! - HSNR: θ = θ_rd + σ·w/2 (the valley's bisector).
+//!
+//! Speeds: v = v_max·max(0, 1 − |θ|/(π/2)), times c_min/D_s in low safety,
+//! and at most √(a·d_goal) near the goal; ω = ω_max·θ/(π/2), saturated.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use serde::Deserialize;
+
+use super::nearness_diagram::{wrap_angle, ChosenValley, NearnessDiagram};
+use super::{parse_params, FunctionEnv};
+use crate::actor::{SmFunction, StepIo};
+use crate::data::{Goal, LaserScan, PoseEstimate, SpeedRef};
+use crate::device::RobotSpec;
+use crate::error::{Error, Result};
+
+/// The function's name in manifests and modality files.
+pub const NAME: &str = "nd";
+
+/// Parameters of `nd` (`[parameters.nd]` of a modality file).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NdParams {
+    /// Largest linear speed, m/s; capped by the robot's `max_v_mps`.
+    pub max_speed_mps: f64,
+    /// Largest angular speed, rad/s; the robot's `max_omega_radps` when absent (and a cap).
+    pub max_omega_radps: Option<f64>,
+    /// Number of sectors of the diagram over the full circle (144: 2.5° each).
+    pub sectors: usize,
+    /// Security distance D_s from the robot's boundary, m: closer obstacles mean low safety.
+    pub security_distance_m: f64,
+    /// Width from which a valley is wide (HSWR rather than HSNR), degrees.
+    pub wide_valley_deg: f64,
+    /// Distance at which the goal counts as reached when the goal gives no tolerance, m.
+    pub goal_tolerance_m: f64,
+}
+
+impl Default for NdParams {
+    fn default() -> Self {
+        Self {
+            max_speed_mps: 0.5,
+            max_omega_radps: None,
+            sectors: 144,
+            security_distance_m: 0.4,
+            wide_valley_deg: 90.0,
+            goal_tolerance_m: 0.3,
+        }
+    }
+}
+
+/// The ND situation of a step (the decision tree's leaf), or why it could not run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Situation {
+    /// No goal, scan or pose yet, or a non-finite one: stopped.
+    NoInput,
+    /// Within the goal tolerance: stopped.
+    GoalReached,
+    /// No navigable valley: stopped.
+    NoValley,
+    /// Low safety, obstacles within the security distance on one side.
+    Ls1,
+    /// Low safety, obstacles within the security distance on both sides.
+    Ls2,
+    /// High safety, goal in the chosen valley.
+    Hsgr,
+    /// High safety, wide valley.
+    Hswr,
+    /// High safety, narrow valley.
+    Hsnr,
+}
+
+/// Everything [`decide`] needs, resolved from the parameters and the robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NdConfig {
+    pub robot_radius_m: f64,
+    pub max_speed_mps: f64,
+    pub max_omega_radps: f64,
+    /// Deceleration used to slow down before the goal, m/s².
+    pub decel_mps2: f64,
+    pub sectors: usize,
+    pub security_distance_m: f64,
+    pub wide_valley_rad: f64,
+    pub goal_tolerance_m: f64,
+}
+
+impl NdConfig {
+    /// Checks `params` and combines them with the robot's limits; errors name the function and key.
+    pub fn new(params: &NdParams, robot: &RobotSpec) -> Result<Self> {
+        positive("max_speed_mps", params.max_speed_mps)?;
+        positive("security_distance_m", params.security_distance_m)?;
+        positive("goal_tolerance_m", params.goal_tolerance_m)?;
+        if let Some(w) = params.max_omega_radps {
+            positive("max_omega_radps", w)?;
+        }
+        if !(params.wide_valley_deg.is_finite() && params.wide_valley_deg > 0.0 && params.wide_valley_deg <= 360.0) {
+            return Err(bad_param("wide_valley_deg", "a number of degrees in (0, 360]", params.wide_valley_deg));
+        }
+        if !(8..=1440).contains(&params.sectors) {
+            return Err(bad_param("sectors", "an integer in [8, 1440]", params.sectors));
+        }
+        if !(robot.radius_m.is_finite() && robot.radius_m > 0.0) {
+            return Err(Error::invalid(format!("\"{NAME}\": the robot's radius_m must be positive, found {}", robot.radius_m)));
+        }
+        let omega = params.max_omega_radps.unwrap_or(robot.max_omega_radps).min(robot.max_omega_radps);
+        Ok(Self {
+            robot_radius_m: robot.radius_m,
+            max_speed_mps: params.max_speed_mps.min(robot.max_v_mps),
+            max_omega_radps: omega,
+            decel_mps2: 0.5 * robot.max_accel_mps2,
+            sectors: params.sectors,
+            security_distance_m: params.security_distance_m,
+            wide_valley_rad: params.wide_valley_deg.to_radians(),
+            goal_tolerance_m: params.goal_tolerance_m,
+        })
+    }
+}
+
+fn bad_param(key: &str, expected: &str, found: impl std::fmt::Display) -> Error {
+    Error::invalid(format!("parameters of \"{NAME}\": key '{key}': expected {expected}, found {found}"))
+}
+
+fn positive(key: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(bad_param(key, "a positive number", v))
+    }
+}
+
+/// One step's decision: the situation, the chosen heading and the speeds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NdCommand {
+    pub situation: Situation,
+    /// Direction of motion chosen by the situation's action, robot frame, rad.
+    pub heading_rad: f64,
+    pub v_mps: f64,
+    pub omega_radps: f64,
+}
+
+impl NdCommand {
+    fn stop(situation: Situation) -> Self {
+        Self { situation, heading_rad: 0.0, v_mps: 0.0, omega_radps: 0.0 }
+    }
+}
+
+/// An obstacle within the security distance: its bearing and clearance.
+#[derive(Debug, Clone, Copy)]
+struct Intruder {
+    bearing_rad: f64,
+    clearance_m: f64,
+}
+
+/// The ND decision for a scan and a goal in the robot frame (x forward, y
+/// left, m) with a goal tolerance in m.
+pub fn decide(cfg: &NdConfig, scan: &LaserScan, goal_m: [f64; 2], tolerance_m: f64) -> NdCommand {
+    let d_goal = goal_m[0].hypot(goal_m[1]);
+    if !d_goal.is_finite() {
+        return NdCommand::stop(Situation::NoInput);
+    }
+    if d_goal <= tolerance_m {
+        return NdCommand::stop(Situation::GoalReached);
+    }
+    let nd = NearnessDiagram::from_scan(scan, cfg.sectors, cfg.robot_radius_m);
+    let goal_bearing = goal_m[1].atan2(goal_m[0]);
+    let Some(valley) = nd.choose_valley(goal_bearing) else {
+        return NdCommand::stop(Situation::NoValley);
+    };
+    let (ccw, cw) = intruders(cfg, &nd, &valley);
+    let (situation, heading) = match (ccw, cw) {
+        (Some(a), None) | (None, Some(a)) => (Situation::Ls1, ls1_heading(cfg, &valley, a)),
+        (Some(a), Some(b)) => (Situation::Ls2, ls2_heading(cfg, &valley, a, b)),
+        (None, None) => high_safety(cfg, &nd, &valley, goal_m, goal_bearing),
+    };
+    let heading = wrap_angle(heading);
+    let mut v = cfg.max_speed_mps * (1.0 - heading.abs() / FRAC_PI_2).max(0.0);
+    if let Some(c) = [ccw, cw].into_iter().flatten().map(|i| i.clearance_m).reduce(f64::min) {
+        v *= (c / cfg.security_distance_m).clamp(0.0, 1.0);
+    }
+    v = v.min((cfg.decel_mps2 * (d_goal - tolerance_m).max(0.0) * 2.0).sqrt());
+    let omega = (cfg.max_omega_radps * heading / FRAC_PI_2).clamp(-cfg.max_omega_radps, cfg.max_omega_radps);
+    NdCommand { situation, heading_rad: heading, v_mps: v, omega_radps: omega }
+}
+
+/// The closest obstacle within the security distance on each side of the
+/// rising discontinuity (counter-clockwise side, clockwise side).
+fn intruders(cfg: &NdConfig, nd: &NearnessDiagram, valley: &ChosenValley) -> (Option<Intruder>, Option<Intruder>) {
+    let (mut ccw, mut cw): (Option<Intruder>, Option<Intruder>) = (None, None);
+    for k in 0..nd.sectors() {
+        let c = nd.clearance_m(k);
+        if !(c < cfg.security_distance_m) {
+            continue;
+        }
+        let bearing_rad = nd.bisector_rad(k);
+        let side = if wrap_angle(bearing_rad - valley.rd_bearing_rad) > 0.0 { &mut ccw } else { &mut cw };
+        if side.is_none_or(|s| c < s.clearance_m) {
+            *side = Some(Intruder { bearing_rad, clearance_m: c.max(0.0) });
+        }
+    }
+    (ccw, cw)
+}
+
+fn intrusion(cfg: &NdConfig, i: &Intruder) -> f64 {
+    ((cfg.security_distance_m - i.clearance_m) / cfg.security_distance_m).clamp(0.0, 1.0)
+}
+
+/// The direction into the valley from its rising discontinuity: half the wide
+/// threshold, or the bisector of a narrower valley.
+fn free_heading(cfg: &NdConfig, valley: &ChosenValley) -> f64 {
+    valley.rd_bearing_rad + valley.into_valley * (0.5 * cfg.wide_valley_rad).min(0.5 * valley.width_rad)
+}
+
+fn ls1_heading(cfg: &NdConfig, valley: &ChosenValley, obstacle: Intruder) -> f64 {
+    let free = free_heading(cfg, valley);
+    let side = wrap_angle(obstacle.bearing_rad - free);
+    let away = if side > 0.0 { -1.0 } else { 1.0 };
+    free + away * intrusion(cfg, &obstacle) * FRAC_PI_2
+}
+
+fn ls2_heading(cfg: &NdConfig, valley: &ChosenValley, a: Intruder, b: Intruder) -> f64 {
+    let free = free_heading(cfg, valley);
+    let half = 0.5 * wrap_angle(b.bearing_rad - a.bearing_rad);
+    let mut bisector = wrap_angle(a.bearing_rad + half);
+    if wrap_angle(bisector - free).abs() > FRAC_PI_2 {
+        bisector = wrap_angle(bisector + PI);
+    }
+    let h = wrap_angle(a.bearing_rad - bisector).abs();
+    let (ia, ib) = (intrusion(cfg, &a), intrusion(cfg, &b));
+    // Rotate toward the obstacle that intrudes less.
+    let toward = if ia >= ib { b } else { a };
+    let sign = if wrap_angle(toward.bearing_rad - bisector) >= 0.0 { 1.0 } else { -1.0 };
+    bisector + sign * (ia - ib).abs() * 0.5 * h
+}
+
+fn high_safety(
+    cfg: &NdConfig,
+    nd: &NearnessDiagram,
+    valley: &ChosenValley,
+    goal_m: [f64; 2],
+    goal_bearing: f64,
+) -> (Situation, f64) {
+    if valley.contains_goal || nd.straight_path_is_free(goal_m) {
+        (Situation::Hsgr, goal_bearing)
+    } else if valley.width_rad >= cfg.wide_valley_rad {
+        (Situation::Hswr, valley.rd_bearing_rad + valley.into_valley * 0.5 * cfg.wide_valley_rad)
+    } else {
+        (Situation::Hsnr, valley.rd_bearing_rad + valley.into_valley * 0.5 * valley.width_rad)
+    }
+}
+
+/// The goal in the robot frame seen from `pose` (map frame).
+pub fn goal_in_robot_frame(pose: &PoseEstimate, goal: &Goal) -> [f64; 2] {
+    let (dx, dy) = (goal.x_m - pose.pose.x_m, goal.y_m - pose.pose.y_m);
+    let (s, c) = pose.pose.theta_rad.sin_cos();
+    [c * dx + s * dy, -s * dx + c * dy]
+}
+
+/// The `nd` sm function: its configuration and the last decision.
+#[derive(Debug, Clone)]
+pub struct Nd {
+    cfg: NdConfig,
+    last: NdCommand,
+}
+
+impl Nd {
+    pub fn new(params: &NdParams, robot: &RobotSpec) -> Result<Self> {
+        Ok(Self { cfg: NdConfig::new(params, robot)?, last: NdCommand::stop(Situation::NoInput) })
+    }
+
+    /// The situation of the last step.
+    pub fn situation(&self) -> Situation {
+        self.last.situation
+    }
+
+    /// The last step's decision.
+    pub fn last_command(&self) -> NdCommand {
+        self.last
+    }
+
+    /// One decision from the latest inputs (none: stop).
+    fn command(&self, goal: Option<Goal>, scan: Option<LaserScan>, pose: Option<PoseEstimate>) -> NdCommand {
+        let (Some(goal), Some(scan), Some(pose)) = (goal, scan, pose) else {
+            return NdCommand::stop(Situation::NoInput);
+        };
+        let p = pose.pose;
+        if !(p.x_m.is_finite() && p.y_m.is_finite() && p.theta_rad.is_finite()) {
+            return NdCommand::stop(Situation::NoInput);
+        }
+        let tolerance =
+            if goal.tolerance_m.is_finite() && goal.tolerance_m > 0.0 { goal.tolerance_m } else { self.cfg.goal_tolerance_m };
+        decide(&self.cfg, &scan, goal_in_robot_frame(&pose, &goal), tolerance)
+    }
+}
+
+/// Creates `nd` from its modality parameters.
+pub fn create(params: &toml::Table, env: &mut FunctionEnv) -> Result<Box<dyn SmFunction>> {
+    let p: NdParams = parse_params(NAME, params)?;
+    Ok(Box::new(Nd::new(&p, &env.robot)?))
+}
+
+impl SmFunction for Nd {
+    fn start(&mut self, _now_ns: u64) -> Result<()> {
+        self.last = NdCommand::stop(Situation::NoInput);
+        Ok(())
+    }
+
+    fn step(&mut self, io: &mut StepIo<'_>) -> Result<()> {
+        let cmd = self.command(io.latest::<Goal>(), io.latest::<LaserScan>(), io.latest::<PoseEstimate>());
+        if cmd.situation != self.last.situation {
+            tracing::debug!(function = NAME, situation = ?cmd.situation, heading_rad = cmd.heading_rad,
+                v_mps = cmd.v_mps, omega_radps = cmd.omega_radps, "nd situation");
+        }
+        self.last = cmd;
+        io.publish(SpeedRef { stamp_ns: io.now_ns(), v_mps: cmd.v_mps, omega_radps: cmd.omega_radps });
+        Ok(())
+    }
+}
