@@ -341,3 +341,212 @@ impl SmFunction for Nd {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::actor::MemoryIo;
+    use crate::data::Pose;
+    use crate::sm::motion_scene::{drive, Run, Scene};
+
+    fn robot() -> RobotSpec {
+        RobotSpec::default()
+    }
+
+    fn nd() -> Nd {
+        Nd::new(&NdParams::default(), &robot()).unwrap()
+    }
+
+    fn goal(x: f64, y: f64) -> Goal {
+        Goal { goal_id: 1, x_m: x, y_m: y, tolerance_m: 0.3, ..Goal::default() }
+    }
+
+    /// `nd` that records its situation at every step.
+    struct Recorder {
+        nd: Nd,
+        situations: Vec<Situation>,
+    }
+
+    impl SmFunction for Recorder {
+        fn step(&mut self, io: &mut StepIo<'_>) -> Result<()> {
+            self.nd.step(io)?;
+            self.situations.push(self.nd.situation());
+            Ok(())
+        }
+    }
+
+    /// Drives `nd` toward `g` in `scene` until it reports the goal reached.
+    fn navigate(scene: &Scene, start: Pose, g: Goal, seconds: f64) -> (Run, Vec<Situation>) {
+        let mut f = Recorder { nd: nd(), situations: Vec::new() };
+        let mut io = MemoryIo::new();
+        io.put(g);
+        let mut done = false;
+        let run = drive(&mut f, &mut io, scene, &robot(), start, seconds, |_, _, _| !std::mem::take(&mut done));
+        (run, f.situations)
+    }
+
+    fn describe(run: &Run, situations: &[Situation]) -> String {
+        run.poses
+            .iter()
+            .zip(situations)
+            .step_by(10)
+            .map(|(p, s)| format!("({:.2}, {:.2}, {:.2}) {s:?}", p.x_m, p.y_m, p.theta_rad))
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    #[test]
+    fn drives_through_a_1_2_m_gap_and_reaches_the_goal_behind_it() {
+        // A wall 0.2 m thick across the way at x = 3 with a 1.2 m gap at y in (-0.2, 1.0).
+        let scene = Scene::default().rect(3.0, -4.0, 3.2, -0.2).rect(3.0, 1.0, 3.2, 4.0);
+        let (run, sit) = navigate(&scene, Pose::new(0.0, 0.0, 0.0), goal(6.0, 0.0), 60.0);
+        let end = run.last_pose();
+        assert_eq!(sit.last(), Some(&Situation::GoalReached), "{}", describe(&run, &sit));
+        assert!(end.distance_to(&Pose::new(6.0, 0.0, 0.0)) <= 0.35);
+        assert!(run.min_clearance_m > 0.0, "collision: {}", run.min_clearance_m);
+        let crossing = run.poses.iter().find(|p| p.x_m > 3.1).unwrap();
+        assert!(crossing.y_m > -0.2 && crossing.y_m < 1.0, "through the gap: {crossing:?}");
+        assert!(sit.contains(&Situation::Hsgr) && (sit.contains(&Situation::Ls1) || sit.contains(&Situation::Ls2)));
+    }
+
+    #[test]
+    fn threads_a_field_of_posts_with_1_2_to_1_5_m_gaps() {
+        // Three staggered rows of 0.3 m posts; centre spacing 1.5-1.8 m leaves gaps of 1.2-1.5 m.
+        let mut scene = Scene::default();
+        for (row, x) in [2.5, 4.5, 6.5].into_iter().enumerate() {
+            let pitch = 1.5 + 0.15 * row as f64;
+            let offset = if row % 2 == 0 { 0.0 } else { 0.5 * pitch };
+            for k in -4..=4 {
+                scene = scene.disc(x, offset + k as f64 * pitch, 0.15);
+            }
+        }
+        let (run, sit) = navigate(&scene, Pose::new(0.0, 0.3, 0.0), goal(9.0, 0.0), 90.0);
+        assert_eq!(sit.last(), Some(&Situation::GoalReached), "{}", describe(&run, &sit));
+        assert!(run.min_clearance_m > 0.0, "collision: {}", run.min_clearance_m);
+    }
+
+    #[test]
+    fn is_trapped_in_a_u_shape_facing_the_goal() {
+        // A U open toward -x, the robot inside facing its bottom, the goal beyond it.
+        let scene = Scene::default().wall([2.0, -1.2], [2.0, 1.2]).wall([-1.5, 1.2], [2.0, 1.2]).wall([-1.5, -1.2], [2.0, -1.2]);
+        let g = goal(5.0, 0.0);
+        let (run, sit) = navigate(&scene, Pose::new(0.0, 0.0, 0.0), g, 120.0);
+        assert_ne!(sit.last(), Some(&Situation::GoalReached));
+        let closest = run.poses.iter().map(|p| (p.x_m - g.x_m).hypot(p.y_m - g.y_m)).fold(f64::INFINITY, f64::min);
+        assert!(closest > 3.0 - 0.3, "never past the bottom of the U: {closest}");
+        let inside = |p: &Pose| p.x_m > -1.5 && p.x_m < 2.0 && p.y_m.abs() < 1.2;
+        assert!(run.poses.iter().all(inside), "stays in the U (a local minimum): {}", describe(&run, &sit));
+        assert!(run.min_clearance_m > 0.0, "collision: {}", run.min_clearance_m);
+    }
+
+    #[test]
+    fn turns_in_place_toward_a_goal_behind_it() {
+        let (run, sit) = navigate(&Scene::default(), Pose::new(0.0, 0.0, 0.0), goal(-3.0, 0.5), 30.0);
+        assert_eq!(run.commands[0].v_mps, 0.0);
+        assert!(run.commands[0].omega_radps > 0.0, "turns left toward the goal at bearing ≈ 170°");
+        assert_eq!(sit.last(), Some(&Situation::GoalReached), "{}", describe(&run, &sit));
+    }
+
+    fn decide_in(scene: &Scene, g: [f64; 2]) -> NdCommand {
+        let cfg = NdConfig::new(&NdParams::default(), &robot()).unwrap();
+        decide(&cfg, &scene.scan(&Pose::new(0.0, 0.0, 0.0), 0), g, 0.3)
+    }
+
+    #[test]
+    fn the_decision_tree_picks_each_situation() {
+        let free = decide_in(&Scene::default(), [5.0, 1.0]);
+        assert_eq!(free.situation, Situation::Hsgr);
+        assert!((free.heading_rad - 0.2f64.atan()).abs() < 1e-9);
+        assert!((free.v_mps - 0.5 * (1.0 - free.heading_rad / FRAC_PI_2)).abs() < 1e-9);
+        assert!(free.omega_radps > 0.0);
+
+        let wide = decide_in(&Scene::default().wall([2.0, -3.0], [2.0, 3.0]), [5.0, 0.0]);
+        assert_eq!(wide.situation, Situation::Hswr);
+        assert!(wide.heading_rad.abs() > 1.5f64.atan(), "past the wall's end: {wide:?}");
+
+        let gap = Scene::default().wall([2.0, -3.0], [2.0, 1.0]).wall([2.0, 2.2], [2.0, 3.0]);
+        let narrow = decide_in(&gap, [5.0, 0.0]);
+        assert_eq!(narrow.situation, Situation::Hsnr);
+        let bisector = 0.5 * (0.5f64.atan() + 1.1f64.atan());
+        assert!((narrow.heading_rad - bisector).abs() < 0.06, "{narrow:?} vs {bisector}");
+
+        let one_side = decide_in(&Scene::default().disc(0.55, 0.35, 0.1), [5.0, 0.0]);
+        assert_eq!(one_side.situation, Situation::Ls1);
+        assert!(one_side.heading_rad < 0.0 && one_side.v_mps < 0.5, "turns right, slower: {one_side:?}");
+
+        let corridor = Scene::default().wall([-1.0, 0.6], [3.0, 0.6]).wall([-1.0, -0.6], [3.0, -0.6]);
+        let both = decide_in(&corridor, [5.0, 0.0]);
+        assert_eq!(both.situation, Situation::Ls2);
+        assert!(both.heading_rad.abs() < 0.1 && both.v_mps > 0.2, "{both:?}");
+        let off_centre = Scene::default().wall([-1.0, 0.5], [3.0, 0.5]).wall([-1.0, -0.7], [3.0, -0.7]);
+        let pushed = decide_in(&off_centre, [5.0, 0.0]);
+        assert_eq!(pushed.situation, Situation::Ls2);
+        assert!(pushed.heading_rad < -0.05, "away from the nearer left wall: {pushed:?}");
+
+        assert_eq!(decide_in(&Scene::default(), [0.1, 0.1]).situation, Situation::GoalReached);
+    }
+
+    fn env() -> FunctionEnv {
+        FunctionEnv {
+            map: std::sync::Arc::new(crate::map::Map::default()),
+            robot: robot(),
+            devices: Default::default(),
+            seed: 0,
+        }
+    }
+
+    #[test]
+    fn bad_parameters_are_errors_naming_the_function_and_key() {
+        let table = |t: &str| -> toml::Table { toml::from_str(t).unwrap() };
+        let err = |t: &str| create(&table(t), &mut env()).err().expect("an error").to_string();
+        let e = err("max_speed = 0.5");
+        assert!(e.contains("\"nd\"") && e.contains("max_speed"), "{e}");
+        let e = err("security_distance_m = -0.1");
+        assert!(e.contains("\"nd\"") && e.contains("security_distance_m") && e.contains("-0.1"), "{e}");
+        let e = err("sectors = 3");
+        assert!(e.contains("sectors"), "{e}");
+        let e = err("wide_valley_deg = nan");
+        assert!(e.contains("wide_valley_deg"), "{e}");
+        assert!(create(&table("max_speed_mps = 0.4\nsectors = 72"), &mut env()).is_ok());
+        let capped = Nd::new(&NdParams { max_speed_mps: 3.0, ..NdParams::default() }, &robot()).unwrap();
+        assert_eq!(capped.cfg.max_speed_mps, robot().max_v_mps);
+    }
+
+    #[test]
+    fn nan_and_missing_inputs_stop_without_panicking() {
+        let mut f = nd();
+        let mut io = MemoryIo::new();
+        io.step(&mut f, 1).unwrap();
+        assert_eq!(f.situation(), Situation::NoInput);
+        assert_eq!(io.published::<SpeedRef>().unwrap(), SpeedRef { stamp_ns: 1, v_mps: 0.0, omega_radps: 0.0 });
+
+        let mut scan = LaserScan::default();
+        for (i, r) in scan.ranges_m.iter_mut().enumerate() {
+            *r = match i % 4 {
+                0 => f32::NAN,
+                1 => f32::INFINITY,
+                2 => -1.0,
+                _ => 0.0,
+            };
+        }
+        io.put(scan);
+        io.put(PoseEstimate::default());
+        io.put(goal(3.0, 0.0));
+        io.step(&mut f, 2).unwrap();
+        assert_eq!(f.situation(), Situation::Hsgr, "invalid beams carry no obstacle");
+        let all_nan = LaserScan { ranges_m: [f32::NAN; crate::data::LASER_BEAMS], ..LaserScan::default() };
+        io.put(all_nan);
+        io.step(&mut f, 3).unwrap();
+        assert!(io.published::<SpeedRef>().unwrap().v_mps.is_finite());
+
+        io.put(PoseEstimate { pose: Pose::new(f64::NAN, 0.0, 0.0), ..Default::default() });
+        io.step(&mut f, 4).unwrap();
+        assert_eq!(f.situation(), Situation::NoInput);
+        io.put(PoseEstimate::default());
+        io.put(Goal { x_m: f64::NAN, ..goal(0.0, 0.0) });
+        io.step(&mut f, 5).unwrap();
+        assert_eq!(f.situation(), Situation::NoInput);
+        let out = io.published::<SpeedRef>().unwrap();
+        assert_eq!((out.v_mps, out.omega_radps), (0.0, 0.0));
+    }
+}

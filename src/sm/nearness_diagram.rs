@@ -212,10 +212,12 @@ impl NearnessDiagram {
         out
     }
 
-    /// Whether a valley is wide enough for the robot: when both sides are rising,
-    /// the obstacle points just outside them must be more than a diameter apart.
+    /// Whether a valley is wide enough for the robot: when both sides are
+    /// rising and the valley spans less than a half-turn (its opening faces
+    /// the robot), the obstacle points just outside them must be more than a
+    /// diameter apart. A wider valley wraps around the obstacles that bound it.
     pub fn is_navigable(&self, v: &Valley) -> bool {
-        if !(v.rising_start && v.rising_end) {
+        if !(v.rising_start && v.rising_end) || v.len as f64 * self.sector_width_rad() >= PI {
             return true;
         }
         let n = self.sectors();
