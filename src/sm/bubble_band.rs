@@ -183,7 +183,7 @@ impl Default for BandConfig {
             overlap: 0.7,
             contraction_gain: 0.5,
             repulsion_gain: 2.0,
-            influence_m: 1.0,
+            influence_m: 0.5,
             step_gain: 0.5,
             min_step_m: 0.05,
             min_spacing_m: 0.05,

@@ -368,7 +368,10 @@ impl ElasticBand {
     pub fn new(params: &ElasticBandParams, robot: &RobotSpec) -> Result<Self> {
         params.validate()?;
         if !(robot.radius_m.is_finite() && robot.radius_m > 0.0) {
-            return Err(Error::invalid(format!("\"{NAME}\": the robot's radius_m must be positive, found {}", robot.radius_m)));
+            return Err(Error::invalid(format!(
+                "\"{NAME}\": the robot's radius_m must be positive, found {}",
+                robot.radius_m
+            )));
         }
         let band = BandConfig {
             robot_radius_m: robot.radius_m,
@@ -545,7 +548,8 @@ impl ElasticBand {
         }
         let plan = self.plan.as_ref().expect("a plan was taken");
         let goal = plan.goal();
-        if plan.end_s_m >= plan.length_m() && (goal[0] - robot[0]).hypot(goal[1] - robot[1]) <= self.cfg.p.goal_tolerance_m
+        if plan.end_s_m >= plan.length_m()
+            && (goal[0] - robot[0]).hypot(goal[1] - robot[1]) <= self.cfg.p.goal_tolerance_m
         {
             self.blocked_since_ns = None;
             return (BandState::Arrived, 0.0, 0.0);
@@ -590,5 +594,298 @@ impl SmFunction for ElasticBand {
         }
         io.publish(SpeedRef { stamp_ns: io.now_ns(), v_mps: v, omega_radps: w });
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::actor::MemoryIo;
+    use crate::sm::motion_scene::{drive, Run, Scene};
+
+    fn robot() -> RobotSpec {
+        RobotSpec::default()
+    }
+
+    fn band_fn() -> ElasticBand {
+        ElasticBand::new(&ElasticBandParams::default(), &robot()).unwrap()
+    }
+
+    /// `elastic_band` that records its state at every step.
+    struct Recorder {
+        band: ElasticBand,
+        states: Vec<BandState>,
+    }
+
+    impl SmFunction for Recorder {
+        fn step(&mut self, io: &mut StepIo<'_>) -> Result<()> {
+            self.band.step(io)?;
+            self.states.push(self.band.state());
+            Ok(())
+        }
+    }
+
+    /// What a run with a stand-in planner recorded.
+    struct BandRun {
+        run: Run,
+        states: Vec<BandState>,
+        /// Times (s) at which a plan was requested.
+        requests_s: Vec<f64>,
+        band: ElasticBand,
+    }
+
+    /// Drives the band toward `goal` in `scene`. The stand-in for `m2d` knows
+    /// no obstacle (they are all unmapped): on request it plans the straight
+    /// line from the robot to the goal, with a new plan id.
+    fn follow(scene: &Scene, start: Pose, goal: [f64; 2], seconds: f64) -> BandRun {
+        let mut f = Recorder { band: band_fn(), states: Vec::new() };
+        let mut io = MemoryIo::new();
+        let mut requests_s = Vec::new();
+        let mut plan_id = 0;
+        let run = drive(&mut f, &mut io, scene, &robot(), start, seconds, |io, t_ns, pose| {
+            for r in io.take_requests() {
+                assert_eq!(r, PLANNER);
+                requests_s.push(t_ns as f64 * 1e-9 - 0.1); // asked at the previous step
+                plan_id += 1;
+                let mut w = Waypoints::from_points(t_ns, plan_id, &[[pose.x_m, pose.y_m], goal]);
+                w.goal_id = 7;
+                io.put(w);
+            }
+            true
+        });
+        BandRun { run, states: f.states, requests_s, band: f.band }
+    }
+
+    fn describe(r: &BandRun) -> String {
+        r.run
+            .poses
+            .iter()
+            .zip(&r.states)
+            .zip(&r.run.commands)
+            .step_by(10)
+            .map(|((p, s), c)| format!("({:.2}, {:.2}, {:.2}) v {:.2} {s:?}", p.x_m, p.y_m, p.theta_rad, c.v_mps))
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    #[test]
+    fn follows_a_straight_path_in_free_space_at_near_max_speed() {
+        let r = follow(&Scene::default(), Pose::new(0.0, 0.0, 0.0), [15.0, 0.0], 40.0);
+        assert_eq!(r.states[0], BandState::NoPlan);
+        assert_eq!(r.requests_s.len(), 1, "one plan asked for");
+        assert!(r.requests_s[0].abs() < 1e-9, "at once: {:?}", r.requests_s);
+        assert_eq!(r.states.last(), Some(&BandState::Arrived), "{}", describe(&r));
+        assert!(r.run.last_pose().distance_to(&Pose::new(15.0, 0.0, 0.0)) < 0.3);
+        assert!(r.run.poses.iter().all(|p| p.y_m.abs() < 0.02));
+        let top = r.run.commands.iter().map(|c| c.v_mps).fold(0.0, f64::max);
+        assert!(top >= 0.85, "near the 0.9 m/s maximum: {top}");
+        let arrived = r.states.iter().position(|s| *s == BandState::Arrived).unwrap();
+        let mean = 15.0 / (arrived as f64 * 0.1);
+        assert!(mean > 0.7, "average speed {mean}");
+    }
+
+    #[test]
+    fn deforms_around_a_small_obstacle_beside_the_path() {
+        // A 0.3 m post whose surface is 0.15 m from the planned line: the robot must swerve.
+        let scene = Scene::default().disc(5.0, 0.3, 0.15);
+        let r = follow(&scene, Pose::new(0.0, 0.0, 0.0), [10.0, 0.0], 40.0);
+        assert_eq!(r.states.last(), Some(&BandState::Arrived), "{}", describe(&r));
+        assert!(r.run.min_clearance_m > 0.0, "collision: {}", r.run.min_clearance_m);
+        let lowest = r.run.poses.iter().map(|p| p.y_m).fold(f64::INFINITY, f64::min);
+        assert!(lowest < -0.1, "swerved away from the post: {lowest}");
+        assert_eq!(r.requests_s.len(), 1, "deformation alone cleared the post: {:?}", r.requests_s);
+    }
+
+    #[test]
+    fn is_blocked_by_a_wall_of_unmapped_obstacles_and_stops() {
+        // Posts 0.4 m wide every 0.5 m across the way: no gap the robot fits in.
+        let mut scene = Scene::default();
+        for k in -8..=8 {
+            scene = scene.disc(10.0, 0.5 * k as f64, 0.2);
+        }
+        let r = follow(&scene, Pose::new(0.0, 0.0, 0.0), [16.0, 0.0], 40.0);
+        assert_eq!(r.states.last(), Some(&BandState::Blocked), "{}", describe(&r));
+        let end = r.run.last_pose();
+        assert!(end.x_m > 1.0 && end.x_m < 9.5, "drove, then stopped before the posts: {end:?}");
+        assert!(r.run.min_clearance_m > 0.0, "collision: {}", r.run.min_clearance_m);
+        let tail = &r.run.commands[r.run.commands.len() - 50..];
+        assert!(tail.iter().all(|c| c.v_mps == 0.0 && c.omega_radps == 0.0));
+        assert!(r.run.poses[r.run.poses.len() - 50..].iter().all(|p| p.distance_to(&end) < 1e-6), "stopped");
+        // It asks for new plans, never more often than every 3 s; each one is the same line and stays blocked.
+        assert!(r.requests_s.len() >= 5, "{:?}", r.requests_s);
+        assert!(r.requests_s.windows(2).skip(1).all(|w| w[1] - w[0] >= 3.0 - 1e-9), "{:?}", r.requests_s);
+        assert!(r.band.band().first_blocked(0.05).is_some());
+    }
+
+    /// Whether `nd` with its default parameters reaches `goal` within `seconds`.
+    fn nd_reaches(scene: &Scene, start: Pose, goal: [f64; 2], seconds: f64) -> bool {
+        use crate::data::Goal;
+        use crate::sm::nd::{Nd, NdParams, Situation};
+        let mut nd = Nd::new(&NdParams::default(), &robot()).unwrap();
+        let mut io = MemoryIo::new();
+        io.put(Goal { goal_id: 1, x_m: goal[0], y_m: goal[1], tolerance_m: 0.3, ..Goal::default() });
+        drive(&mut nd, &mut io, scene, &robot(), start, seconds, |_, _, _| true);
+        nd.situation() == Situation::GoalReached
+    }
+
+    #[test]
+    fn unmapped_posts_trap_the_band_more_often_than_nd() {
+        let (start, goal) = (Pose::new(0.0, 0.3, 0.0), [9.0, 0.0]);
+        let shifts = [0.0, 0.25, 0.5, 0.75, 1.0, 1.25];
+        let mut trapped = 0;
+        for shift in shifts {
+            let r = follow(&Scene::post_field(shift), start, goal, 60.0);
+            assert!(r.run.min_clearance_m > 0.0, "shift {shift}: collision {}", r.run.min_clearance_m);
+            match r.states.last() {
+                Some(BandState::Arrived) => {}
+                Some(BandState::Blocked) => {
+                    trapped += 1;
+                    assert!(r.requests_s.len() >= 10, "replans that give the same blocked band: {:?}", r.requests_s);
+                }
+                other => panic!("shift {shift}: {other:?}\n{}", describe(&r)),
+            }
+        }
+        let nd_through = shifts.iter().filter(|&&s| nd_reaches(&Scene::post_field(s), start, goal, 90.0)).count();
+        assert!(trapped >= 2, "the band is trapped in some layouts: {trapped}");
+        assert_eq!(nd_through, shifts.len(), "ND squeezes through every layout");
+    }
+
+    #[test]
+    fn remembers_obstacles_just_out_of_view_for_a_while() {
+        let scene = Scene::default().disc(2.0, 0.0, 0.2);
+        let mut memory = ObstacleMemory::default();
+        let ahead = Pose::new(0.0, 0.0, 0.0);
+        memory.update(&scene.scan(&ahead, 0), &ahead, 0, 1_500_000_000, 9.0);
+        let seen = memory.len();
+        assert!(seen > 5);
+        // Turned away: the post is behind, out of the field of view, and still remembered.
+        let away = Pose::new(0.0, 0.0, std::f64::consts::PI);
+        memory.update(&scene.scan(&away, 1_000_000_000), &away, 1_000_000_000, 1_500_000_000, 9.0);
+        assert_eq!(memory.len(), seen);
+        memory.update(&scene.scan(&away, 2_000_000_000), &away, 2_000_000_000, 1_500_000_000, 9.0);
+        assert_eq!(memory.len(), 0, "forgotten after memory_s");
+        // In view again, then gone: the beams see through where it was.
+        memory.update(&scene.scan(&ahead, 3_000_000_000), &ahead, 3_000_000_000, 1_500_000_000, 9.0);
+        assert!(memory.len() > 5);
+        memory.update(&Scene::default().scan(&ahead, 3_100_000_000), &ahead, 3_100_000_000, 1_500_000_000, 9.0);
+        assert_eq!(memory.len(), 0, "a point the scan sees through is dropped");
+    }
+
+    fn env() -> FunctionEnv {
+        FunctionEnv {
+            map: std::sync::Arc::new(crate::map::Map::default()),
+            robot: robot(),
+            devices: Default::default(),
+            seed: 0,
+        }
+    }
+
+    #[test]
+    fn bad_parameters_are_errors_naming_the_function_and_key() {
+        let table = |t: &str| -> toml::Table { toml::from_str(t).unwrap() };
+        let err = |t: &str| create(&table(t), &mut env()).err().expect("an error").to_string();
+        let e = err("max_speed = 0.9");
+        assert!(e.contains("\"elastic_band\"") && e.contains("max_speed"), "{e}");
+        let e = err("overlap = 1.5");
+        assert!(e.contains("\"elastic_band\"") && e.contains("'overlap'") && e.contains("1.5"), "{e}");
+        let e = err("horizon_m = -2.0");
+        assert!(e.contains("horizon_m"), "{e}");
+        let e = err("iterations = 0");
+        assert!(e.contains("iterations"), "{e}");
+        let e = err("memory_s = inf");
+        assert!(e.contains("memory_s"), "{e}");
+        assert!(create(&table("max_speed_mps = 0.9\niterations = 3"), &mut env()).is_ok());
+    }
+
+    #[test]
+    fn nan_and_missing_inputs_stop_without_panicking() {
+        let mut f = band_fn();
+        let mut io = MemoryIo::new();
+        io.step(&mut f, 0).unwrap();
+        assert_eq!(f.state(), BandState::NoInput);
+        let mut scan = LaserScan::default();
+        for (i, r) in scan.ranges_m.iter_mut().enumerate() {
+            *r = if i % 2 == 0 { f32::NAN } else { -3.0 };
+        }
+        io.put(scan);
+        io.put(PoseEstimate::default());
+        io.step(&mut f, 1).unwrap();
+        assert_eq!(f.state(), BandState::NoPlan);
+        assert_eq!(io.take_requests(), vec![PLANNER.to_string()]);
+        let mut w = Waypoints::from_points(1, 1, &[[0.0, 0.0], [f64::NAN, 2.0]]);
+        w.goal_id = 1;
+        io.put(w);
+        io.step(&mut f, 2).unwrap();
+        assert_eq!(f.state(), BandState::NoPlan, "a path with NaN is no plan");
+        io.put(Waypoints { status: Waypoints::STATUS_NO_PATH, plan_id: 2, ..Waypoints::default() });
+        io.step(&mut f, 3).unwrap();
+        assert_eq!(f.state(), BandState::NoPlan);
+        io.put(Waypoints::from_points(4, 3, &[[0.0, 0.0], [5.0, 0.0]]));
+        io.step(&mut f, 4).unwrap();
+        assert_eq!(f.state(), BandState::Following);
+        io.put(PoseEstimate { pose: Pose::new(0.0, f64::NAN, 0.0), ..Default::default() });
+        io.step(&mut f, 5).unwrap();
+        assert_eq!(f.state(), BandState::NoInput);
+        let out = io.published::<SpeedRef>().unwrap();
+        assert_eq!((out.stamp_ns, out.v_mps, out.omega_radps), (5, 0.0, 0.0));
+    }
+
+    #[test]
+    fn after_a_restart_the_old_plan_is_stale_and_a_new_one_is_requested() {
+        let mut f = band_fn();
+        let mut io = MemoryIo::new();
+        io.put(Scene::default().scan(&Pose::default(), 0));
+        io.put(PoseEstimate::default());
+        io.put(Waypoints::from_points(0, 1, &[[0.0, 0.0], [5.0, 0.0]]));
+        io.step(&mut f, 0).unwrap();
+        assert_eq!(f.state(), BandState::Following);
+        assert!(io.take_requests().is_empty());
+        f.start(1).unwrap();
+        io.step(&mut f, 1).unwrap();
+        assert_eq!(f.state(), BandState::NoPlan);
+        assert_eq!(io.take_requests(), vec![PLANNER.to_string()]);
+        io.put(Waypoints::from_points(2, 2, &[[0.0, 0.0], [5.0, 0.0]]));
+        io.step(&mut f, 2).unwrap();
+        assert_eq!(f.state(), BandState::Following);
+    }
+
+    /// Step cost on a 361-beam scan of a cluttered scene and a band of ~40
+    /// bubbles. Run with `cargo test --release --lib step_cost -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn step_cost() {
+        let mut scene = Scene::default().wall([-2.0, 0.9], [12.0, 0.9]).wall([-2.0, -0.9], [12.0, -0.9]);
+        for k in 0..12 {
+            scene = scene.disc(1.0 + k as f64, if k % 2 == 0 { 0.45 } else { -0.45 }, 0.1);
+        }
+        let pose = Pose::new(0.0, 0.0, 0.0);
+        let mut io = MemoryIo::new();
+        io.put(PoseEstimate { pose, ..Default::default() });
+        io.put(Waypoints::from_points(0, 1, &[[0.0, 0.0], [12.0, 0.0]]));
+        let mut band = band_fn();
+        let n = 2000u64;
+        let mut total = std::time::Duration::ZERO;
+        for i in 0..n {
+            io.put(scene.scan(&pose, i * 100_000_000));
+            let t = std::time::Instant::now();
+            io.step(&mut band, i * 100_000_000).unwrap();
+            total += t.elapsed();
+        }
+        eprintln!(
+            "elastic_band: {:.1} us/step, {} bubbles, {} memory points, state {:?}",
+            total.as_secs_f64() * 1e6 / n as f64,
+            band.band().bubbles().len(),
+            band.memory().len(),
+            band.state()
+        );
+        let mut nd = crate::sm::nd::Nd::new(&crate::sm::nd::NdParams::default(), &robot()).unwrap();
+        io.put(crate::data::Goal { x_m: 12.0, ..Default::default() });
+        let scan = scene.scan(&pose, 0);
+        io.put(scan);
+        let t = std::time::Instant::now();
+        for i in 0..n {
+            io.step(&mut nd, i).unwrap();
+        }
+        eprintln!("nd: {:.1} us/step", t.elapsed().as_secs_f64() * 1e6 / n as f64);
     }
 }

@@ -36,6 +36,21 @@ impl Scene {
         self.wall([x0, y0], [x1, y0]).wall([x1, y0], [x1, y1]).wall([x1, y1], [x0, y1]).wall([x0, y1], [x0, y0])
     }
 
+    /// Three staggered rows of 0.3 m posts across the x axis at x = 2.5,
+    /// 4.5, 6.5; centre spacing 1.5, 1.65, 1.8 m leaves gaps of 1.2-1.5 m.
+    /// `shift_m` slides the rows along y.
+    pub fn post_field(shift_m: f64) -> Self {
+        let mut scene = Scene::default();
+        for (row, x) in [2.5, 4.5, 6.5].into_iter().enumerate() {
+            let pitch = 1.5 + 0.15 * row as f64;
+            let offset = if row % 2 == 0 { 0.0 } else { 0.5 * pitch } + shift_m;
+            for k in -4..=4 {
+                scene = scene.disc(x, offset + k as f64 * pitch, 0.15);
+            }
+        }
+        scene
+    }
+
     /// Distance along the ray from `o` in unit direction `u` to the first shape, if any.
     pub fn cast(&self, o: [f64; 2], u: [f64; 2]) -> Option<f64> {
         self.shapes.iter().filter_map(|s| ray_hit(s, o, u)).reduce(f64::min)

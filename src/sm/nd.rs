@@ -126,7 +126,10 @@ impl NdConfig {
             return Err(bad_param("sectors", "an integer in [8, 1440]", params.sectors));
         }
         if !(robot.radius_m.is_finite() && robot.radius_m > 0.0) {
-            return Err(Error::invalid(format!("\"{NAME}\": the robot's radius_m must be positive, found {}", robot.radius_m)));
+            return Err(Error::invalid(format!(
+                "\"{NAME}\": the robot's radius_m must be positive, found {}",
+                robot.radius_m
+            )));
         }
         let omega = params.max_omega_radps.unwrap_or(robot.max_omega_radps).min(robot.max_omega_radps);
         Ok(Self {
@@ -312,8 +315,11 @@ impl Nd {
         if !(p.x_m.is_finite() && p.y_m.is_finite() && p.theta_rad.is_finite()) {
             return NdCommand::stop(Situation::NoInput);
         }
-        let tolerance =
-            if goal.tolerance_m.is_finite() && goal.tolerance_m > 0.0 { goal.tolerance_m } else { self.cfg.goal_tolerance_m };
+        let tolerance = if goal.tolerance_m.is_finite() && goal.tolerance_m > 0.0 {
+            goal.tolerance_m
+        } else {
+            self.cfg.goal_tolerance_m
+        };
         decide(&self.cfg, &scan, goal_in_robot_frame(&pose, &goal), tolerance)
     }
 }
@@ -410,25 +416,21 @@ mod tests {
     }
 
     #[test]
-    fn threads_a_field_of_posts_with_1_2_to_1_5_m_gaps() {
-        // Three staggered rows of 0.3 m posts; centre spacing 1.5-1.8 m leaves gaps of 1.2-1.5 m.
-        let mut scene = Scene::default();
-        for (row, x) in [2.5, 4.5, 6.5].into_iter().enumerate() {
-            let pitch = 1.5 + 0.15 * row as f64;
-            let offset = if row % 2 == 0 { 0.0 } else { 0.5 * pitch };
-            for k in -4..=4 {
-                scene = scene.disc(x, offset + k as f64 * pitch, 0.15);
-            }
+    fn threads_fields_of_posts_with_1_2_to_1_5_m_gaps() {
+        for shift in [0.0, 0.25, 0.5, 0.75, 1.0, 1.25] {
+            let (run, sit) = navigate(&Scene::post_field(shift), Pose::new(0.0, 0.3, 0.0), goal(9.0, 0.0), 90.0);
+            assert_eq!(sit.last(), Some(&Situation::GoalReached), "shift {shift}: {}", describe(&run, &sit));
+            assert!(run.min_clearance_m > 0.0, "shift {shift}: collision {}", run.min_clearance_m);
         }
-        let (run, sit) = navigate(&scene, Pose::new(0.0, 0.3, 0.0), goal(9.0, 0.0), 90.0);
-        assert_eq!(sit.last(), Some(&Situation::GoalReached), "{}", describe(&run, &sit));
-        assert!(run.min_clearance_m > 0.0, "collision: {}", run.min_clearance_m);
     }
 
     #[test]
     fn is_trapped_in_a_u_shape_facing_the_goal() {
         // A U open toward -x, the robot inside facing its bottom, the goal beyond it.
-        let scene = Scene::default().wall([2.0, -1.2], [2.0, 1.2]).wall([-1.5, 1.2], [2.0, 1.2]).wall([-1.5, -1.2], [2.0, -1.2]);
+        let scene = Scene::default()
+            .wall([2.0, -1.2], [2.0, 1.2])
+            .wall([-1.5, 1.2], [2.0, 1.2])
+            .wall([-1.5, -1.2], [2.0, -1.2]);
         let g = goal(5.0, 0.0);
         let (run, sit) = navigate(&scene, Pose::new(0.0, 0.0, 0.0), g, 120.0);
         assert_ne!(sit.last(), Some(&Situation::GoalReached));

@@ -115,9 +115,8 @@ impl NearnessDiagram {
             returns_m,
             discontinuities: Vec::new(),
         };
-        nd.discontinuities = (0..sectors)
-            .filter(|&j| (nd.pnd(nd.prev(j)) - nd.pnd(j)).abs() > 2.0 * robot_radius_m)
-            .collect();
+        nd.discontinuities =
+            (0..sectors).filter(|&j| (nd.pnd(nd.prev(j)) - nd.pnd(j)).abs() > 2.0 * robot_radius_m).collect();
         nd
     }
 
