@@ -6,10 +6,16 @@
 //! come from the modality file (`[parameters.<function>]`); unknown keys are
 //! errors naming the function and the key.
 
+pub mod bubble_band;
 pub mod effector;
+pub mod elastic_band;
 pub mod grid_planner;
 pub mod line_extraction;
 pub mod m2d;
+#[cfg(test)]
+mod motion_scene;
+pub mod nd;
+pub mod nearness_diagram;
 pub mod odometry;
 pub mod segment_loc;
 pub mod sick;
@@ -41,6 +47,8 @@ pub fn create(manifest: &Manifest, params: &toml::Table, env: &mut FunctionEnv) 
         "segment_loc" => segment_loc::create(params, env),
         "m2d" => m2d::create(params, env),
         "effector" => effector::create(params, env),
+        nd::NAME => nd::create(params, env),
+        elastic_band::NAME => elastic_band::create(params, env),
         _ => Err(Error::invalid(format!("sm function \"{}\" has no implementation in this build", manifest.name))),
     }
 }
