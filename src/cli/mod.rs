@@ -7,6 +7,7 @@ use crate::sim::plot::PlotData;
 use crate::supervisor::NavLog;
 
 pub mod bench;
+pub mod evaluate;
 pub mod sim;
 
 #[derive(Debug, Parser)]
@@ -20,6 +21,8 @@ pub struct Cli {
 pub enum Command {
     /// Run one navigation of the simulated robot with one modality.
     Sim(sim::SimArgs),
+    /// Success rate and mean time of modalities in worlds over many seeds.
+    Evaluate(evaluate::EvaluateArgs),
     /// Benchmarks of the runtime (build with --release).
     Bench(bench::BenchArgs),
 }
@@ -29,6 +32,7 @@ pub fn run(cli: Cli) -> crate::Result<i32> {
     match cli.command {
         Command::Sim(args) => sim::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::Evaluate(args) => evaluate::run(args),
     }
 }
 

@@ -14,7 +14,8 @@ pub enum FailureReason {
     Contact,
     /// The estimated distance to the goal did not shrink for too long.
     NoProgress,
-    /// The localizer's own confidence stayed below the threshold.
+    /// The localizer reported itself lost: its confidence stayed below the
+    /// threshold for too long, or its position inaccuracy grew too large.
     LocalizationLost,
     /// The navigation took longer than allowed.
     Timeout,
@@ -57,9 +58,12 @@ pub struct OutcomeConfig {
     pub no_progress_s: f64,
     pub progress_m: f64,
     /// Failure when the localizer's confidence stays below `min_confidence`
-    /// for `lost_s`.
+    /// for `lost_s` (occlusion alone lowers the confidence for a while
+    /// without losing the pose, hence a long default), or when its position
+    /// inaccuracy (worst-axis 1-σ of its covariance) exceeds `max_inaccuracy_m`.
     pub min_confidence: f64,
     pub lost_s: f64,
+    pub max_inaccuracy_m: f64,
     /// Failure when a navigation lasts longer than this.
     pub timeout_s: f64,
 }
@@ -70,8 +74,9 @@ impl Default for OutcomeConfig {
             goal_tolerance_m: 0.4,
             no_progress_s: 12.0,
             progress_m: 0.3,
-            min_confidence: 0.15,
-            lost_s: 5.0,
+            min_confidence: 0.1,
+            lost_s: 30.0,
+            max_inaccuracy_m: 1.0,
             timeout_s: 240.0,
         }
     }
@@ -144,6 +149,9 @@ impl OutcomeDetector {
         } else if secs(now_ns - self.best_at_ns) > c.no_progress_s {
             return Some(Outcome::Failed(FailureReason::NoProgress));
         }
+        if pose.position_sigma_m() > c.max_inaccuracy_m {
+            return Some(Outcome::Failed(FailureReason::LocalizationLost));
+        }
         if pose.confidence < c.min_confidence {
             let since = *self.low_confidence_since_ns.get_or_insert(now_ns);
             if secs(now_ns - since) > c.lost_s {
@@ -201,10 +209,15 @@ mod tests {
 
         let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
         let mut out = None;
-        for t in 0..8 {
-            out = out.or(d.observe(t * S, &goal(), Some(&pose_at(t as f64, 0.05)), None));
+        for t in 0..40 {
+            out = out.or(d.observe(t * S, &goal(), Some(&pose_at(t as f64 * 0.2, 0.05)), None));
         }
         assert_eq!(out, Some(Outcome::Failed(FailureReason::LocalizationLost)));
+
+        let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
+        let mut p = pose_at(1.0, 0.9);
+        p.covariance[0] = 1.5 * 1.5;
+        assert_eq!(d.observe(S, &goal(), Some(&p), None), Some(Outcome::Failed(FailureReason::LocalizationLost)));
     }
 
     #[test]
