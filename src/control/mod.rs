@@ -1,1 +1,73 @@
-//! The controller: control variables, topological routes, the control automaton, goal projection, policy.
+//! The controller (paper section 3): control variables and their
+//! discretization into control states, topological routes, the control
+//! automaton Σ and its persistence, the projection of a route into Σ (goal
+//! states S_g), the policy (value iteration for the stochastic shortest
+//! path), the learning strategies, recovery, and the decision the supervisor
+//! asks for at each control-state change.
+//!
+//! Everything here is pure and single-threaded: no clock, no bus, no thread.
+//! The supervisor observes ([`ControlVariables::observe`] →
+//! [`ControlState::from_variables`]), plans the route ([`Route::between_points`]),
+//! calls [`decide`], records each completed transition
+//! ([`PersistentAutomaton::record`] with [`transition_cost`]) and on failure
+//! calls [`recover`].
+//!
+//! ```
+//! use robel::control::{decide, Automaton, ControlConfig, Route, StrategyKind};
+//! use robel::map::CellColour::*;
+//! use robel::rng::Rng;
+//!
+//! let mut sigma = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
+//! let (s0, s1) = ("a,colour=open_area", "b,colour=corridor");
+//! for (m, cost) in [("M1", 5.0), ("M1", 5.0), ("M2", 9.0), ("M2", 9.0)] {
+//!     sigma.record(s0, m, Some(s1), cost).unwrap();
+//! }
+//! let route = Route::from_colours(vec![OpenArea, Corridor], 3.0);
+//! let d = decide(&sigma, s0, &route, StrategyKind::Normal, &ControlConfig::default(), &mut Rng::new(1, 0));
+//! assert_eq!(d.modality, "M1");
+//! assert_eq!(d.goals, vec![s1.to_string()]);
+//! ```
+//!
+//! This module imports `data`, `map`, `rng` and `error`; it does not run
+//! modalities, detect success or failure, or touch the bus.
+
+mod angular;
+mod automaton;
+mod clutter;
+mod config;
+mod cost;
+mod decision;
+mod exchange;
+mod journal;
+mod level;
+mod matching;
+mod mdp;
+mod ordered_cost;
+mod policy;
+mod projection;
+mod recovery;
+mod route;
+mod state;
+mod strategy;
+pub mod synthetic;
+mod variables;
+
+pub use angular::angular_variation;
+pub use automaton::{ActionStats, Automaton, ModalityId, OutcomeStats, StateEntry, StateId};
+pub use clutter::cluttering;
+pub use config::{ControlConfig, StrategyKind, Thresholds};
+pub use cost::{transition_cost, Traversal};
+pub use decision::{decide, Decision, ModalityValue, Reason};
+pub use exchange::{write_atomically, AutomatonFile, TransitionEntry};
+pub use journal::{JournalEntry, PersistentAutomaton, JOURNAL_FILE, SNAPSHOT_FILE};
+pub use level::Level;
+pub use matching::{colour_runs, matches_route, ColourRun, MatchProgress};
+pub use mdp::Mdp;
+use ordered_cost::OrderedCost;
+pub use policy::{distances_to_goals, solve, solve_jacobi, Solution, SolveOptions};
+pub use projection::{project_route, Projection, NO_STATE};
+pub use recovery::{recover, Recovery};
+pub use route::Route;
+pub use state::{key_colour, key_modality, ControlState};
+pub use strategy::{expansion_choice, exploration_choice, Exploration};
+pub use variables::ControlVariables;

@@ -1,0 +1,302 @@
+//! The control automaton Σ = {S, A, P, C} (paper section 3.3): states are
+//! created when first met, every transition s —a→ s' is counted, and
+//!
+//! - P(s'|s, a) = n(s, a, s') / n(s, a),
+//! - C(a, s, s') = the count-weighted mean cost of the observed transitions
+//!   (traversal time plus control steps, see [`super::transition_cost`]).
+//!
+//! A failure is an outcome like any other, with s' = failure (`None`). The
+//! modalities are fixed at creation; Σ knows which were tried in which state
+//! (those with at least one recorded outcome there). Σ keeps statistics, not
+//! probabilities, so two automata merge by adding them ([`Automaton::merge`]).
+//!
+//! States are identified by their key (see [`super::ControlState::key`]);
+//! Σ reads only the key's `colour` field (for the goal projection).
+
+use std::collections::HashMap;
+
+use super::key_colour;
+use crate::map::CellColour;
+use crate::{Error, Result};
+
+/// Index of a state in Σ.
+pub type StateId = u32;
+/// Index of a modality in Σ's modality list.
+pub type ModalityId = u16;
+
+/// The statistics of one outcome s' of (s, a).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutcomeStats {
+    /// s', or `None` for failure.
+    pub to: Option<StateId>,
+    /// n(s, a, s').
+    pub count: u64,
+    /// C(a, s, s'): mean cost of the observed transitions, seconds.
+    pub mean_cost: f64,
+}
+
+/// The statistics of a modality `a` run in a state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActionStats {
+    pub modality: ModalityId,
+    /// n(s, a): the sum of the outcomes' counts.
+    pub count: u64,
+    pub outcomes: Vec<OutcomeStats>,
+}
+
+impl ActionStats {
+    /// P(s'|s, a) of an outcome.
+    pub fn probability(&self, outcome: &OutcomeStats) -> f64 {
+        outcome.count as f64 / self.count as f64
+    }
+
+    /// The probability that running the modality here ends in failure.
+    pub fn failure_probability(&self) -> f64 {
+        self.outcomes.iter().filter(|o| o.to.is_none()).map(|o| o.count).sum::<u64>() as f64 / self.count as f64
+    }
+}
+
+/// A state of Σ.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateEntry {
+    pub key: String,
+    /// The colour read from the key.
+    pub colour: Option<CellColour>,
+    /// The modalities tried here, in the order first tried.
+    pub actions: Vec<ActionStats>,
+}
+
+/// The control automaton.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Automaton {
+    modalities: Vec<String>,
+    states: Vec<StateEntry>,
+    index: HashMap<String, StateId>,
+    transitions: u64,
+}
+
+impl Automaton {
+    /// An empty automaton over these modalities (non-empty, distinct names, at most 65 535).
+    pub fn new(modalities: Vec<String>) -> Result<Self> {
+        if modalities.is_empty() || modalities.len() > ModalityId::MAX as usize {
+            return Err(Error::invalid(format!("automaton: needs 1 to 65535 modalities, found {}", modalities.len())));
+        }
+        for (i, m) in modalities.iter().enumerate() {
+            if m.is_empty() || m.contains(',') || m.contains('=') {
+                return Err(Error::invalid(format!(
+                    "automaton: modality name \"{m}\" must be non-empty, without ',' or '='"
+                )));
+            }
+            if modalities[..i].contains(m) {
+                return Err(Error::invalid(format!("automaton: modality \"{m}\" listed twice")));
+            }
+        }
+        Ok(Self { modalities, states: Vec::new(), index: HashMap::new(), transitions: 0 })
+    }
+
+    pub fn modalities(&self) -> &[String] {
+        &self.modalities
+    }
+
+    pub fn modality_id(&self, name: &str) -> Option<ModalityId> {
+        self.modalities.iter().position(|m| m == name).map(|i| i as ModalityId)
+    }
+
+    pub fn modality_name(&self, id: ModalityId) -> &str {
+        &self.modalities[id as usize]
+    }
+
+    pub fn states(&self) -> &[StateEntry] {
+        &self.states
+    }
+
+    pub fn state(&self, id: StateId) -> &StateEntry {
+        &self.states[id as usize]
+    }
+
+    pub fn state_id(&self, key: &str) -> Option<StateId> {
+        self.index.get(key).copied()
+    }
+
+    /// The number of recorded transitions (the sum of all counts).
+    pub fn transition_count(&self) -> u64 {
+        self.transitions
+    }
+
+    /// The number of distinct (s, a, s') triples.
+    pub fn edge_count(&self) -> usize {
+        self.states.iter().flat_map(|s| &s.actions).map(|a| a.outcomes.len()).sum()
+    }
+
+    /// The state with this key, created when first met.
+    pub fn ensure_state(&mut self, key: &str) -> Result<StateId> {
+        if let Some(&id) = self.index.get(key) {
+            return Ok(id);
+        }
+        if key.is_empty() {
+            return Err(Error::invalid("automaton: a state key may not be empty"));
+        }
+        let id = StateId::try_from(self.states.len())
+            .ok()
+            .filter(|&id| id != StateId::MAX)
+            .ok_or_else(|| Error::invalid("automaton: too many states"))?;
+        self.states.push(StateEntry { key: key.to_string(), colour: key_colour(key), actions: Vec::new() });
+        self.index.insert(key.to_string(), id);
+        Ok(id)
+    }
+
+    /// The statistics of modality `a` in state `s`, if tried there.
+    pub fn action(&self, s: StateId, a: ModalityId) -> Option<&ActionStats> {
+        self.states[s as usize].actions.iter().find(|x| x.modality == a)
+    }
+
+    /// n(s, a): how often `a` was run in `s` (0 if never).
+    pub fn samples(&self, s: StateId, a: ModalityId) -> u64 {
+        self.action(s, a).map_or(0, |x| x.count)
+    }
+
+    /// The modalities never tried in state `key` (all of them for a state not yet in Σ).
+    pub fn untried(&self, key: &str) -> Vec<ModalityId> {
+        let all = 0..self.modalities.len() as ModalityId;
+        match self.state_id(key) {
+            None => all.collect(),
+            Some(s) => all.filter(|&a| self.action(s, a).is_none()).collect(),
+        }
+    }
+
+    /// Records one transition `from —modality→ to` (`to = None`: failure) of cost `cost` (seconds).
+    pub fn record(&mut self, from: &str, modality: &str, to: Option<&str>, cost: f64) -> Result<()> {
+        self.add(from, modality, to, 1, cost)
+    }
+
+    /// Checks that [`Automaton::record`] would accept this transition, without recording it.
+    pub fn check(&self, from: &str, modality: &str, to: Option<&str>, cost: f64) -> Result<()> {
+        if self.modality_id(modality).is_none() {
+            return Err(Error::invalid(format!(
+                "automaton: modality \"{modality}\" is not one of {}",
+                self.modalities.join(", ")
+            )));
+        }
+        if !(cost.is_finite() && cost >= 0.0) {
+            return Err(Error::invalid(format!("automaton: transition cost must be finite and >= 0, found {cost}")));
+        }
+        if from.is_empty() || to == Some("") {
+            return Err(Error::invalid("automaton: a state key may not be empty"));
+        }
+        Ok(())
+    }
+
+    /// Adds `count` transitions of mean cost `mean_cost` (used by import, merge and the journal).
+    pub fn add(&mut self, from: &str, modality: &str, to: Option<&str>, count: u64, mean_cost: f64) -> Result<()> {
+        self.check(from, modality, to, mean_cost)?;
+        let a = self.modality_id(modality).expect("checked");
+        if count == 0 {
+            return Err(Error::invalid("automaton: a transition count must be at least 1"));
+        }
+        let s = self.ensure_state(from)?;
+        let t = to.map(|k| self.ensure_state(k)).transpose()?;
+        let actions = &mut self.states[s as usize].actions;
+        let action = match actions.iter().position(|x| x.modality == a) {
+            Some(i) => &mut actions[i],
+            None => {
+                actions.push(ActionStats { modality: a, count: 0, outcomes: Vec::new() });
+                actions.last_mut().expect("just pushed")
+            }
+        };
+        action.count += count;
+        match action.outcomes.iter_mut().find(|o| o.to == t) {
+            Some(o) => {
+                let n = o.count + count;
+                o.mean_cost += (mean_cost - o.mean_cost) * (count as f64 / n as f64);
+                o.count = n;
+            }
+            None => action.outcomes.push(OutcomeStats { to: t, count, mean_cost }),
+        }
+        self.transitions += count;
+        Ok(())
+    }
+
+    /// Adds another automaton's statistics to this one: counts add, mean costs
+    /// combine weighted by count. Modalities unknown here are appended.
+    pub fn merge(&mut self, other: &Automaton) -> Result<()> {
+        for m in &other.modalities {
+            if self.modality_id(m).is_none() {
+                if self.modalities.len() == ModalityId::MAX as usize {
+                    return Err(Error::invalid("automaton merge: too many modalities"));
+                }
+                self.modalities.push(m.clone());
+            }
+        }
+        for s in &other.states {
+            self.ensure_state(&s.key)?;
+        }
+        for s in &other.states {
+            for a in &s.actions {
+                for o in &a.outcomes {
+                    let to = o.to.map(|t| other.state(t).key.as_str());
+                    self.add(&s.key, other.modality_name(a.modality), to, o.count, o.mean_cost)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sigma() -> Automaton {
+        Automaton::new(vec!["M1".into(), "M2".into()]).unwrap()
+    }
+
+    #[test]
+    fn statistics_give_probabilities_and_mean_costs() {
+        let mut a = sigma();
+        a.record("s", "M1", Some("t"), 10.0).unwrap();
+        a.record("s", "M1", Some("t"), 20.0).unwrap();
+        a.record("s", "M1", Some("u"), 5.0).unwrap();
+        a.record("s", "M1", None, 3.0).unwrap();
+        let s = a.state_id("s").unwrap();
+        let stats = a.action(s, 0).unwrap();
+        assert_eq!(stats.count, 4);
+        let t = &stats.outcomes[0];
+        assert_eq!((t.count, t.mean_cost), (2, 15.0));
+        assert_eq!(stats.probability(t), 0.5);
+        assert_eq!(stats.failure_probability(), 0.25);
+        assert_eq!(a.states().len(), 3, "s, t and u; failure is not a state");
+        assert_eq!(a.untried("s"), vec![1]);
+        assert_eq!(a.untried("t"), vec![0, 1]);
+        assert_eq!(a.untried("never-seen"), vec![0, 1]);
+        assert_eq!(a.samples(s, 0), 4);
+        assert_eq!(a.transition_count(), 4);
+        assert_eq!(a.edge_count(), 3);
+        assert!(a.record("s", "M3", None, 1.0).unwrap_err().to_string().contains("M3"));
+        assert!(a.record("s", "M1", None, f64::NAN).is_err());
+    }
+
+    #[test]
+    fn merge_adds_counts_and_weights_costs() {
+        let mut a = sigma();
+        a.add("s", "M1", Some("t"), 3, 10.0).unwrap();
+        let mut b = Automaton::new(vec!["M2".into(), "M1".into(), "M3".into()]).unwrap();
+        b.add("s", "M1", Some("t"), 1, 30.0).unwrap();
+        b.add("s", "M3", None, 2, 4.0).unwrap();
+        b.add("v", "M2", Some("s"), 1, 1.0).unwrap();
+        a.merge(&b).unwrap();
+        assert_eq!(a.modalities(), &["M1", "M2", "M3"]);
+        let s = a.state_id("s").unwrap();
+        let o = &a.action(s, 0).unwrap().outcomes[0];
+        assert_eq!(o.count, 4);
+        assert!((o.mean_cost - 15.0).abs() < 1e-12, "(3·10 + 1·30) / 4");
+        assert_eq!(a.action(s, 2).unwrap().failure_probability(), 1.0);
+        assert_eq!(a.transition_count(), 7);
+    }
+
+    #[test]
+    fn bad_modality_lists_are_rejected() {
+        assert!(Automaton::new(vec![]).is_err());
+        assert!(Automaton::new(vec!["M1".into(), "M1".into()]).unwrap_err().to_string().contains("twice"));
+        assert!(Automaton::new(vec!["a,b".into()]).is_err());
+    }
+}

@@ -1,0 +1,210 @@
+//! The controller's configuration: discretization thresholds of the control
+//! variables, the route-projection ratio K, the MDP's failure cost and
+//! discount, the learning strategy and persistence cadence.
+//!
+//! Every key has a documented default (see `docs/control.md`); a TOML table
+//! with unknown keys is an error naming the key.
+
+use serde::{Deserialize, Serialize};
+
+use super::Level;
+use crate::{Error, Result};
+
+/// Two thresholds cutting a variable into three levels:
+/// `value < medium` is low, `medium <= value < high` is medium, `value >= high` is high.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Thresholds {
+    pub medium: f64,
+    pub high: f64,
+}
+
+impl Thresholds {
+    pub const fn new(medium: f64, high: f64) -> Self {
+        Self { medium, high }
+    }
+
+    /// The level of a (finite) value.
+    pub fn level(&self, value: f64) -> Level {
+        if value >= self.high {
+            Level::High
+        } else if value >= self.medium {
+            Level::Medium
+        } else {
+            Level::Low
+        }
+    }
+
+    fn validate(&self, key: &str) -> Result<()> {
+        if !(self.medium.is_finite() && self.high.is_finite() && self.medium <= self.high) {
+            return Err(Error::invalid(format!(
+                "control.{key}: thresholds must be finite with medium <= high, found medium = {}, high = {}",
+                self.medium, self.high
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// How the controller picks a modality while it learns (paper section 3.3.3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StrategyKind {
+    /// A random modality is pursued until it succeeds or fails fatally, then another random one.
+    InitialExpansion,
+    /// The policy, except in states with too little data, where an untried or
+    /// under-sampled modality is run without computing the policy.
+    Normal,
+}
+
+/// The controller's parameters. Defaults are those of [`ControlConfig::default`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlConfig {
+    /// Levels of the cluttering (weighted mean nearness, in [0, 1]).
+    pub clutter: Thresholds,
+    /// Range at which an obstacle has zero nearness, metres.
+    pub clutter_range_m: f64,
+    /// Width (1-σ) of the dominant weight around the motion axis, radians.
+    pub clutter_axis_width_rad: f64,
+    /// Weight of the beams far from the motion axis, relative to the axis (1).
+    pub clutter_side_weight: f64,
+    /// Levels of the angular variation (range discontinuities per scan).
+    pub angular: Thresholds,
+    /// A jump between neighbouring beams is a discontinuity when it exceeds
+    /// both this many metres and `jump_ratio` times the nearer range.
+    pub jump_min_m: f64,
+    pub jump_ratio: f64,
+    /// Levels of the position inaccuracy (worst-axis 1-σ of the localizer), metres.
+    pub inaccuracy_m: Thresholds,
+    /// Levels of the localizer's confidence, in [0, 1].
+    pub confidence: Thresholds,
+    /// K: a path in Σ projects the route only if its cost is at least K · l_r (seconds per metre).
+    pub route_cost_ratio: f64,
+    /// F: the cost of a failure outcome and the cap of every state's value, seconds.
+    pub failure_cost: f64,
+    /// γ: discount of the successor's value (1 = stochastic shortest path).
+    pub discount: f64,
+    /// Value iteration stops when the largest change in a sweep is below this.
+    pub tolerance: f64,
+    /// Value iteration gives up after this many sweeps (the values are then reported as they are).
+    pub max_sweeps: usize,
+    /// Cost of one control step (a modality switch or retry inside a transition), seconds.
+    pub control_step_cost_s: f64,
+    /// The learning strategy.
+    pub strategy: StrategyKind,
+    /// Under normal control, a modality with fewer samples than this in the
+    /// current state is run to gather statistics (1 = only untried modalities).
+    pub min_samples: u64,
+    /// The persistent automaton writes a snapshot (and truncates its journal) every this many transitions.
+    pub snapshot_every: u64,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self {
+            clutter: Thresholds::new(0.08, 0.2),
+            clutter_range_m: 3.0,
+            clutter_axis_width_rad: 0.35,
+            clutter_side_weight: 0.2,
+            angular: Thresholds::new(3.0, 7.0),
+            jump_min_m: 0.3,
+            jump_ratio: 0.2,
+            inaccuracy_m: Thresholds::new(0.15, 0.5),
+            confidence: Thresholds::new(0.4, 0.75),
+            route_cost_ratio: 1.0,
+            failure_cost: 1000.0,
+            discount: 1.0,
+            tolerance: 1e-9,
+            max_sweeps: 100_000,
+            control_step_cost_s: 1.0,
+            strategy: StrategyKind::Normal,
+            min_samples: 2,
+            snapshot_every: 100,
+        }
+    }
+}
+
+impl ControlConfig {
+    /// Parses a `[control]`-style TOML table (the whole text is the table), naming the file on error.
+    pub fn from_toml(path: &std::path::Path, text: &str) -> Result<Self> {
+        let config: ControlConfig = crate::error::parse_toml(path, text)?;
+        config.validate().map_err(|e| Error::file(path, e.to_string()))?;
+        Ok(config)
+    }
+
+    /// Checks ranges; the error names the key.
+    pub fn validate(&self) -> Result<()> {
+        self.clutter.validate("clutter")?;
+        self.angular.validate("angular")?;
+        self.inaccuracy_m.validate("inaccuracy_m")?;
+        self.confidence.validate("confidence")?;
+        let positive = [
+            ("clutter_range_m", self.clutter_range_m),
+            ("clutter_axis_width_rad", self.clutter_axis_width_rad),
+            ("failure_cost", self.failure_cost),
+            ("tolerance", self.tolerance),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::invalid(format!("control.{key}: expected a positive number, found {v}")));
+            }
+        }
+        let non_negative = [
+            ("clutter_side_weight", self.clutter_side_weight),
+            ("jump_min_m", self.jump_min_m),
+            ("jump_ratio", self.jump_ratio),
+            ("route_cost_ratio", self.route_cost_ratio),
+            ("control_step_cost_s", self.control_step_cost_s),
+        ];
+        for (key, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::invalid(format!("control.{key}: expected a number >= 0, found {v}")));
+            }
+        }
+        if !(self.discount > 0.0 && self.discount <= 1.0) {
+            return Err(Error::invalid(format!("control.discount: expected 0 < γ <= 1, found {}", self.discount)));
+        }
+        if self.max_sweeps == 0 || self.snapshot_every == 0 {
+            return Err(Error::invalid("control.max_sweeps and control.snapshot_every must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    #[test]
+    fn defaults_validate_and_partial_toml_keeps_defaults() {
+        ControlConfig::default().validate().unwrap();
+        let c =
+            ControlConfig::from_toml(Path::new("c.toml"), "failure_cost = 50.0\nstrategy = \"initial_expansion\"\n")
+                .unwrap();
+        assert_eq!(c.failure_cost, 50.0);
+        assert_eq!(c.strategy, StrategyKind::InitialExpansion);
+        assert_eq!(c.clutter, ControlConfig::default().clutter);
+    }
+
+    #[test]
+    fn unknown_key_and_bad_range_are_named() {
+        let e = ControlConfig::from_toml(Path::new("c.toml"), "clutter_rang_m = 3.0\n").unwrap_err().to_string();
+        assert!(e.contains("c.toml") && e.contains("clutter_rang_m"), "{e}");
+        let e = ControlConfig::from_toml(Path::new("c.toml"), "clutter = { medium = 0.5, high = 0.1 }\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("control.clutter"), "{e}");
+        let e = ControlConfig::from_toml(Path::new("c.toml"), "discount = 0.0\n").unwrap_err().to_string();
+        assert!(e.contains("discount"), "{e}");
+    }
+
+    #[test]
+    fn thresholds_cut_three_levels() {
+        let t = Thresholds::new(1.0, 2.0);
+        assert_eq!(t.level(0.5), Level::Low);
+        assert_eq!(t.level(1.0), Level::Medium);
+        assert_eq!(t.level(2.5), Level::High);
+    }
+}

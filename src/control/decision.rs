@@ -1,0 +1,129 @@
+//! The decision the supervisor asks for at each control-state change: a pure
+//! function of (Σ, s0, route, strategy, Rng) returning the modality to run,
+//! why, and S_g: enough for an `explain` command.
+//!
+//! Order of the rules: initial expansion keeps or draws a random modality;
+//! under normal control an untried or under-sampled modality in s0 is run
+//! without computing π; otherwise the route is projected into Σ (S_g) and
+//! value iteration over the states Dijkstra explored gives π(s0). When no
+//! state of Σ projects the route (S_g = ∅) the choice is a one-step
+//! look-ahead: Q(a) = Σ P(s'|s0,a)·(C + γ·V(s')) with V = 0 for states and F
+//! for failure, i.e. the cheapest, least failing modality.
+
+use serde::Serialize;
+
+use super::{
+    expansion_choice, exploration_choice, key_modality, project_route, solve, Automaton, ControlConfig, Exploration,
+    Mdp, ModalityId, Route, SolveOptions, StrategyKind,
+};
+use crate::rng::Rng;
+
+/// Q(s0, a) of one modality, and how often it was run in s0.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModalityValue {
+    pub modality: String,
+    pub q: f64,
+    pub samples: u64,
+}
+
+/// Why a modality was chosen.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Reason {
+    /// Initial expansion: the running modality was kept, or a random one drawn.
+    InitialExpansion { kept: bool },
+    /// The modality was never tried in s0 (`untried` lists all such).
+    Untried { untried: Vec<String> },
+    /// The modality has fewer than `min_samples` samples in s0.
+    UnderSampled { samples: u64, min_samples: u64 },
+    /// π(s0) of the value iteration towards S_g.
+    Policy { value: f64, values: Vec<ModalityValue>, explored: usize, sweeps: usize, converged: bool },
+    /// S_g is empty: one-step look-ahead.
+    NoGoal { values: Vec<ModalityValue>, explored: usize },
+}
+
+/// A decision, serializable for `explain`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Decision {
+    /// s0's key.
+    pub state: String,
+    pub modality: String,
+    pub reason: Reason,
+    /// S_g (keys); empty when the policy was not computed.
+    pub goals: Vec<String>,
+}
+
+/// Chooses the modality to run in state `s0` (a key) for `route`.
+pub fn decide(
+    sigma: &Automaton,
+    s0: &str,
+    route: &Route,
+    strategy: StrategyKind,
+    config: &ControlConfig,
+    rng: &mut Rng,
+) -> Decision {
+    let name = |a: ModalityId| sigma.modality_name(a).to_string();
+    let explored = match strategy {
+        StrategyKind::InitialExpansion => Some(expansion_choice(sigma, key_modality(s0), rng)),
+        StrategyKind::Normal => exploration_choice(sigma, s0, config.min_samples, rng),
+    };
+    if let Some(e) = explored {
+        let reason = match &e {
+            Exploration::Expansion { kept, .. } => Reason::InitialExpansion { kept: *kept },
+            Exploration::Untried { untried, .. } => {
+                Reason::Untried { untried: untried.iter().map(|&a| name(a)).collect() }
+            }
+            Exploration::UnderSampled { samples, .. } => {
+                Reason::UnderSampled { samples: *samples, min_samples: config.min_samples }
+            }
+        };
+        return Decision { state: s0.to_string(), modality: name(e.modality()), reason, goals: Vec::new() };
+    }
+    let source = sigma.state_id(s0).expect("every modality was tried in s0, so s0 is in Σ");
+    let projection = project_route(sigma, source, route, config.route_cost_ratio);
+    let mdp = Mdp::compile(sigma, &projection.explored, config.failure_cost, config.discount);
+    let goals: Vec<String> = projection.goals.iter().map(|&g| sigma.state(g).key.clone()).collect();
+    let modality_values = |v: &[f64]| -> Vec<ModalityValue> {
+        mdp.actions(0)
+            .map(|a| ModalityValue {
+                modality: name(mdp.action_modality[a]),
+                q: mdp.q_value(a, v),
+                samples: sigma.samples(source, mdp.action_modality[a]),
+            })
+            .collect()
+    };
+    let best = |values: &[ModalityValue]| -> String {
+        let mut best = &values[0];
+        for v in values {
+            if v.q < best.q {
+                best = v;
+            }
+        }
+        best.modality.clone()
+    };
+    if projection.goals.is_empty() {
+        // one-step look-ahead: successors valued 0, failure F (already in the constant)
+        let zeros = vec![0.0; mdp.len()];
+        let values = modality_values(&zeros);
+        let modality = best(&values);
+        let reason = Reason::NoGoal { values, explored: projection.explored.len() };
+        return Decision { state: s0.to_string(), modality, reason, goals };
+    }
+    let mut is_goal = vec![false; sigma.states().len()];
+    for &g in &projection.goals {
+        is_goal[g as usize] = true;
+    }
+    let local_goals: Vec<u32> =
+        (0..projection.explored.len() as u32).filter(|&i| is_goal[projection.explored[i as usize] as usize]).collect();
+    let solution = solve(&mdp, &local_goals, &SolveOptions::from_config(config));
+    let values = modality_values(&solution.values);
+    let modality = best(&values);
+    let reason = Reason::Policy {
+        value: solution.values[0],
+        values,
+        explored: projection.explored.len(),
+        sweeps: solution.sweeps,
+        converged: solution.converged,
+    };
+    Decision { state: s0.to_string(), modality, reason, goals }
+}

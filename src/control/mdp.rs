@@ -1,0 +1,106 @@
+//! Σ compiled for value iteration: compressed sparse rows over a subset of
+//! its states, with γ and the failure cost F folded in.
+//!
+//! For each action (state, tried modality) the compiled form keeps
+//!
+//! - `constant` = Σ_{s'} P(s'|s,a)·C(a,s,s') + γ·P(failure|s,a)·F,
+//! - `self_loop` = γ·P(s|s,a),
+//! - the other successors s' with weight γ·P(s'|s,a),
+//!
+//! so that Q(s, a) = (constant + Σ weight·V(s')) / (1 − self_loop) solves the
+//! self-loop exactly and the inner loop is one multiply-add per successor.
+
+use super::{Automaton, ModalityId, StateId};
+
+/// "Not in the subset" in the global-to-local map.
+const OUTSIDE: u32 = u32::MAX;
+
+/// The compiled MDP over local state indices `0..n`.
+#[derive(Debug, Clone, Default)]
+pub struct Mdp {
+    /// Local index → Σ state.
+    pub states: Vec<StateId>,
+    /// Actions of local state `i`: `state_actions[i]..state_actions[i + 1]`.
+    pub state_actions: Vec<u32>,
+    pub action_modality: Vec<ModalityId>,
+    pub action_constant: Vec<f64>,
+    pub action_self_loop: Vec<f64>,
+    /// Successors of action `j`: `action_edges[j]..action_edges[j + 1]`.
+    pub action_edges: Vec<u32>,
+    pub edge_target: Vec<u32>,
+    pub edge_weight: Vec<f64>,
+    /// C(a, s, s') of each edge (for the backward search that orders the sweeps).
+    pub edge_cost: Vec<f64>,
+}
+
+impl Mdp {
+    /// Compiles the states `subset` of Σ (each listed once). Successors outside
+    /// the subset are treated like failures (value F); a closed subset, such
+    /// as the states reachable from s0, has none.
+    pub fn compile(sigma: &Automaton, subset: &[StateId], failure_cost: f64, discount: f64) -> Mdp {
+        let mut local = vec![OUTSIDE; sigma.states().len()];
+        for (i, &s) in subset.iter().enumerate() {
+            local[s as usize] = i as u32;
+        }
+        let mut m = Mdp { states: subset.to_vec(), ..Default::default() };
+        m.state_actions.reserve(subset.len() + 1);
+        m.state_actions.push(0);
+        m.action_edges.push(0);
+        for (i, &s) in subset.iter().enumerate() {
+            for action in &sigma.state(s).actions {
+                let n = action.count as f64;
+                let (mut constant, mut self_loop) = (0.0, 0.0);
+                for o in &action.outcomes {
+                    let p = o.count as f64 / n;
+                    constant += p * o.mean_cost;
+                    match o.to.map(|t| local[t as usize]) {
+                        None | Some(OUTSIDE) => constant += discount * p * failure_cost,
+                        Some(t) if t == i as u32 => self_loop += discount * p,
+                        Some(t) => {
+                            m.edge_target.push(t);
+                            m.edge_weight.push(discount * p);
+                            m.edge_cost.push(o.mean_cost);
+                        }
+                    }
+                }
+                m.action_modality.push(action.modality);
+                m.action_constant.push(constant);
+                m.action_self_loop.push(self_loop);
+                m.action_edges.push(m.edge_target.len() as u32);
+            }
+            m.state_actions.push(m.action_modality.len() as u32);
+        }
+        m
+    }
+
+    pub fn len(&self) -> usize {
+        self.states.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.states.is_empty()
+    }
+
+    pub fn actions(&self, s: usize) -> std::ops::Range<usize> {
+        self.state_actions[s] as usize..self.state_actions[s + 1] as usize
+    }
+
+    pub fn edges(&self, a: usize) -> std::ops::Range<usize> {
+        self.action_edges[a] as usize..self.action_edges[a + 1] as usize
+    }
+
+    /// Q(s, a) of action `a` given the values `v`.
+    #[inline]
+    pub fn q_value(&self, a: usize, v: &[f64]) -> f64 {
+        let mut acc = self.action_constant[a];
+        for e in self.edges(a) {
+            acc += self.edge_weight[e] * v[self.edge_target[e] as usize];
+        }
+        let stay = self.action_self_loop[a];
+        if stay < 1.0 {
+            acc / (1.0 - stay)
+        } else {
+            f64::INFINITY
+        }
+    }
+}

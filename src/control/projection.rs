@@ -1,0 +1,130 @@
+//! Goal projection (paper section 3.3.1): a Moore–Dijkstra search over Σ
+//! from the current state s0, then route(s0, s) on each optimal path.
+//!
+//! The arc s → s' exists when some modality led from s to s' (failures are
+//! not arcs); its weight is the cheapest C(a, s, s') over the modalities.
+//! route(s0, s) holds when the optimal path's colour sequence (s0 and s
+//! included) matches σ_r with repetition factors and its cost is at least
+//! K · l_r; S_g is the set of such s ≠ s0.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use super::{colour_runs, Automaton, MatchProgress, OrderedCost, Route, StateId};
+
+/// Marks "no state" in parent arrays.
+pub const NO_STATE: StateId = StateId::MAX;
+
+/// The result of the search from s0.
+#[derive(Debug, Clone)]
+pub struct Projection {
+    pub source: StateId,
+    /// States in the order Dijkstra settled them (s0 first): every state reachable from s0.
+    pub explored: Vec<StateId>,
+    /// Optimal path cost from s0, indexed by state (∞ if not reached).
+    pub cost: Vec<f64>,
+    /// Predecessor on the optimal path ([`NO_STATE`] for s0 and unreached states).
+    pub parent: Vec<StateId>,
+    /// S_g, in settling order.
+    pub goals: Vec<StateId>,
+}
+
+impl Projection {
+    /// The optimal path from s0 to `s` (both included); empty if `s` was not reached.
+    pub fn path_to(&self, s: StateId) -> Vec<StateId> {
+        if !self.cost[s as usize].is_finite() {
+            return Vec::new();
+        }
+        let mut path = vec![s];
+        let mut at = s;
+        while self.parent[at as usize] != NO_STATE {
+            at = self.parent[at as usize];
+            path.push(at);
+        }
+        path.reverse();
+        path
+    }
+}
+
+/// Moore–Dijkstra from `source` over Σ, then S_g for `route` with ratio `k` (K).
+pub fn project_route(sigma: &Automaton, source: StateId, route: &Route, k: f64) -> Projection {
+    let n = sigma.states().len();
+    let mut cost = vec![f64::INFINITY; n];
+    let mut parent = vec![NO_STATE; n];
+    let mut settled = vec![false; n];
+    let mut explored = Vec::new();
+    let mut heap = BinaryHeap::new();
+    cost[source as usize] = 0.0;
+    heap.push(Reverse((OrderedCost(0.0), source)));
+    while let Some(Reverse((OrderedCost(c), u))) = heap.pop() {
+        if settled[u as usize] {
+            continue;
+        }
+        settled[u as usize] = true;
+        explored.push(u);
+        for action in &sigma.state(u).actions {
+            for o in &action.outcomes {
+                let Some(v) = o.to else { continue };
+                let nc = c + o.mean_cost;
+                if nc < cost[v as usize] {
+                    cost[v as usize] = nc;
+                    parent[v as usize] = u;
+                    heap.push(Reverse((OrderedCost(nc), v)));
+                }
+            }
+        }
+    }
+    let runs = colour_runs(&route.colours);
+    let threshold = k * route.length_m;
+    let mut progress: Vec<Option<MatchProgress>> = vec![None; n];
+    let mut goals = Vec::new();
+    for &s in &explored {
+        let colour = sigma.state(s).colour;
+        let p = if s == source {
+            MatchProgress::start(&runs, colour)
+        } else {
+            progress[parent[s as usize] as usize].and_then(|p| p.extend(&runs, colour))
+        };
+        progress[s as usize] = p;
+        if s != source && p.is_some_and(|p| p.complete(&runs)) && cost[s as usize] >= threshold {
+            goals.push(s);
+        }
+    }
+    Projection { source, explored, cost, parent, goals }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::CellColour::*;
+
+    fn key(name: &str, colour: &str) -> String {
+        format!("{name},colour={colour}")
+    }
+
+    #[test]
+    fn dijkstra_takes_the_cheapest_modality_and_path() {
+        let mut a = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
+        let (s0, s1, s2, s3) =
+            (key("a", "open_area"), key("b", "open_area"), key("c", "large_door"), key("d", "corridor"));
+        a.record(&s0, "M1", Some(&s1), 5.0).unwrap();
+        a.record(&s0, "M2", Some(&s1), 2.0).unwrap(); // cheaper modality for the same arc
+        a.record(&s0, "M1", Some(&s2), 10.0).unwrap(); // direct, but 10 > 2 + 3
+        a.record(&s1, "M1", Some(&s2), 3.0).unwrap();
+        a.record(&s2, "M1", Some(&s3), 4.0).unwrap();
+        a.record(&s2, "M2", None, 0.5).unwrap(); // failure: not an arc
+        let p = project_route(&a, 0, &Route::from_colours(vec![OpenArea, LargeDoor, Corridor], 5.0), 1.0);
+        let id = |k: &str| a.state_id(k).unwrap();
+        assert_eq!(p.cost[id(&s2) as usize], 5.0);
+        assert_eq!(p.cost[id(&s3) as usize], 9.0);
+        assert_eq!(p.path_to(id(&s3)), vec![id(&s0), id(&s1), id(&s2), id(&s3)]);
+        assert_eq!(p.explored.len(), 4);
+        assert_eq!(p.goals, vec![id(&s3)], "open open door corridor matches open+ door+ corridor+ and 9 >= 5");
+        // K·l_r above the path cost prunes the goal
+        let far = project_route(&a, 0, &Route::from_colours(vec![OpenArea, LargeDoor, Corridor], 10.0), 1.0);
+        assert!(far.goals.is_empty());
+        // a route ending in the door: s2 (cost 5 >= 0.5·4)
+        let door = project_route(&a, 0, &Route::from_colours(vec![OpenArea, LargeDoor], 4.0), 0.5);
+        assert_eq!(door.goals, vec![id(&s2)]);
+    }
+}
