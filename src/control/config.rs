@@ -103,7 +103,7 @@ pub struct ControlConfig {
 impl Default for ControlConfig {
     fn default() -> Self {
         Self {
-            clutter: Thresholds::new(0.08, 0.2),
+            clutter: Thresholds::new(0.05, 0.15),
             clutter_range_m: 3.0,
             clutter_axis_width_rad: 0.35,
             clutter_side_weight: 0.2,

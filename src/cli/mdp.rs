@@ -1,0 +1,147 @@
+//! `robel mdp solve FILE`: value iteration over an automaton file (the
+//! exchange format of `robel::control::AutomatonFile`), printing each state's
+//! value and policy.
+
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand, ValueEnum};
+
+use crate::control::{solve, solve_jacobi, Automaton, AutomatonFile, Mdp, SolveOptions, StateId};
+use crate::{Error, Result};
+
+#[derive(Debug, Args)]
+pub struct MdpArgs {
+    #[command(subcommand)]
+    pub command: MdpCommand,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum MdpCommand {
+    /// Solves the stochastic shortest path to the goal states; prints values and policy.
+    Solve(SolveArgs),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Method {
+    /// Gauss–Seidel sweeps in reverse-Dijkstra order from the goals.
+    Ordered,
+    /// Plain synchronous value iteration (the baseline).
+    Jacobi,
+}
+
+#[derive(Debug, Args)]
+pub struct SolveArgs {
+    /// The automaton file (JSON exchange format).
+    pub file: PathBuf,
+    /// Goal states (default: the file's "goals"); comma-separated and/or repeated.
+    /// State keys may themselves contain commas: pieces are joined until they name a state.
+    #[arg(long, num_args = 1)]
+    pub goals: Vec<String>,
+    /// γ, the discount of the successor's value, in (0, 1].
+    #[arg(long, default_value_t = 1.0)]
+    pub discount: f64,
+    /// Stop when the largest change of a sweep is below this.
+    #[arg(long, default_value_t = 1e-9)]
+    pub tolerance: f64,
+    /// Give up after this many sweeps.
+    #[arg(long, default_value_t = 100_000)]
+    pub max_sweeps: usize,
+    #[arg(long, value_enum, default_value_t = Method::Ordered)]
+    pub method: Method,
+    /// Print `{"values": {..}, "policy": {..}, "iterations": n, "converged": b}`.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: MdpArgs) -> Result<i32> {
+    match args.command {
+        MdpCommand::Solve(a) => run_solve(a),
+    }
+}
+
+/// Splits goal arguments into state keys, joining comma-separated pieces until they name a state of Σ.
+pub fn parse_goals(sigma: &Automaton, args: &[String]) -> Result<Vec<StateId>> {
+    let mut goals = Vec::new();
+    for arg in args {
+        let mut current = String::new();
+        for piece in arg.split(',') {
+            if !current.is_empty() {
+                current.push(',');
+            }
+            current.push_str(piece);
+            if let Some(s) = sigma.state_id(&current) {
+                goals.push(s);
+                current.clear();
+            }
+        }
+        if !current.is_empty() {
+            return Err(Error::invalid(format!("--goals: \"{current}\" is not a state of the automaton")));
+        }
+    }
+    Ok(goals)
+}
+
+fn run_solve(args: SolveArgs) -> Result<i32> {
+    if !(args.discount > 0.0 && args.discount <= 1.0) {
+        return Err(Error::invalid(format!("--discount: expected 0 < γ <= 1, found {}", args.discount)));
+    }
+    if !(args.tolerance > 0.0) || args.max_sweeps == 0 {
+        return Err(Error::invalid("--tolerance must be positive and --max-sweeps at least 1"));
+    }
+    let file = AutomatonFile::read(&args.file)?;
+    let sigma = file.to_automaton(&args.file)?;
+    let goals = if args.goals.is_empty() {
+        file.goals.iter().map(|g| sigma.state_id(g).expect("validated on import")).collect()
+    } else {
+        parse_goals(&sigma, &args.goals)?
+    };
+    let opts = SolveOptions {
+        failure_cost: file.failure_cost,
+        discount: args.discount,
+        tolerance: args.tolerance,
+        max_sweeps: args.max_sweeps,
+    };
+    let all: Vec<StateId> = (0..sigma.states().len() as StateId).collect();
+    let mdp = Mdp::compile(&sigma, &all, opts.failure_cost, opts.discount);
+    let started = std::time::Instant::now();
+    let solution = match args.method {
+        Method::Ordered => solve(&mdp, &goals, &opts),
+        Method::Jacobi => solve_jacobi(&mdp, &goals, &opts),
+    };
+    let elapsed = started.elapsed();
+    if !solution.converged {
+        eprintln!("robel mdp solve: not converged after {} sweeps", solution.sweeps);
+    }
+    if args.json {
+        let mut values = serde_json::Map::new();
+        let mut policy = serde_json::Map::new();
+        for (i, s) in sigma.states().iter().enumerate() {
+            values.insert(s.key.clone(), serde_json::json!(solution.values[i]));
+            if let Some(a) = solution.modality(&mdp, i) {
+                policy.insert(s.key.clone(), serde_json::json!(sigma.modality_name(a)));
+            }
+        }
+        let out = serde_json::json!({
+            "values": values, "policy": policy, "iterations": solution.sweeps, "converged": solution.converged,
+        });
+        println!("{out}");
+    } else {
+        let width = sigma.states().iter().map(|s| s.key.len()).max().unwrap_or(5).max(5);
+        println!("{:width$}  {:>14}  policy", "state", "value");
+        for (i, s) in sigma.states().iter().enumerate() {
+            let pi = solution
+                .modality(&mdp, i)
+                .map_or(if goals.contains(&(i as StateId)) { "(goal)" } else { "-" }, |a| sigma.modality_name(a));
+            println!("{:width$}  {:>14.6}  {pi}", s.key, solution.values[i]);
+        }
+        println!(
+            "# {} states, {} goals, {} sweeps ({}), solved in {:.3} ms",
+            sigma.states().len(),
+            goals.len(),
+            solution.sweeps,
+            if solution.converged { "converged" } else { "not converged" },
+            elapsed.as_secs_f64() * 1e3
+        );
+    }
+    Ok(if solution.converged { 0 } else { 1 })
+}
