@@ -114,8 +114,7 @@ impl AutomatonFile {
 
     /// Parses JSON text; errors name `path`, the line and the column.
     pub fn parse(path: &Path, text: &str) -> Result<Self> {
-        serde_json::from_str(text)
-            .map_err(|e| Error::file(path, format!("line {}, column {}: {e}", e.line(), e.column())))
+        serde_json::from_str(text).map_err(|e| Error::file(path, json_error_message(&e)))
     }
 
     /// Writes the file atomically (temporary file, fsync, rename, fsync of the directory).
@@ -123,6 +122,14 @@ impl AutomatonFile {
         let text = serde_json::to_vec(self).map_err(|e| Error::file(path, format!("cannot serialize: {e}")))?;
         write_atomically(path, &text)
     }
+}
+
+/// `line L, column C: message` for a serde_json error (its own " at line L column C" suffix removed).
+pub fn json_error_message(e: &serde_json::Error) -> String {
+    let full = e.to_string();
+    let suffix = format!(" at line {} column {}", e.line(), e.column());
+    let message = full.strip_suffix(&suffix).unwrap_or(&full);
+    format!("line {}, column {}: {message}", e.line(), e.column())
 }
 
 /// Replaces `path` with `bytes` so that a crash leaves either the old or the new content.

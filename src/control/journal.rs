@@ -173,9 +173,13 @@ fn replay(path: &Path, sigma: &mut Automaton, snapshot_seq: u64, warnings: &mut 
             Some(i) => (&bytes[offset..offset + i], true, offset + i + 1),
             None => (&bytes[offset..], false, bytes.len()),
         };
-        let parsed = std::str::from_utf8(line)
-            .map_err(|e| e.to_string())
-            .and_then(|s| serde_json::from_str::<JournalEntry>(s).map_err(|e| format!("column {}: {e}", e.column())));
+        let parsed = std::str::from_utf8(line).map_err(|e| e.to_string()).and_then(|s| {
+            serde_json::from_str::<JournalEntry>(s).map_err(|e| {
+                let full = e.to_string();
+                let suffix = format!(" at line {} column {}", e.line(), e.column());
+                format!("column {}: {}", e.column(), full.strip_suffix(&suffix).unwrap_or(&full))
+            })
+        });
         let entry = match parsed {
             Ok(entry) => entry,
             Err(_) if !complete => {

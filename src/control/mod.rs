@@ -58,7 +58,7 @@ pub use clutter::cluttering;
 pub use config::{ControlConfig, StrategyKind, Thresholds};
 pub use cost::{transition_cost, Traversal};
 pub use decision::{decide, Decision, ModalityValue, Reason};
-pub use exchange::{write_atomically, AutomatonFile, TransitionEntry};
+pub use exchange::{json_error_message, write_atomically, AutomatonFile, TransitionEntry};
 pub use journal::{JournalEntry, PersistentAutomaton, JOURNAL_FILE, SNAPSHOT_FILE};
 pub use level::Level;
 pub use matching::{colour_runs, matches_route, ColourRun, MatchProgress};
