@@ -74,7 +74,8 @@ fn hall_is_mostly_low_or_medium_and_narrow_unmapped_obstacles_are_high() {
     let mut counts = [0usize; 3];
     let mut samples = 0;
     while samples < 400 {
-        let (x, y, theta) = (rng.range(0.5, 39.5), rng.range(0.5, 29.5), rng.range(-3.14, 3.14));
+        let (x, y, theta) =
+            (rng.range(0.5, 39.5), rng.range(0.5, 29.5), rng.range(-std::f64::consts::PI, std::f64::consts::PI));
         if clearance(&map.walls, x, y) < 0.8 {
             continue; // the robot keeps its distance from what it knows
         }

@@ -85,7 +85,7 @@ fn run_solve(args: SolveArgs) -> Result<i32> {
     if !(args.discount > 0.0 && args.discount <= 1.0) {
         return Err(Error::invalid(format!("--discount: expected 0 < γ <= 1, found {}", args.discount)));
     }
-    if !(args.tolerance > 0.0) || args.max_sweeps == 0 {
+    if args.tolerance.is_nan() || args.tolerance <= 0.0 || args.max_sweeps == 0 {
         return Err(Error::invalid("--tolerance must be positive and --max-sweeps at least 1"));
     }
     let file = AutomatonFile::read(&args.file)?;

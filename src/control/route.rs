@@ -43,7 +43,7 @@ impl Route {
             if e.a >= n || e.b >= n {
                 return Err(Error::invalid(format!("topology edge {i}: cell {} or {} does not exist", e.a, e.b)));
             }
-            if !(e.length_m.is_finite() && e.length_m >= 0.0) || !(e.ease > 0.0 && e.ease <= 1.0) {
+            if !(e.length_m.is_finite() && e.length_m >= 0.0 && e.ease > 0.0 && e.ease <= 1.0) {
                 return Err(Error::invalid(format!(
                     "topology edge {i} ({} - {}): needs length_m >= 0 and 0 < ease <= 1, found {} and {}",
                     topology.cells[e.a].name, topology.cells[e.b].name, e.length_m, e.ease
