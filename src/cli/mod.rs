@@ -6,8 +6,10 @@ use crate::data::Pose;
 use crate::sim::plot::PlotData;
 use crate::supervisor::NavLog;
 
+pub mod automaton;
 pub mod bench;
 pub mod evaluate;
+pub mod mdp;
 pub mod sim;
 
 #[derive(Debug, Parser)]
@@ -23,6 +25,10 @@ pub enum Command {
     Sim(sim::SimArgs),
     /// Success rate and mean time of modalities in worlds over many seeds.
     Evaluate(evaluate::EvaluateArgs),
+    /// Solve the control automaton's MDP from a file.
+    Mdp(mdp::MdpArgs),
+    /// Merge, export or generate control automata.
+    Automaton(automaton::AutomatonArgs),
     /// Benchmarks of the runtime (build with --release).
     Bench(bench::BenchArgs),
 }
@@ -31,8 +37,10 @@ pub enum Command {
 pub fn run(cli: Cli) -> crate::Result<i32> {
     match cli.command {
         Command::Sim(args) => sim::run(args),
-        Command::Bench(args) => bench::run(args),
         Command::Evaluate(args) => evaluate::run(args),
+        Command::Mdp(args) => mdp::run(args),
+        Command::Automaton(args) => automaton::run(args),
+        Command::Bench(args) => bench::run(args),
     }
 }
 
