@@ -218,13 +218,13 @@ impl ObstacleMemory {
                 return false;
             }
             let (dx, dy) = (p[0] - pose.x_m, p[1] - pose.y_m);
-            let r = dx.hypot(dy);
+            let r = (dx * dx + dy * dy).sqrt();
             if r > keep_m {
                 return false;
             }
             let bearing = wrap_angle((-s * dx + c * dy).atan2(c * dx + s * dy));
             let i = ((bearing - scan.angle_min_rad as f64) / inc).round();
-            if !(inc > 0.0) || i < 0.0 || i >= LASER_BEAMS as f64 {
+            if inc.is_nan() || inc <= 0.0 || i < 0.0 || i >= LASER_BEAMS as f64 {
                 return true;
             }
             let beam = scan.ranges_m[i as usize];
@@ -865,8 +865,9 @@ mod tests {
         let mut band = band_fn();
         let n = 2000u64;
         let mut total = std::time::Duration::ZERO;
+        let scan = scene.scan(&pose, 0);
         for i in 0..n {
-            io.put(scene.scan(&pose, i * 100_000_000));
+            io.put(LaserScan { stamp_ns: i * 100_000_000, ..scan });
             let t = std::time::Instant::now();
             io.step(&mut band, i * 100_000_000).unwrap();
             total += t.elapsed();

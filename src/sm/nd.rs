@@ -217,7 +217,7 @@ fn intruders(cfg: &NdConfig, nd: &NearnessDiagram, valley: &ChosenValley) -> (Op
     let (mut ccw, mut cw): (Option<Intruder>, Option<Intruder>) = (None, None);
     for k in 0..nd.sectors() {
         let c = nd.clearance_m(k);
-        if !(c < cfg.security_distance_m) {
+        if c.is_nan() || c >= cfg.security_distance_m {
             continue;
         }
         let bearing_rad = nd.bisector_rad(k);
