@@ -28,7 +28,8 @@
 //! - HSNR: θ = θ_rd + σ·w/2 (the valley's bisector).
 //!
 //! Speeds: v = v_max·max(0, 1 − |θ|/(π/2)), times c_min/D_s in low safety,
-//! and at most √(a·d_goal) near the goal; ω = ω_max·θ/(π/2), saturated.
+//! and at most √(a_max·(d_goal − tolerance)) near the goal (a_max: the robot's
+//! acceleration); ω = ω_max·θ/(π/2), saturated.
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
