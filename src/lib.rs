@@ -15,6 +15,7 @@ pub mod control;
 pub mod data;
 pub mod device;
 pub mod error;
+pub mod experiment;
 pub mod htn;
 pub mod map;
 pub mod modality;

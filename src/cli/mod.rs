@@ -9,6 +9,7 @@ use crate::supervisor::NavLog;
 pub mod automaton;
 pub mod bench;
 pub mod evaluate;
+pub mod experiment;
 pub mod mdp;
 pub mod sim;
 
@@ -25,6 +26,8 @@ pub enum Command {
     Sim(sim::SimArgs),
     /// Success rate and mean time of modalities in worlds over many seeds.
     Evaluate(evaluate::EvaluateArgs),
+    /// The paper's learning experiment, and portability of a learned automaton.
+    Experiment(experiment::ExperimentArgs),
     /// Solve the control automaton's MDP from a file.
     Mdp(mdp::MdpArgs),
     /// Merge, export or generate control automata.
@@ -38,6 +41,7 @@ pub fn run(cli: Cli) -> crate::Result<i32> {
     match cli.command {
         Command::Sim(args) => sim::run(args),
         Command::Evaluate(args) => evaluate::run(args),
+        Command::Experiment(args) => experiment::run(args),
         Command::Mdp(args) => mdp::run(args),
         Command::Automaton(args) => automaton::run(args),
         Command::Bench(args) => bench::run(args),

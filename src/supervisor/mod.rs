@@ -5,6 +5,7 @@
 //! the simulator for `robel sim`, the experiments and the daemon.
 
 mod factory;
+mod learning;
 mod log;
 mod navigation;
 mod outcome;
@@ -13,6 +14,7 @@ mod ports;
 mod robot;
 
 pub use factory::{DeviceSource, RobotFactory};
+pub use learning::{ChoiceCounts, LearningController, SigmaStore};
 pub use log::{NavEvent, NavLog};
 pub use navigation::NavigationHook;
 pub use outcome::{FailureReason, Outcome, OutcomeConfig, OutcomeDetector};

@@ -37,8 +37,6 @@ pub struct NavigationHook<'a> {
     pub failures: Vec<FailureReason>,
     pub modalities_used: Vec<String>,
     pub switches: u32,
-    pub policy_choices: u32,
-    pub choices: u32,
 }
 
 impl<'a> NavigationHook<'a> {
@@ -76,8 +74,6 @@ impl<'a> NavigationHook<'a> {
             failures: Vec::new(),
             modalities_used: Vec::new(),
             switches: 0,
-            policy_choices: 0,
-            choices: 0,
         }
     }
 
@@ -161,7 +157,6 @@ impl ControlHook for NavigationHook<'_> {
             self.started_ns = now_ns;
             self.policy.begin(&obs);
             let first = self.policy.choose(&obs);
-            self.count_choice();
             self.detector = Some(OutcomeDetector::new(self.outcome_config.clone(), now_ns));
             self.switch(graph, &first, now_ns, "switch")?;
             return Ok(LoopEnd::Continue);
@@ -183,7 +178,6 @@ impl ControlHook for NavigationHook<'_> {
                 let terminal = matches!(reason, FailureReason::Timeout);
                 match (terminal, self.policy.recover(&obs, &reason)) {
                     (false, Some(next)) => {
-                        self.count_choice();
                         let mut fresh = OutcomeDetector::new(self.outcome_config.clone(), self.started_ns);
                         fresh.reset_progress(now_ns);
                         self.detector = Some(fresh);
@@ -200,7 +194,6 @@ impl ControlHook for NavigationHook<'_> {
             }
             None => {
                 let next = self.policy.choose(&obs);
-                self.count_choice();
                 if current.as_deref() != Some(next.as_str()) {
                     self.switch(graph, &next, now_ns, "switch")?;
                 }
@@ -213,14 +206,5 @@ impl ControlHook for NavigationHook<'_> {
         tracing::warn!(%error, "actor failed; the modality fails");
         self.pending_failure.get_or_insert(FailureReason::ActorError(error.to_string()));
         Ok(())
-    }
-}
-
-impl NavigationHook<'_> {
-    fn count_choice(&mut self) {
-        self.choices += 1;
-        if self.policy.last_choice_was_policy() {
-            self.policy_choices += 1;
-        }
     }
 }

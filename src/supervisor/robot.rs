@@ -83,8 +83,6 @@ pub struct NavResult {
     pub modality: String,
     pub modalities_used: Vec<String>,
     pub switches: u32,
-    pub choices: u32,
-    pub policy_choices: u32,
     pub start: [f64; 2],
     pub goal: [f64; 2],
     /// True distance to the goal at the end, metres (scoring only).
@@ -217,8 +215,7 @@ impl SimRobot {
             ClockMode::Real(clock) => run_realtime(&mut self.graph, &mut hook, clock, stop)?,
         }
         let outcome = hook.outcome.clone().unwrap_or(Outcome::Failed(super::FailureReason::Cancelled));
-        let (failures, modalities_used, switches, choices, policy_choices) =
-            (hook.failures.clone(), hook.modalities_used.clone(), hook.switches, hook.choices, hook.policy_choices);
+        let (failures, modalities_used, switches) = (hook.failures.clone(), hook.modalities_used.clone(), hook.switches);
         drop(hook);
         self.graph.stop_all(self.clock.now_ns());
         let truth = self.sim.ground_truth().pose;
@@ -235,8 +232,6 @@ impl SimRobot {
             modality: modalities_used.first().cloned().unwrap_or_default(),
             modalities_used,
             switches,
-            choices,
-            policy_choices,
             start: [start_truth.x_m, start_truth.y_m],
             goal: goal_xy,
             final_error_m: (truth.x_m - goal_xy[0]).hypot(truth.y_m - goal_xy[1]),

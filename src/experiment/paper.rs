@@ -1,0 +1,211 @@
+//! The paper's learning experiment (section 4.2) on the virtual clock: from
+//! an empty automaton with M1 and M2, phase 1 navigates between random
+//! goals in the open hall, phase 2 adds narrow obstacles absent from the
+//! map, phase 3 removes them again. What the controller learns comes only
+//! from what the simulated robot experienced.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use serde::Serialize;
+
+use crate::actor::Catalogue;
+use crate::bus::PrefixGuard;
+use crate::cli::sim::unique_prefix;
+use crate::clock::VirtualClock;
+use crate::control::{ControlConfig, StrategyKind};
+use crate::data::Pose;
+use crate::error::{Error, Result};
+use crate::modality::ModalitySet;
+use crate::rng::Rng;
+use crate::sim::World;
+use crate::supervisor::{ClockMode, LearningController, NavLog, RobotSetup, SigmaStore, SimRobot, SupervisorConfig};
+
+/// One phase: a world and how many navigations.
+#[derive(Debug, Clone)]
+pub struct Phase {
+    pub world: World,
+    pub navigations: usize,
+}
+
+/// Everything an experiment needs.
+pub struct ExperimentSetup {
+    pub phases: Vec<Phase>,
+    pub catalogue: Catalogue,
+    pub modalities: ModalitySet,
+    pub control: ControlConfig,
+    /// Navigations run with the initial-expansion strategy before normal control.
+    pub expansion_navigations: usize,
+    pub seed: u64,
+    /// Where Σ's journal and `navigations.jsonl` go (None: Σ in memory, nothing written).
+    pub out: Option<PathBuf>,
+    /// Starts from this automaton instead of an empty one (a copy is made in `out`).
+    pub initial_automaton: Option<SigmaStore>,
+    pub progress: bool,
+}
+
+/// One line of `navigations.jsonl`.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct NavRecord {
+    pub n: usize,
+    pub phase: usize,
+    pub world: String,
+    pub reached: bool,
+    pub failures: usize,
+    /// |S| and the number of distinct transitions (s, a, s') of Σ after the navigation.
+    pub states: usize,
+    pub transitions: usize,
+    pub choices: BTreeMap<String, u32>,
+    pub policy_choices: BTreeMap<String, u32>,
+    pub policy_choices_high_clutter: BTreeMap<String, u32>,
+    pub failures_by_modality: BTreeMap<String, u32>,
+    pub failures_high_clutter: BTreeMap<String, u32>,
+    pub sim_time_s: f64,
+    pub distance_m: f64,
+}
+
+/// Runs every phase in order with one learning controller and returns one
+/// record per navigation (also appended to `out/navigations.jsonl`).
+pub fn run(setup: ExperimentSetup) -> Result<(Vec<NavRecord>, LearningController)> {
+    run_with(setup, true)
+}
+
+/// As [`run`], with the automaton used but never updated.
+pub fn run_frozen(setup: ExperimentSetup) -> Result<(Vec<NavRecord>, LearningController)> {
+    run_with(setup, false)
+}
+
+fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, LearningController)> {
+    let names = setup.modalities.names();
+    let sigma = match (setup.initial_automaton, &setup.out) {
+        (Some(s), _) => s,
+        (None, Some(out)) => {
+            let dir = out.join("automaton");
+            if dir.exists() {
+                std::fs::remove_dir_all(&dir).map_err(|e| Error::file(&dir, format!("cannot clear: {e}")))?;
+            }
+            SigmaStore::open(&dir, &names, &setup.control)?
+        }
+        (None, None) => SigmaStore::memory(&names)?,
+    };
+    let mut controller = LearningController::new(sigma, setup.control.clone(), setup.seed);
+    controller.learning = learning;
+    let mut jsonl = match &setup.out {
+        Some(out) => {
+            std::fs::create_dir_all(out).map_err(|e| Error::file(out, format!("cannot create: {e}")))?;
+            let p = out.join("navigations.jsonl");
+            Some((std::fs::File::create(&p).map_err(|e| Error::file(&p, format!("cannot create: {e}")))?, p))
+        }
+        None => None,
+    };
+    let total: usize = setup.phases.iter().map(|p| p.navigations).sum();
+    let mut rng = Rng::new(setup.seed, 0xE4_9E);
+    let mut records = Vec::with_capacity(total);
+    let mut pose: Option<Pose> = None;
+    for (k, phase) in setup.phases.iter().enumerate() {
+        let world = &phase.world;
+        let clearance = world.robot.radius_m + 0.5;
+        let start = match pose {
+            Some(p) if world.is_free([p.x_m, p.y_m], clearance) => p,
+            _ => {
+                let s = world.random_free_point(&mut rng, clearance);
+                Pose::new(s[0], s[1], rng.range(-3.14, 3.14))
+            }
+        };
+        let prefix = unique_prefix("exp");
+        let _cleanup = PrefixGuard(prefix.clone());
+        let mut robot = SimRobot::new(
+            RobotSetup {
+                world: world.clone(),
+                catalogue: setup.catalogue.clone(),
+                modalities: setup.modalities.clone(),
+                available: vec!["goal".into()],
+                start,
+                seed: setup.seed.wrapping_mul(31).wrapping_add(k as u64),
+                instance: "exp".into(),
+                prefix: prefix.clone(),
+                supervisor: SupervisorConfig::default(),
+            },
+            ClockMode::Virtual(VirtualClock::new()),
+        )?;
+        for _ in 0..phase.navigations {
+            let n = records.len() + 1;
+            controller.strategy =
+                if n <= setup.expansion_navigations { StrategyKind::InitialExpansion } else { setup.control.strategy };
+            let here = robot.sim.ground_truth().pose;
+            let goal = loop {
+                let g = world.random_free_point(&mut rng, clearance);
+                if (g[0] - here.x_m).hypot(g[1] - here.y_m) >= 8.0 {
+                    break g;
+                }
+            };
+            let result = robot.navigate(goal, &mut controller, &mut NavLog::new(), &AtomicBool::new(false))?;
+            let sigma = controller.sigma.automaton();
+            let c = &controller.counts;
+            let record = NavRecord {
+                n,
+                phase: k + 1,
+                world: world.name.clone(),
+                reached: result.reached,
+                failures: result.failures.len(),
+                states: sigma.states().len(),
+                transitions: sigma.edge_count(),
+                choices: c.choices.clone(),
+                policy_choices: c.policy_choices.clone(),
+                policy_choices_high_clutter: c.policy_choices_high_clutter.clone(),
+                failures_by_modality: c.failures.clone(),
+                failures_high_clutter: c.failures_high_clutter.clone(),
+                sim_time_s: result.sim_time_s,
+                distance_m: result.distance_m,
+            };
+            if let Some((f, p)) = jsonl.as_mut() {
+                let line = serde_json::to_string(&record).map_err(|e| Error::invalid(e.to_string()))?;
+                writeln!(f, "{line}").map_err(|e| Error::file(&*p, format!("cannot write: {e}")))?;
+            }
+            if setup.progress {
+                progress_bar(n, total, &record);
+            }
+            records.push(record);
+        }
+        pose = Some(robot.sim.ground_truth().pose);
+    }
+    if setup.progress {
+        eprintln!();
+    }
+    controller.sigma.flush()?;
+    Ok((records, controller))
+}
+
+fn progress_bar(n: usize, total: usize, r: &NavRecord) {
+    let width = 40;
+    let done = n * width / total.max(1);
+    eprint!(
+        "\r[{}{}] {n}/{total} phase {} |S|={} transitions={} {}   ",
+        "#".repeat(done),
+        " ".repeat(width - done),
+        r.phase,
+        r.states,
+        r.transitions,
+        if r.reached { "reached" } else { "FAILED " }
+    );
+    let _ = std::io::stderr().flush();
+}
+
+/// The share of M1 among π's choices in a navigation (None when π chose nothing).
+pub fn policy_share(r: &NavRecord, modality: &str) -> Option<f64> {
+    let total: u32 = r.policy_choices.values().sum();
+    (total > 0).then(|| *r.policy_choices.get(modality).unwrap_or(&0) as f64 / total as f64)
+}
+
+/// Loads the worlds of the paper's three phases from `config/worlds`.
+pub fn paper_phases(config_dir: &Path, counts: [usize; 3]) -> Result<Vec<Phase>> {
+    let hall = World::load(&config_dir.join("worlds/open_hall.toml"))?;
+    let cluttered = World::load(&config_dir.join("worlds/open_hall_cluttered.toml"))?;
+    Ok(vec![
+        Phase { world: hall.clone(), navigations: counts[0] },
+        Phase { world: cluttered, navigations: counts[1] },
+        Phase { world: hall, navigations: counts[2] },
+    ])
+}

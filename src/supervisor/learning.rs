@@ -1,0 +1,294 @@
+//! The learned controller in the supervisor's loop (paper section 3.3): at
+//! each control step it observes the control state; when the state changes
+//! it records the completed transition in Σ (durably, when Σ is persistent,
+//! before the next decision), updates the route and S_g, and asks
+//! [`control::decide`](crate::control::decide) for the modality. On a
+//! failure it records the failure outcome and recovers from the parent state
+//! with a modality not tried there.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::{FailureReason, ModalityPolicy, Observation};
+use crate::control::{
+    decide, recover, transition_cost, Automaton, ControlConfig, ControlState, ControlVariables, Decision,
+    PersistentAutomaton, Reason, Recovery, Route, StrategyKind, Traversal,
+};
+use crate::error::Result;
+use crate::rng::Rng;
+
+/// Σ in memory, or backed by a journal and snapshots on disk.
+pub enum SigmaStore {
+    Memory(Automaton),
+    Persistent(PersistentAutomaton),
+}
+
+impl SigmaStore {
+    pub fn memory(modalities: &[String]) -> Result<Self> {
+        Ok(SigmaStore::Memory(Automaton::new(modalities.to_vec())?))
+    }
+
+    pub fn open(dir: &Path, modalities: &[String], config: &ControlConfig) -> Result<Self> {
+        Ok(SigmaStore::Persistent(PersistentAutomaton::open(dir, modalities, config.failure_cost, config.snapshot_every)?))
+    }
+
+    pub fn automaton(&self) -> &Automaton {
+        match self {
+            SigmaStore::Memory(a) => a,
+            SigmaStore::Persistent(p) => p.automaton(),
+        }
+    }
+
+    /// Records one transition; durable on return when persistent.
+    pub fn record(&mut self, from: &str, modality: &str, to: Option<&str>, cost: f64) -> Result<()> {
+        match self {
+            SigmaStore::Memory(a) => a.record(from, modality, to, cost),
+            SigmaStore::Persistent(p) => p.record(from, modality, to, cost).map(|_| ()),
+        }
+    }
+
+    /// Writes a snapshot (persistent only).
+    pub fn flush(&mut self) -> Result<()> {
+        match self {
+            SigmaStore::Memory(_) => Ok(()),
+            SigmaStore::Persistent(p) => p.snapshot(),
+        }
+    }
+}
+
+/// The transition in progress: entered `from` at `entered_ns`, running `modality`.
+#[derive(Debug, Clone)]
+struct Current {
+    from: String,
+    modality: String,
+    entered_ns: u64,
+    distance_m: f64,
+    control_steps: u32,
+}
+
+/// Choices made during one navigation, per modality.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct ChoiceCounts {
+    /// Every decision at a control-state change (or recovery).
+    pub choices: BTreeMap<String, u32>,
+    /// Only the decisions made by π (not exploration).
+    pub policy_choices: BTreeMap<String, u32>,
+    /// Decisions made by π in states of high clutter.
+    pub policy_choices_high_clutter: BTreeMap<String, u32>,
+    /// Failures, by the modality that was running.
+    pub failures: BTreeMap<String, u32>,
+    /// Failures of each modality that started from a high-clutter state.
+    pub failures_high_clutter: BTreeMap<String, u32>,
+}
+
+/// The learning controller.
+pub struct LearningController {
+    pub sigma: SigmaStore,
+    pub config: ControlConfig,
+    /// The strategy in force (the experiment may start with initial expansion).
+    pub strategy: StrategyKind,
+    /// Learning on: transitions are recorded. Off: Σ is only used.
+    pub learning: bool,
+    rng: Rng,
+    current: Option<Current>,
+    /// Modalities attempted from each parent state during this navigation.
+    attempted: BTreeMap<String, Vec<String>>,
+    last_state: Option<String>,
+    last_decision: Option<Decision>,
+    last_was_policy: bool,
+    route: Option<Route>,
+    /// The modality run before any observation (the last one used).
+    fallback: String,
+    pub counts: ChoiceCounts,
+    /// A record that failed (e.g. the disk is full): learning continues in
+    /// memory of what was decided, and the error is reported here.
+    pub last_error: Option<String>,
+}
+
+impl LearningController {
+    pub fn new(sigma: SigmaStore, config: ControlConfig, seed: u64) -> Self {
+        let fallback = sigma.automaton().modalities().first().cloned().unwrap_or_default();
+        Self {
+            strategy: config.strategy,
+            sigma,
+            config,
+            learning: true,
+            rng: Rng::new(seed, 0xC0_17),
+            current: None,
+            attempted: BTreeMap::new(),
+            last_state: None,
+            last_decision: None,
+            last_was_policy: false,
+            route: None,
+            fallback,
+            counts: ChoiceCounts::default(),
+            last_error: None,
+        }
+    }
+
+    /// The decision last made (for `explain`).
+    pub fn last_decision(&self) -> Option<&Decision> {
+        self.last_decision.as_ref()
+    }
+
+    /// The control state last observed.
+    pub fn last_state(&self) -> Option<&str> {
+        self.last_state.as_deref()
+    }
+
+    pub fn route(&self) -> Option<&Route> {
+        self.route.as_ref()
+    }
+
+    fn observe_state(&self, obs: &Observation<'_>) -> Option<String> {
+        let (scan, pose) = (obs.scan?, obs.pose?);
+        match ControlVariables::observe(scan, pose, obs.map, obs.modality, &self.config) {
+            Ok(v) => Some(ControlState::from_variables(&v, &self.config).key()),
+            Err(e) => {
+                tracing::warn!(error = %e, "control state not observable");
+                None
+            }
+        }
+    }
+
+    fn record(&mut self, from: &str, modality: &str, to: Option<&str>, t: Traversal) {
+        if !self.learning {
+            return;
+        }
+        let result = transition_cost(&t, &self.config).and_then(|c| self.sigma.record(from, modality, to, c));
+        if let Err(e) = result {
+            tracing::error!(error = %e, "cannot record a transition");
+            self.last_error = Some(e.to_string());
+        }
+    }
+
+    fn close_current(&mut self, now_ns: u64, to: Option<&str>) {
+        if let Some(c) = self.current.take() {
+            let t = Traversal {
+                duration_s: now_ns.saturating_sub(c.entered_ns) as f64 * 1e-9,
+                distance_m: c.distance_m,
+                control_steps: c.control_steps,
+            };
+            self.record(&c.from, &c.modality, to, t);
+        }
+    }
+
+    fn decide_in(&mut self, state: &str, obs: &Observation<'_>) -> String {
+        if let Some(pose) = obs.pose {
+            match Route::between_points(obs.map, (pose.pose.x_m, pose.pose.y_m), (obs.goal.x_m, obs.goal.y_m)) {
+                Ok(r) => self.route = r,
+                Err(e) => tracing::debug!(error = %e, "no topological route"),
+            }
+        }
+        let route = self.route.clone().unwrap_or_else(|| Route::from_colours(Vec::new(), 0.0));
+        let d = decide(self.sigma.automaton(), state, &route, self.strategy, &self.config, &mut self.rng);
+        self.last_was_policy = matches!(d.reason, Reason::Policy { .. } | Reason::NoGoal { .. });
+        *self.counts.choices.entry(d.modality.clone()).or_default() += 1;
+        if self.last_was_policy {
+            *self.counts.policy_choices.entry(d.modality.clone()).or_default() += 1;
+            if is_high_clutter(state) {
+                *self.counts.policy_choices_high_clutter.entry(d.modality.clone()).or_default() += 1;
+            }
+        }
+        let modality = d.modality.clone();
+        self.last_decision = Some(d);
+        modality
+    }
+}
+
+/// Whether a control-state key has the high clutter level.
+fn is_high_clutter(key: &str) -> bool {
+    key.starts_with("clutter=high")
+}
+
+impl ModalityPolicy for LearningController {
+    fn begin(&mut self, _obs: &Observation<'_>) {
+        self.current = None;
+        self.attempted.clear();
+        self.counts = ChoiceCounts::default();
+        self.route = None;
+    }
+
+    fn choose(&mut self, obs: &Observation<'_>) -> String {
+        let Some(state) = self.observe_state(obs) else {
+            self.last_was_policy = false;
+            return obs.modality.map(str::to_string).unwrap_or_else(|| self.fallback.clone());
+        };
+        self.last_state = Some(state.clone());
+        if let Some(c) = self.current.as_mut() {
+            if c.from == state {
+                c.distance_m += obs.step_distance_m;
+                self.last_was_policy = false;
+                return c.modality.clone();
+            }
+        }
+        self.close_current(obs.now_ns, Some(&state));
+        let modality = self.decide_in(&state, obs);
+        self.attempted.entry(state.clone()).or_default().push(modality.clone());
+        let switching = obs.modality != Some(modality.as_str());
+        self.current = Some(Current {
+            from: state,
+            modality: modality.clone(),
+            entered_ns: obs.now_ns,
+            distance_m: 0.0,
+            control_steps: switching as u32,
+        });
+        self.fallback = modality.clone();
+        modality
+    }
+
+    fn recover(&mut self, obs: &Observation<'_>, reason: &FailureReason) -> Option<String> {
+        if let Some(c) = &self.current {
+            *self.counts.failures.entry(c.modality.clone()).or_default() += 1;
+            if is_high_clutter(&c.from) {
+                *self.counts.failures_high_clutter.entry(c.modality.clone()).or_default() += 1;
+            }
+        }
+        let parent = self.current.as_ref().map(|c| c.from.clone()).or_else(|| self.last_state.clone())?;
+        self.close_current(obs.now_ns, None);
+        tracing::info!(%parent, %reason, "failure; recovering from the parent state");
+        let attempted: Vec<String> = self.attempted.get(&parent).cloned().unwrap_or_default();
+        let attempted_refs: Vec<&str> = attempted.iter().map(String::as_str).collect();
+        match recover(self.sigma.automaton(), &parent, &attempted_refs, self.strategy, &mut self.rng) {
+            Recovery::Retry { modality, .. } => {
+                self.attempted.entry(parent.clone()).or_default().push(modality.clone());
+                *self.counts.choices.entry(modality.clone()).or_default() += 1;
+                self.last_was_policy = false;
+                self.current = Some(Current {
+                    from: parent,
+                    modality: modality.clone(),
+                    entered_ns: obs.now_ns,
+                    distance_m: 0.0,
+                    control_steps: 1,
+                });
+                self.fallback = modality.clone();
+                Some(modality)
+            }
+            Recovery::GlobalFailure { .. } => None,
+        }
+    }
+
+    fn end(&mut self, obs: &Observation<'_>, reached: bool) {
+        if reached {
+            match self.observe_state(obs) {
+                Some(state) if self.current.as_ref().is_some_and(|c| c.from != state) => {
+                    self.close_current(obs.now_ns, Some(&state))
+                }
+                _ => {
+                    self.current = None;
+                }
+            }
+        }
+        self.current = None;
+    }
+
+    fn last_reason(&self) -> String {
+        self.last_decision.as_ref().map(|d| format!("{:?}", d.reason)).unwrap_or_default()
+    }
+
+    fn last_choice_was_policy(&self) -> bool {
+        self.last_was_policy
+    }
+}
