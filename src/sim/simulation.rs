@@ -24,7 +24,8 @@ use super::world::World;
 /// Length of one physics sub-step, nanoseconds (10 ms).
 pub const SUBSTEP_NS: u64 = 10_000_000;
 
-/// How far from every obstacle the robot's disc must be for a contact to end, metres.
+/// How much farther from the obstacles than where it touched the robot must
+/// be for a contact to end, metres.
 pub const CONTACT_RELEASE_M: f64 = 0.005;
 
 /// A simulated robot in a world; clones share the same simulation.
@@ -41,6 +42,8 @@ struct State {
     laser_rng: Rng,
     next_scan_ns: u64,
     bumper: Bumper,
+    /// The clearance at which the current contact happened.
+    contact_clearance_m: f64,
 }
 
 impl State {
@@ -80,12 +83,13 @@ impl State {
                 self.bumper.contact = 1;
                 self.bumper.contacts += 1;
                 (self.bumper.x_m, self.bumper.y_m) = (here[0], here[1]);
+                self.contact_clearance_m = clear_now;
             }
             return;
         }
         self.base = DiffDrive { pose: next, v_mps: v, omega_radps: omega };
         self.encoders.accumulate(&world.encoders, robot.wheel_base_m, v, omega, dt);
-        if clear_next >= robot.radius_m + CONTACT_RELEASE_M {
+        if clear_next >= self.contact_clearance_m + CONTACT_RELEASE_M {
             self.bumper.contact = 0;
         }
     }
@@ -115,8 +119,11 @@ impl Simulation {
             laser_rng: rng.fork(2),
             next_scan_ns: 0,
             bumper: Bumper::default(),
+            contact_clearance_m: 0.0,
         };
-        if state.clearance_m([start.x_m, start.y_m]) < state.world.robot.radius_m {
+        let clearance = state.clearance_m([start.x_m, start.y_m]);
+        if clearance < state.world.robot.radius_m {
+            state.contact_clearance_m = clearance;
             state.bumper = Bumper { stamp_ns: 0, contact: 1, contacts: 1, x_m: start.x_m, y_m: start.y_m };
         }
         Simulation(Arc::new(Mutex::new(state)))
