@@ -18,7 +18,8 @@ fn room(extra: &str) -> World {
     World::parse(Path::new("room.toml"), &text).unwrap_or_else(|e| panic!("{e}"))
 }
 
-const NOISELESS: &str = "[laser]\nrange_sigma_m = 0.0\n[encoders]\nslip_sigma_m_per_sqrt_m = 0.0\nturn_slip_sigma_m_per_sqrt_rad = 0.0\n";
+const NOISELESS: &str =
+    "[laser]\nrange_sigma_m = 0.0\n[encoders]\nslip_sigma_m_per_sqrt_m = 0.0\nturn_slip_sigma_m_per_sqrt_rad = 0.0\n";
 
 #[test]
 fn facing_a_wall_the_centre_beam_reads_its_distance() {
@@ -226,7 +227,13 @@ fn the_same_seed_gives_identical_scans_and_trajectories() {
             dev.motors.as_mut().unwrap().command(t, 0.8, 0.3 * ((k / 20) as f64).sin());
             let scan = dev.laser.as_mut().unwrap().read_scan(t).unwrap();
             let e = dev.encoders.as_mut().unwrap().read(t);
-            out.push((scan.ranges_m.map(f32::to_bits).to_vec(), sim.ground_truth(), e, sim.bumper(), sim.people_positions()));
+            out.push((
+                scan.ranges_m.map(f32::to_bits).to_vec(),
+                sim.ground_truth(),
+                e,
+                sim.bumper(),
+                sim.people_positions(),
+            ));
         }
         out
     };

@@ -33,9 +33,11 @@ fn assert_well_formed(text: &str) {
 fn each_world_plots_as_a_well_formed_svg_with_its_layers() {
     let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("sim-plots");
     std::fs::create_dir_all(&out).unwrap();
-    let starts = [("open_hall", [3.0, 3.0, 0.6]), ("open_hall_cluttered", [3.0, 3.0, 0.6]), ("building", [2.0, 11.0, 0.0])];
+    let starts =
+        [("open_hall", [3.0, 3.0, 0.6]), ("open_hall_cluttered", [3.0, 3.0, 0.6]), ("building", [2.0, 11.0, 0.0])];
     for (name, s) in starts {
-        let world = World::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("config/worlds/{name}.toml"))).unwrap();
+        let world =
+            World::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("config/worlds/{name}.toml"))).unwrap();
         let sim = Simulation::new(world.clone(), Pose::new(s[0], s[1], s[2]), 1);
         let mut devices = sim.devices();
         let motors = devices.motors.as_mut().unwrap();
@@ -71,8 +73,12 @@ fn each_world_plots_as_a_well_formed_svg_with_its_layers() {
         assert_eq!(text.matches("<title>").count(), world.map.topology.cells.len());
         assert_eq!(text.matches(r##"fill="#d00000""##).count(), world.unmapped_obstacle_count());
     }
-    let err = write_svg(&World::load(Path::new("config/worlds/open_hall.toml")).unwrap(), &PlotData::default(), Path::new("/nonexistent/dir/x.svg"))
-        .unwrap_err()
-        .to_string();
+    let err = write_svg(
+        &World::load(Path::new("config/worlds/open_hall.toml")).unwrap(),
+        &PlotData::default(),
+        Path::new("/nonexistent/dir/x.svg"),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(err.contains("/nonexistent/dir/x.svg"), "{err}");
 }

@@ -101,7 +101,9 @@ fn a_bad_colour_names_the_key_and_the_colours() {
 fn a_polygon_with_fewer_than_three_points_is_refused() {
     let err = error_of(&GOOD.replace("[[5, 0], [10, 0], [10, 5], [5, 5]]", "[[5, 0], [10, 0], [5, 0]]"));
     assert_names(&err, &["line 30", "cells[1].polygon", "at least 3 points", "found 2"]);
-    let err = error_of(&GOOD.replace("box = { centre = [2, 2.5], size = [0.5, 0.5], angle_deg = 45 }", "polygon = [[1, 1], [2, 2]]"));
+    let err = error_of(
+        &GOOD.replace("box = { centre = [2, 2.5], size = [0.5, 0.5], angle_deg = 45 }", "polygon = [[1, 1], [2, 2]]"),
+    );
     assert_names(&err, &["walls[3].polygon", "at least 3 points"]);
 }
 
@@ -135,7 +137,8 @@ fn other_mistakes_are_named() {
 fn a_world_with_a_base_reuses_its_map_and_may_not_redefine_it() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("base.toml"), GOOD).unwrap();
-    let derived = "name = \"more\"\nbase = \"base.toml\"\n[[obstacles]]\nbox = { centre = [3, 1], size = [0.3, 0.3] }\n";
+    let derived =
+        "name = \"more\"\nbase = \"base.toml\"\n[[obstacles]]\nbox = { centre = [3, 1], size = [0.3, 0.3] }\n";
     let w = World::parse(&dir.path().join("more.toml"), derived).unwrap();
     let b = World::load(&dir.path().join("base.toml")).unwrap();
     assert_eq!(w.name, "more");
@@ -143,11 +146,15 @@ fn a_world_with_a_base_reuses_its_map_and_may_not_redefine_it() {
     assert_eq!(w.map.topology, b.map.topology);
     assert_eq!(w.robot, b.robot);
     assert_eq!(w.unmapped_obstacle_count(), b.unmapped_obstacle_count() + 1);
-    let err = World::parse(&dir.path().join("more.toml"), &format!("{derived}[[cells]]\nname = \"x\"\ncolour = \"corridor\"\npolygon = [[0, 0], [1, 0], [1, 1]]\n"))
-        .unwrap_err()
-        .to_string();
+    let err = World::parse(
+        &dir.path().join("more.toml"),
+        &format!("{derived}[[cells]]\nname = \"x\"\ncolour = \"corridor\"\npolygon = [[0, 0], [1, 0], [1, 1]]\n"),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(err.contains("cells") && err.contains("takes its map from the base"), "{err}");
-    let err = World::parse(&dir.path().join("more.toml"), "name = \"m\"\nbase = \"missing.toml\"\n").unwrap_err().to_string();
+    let err =
+        World::parse(&dir.path().join("more.toml"), "name = \"m\"\nbase = \"missing.toml\"\n").unwrap_err().to_string();
     assert!(err.contains("more.toml") && err.contains("`base`") && err.contains("missing.toml"), "{err}");
     std::fs::write(dir.path().join("loop.toml"), "name = \"l\"\nbase = \"loop.toml\"\n").unwrap();
     let err = World::load(&dir.path().join("loop.toml")).unwrap_err().to_string();
@@ -167,7 +174,8 @@ fn shipped_worlds_load_with_the_paper_colours() {
     assert_eq!((b[2] - b[0], b[3] - b[1]), (40.0, 30.0));
     // mapped pillars and furniture besides the 4 outer walls
     assert!(hall.map.walls.len() > 30);
-    let colours: std::collections::BTreeSet<CellColour> = building.map.topology.cells.iter().map(|c| c.colour).collect();
+    let colours: std::collections::BTreeSet<CellColour> =
+        building.map.topology.cells.iter().map(|c| c.colour).collect();
     assert_eq!(colours.len(), CellColour::ALL.len(), "{colours:?}");
     // every edge's cells exist and the graph is connected
     for w in [&hall, &building] {

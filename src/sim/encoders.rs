@@ -49,7 +49,8 @@ impl Encoders {
         let (dl, dr) = ((v - omega * half) * dt_s, (v + omega * half) * dt_s);
         let turn = (omega * dt_s).abs();
         let mut slip = |d: f64| {
-            let var = spec.slip_sigma_m_per_sqrt_m.powi(2) * d.abs() + spec.turn_slip_sigma_m_per_sqrt_rad.powi(2) * turn;
+            let var =
+                spec.slip_sigma_m_per_sqrt_m.powi(2) * d.abs() + spec.turn_slip_sigma_m_per_sqrt_rad.powi(2) * turn;
             self.rng.normal(var.sqrt())
         };
         let (sl, sr) = (slip(dl), slip(dr));

@@ -55,7 +55,10 @@ impl DiffDrive {
             (v * dt_s * mid.cos(), v * dt_s * mid.sin())
         } else {
             let r = v / omega;
-            (r * ((p.theta_rad + dtheta).sin() - p.theta_rad.sin()), -r * ((p.theta_rad + dtheta).cos() - p.theta_rad.cos()))
+            (
+                r * ((p.theta_rad + dtheta).sin() - p.theta_rad.sin()),
+                -r * ((p.theta_rad + dtheta).cos() - p.theta_rad.cos()),
+            )
         };
         Pose::new(p.x_m + dx, p.y_m + dy, wrap_angle(p.theta_rad + dtheta))
     }

@@ -86,10 +86,18 @@ fn finite_runs(pts: &[[f64; 2]]) -> Vec<&[[f64; 2]]> {
 fn shape_svg(out: &mut String, v: &View, shape: &Shape, fill: &str, stroke: &str, width: f64) {
     match shape {
         Shape::Polyline(p) => {
-            let _ = writeln!(out, r#"<polyline points="{}" fill="none" stroke="{stroke}" stroke-width="{width}" stroke-linecap="round"/>"#, v.points(p));
+            let _ = writeln!(
+                out,
+                r#"<polyline points="{}" fill="none" stroke="{stroke}" stroke-width="{width}" stroke-linecap="round"/>"#,
+                v.points(p)
+            );
         }
         Shape::Polygon(p) => {
-            let _ = writeln!(out, r#"<polygon points="{}" fill="{fill}" stroke="{stroke}" stroke-width="{width}"/>"#, v.points(p));
+            let _ = writeln!(
+                out,
+                r#"<polygon points="{}" fill="{fill}" stroke="{stroke}" stroke-width="{width}"/>"#,
+                v.points(p)
+            );
         }
         Shape::Circle { centre, radius_m } => {
             let r = (radius_m * v.scale).max(1.5);
@@ -218,7 +226,11 @@ pub fn svg(world: &World, data: &PlotData) -> String {
     // legend
     let lx = w_m * scale + 10.0;
     let mut ly = 50.0;
-    let _ = writeln!(o, r#"<g id="legend" font-size="12"><text x="{lx:.0}" y="{:.0}" font-weight="bold">cells</text>"#, ly - 15.0);
+    let _ = writeln!(
+        o,
+        r#"<g id="legend" font-size="12"><text x="{lx:.0}" y="{:.0}" font-weight="bold">cells</text>"#,
+        ly - 15.0
+    );
     for c in CellColour::ALL {
         let _ = writeln!(
             o,

@@ -72,7 +72,9 @@ impl Scene {
 
     /// Whether a point lies inside a solid shape.
     pub fn inside_solid(&self, p: [f64; 2]) -> bool {
-        self.solids.iter().any(|(b, s)| p[0] >= b[0] && p[0] <= b[2] && p[1] >= b[1] && p[1] <= b[3] && s.contains(p[0], p[1]))
+        self.solids
+            .iter()
+            .any(|(b, s)| p[0] >= b[0] && p[0] <= b[2] && p[1] >= b[1] && p[1] <= b[3] && s.contains(p[0], p[1]))
     }
 }
 

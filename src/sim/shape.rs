@@ -129,14 +129,16 @@ mod tests {
     fn rectangle_turned_a_quarter_contains_its_long_axis() {
         let r = Shape::rectangle([1.0, 1.0], [2.0, 0.4], PI / 2.0);
         assert!(r.contains(1.0, 1.9) && !r.contains(1.9, 1.0));
-        assert!((polygon_area(match &r {
-            Shape::Polygon(p) => p,
-            _ => unreachable!(),
-        })
-        .abs()
-            - 0.8)
+        assert!(
+            (polygon_area(match &r {
+                Shape::Polygon(p) => p,
+                _ => unreachable!(),
+            })
             .abs()
-            < 1e-12);
+                - 0.8)
+                .abs()
+                < 1e-12
+        );
     }
 
     #[test]

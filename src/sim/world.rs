@@ -95,7 +95,9 @@ impl World {
     /// Whether a point is free space: inside some cell, outside every solid,
     /// at least `clearance_m` from every static surface (mapped or not).
     pub fn is_free(&self, p: [f64; 2], clearance_m: f64) -> bool {
-        self.map.cell_at(p[0], p[1]).is_some() && !self.scene.inside_solid(p) && self.scene.clearance_m(p) >= clearance_m
+        self.map.cell_at(p[0], p[1]).is_some()
+            && !self.scene.inside_solid(p)
+            && self.scene.clearance_m(p) >= clearance_m
     }
 
     /// A point drawn uniformly over the cells' area that is free with

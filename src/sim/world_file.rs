@@ -273,7 +273,11 @@ fn check_laser(loc: &Locator, l: &Spanned<LaserSpec>) -> Result<()> {
     non_negative(loc, &span, "laser.range_sigma_m", s.range_sigma_m)?;
     positive(loc, &span, "laser.scan_rate_hz", s.scan_rate_hz)?;
     if !(0.0..1.0).contains(&s.dropout_probability) {
-        return Err(loc.err(span, "laser.dropout_probability", format!("expected a probability in [0, 1), found {}", s.dropout_probability)));
+        return Err(loc.err(
+            span,
+            "laser.dropout_probability",
+            format!("expected a probability in [0, 1), found {}", s.dropout_probability),
+        ));
     }
     Ok(())
 }
@@ -282,7 +286,11 @@ fn check_encoders(loc: &Locator, e: &Spanned<EncoderSpec>) -> Result<()> {
     let (s, span) = (e.get_ref(), e.span());
     for (k, v) in [("left_scale_error", s.left_scale_error), ("right_scale_error", s.right_scale_error)] {
         if !(v.is_finite() && v.abs() < 0.5) {
-            return Err(loc.err(span.clone(), &format!("encoders.{k}"), format!("expected a relative error in (-0.5, 0.5), found {v}")));
+            return Err(loc.err(
+                span.clone(),
+                &format!("encoders.{k}"),
+                format!("expected a relative error in (-0.5, 0.5), found {v}"),
+            ));
         }
     }
     non_negative(loc, &span, "encoders.slip_sigma_m_per_sqrt_m", s.slip_sigma_m_per_sqrt_m)?;
@@ -300,19 +308,30 @@ fn person(loc: &Locator, entry: &Spanned<PersonFile>, key: &str) -> Result<Perso
     positive(loc, &span, &format!("{key}.radius_m"), f.radius_m)?;
     non_negative(loc, &span, &format!("{key}.pause_s"), f.pause_s)?;
     non_negative(loc, &span, &format!("{key}.start_m"), f.start_m)?;
-    Ok(PersonSpec { path: f.path.clone(), speed_mps: f.speed_mps, radius_m: f.radius_m, pause_s: f.pause_s, start_m: f.start_m })
+    Ok(PersonSpec {
+        path: f.path.clone(),
+        speed_mps: f.speed_mps,
+        radius_m: f.radius_m,
+        pause_s: f.pause_s,
+        start_m: f.start_m,
+    })
 }
 
 /// The smallest distance between the boundaries of two polygons, metres.
 fn polygon_gap(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
-    let edges = |p: &[[f64; 2]]| -> Vec<Segment> { (0..p.len()).map(|i| Segment::new(p[i], p[(i + 1) % p.len()])).collect() };
+    let edges =
+        |p: &[[f64; 2]]| -> Vec<Segment> { (0..p.len()).map(|i| Segment::new(p[i], p[(i + 1) % p.len()])).collect() };
     let (ea, eb) = (edges(a), edges(b));
     let from_a = a.iter().flat_map(|v| eb.iter().map(move |s| s.distance_to(v[0], v[1])));
     let from_b = b.iter().flat_map(|v| ea.iter().map(move |s| s.distance_to(v[0], v[1])));
     from_a.chain(from_b).fold(f64::INFINITY, f64::min)
 }
 
-fn topology(loc: &Locator, cells: &Spanned<Vec<Spanned<CellFile>>>, edges: Option<&Spanned<Vec<Spanned<EdgeFile>>>>) -> Result<Topology> {
+fn topology(
+    loc: &Locator,
+    cells: &Spanned<Vec<Spanned<CellFile>>>,
+    edges: Option<&Spanned<Vec<Spanned<EdgeFile>>>>,
+) -> Result<Topology> {
     if cells.get_ref().is_empty() {
         return Err(loc.err(cells.span(), "cells", "expected at least one cell"));
     }
@@ -320,10 +339,15 @@ fn topology(loc: &Locator, cells: &Spanned<Vec<Spanned<CellFile>>>, edges: Optio
     for (i, c) in cells.get_ref().iter().enumerate() {
         let f = c.get_ref();
         let key = format!("cells[{i}]");
-        let colour: CellColour = f.colour.get_ref().parse().map_err(|m| loc.err(f.colour.span(), &format!("{key}.colour"), m))?;
+        let colour: CellColour =
+            f.colour.get_ref().parse().map_err(|m| loc.err(f.colour.span(), &format!("{key}.colour"), m))?;
         let poly = polygon(loc, &f.polygon.span(), &format!("{key}.polygon"), f.polygon.get_ref())?;
         if topo.cell_index(&f.name).is_some() {
-            return Err(loc.err(c.span(), &format!("{key}.name"), format!("expected a unique cell name, found \"{}\" twice", f.name)));
+            return Err(loc.err(
+                c.span(),
+                &format!("{key}.name"),
+                format!("expected a unique cell name, found \"{}\" twice", f.name),
+            ));
         }
         topo.cells.push(Cell { name: f.name.clone(), colour, polygon: poly });
     }
@@ -331,7 +355,13 @@ fn topology(loc: &Locator, cells: &Spanned<Vec<Spanned<CellFile>>>, edges: Optio
         let (f, span) = (e.get_ref(), e.span());
         let key = format!("edges[{i}]");
         let index = |name: &str| {
-            topo.cell_index(name).ok_or_else(|| loc.err(span.clone(), &format!("{key}.between"), format!("expected the name of a cell, found \"{name}\"")))
+            topo.cell_index(name).ok_or_else(|| {
+                loc.err(
+                    span.clone(),
+                    &format!("{key}.between"),
+                    format!("expected the name of a cell, found \"{name}\""),
+                )
+            })
         };
         let (a, b) = (index(&f.between[0])?, index(&f.between[1])?);
         if a == b {
@@ -343,7 +373,10 @@ fn topology(loc: &Locator, cells: &Spanned<Vec<Spanned<CellFile>>>, edges: Optio
             return Err(loc.err(
                 span,
                 &format!("{key}.between"),
-                format!("expected cells that touch; \"{}\" and \"{}\" are {gap:.2} m apart", f.between[0], f.between[1]),
+                format!(
+                    "expected cells that touch; \"{}\" and \"{}\" are {gap:.2} m apart",
+                    f.between[0], f.between[1]
+                ),
             ));
         }
         let length_m = match f.length_m {
@@ -357,7 +390,11 @@ fn topology(loc: &Locator, cells: &Spanned<Vec<Spanned<CellFile>>>, edges: Optio
             }
         };
         if !(f.ease.is_finite() && f.ease > 0.0 && f.ease <= 1.0) {
-            return Err(loc.err(span, &format!("{key}.ease"), format!("expected a number in (0, 1], found {}", f.ease)));
+            return Err(loc.err(
+                span,
+                &format!("{key}.ease"),
+                format!("expected a number in (0, 1], found {}", f.ease),
+            ));
         }
         topo.edges.push(Edge { a, b, length_m, ease: f.ease });
     }
@@ -376,7 +413,12 @@ pub(super) fn parse(path: &Path, text: &str, depth: usize) -> Result<World> {
             obstacles.push(Obstacle { label: label.clone(), shape });
         }
     }
-    let people = file.people.iter().enumerate().map(|(i, p)| person(&loc, p, &format!("people[{i}]"))).collect::<Result<Vec<_>>>()?;
+    let people = file
+        .people
+        .iter()
+        .enumerate()
+        .map(|(i, p)| person(&loc, p, &format!("people[{i}]")))
+        .collect::<Result<Vec<_>>>()?;
     if let Some(r) = &file.robot {
         check_robot(&loc, r)?;
     }
@@ -401,21 +443,40 @@ pub(super) fn parse(path: &Path, text: &str, depth: usize) -> Result<World> {
             }
         }
         if depth >= MAX_BASE_DEPTH {
-            return Err(loc.err(base.span(), "base", format!("expected at most {MAX_BASE_DEPTH} nested bases (is there a cycle?)")));
+            return Err(loc.err(
+                base.span(),
+                "base",
+                format!("expected at most {MAX_BASE_DEPTH} nested bases (is there a cycle?)"),
+            ));
         }
         let base_path = path.parent().unwrap_or(Path::new(".")).join(base.get_ref());
-        let base_text = read_file(&base_path).map_err(|e| loc.err(base.span(), "base", format!("expected a readable world file: {e}")))?;
+        let base_text = read_file(&base_path)
+            .map_err(|e| loc.err(base.span(), "base", format!("expected a readable world file: {e}")))?;
         let b = parse(&base_path, &base_text, depth + 1)?;
         let mut all_obstacles = b.obstacles;
         all_obstacles.extend(obstacles);
         let mut all_people = b.people;
         all_people.extend(people);
         let settings = (robot.unwrap_or(b.robot), laser.unwrap_or(b.laser), encoders.unwrap_or(b.encoders));
-        return Ok(World::assemble(file.name, path.to_path_buf(), b.map, settings, b.mapped, all_obstacles, all_people));
+        return Ok(World::assemble(
+            file.name,
+            path.to_path_buf(),
+            b.map,
+            settings,
+            b.mapped,
+            all_obstacles,
+            all_people,
+        ));
     }
 
-    let walls = file.walls.as_ref().ok_or_else(|| Error::file(path, "key `walls`: expected [[walls]] entries (or a `base` world)"))?;
-    let cells = file.cells.as_ref().ok_or_else(|| Error::file(path, "key `cells`: expected [[cells]] entries (or a `base` world)"))?;
+    let walls = file
+        .walls
+        .as_ref()
+        .ok_or_else(|| Error::file(path, "key `walls`: expected [[walls]] entries (or a `base` world)"))?;
+    let cells = file
+        .cells
+        .as_ref()
+        .ok_or_else(|| Error::file(path, "key `cells`: expected [[cells]] entries (or a `base` world)"))?;
     let mut mapped = Vec::new();
     for (i, w) in walls.get_ref().iter().enumerate() {
         mapped.extend(shapes_of(&loc, w, &format!("walls[{i}]"))?);
