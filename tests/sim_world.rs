@@ -237,3 +237,104 @@ fn random_free_points_are_free_and_deterministic() {
     let p = w.random_free_point(&mut a, 100.0);
     assert!(w.map.cell_at(p[0], p[1]).is_some() && !w.scene().inside_solid(p));
 }
+
+#[test]
+fn shipped_obstacles_stand_clear_of_the_furniture_and_people_walk_in_free_space() {
+    for name in ["open_hall", "open_hall_cluttered", "building"] {
+        let w = shipped(name);
+        let mapped = robel::sim::Scene::new(w.mapped.iter());
+        for o in &w.obstacles {
+            for p in o.shape.outline() {
+                assert!(!mapped.inside_solid(p), "{name}: {} at {p:?} inside mapped furniture", o.label);
+            }
+            let c = o.shape.bounds();
+            let centre = [0.5 * (c[0] + c[2]), 0.5 * (c[1] + c[3])];
+            assert!(w.map.cell_at(centre[0], centre[1]).is_some(), "{name}: {} outside the cells", o.label);
+        }
+        for person in &w.people {
+            for seg in person.path.windows(2) {
+                let len = (seg[1][0] - seg[0][0]).hypot(seg[1][1] - seg[0][1]);
+                let n = (len / 0.1).ceil() as usize;
+                for k in 0..=n {
+                    let t = k as f64 / n as f64;
+                    let p = [seg[0][0] + t * (seg[1][0] - seg[0][0]), seg[0][1] + t * (seg[1][1] - seg[0][1])];
+                    assert!(w.is_free(p, person.radius_m), "{name}: person walks through {p:?}");
+                }
+            }
+        }
+    }
+}
+
+/// Grid points (0.1 m) where the robot fits with a margin, and the share of them in the largest connected region.
+fn largest_region_share(w: &World, clearance_m: f64) -> (usize, f64) {
+    let b = w.map.bounds_m;
+    let step = 0.1;
+    let (nx, ny) = (((b[2] - b[0]) / step) as usize, ((b[3] - b[1]) / step) as usize);
+    let at = |i: usize, j: usize| [b[0] + (i as f64 + 0.5) * step, b[1] + (j as f64 + 0.5) * step];
+    let free: Vec<bool> = (0..nx * ny).map(|k| w.is_free(at(k % nx, k / nx), clearance_m)).collect();
+    let total = free.iter().filter(|&&f| f).count();
+    let mut label = vec![usize::MAX; nx * ny];
+    let mut best = 0;
+    for seed in 0..nx * ny {
+        if !free[seed] || label[seed] != usize::MAX {
+            continue;
+        }
+        let (mut size, mut stack) = (0, vec![seed]);
+        label[seed] = seed;
+        while let Some(k) = stack.pop() {
+            size += 1;
+            let (i, j) = (k % nx, k / nx);
+            let neighbours = [
+                (i > 0).then(|| k - 1),
+                (i + 1 < nx).then(|| k + 1),
+                (j > 0).then(|| k - nx),
+                (j + 1 < ny).then(|| k + nx),
+            ];
+            for n in neighbours.into_iter().flatten() {
+                if free[n] && label[n] == usize::MAX {
+                    label[n] = seed;
+                    stack.push(n);
+                }
+            }
+        }
+        best = best.max(size);
+    }
+    (total, best as f64 / total as f64)
+}
+
+#[test]
+fn the_robot_can_reach_every_part_of_each_shipped_world() {
+    for name in ["open_hall", "open_hall_cluttered", "building"] {
+        let w = shipped(name);
+        let (total, share) = largest_region_share(&w, w.robot.radius_m + 0.05);
+        assert!(total > 5_000 && share > 0.995, "{name}: {share} of {total} free points connected");
+    }
+}
+
+#[test]
+fn straight_paths_across_the_cluttered_hall_are_often_blocked() {
+    let blocked_share = |w: &World| {
+        let mut rng = Rng::new(21, 0);
+        let r = w.robot.radius_m;
+        let unmapped = robel::sim::Scene::new(w.obstacles.iter().map(|o| &o.shape));
+        let mut blocked = 0;
+        let n = 300;
+        for _ in 0..n {
+            let (a, b) = (w.random_free_point(&mut rng, 0.6), w.random_free_point(&mut rng, 0.6));
+            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+            let k = (len / 0.05).ceil().max(1.0) as usize;
+            let hits = (0..=k).any(|s| {
+                let t = s as f64 / k as f64;
+                let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                unmapped.inside_solid(p) || unmapped.clearance_m(p) < r
+            });
+            blocked += usize::from(hits);
+        }
+        blocked as f64 / n as f64
+    };
+    let cluttered = shipped("open_hall_cluttered");
+    let share = blocked_share(&cluttered);
+    println!("{share} of straight paths across the cluttered hall blocked");
+    assert!(share > 0.5, "only {share} of straight paths blocked");
+    assert_eq!(blocked_share(&shipped("open_hall")), 0.0);
+}
