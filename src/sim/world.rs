@@ -29,7 +29,9 @@ pub struct Obstacle {
 /// settles for the most cleared one.
 pub const FREE_POINT_ATTEMPTS: usize = 10_000;
 
-/// A world: the map the robot knows and the rest it does not.
+/// A world: the map the robot knows and the rest it does not. The fields
+/// are the world as loaded; the query geometry ([`World::scene`]) is built
+/// from them at load, so a different world is a different file.
 #[derive(Debug, Clone)]
 pub struct World {
     pub name: String,
