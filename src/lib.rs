@@ -9,6 +9,7 @@
 pub mod actor;
 pub mod cli;
 pub mod control;
+pub mod daemon;
 pub mod data;
 pub mod device;
 pub mod error;

@@ -2,6 +2,8 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod client;
+
 #[derive(Debug, Parser)]
 #[command(name = "robel", version, about = "Robel: synthesize robot modalities and learn which to use when")]
 pub struct Cli {
@@ -10,9 +12,14 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    #[command(flatten)]
+    Daemon(client::DaemonCommand),
+}
 
 /// Runs the CLI; returns the process exit code.
 pub fn run(cli: Cli) -> crate::Result<i32> {
-    match cli.command {}
+    match cli.command {
+        Command::Daemon(c) => client::run(c),
+    }
 }

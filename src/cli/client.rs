@@ -1,0 +1,499 @@
+//! The `robel` subcommands that talk to a running robeld over its command
+//! socket (`docs/protocol.md`): one request each, printed for people by
+//! default or as the daemon's JSON reply with `--json`; `subscribe` streams
+//! events; `demo` starts robeld if none answers, sends navigations, streams
+//! the events and prints a summary.
+//!
+//! ```text
+//! robel status
+//! robel navigate corridor        # a cell
+//! robel navigate 3.5,-1.0        # a point, metres
+//! robel force-modality M2 ; robel force-modality --policy
+//! robel learning off
+//! robel automaton --export --file sigma.json
+//! robel subscribe
+//! ```
+
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::net::UnixStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+use clap::{Args, Subcommand, ValueEnum};
+use serde_json::{json, Value};
+
+use crate::daemon::config::default_socket_path;
+use crate::error::{Error, Result};
+
+/// Options every daemon subcommand takes.
+#[derive(Debug, Clone, Args)]
+pub struct ClientOpts {
+    /// The daemon's command socket (default: the daemon's default path).
+    #[arg(long, global = true)]
+    pub socket: Option<PathBuf>,
+    /// Print the daemon's JSON reply instead of text.
+    #[arg(long, global = true)]
+    pub json: bool,
+}
+
+impl ClientOpts {
+    fn path(&self) -> PathBuf {
+        self.socket.clone().unwrap_or_else(default_socket_path)
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Switch {
+    On,
+    Off,
+}
+
+/// The subcommands that talk to robeld.
+#[derive(Debug, Subcommand)]
+pub enum DaemonCommand {
+    /// The daemon's and the robot's state.
+    Status(ClientOpts),
+    /// The daemon's version and protocol.
+    Version(ClientOpts),
+    /// Navigate to a cell (by name) or a point (`x,y` in metres).
+    Navigate {
+        /// A cell name, or `x,y`.
+        target: String,
+        #[command(flatten)]
+        opts: ClientOpts,
+    },
+    /// Cancel the current task.
+    Cancel(ClientOpts),
+    /// The configured modalities.
+    Modalities(ClientOpts),
+    /// Force a modality, or give the choice back to the policy.
+    ForceModality {
+        /// The modality to force.
+        #[arg(required_unless_present = "policy")]
+        name: Option<String>,
+        /// Let the policy choose again.
+        #[arg(long, conflicts_with = "name")]
+        policy: bool,
+        #[command(flatten)]
+        opts: ClientOpts,
+    },
+    /// Turn learning on or off.
+    Learning {
+        #[arg(value_enum)]
+        switch: Switch,
+        #[command(flatten)]
+        opts: ClientOpts,
+    },
+    /// The control automaton: statistics, or the full export.
+    Automaton {
+        /// The whole automaton rather than its statistics.
+        #[arg(long)]
+        export: bool,
+        /// Write the export to this file, relative to the daemon's state directory.
+        #[arg(long)]
+        file: Option<String>,
+        #[command(flatten)]
+        opts: ClientOpts,
+    },
+    /// Why the current modality was chosen.
+    Explain(ClientOpts),
+    /// Per-actor statistics.
+    Actors(ClientOpts),
+    /// Stream events until interrupted (or `--count` events).
+    Subscribe {
+        /// Stop after this many events.
+        #[arg(long)]
+        count: Option<u64>,
+        #[command(flatten)]
+        opts: ClientOpts,
+    },
+    /// Reload the daemon's configuration (as SIGHUP does).
+    Reload(ClientOpts),
+    /// Stop the daemon (robot stopped, learned data flushed).
+    Shutdown(ClientOpts),
+    /// Start robeld if none answers, navigate to each target, stream the events, print a summary.
+    Demo(DemoArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Targets (cell names or `x,y`); default: the cells the robot's status lists.
+    #[arg(long = "to", value_delimiter = ' ')]
+    pub targets: Vec<String>,
+    /// The configuration robeld is started with when none answers.
+    #[arg(long, default_value = crate::daemon::config::DEFAULT_CONFIG)]
+    pub config: PathBuf,
+    /// How long to wait for each navigation to end, in seconds.
+    #[arg(long, default_value_t = 300.0)]
+    pub timeout_s: f64,
+    #[command(flatten)]
+    pub opts: ClientOpts,
+}
+
+/// A connection to robeld.
+pub struct Client {
+    reader: BufReader<UnixStream>,
+    writer: UnixStream,
+    next_id: u64,
+}
+
+impl Client {
+    /// Connects to the socket at `path`.
+    pub fn connect(path: &Path) -> Result<Client> {
+        let stream = UnixStream::connect(path).map_err(|e| {
+            Error::file(path, format!("cannot connect to robeld: {e} (is it running? `--socket` names another path)"))
+        })?;
+        let writer = stream.try_clone()?;
+        Ok(Client { reader: BufReader::new(stream), writer, next_id: 1 })
+    }
+
+    /// Sets how long a read may wait (None: forever).
+    pub fn set_timeout(&self, timeout: Option<Duration>) -> Result<()> {
+        Ok(self.writer.set_read_timeout(timeout)?)
+    }
+
+    /// Sends a request (an `id` is added) and returns its reply, skipping
+    /// event lines that arrive before it.
+    pub fn request(&mut self, mut request: Value) -> Result<Value> {
+        let id = self.next_id;
+        self.next_id += 1;
+        request["id"] = json!(id);
+        let mut line = request.to_string();
+        line.push('\n');
+        if let Err(e) = self.writer.write_all(line.as_bytes()) {
+            // A daemon that refuses the connection replies and closes before
+            // reading: its reply is still there to read.
+            if !matches!(e.kind(), std::io::ErrorKind::BrokenPipe | std::io::ErrorKind::ConnectionReset) {
+                return Err(e.into());
+            }
+        }
+        loop {
+            let v = self.read_line()?.ok_or_else(|| Error::invalid("robeld closed the connection"))?;
+            if v.get("ok").is_some() && (v.get("id") == Some(&json!(id)) || v.get("id").is_none()) {
+                return Ok(v);
+            }
+        }
+    }
+
+    /// The next line the daemon sends, parsed; `None` when it closed.
+    pub fn read_line(&mut self) -> Result<Option<Value>> {
+        let mut line = String::new();
+        if self.reader.read_line(&mut line)? == 0 {
+            return Ok(None);
+        }
+        serde_json::from_str(line.trim_end())
+            .map(Some)
+            .map_err(|e| Error::invalid(format!("robeld sent invalid JSON: {e}")))
+    }
+}
+
+/// A navigation target from the command line: `x,y` is a point, anything else a cell.
+pub fn target_of(text: &str) -> Value {
+    if let Some((x, y)) = text.split_once(',') {
+        if let (Ok(x), Ok(y)) = (x.trim().parse::<f64>(), y.trim().parse::<f64>()) {
+            return json!({"x_m": x, "y_m": y});
+        }
+    }
+    json!(text)
+}
+
+/// Runs a daemon subcommand; returns the exit code (1 when the daemon refused).
+pub fn run(command: DaemonCommand) -> Result<i32> {
+    let (opts, request) = match command {
+        DaemonCommand::Demo(args) => return demo(args),
+        DaemonCommand::Subscribe { count, opts } => return subscribe(&opts, count),
+        DaemonCommand::Status(o) => (o, json!({"cmd": "status"})),
+        DaemonCommand::Version(o) => (o, json!({"cmd": "version"})),
+        DaemonCommand::Navigate { target, opts } => (opts, json!({"cmd": "navigate", "target": target_of(&target)})),
+        DaemonCommand::Cancel(o) => (o, json!({"cmd": "cancel"})),
+        DaemonCommand::Modalities(o) => (o, json!({"cmd": "modalities"})),
+        DaemonCommand::ForceModality { name, policy, opts } => {
+            (opts, json!({"cmd": "force_modality", "name": if policy { None } else { name }}))
+        }
+        DaemonCommand::Learning { switch, opts } => (opts, json!({"cmd": "learning", "on": switch == Switch::On})),
+        DaemonCommand::Automaton { export, file, opts } => {
+            let mut r = json!({"cmd": "automaton", "export": export});
+            if let Some(f) = file {
+                r["file"] = json!(f);
+            }
+            (opts, r)
+        }
+        DaemonCommand::Explain(o) => (o, json!({"cmd": "explain"})),
+        DaemonCommand::Actors(o) => (o, json!({"cmd": "actors"})),
+        DaemonCommand::Reload(o) => (o, json!({"cmd": "reload"})),
+        DaemonCommand::Shutdown(o) => (o, json!({"cmd": "shutdown"})),
+    };
+    let mut client = Client::connect(&opts.path())?;
+    let reply = client.request(request)?;
+    if opts.json {
+        println!("{reply}");
+    } else {
+        print_human(&reply);
+    }
+    Ok(if reply["ok"] == json!(true) { 0 } else { 1 })
+}
+
+fn subscribe(opts: &ClientOpts, count: Option<u64>) -> Result<i32> {
+    let mut client = Client::connect(&opts.path())?;
+    let reply = client.request(json!({"cmd": "subscribe"}))?;
+    if reply["ok"] != json!(true) {
+        print_human(&reply);
+        return Ok(1);
+    }
+    let mut seen = 0;
+    while count.is_none_or(|c| seen < c) {
+        let Some(event) = client.read_line()? else { break };
+        seen += 1;
+        if opts.json {
+            println!("{event}");
+        } else {
+            println!("{}", event_text(&event));
+        }
+    }
+    Ok(0)
+}
+
+/// One line for an event, for people.
+pub fn event_text(e: &Value) -> String {
+    let kind = e["event"].as_str().unwrap_or("?");
+    let mut rest: Vec<String> = e
+        .as_object()
+        .into_iter()
+        .flatten()
+        .filter(|(k, _)| !matches!(k.as_str(), "event" | "seq" | "uptime_s"))
+        .map(|(k, v)| format!("{k}={}", scalar(v)))
+        .collect();
+    rest.sort();
+    format!("[{:>9.3}s] {kind} {}", e["uptime_s"].as_f64().unwrap_or(0.0), rest.join(" "))
+}
+
+fn scalar(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+fn print_human(reply: &Value) {
+    if reply["ok"] != json!(true) {
+        let e = &reply["error"];
+        eprintln!("robel: {}: {}", scalar(&e["code"]), scalar(&e["message"]));
+        return;
+    }
+    let mut body: Vec<(&String, &Value)> =
+        reply.as_object().into_iter().flatten().filter(|(k, _)| !matches!(k.as_str(), "ok" | "id")).collect();
+    if body.is_empty() {
+        println!("ok");
+        return;
+    }
+    body.sort_by_key(|(k, _)| k.as_str());
+    let mut out = String::new();
+    for (k, v) in body {
+        render(&mut out, k, v, 0);
+    }
+    print!("{out}");
+}
+
+/// An indented `key: value` rendering of any JSON value.
+fn render(out: &mut String, key: &str, v: &Value, depth: usize) {
+    let pad = "  ".repeat(depth);
+    match v {
+        Value::Object(m) if !m.is_empty() => {
+            out.push_str(&format!("{pad}{key}:\n"));
+            for (k, v) in m {
+                render(out, k, v, depth + 1);
+            }
+        }
+        Value::Array(a) if a.iter().any(|x| x.is_object() || x.is_array()) => {
+            out.push_str(&format!("{pad}{key}:\n"));
+            for (i, x) in a.iter().enumerate() {
+                let label =
+                    x.get("name").and_then(Value::as_str).map(str::to_string).unwrap_or_else(|| format!("[{i}]"));
+                render(out, &label, x, depth + 1);
+            }
+        }
+        Value::Array(a) => {
+            let items: Vec<String> = a.iter().map(scalar).collect();
+            out.push_str(&format!(
+                "{pad}{key}: {}\n",
+                if items.is_empty() { "(none)".into() } else { items.join(", ") }
+            ));
+        }
+        Value::Null => out.push_str(&format!("{pad}{key}: -\n")),
+        other => out.push_str(&format!("{pad}{key}: {}\n", scalar(other))),
+    }
+}
+
+/// How one demo navigation went.
+struct Leg {
+    target: String,
+    outcome: String,
+    seconds: f64,
+    switches: u64,
+    failures: u64,
+}
+
+fn demo(args: DemoArgs) -> Result<i32> {
+    let path = args.opts.path();
+    let mut started: Option<Child> = None;
+    let mut commands = match Client::connect(&path) {
+        Ok(c) => c,
+        Err(_) => {
+            let child = start_robeld(&args.config, &path)?;
+            started = Some(child);
+            wait_for_socket(&path, started.as_mut(), Duration::from_secs(30))?
+        }
+    };
+    let result = demo_session(&args, &path, &mut commands);
+    if let Some(mut child) = started {
+        let _ = commands.request(json!({"cmd": "shutdown"}));
+        let status = child.wait()?;
+        println!("robeld stopped ({status})");
+    }
+    result
+}
+
+fn demo_session(args: &DemoArgs, path: &Path, commands: &mut Client) -> Result<i32> {
+    let mut events = Client::connect(path)?;
+    if events.request(json!({"cmd": "subscribe"}))?["ok"] != json!(true) {
+        return Err(Error::invalid("robeld refused to stream events"));
+    }
+    let status = commands.request(json!({"cmd": "status"}))?;
+    let robot = &status["status"]["robot"];
+    println!(
+        "robeld {} on {}; robot attached: {}; modalities: {}",
+        scalar(&status["status"]["daemon"]["version"]),
+        path.display(),
+        robot["attached"].as_bool().unwrap_or(false),
+        robot["modalities"].as_array().map(|a| a.iter().map(scalar).collect::<Vec<_>>().join(", ")).unwrap_or_default()
+    );
+    let targets: Vec<String> = if args.targets.is_empty() {
+        robot["cells"].as_array().map(|a| a.iter().map(scalar).collect()).unwrap_or_default()
+    } else {
+        args.targets.clone()
+    };
+    if targets.is_empty() {
+        return Err(Error::invalid("the robot lists no cells to visit; name targets with --to"));
+    }
+    let mut legs = Vec::new();
+    for target in &targets {
+        let begun = Instant::now();
+        let reply = commands.request(json!({"cmd": "navigate", "target": target_of(target)}))?;
+        if reply["ok"] != json!(true) {
+            let e = &reply["error"];
+            println!("navigate {target}: refused: {}: {}", scalar(&e["code"]), scalar(&e["message"]));
+            legs.push(Leg {
+                target: target.clone(),
+                outcome: format!("refused ({})", scalar(&e["code"])),
+                seconds: 0.0,
+                switches: 0,
+                failures: 0,
+            });
+            continue;
+        }
+        let task = reply["task"].clone();
+        println!("navigate {target}: task {task}");
+        let mut leg =
+            Leg { target: target.clone(), outcome: "timed out".into(), seconds: 0.0, switches: 0, failures: 0 };
+        let deadline = begun + Duration::from_secs_f64(args.timeout_s.max(0.1));
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                let _ = commands.request(json!({"cmd": "cancel"}));
+                break;
+            }
+            events.set_timeout(Some(left))?;
+            let event = match events.read_line() {
+                Ok(Some(e)) => e,
+                Ok(None) => return Err(Error::invalid("robeld closed the event stream")),
+                Err(Error::Io(e))
+                    if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) =>
+                {
+                    continue
+                }
+                Err(e) => return Err(e),
+            };
+            println!("  {}", event_text(&event));
+            match event["event"].as_str() {
+                Some("modality_switched") => leg.switches += 1,
+                Some("failure") => leg.failures += 1,
+                Some("task_ended") if event["task"] == task => {
+                    leg.outcome = scalar(&event["outcome"]);
+                    break;
+                }
+                Some("shutting_down") => return Err(Error::invalid("robeld is shutting down")),
+                _ => {}
+            }
+        }
+        leg.seconds = begun.elapsed().as_secs_f64();
+        legs.push(leg);
+    }
+    println!("\n{:<24} {:<20} {:>9} {:>9} {:>9}", "target", "outcome", "time_s", "switches", "failures");
+    for l in &legs {
+        println!("{:<24} {:<20} {:>9.1} {:>9} {:>9}", l.target, l.outcome, l.seconds, l.switches, l.failures);
+    }
+    let arrived = legs.iter().filter(|l| l.outcome == "arrived").count();
+    println!("{arrived}/{} navigations arrived", legs.len());
+    if args.opts.json {
+        let summary: Vec<Value> = legs
+            .iter()
+            .map(|l| json!({"target": l.target, "outcome": l.outcome, "time_s": l.seconds, "switches": l.switches, "failures": l.failures}))
+            .collect();
+        println!("{}", json!({"legs": summary, "arrived": arrived}));
+    }
+    Ok(if arrived == legs.len() { 0 } else { 1 })
+}
+
+/// Starts the robeld beside this executable (or on `$PATH`).
+fn start_robeld(config: &Path, socket: &Path) -> Result<Child> {
+    let beside =
+        std::env::current_exe().ok().and_then(|p| p.parent().map(|d| d.join("robeld"))).filter(|p| p.is_file());
+    let program = beside.unwrap_or_else(|| PathBuf::from("robeld"));
+    println!("starting {} --config {}", program.display(), config.display());
+    Command::new(&program)
+        .arg("--config")
+        .arg(config)
+        .arg("--socket")
+        .arg(socket)
+        .spawn()
+        .map_err(|e| Error::file(&program, format!("cannot start robeld: {e}")))
+}
+
+fn wait_for_socket(path: &Path, child: Option<&mut Child>, limit: Duration) -> Result<Client> {
+    let begun = Instant::now();
+    let mut child = child;
+    loop {
+        if let Ok(c) = Client::connect(path) {
+            return Ok(c);
+        }
+        if let Some(ch) = child.as_mut() {
+            if let Some(status) = ch.try_wait()? {
+                return Err(Error::invalid(format!("robeld exited before listening ({status}); see its log above")));
+            }
+        }
+        if begun.elapsed() > limit {
+            return Err(Error::file(path, "robeld did not start listening in time"));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn targets_are_points_or_cells() {
+        assert_eq!(target_of("1.5,-2"), json!({"x_m": 1.5, "y_m": -2.0}));
+        assert_eq!(target_of("corridor"), json!("corridor"));
+        assert_eq!(target_of("a,b"), json!("a,b"));
+    }
+
+    #[test]
+    fn human_rendering_nests() {
+        let mut out = String::new();
+        render(&mut out, "status", &json!({"daemon": {"pid": 3}, "list": [], "m": [{"name": "M1", "x": 1}]}), 0);
+        assert_eq!(out, "status:\n  daemon:\n    pid: 3\n  list: (none)\n  m:\n    M1:\n      name: M1\n      x: 1\n");
+    }
+}

@@ -1,0 +1,356 @@
+//! The daemon's configuration file (`config/robeld.toml`,
+//! `/etc/robel/robeld.toml`): what robot to run, where its files are, the
+//! command socket and who may use it, the watchdog and the logs.
+//!
+//! ```toml
+//! [robot]
+//! kind = "simulation"                 # "simulation" | "none" (the daemon with no robot)
+//! world = "config/worlds/default.toml"
+//! modalities_dir = "modalities"
+//! modalities = ["M1", "M2"]
+//! instance = "robel"                  # iceoryx2 prefix: services robel/<instance>/...
+//! state_dir = ""                      # learned data; "" = $STATE_DIRECTORY, else XDG state dir
+//! [socket]
+//! path = ""                           # "" = $RUNTIME_DIRECTORY/robeld.sock, else $XDG_RUNTIME_DIR/robel/..., else /tmp/robel-$UID/...
+//! max_line_bytes = 65536
+//! max_clients = 128
+//! [access]
+//! allowed_uids = [0, 1000]            # absent: root and the daemon's own uid
+//! allowed_gids = []
+//! [watchdog]
+//! enabled = true                      # ping systemd at half of $WATCHDOG_USEC
+//! [log]
+//! format = "text"                     # "text" | "json"
+//! level = "info"
+//! ```
+//!
+//! Unknown keys and bad values are errors naming the file, the line and the
+//! key. Relative paths are relative to the daemon's working directory.
+//! This module reads and checks; it opens no socket and loads no robot.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{parse_toml, read_file, Error, Result};
+
+/// The default configuration file, relative to the working directory.
+pub const DEFAULT_CONFIG: &str = "config/robeld.toml";
+
+/// The whole configuration file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    #[serde(default)]
+    pub robot: RobotConfig,
+    #[serde(default)]
+    pub socket: SocketConfig,
+    #[serde(default)]
+    pub access: AccessConfig,
+    #[serde(default)]
+    pub watchdog: WatchdogConfig,
+    #[serde(default)]
+    pub log: LogConfig,
+}
+
+/// Which executive the daemon drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum RobotKind {
+    /// The simulated robot in `world`.
+    #[default]
+    Simulation,
+    /// No robot: the daemon serves status and modalities, and refuses tasks.
+    None,
+}
+
+/// What the executive is built from (`[robot]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotConfig {
+    pub kind: RobotKind,
+    /// The simulator's world file.
+    pub world: PathBuf,
+    /// The directory of modality files.
+    pub modalities_dir: PathBuf,
+    /// The modalities the supervisor chooses among, in automaton order.
+    pub modalities: Vec<String>,
+    /// The directory of sm-function manifests.
+    pub functions_dir: PathBuf,
+    /// The instance name; the iceoryx2 prefix and the service names derive from it.
+    pub instance: String,
+    /// Where learned data (the automaton) is kept; empty: see [`RobotConfig::resolved_state_dir`].
+    pub state_dir: PathBuf,
+    /// Seed of every random choice the robot makes.
+    pub seed: u64,
+}
+
+impl Default for RobotConfig {
+    fn default() -> Self {
+        RobotConfig {
+            kind: RobotKind::Simulation,
+            world: PathBuf::from("config/worlds/default.toml"),
+            modalities_dir: PathBuf::from("modalities"),
+            modalities: vec!["M1".into(), "M2".into()],
+            functions_dir: PathBuf::from("sm_functions"),
+            instance: "robel".into(),
+            state_dir: PathBuf::new(),
+            seed: 1,
+        }
+    }
+}
+
+impl RobotConfig {
+    /// The state directory: `state_dir` if set, else `$STATE_DIRECTORY`
+    /// (systemd's StateDirectory=), else `$XDG_STATE_HOME/robel/<instance>`,
+    /// else `$HOME/.local/state/robel/<instance>`.
+    pub fn resolved_state_dir(&self) -> PathBuf {
+        if !self.state_dir.as_os_str().is_empty() {
+            return self.state_dir.clone();
+        }
+        if let Some(d) = env_path("STATE_DIRECTORY") {
+            // systemd passes a colon-separated list when several are configured.
+            let first = d.to_string_lossy().split(':').next().unwrap_or_default().to_string();
+            return PathBuf::from(first);
+        }
+        if let Some(d) = env_path("XDG_STATE_HOME") {
+            return d.join("robel").join(&self.instance);
+        }
+        if let Some(h) = env_path("HOME") {
+            return h.join(".local/state/robel").join(&self.instance);
+        }
+        PathBuf::from(format!("/tmp/robel-{}/state/{}", super::security::current_uid(), self.instance))
+    }
+
+    /// The iceoryx2 prefix for this instance (`robel_<instance>_`).
+    pub fn bus_prefix(&self) -> String {
+        format!("robel_{}_", self.instance)
+    }
+}
+
+/// The command socket (`[socket]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SocketConfig {
+    /// The socket's path; empty: see [`default_socket_path`].
+    pub path: PathBuf,
+    /// A group (name or number) the socket file is given, so its members can connect.
+    pub group: String,
+    /// The longest request line accepted, newline excluded.
+    pub max_line_bytes: usize,
+    /// How many clients may be connected at once.
+    pub max_clients: usize,
+}
+
+impl Default for SocketConfig {
+    fn default() -> Self {
+        SocketConfig { path: PathBuf::new(), group: String::new(), max_line_bytes: 64 * 1024, max_clients: 128 }
+    }
+}
+
+impl SocketConfig {
+    /// The path the daemon listens on.
+    pub fn resolved_path(&self) -> PathBuf {
+        if self.path.as_os_str().is_empty() {
+            default_socket_path()
+        } else {
+            self.path.clone()
+        }
+    }
+}
+
+/// Who may use the socket (`[access]`): a peer is accepted when its uid is
+/// in `allowed_uids` or its gid in `allowed_gids`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct AccessConfig {
+    /// Absent: root and the daemon's own uid.
+    pub allowed_uids: Option<Vec<u32>>,
+    pub allowed_gids: Vec<u32>,
+}
+
+/// The systemd watchdog (`[watchdog]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WatchdogConfig {
+    /// Ping at half of `$WATCHDOG_USEC` when systemd asks for it.
+    pub enabled: bool,
+}
+
+impl Default for WatchdogConfig {
+    fn default() -> Self {
+        WatchdogConfig { enabled: true }
+    }
+}
+
+/// Log output format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LogFormat {
+    /// Human-readable lines (without timestamps under journald).
+    #[default]
+    Text,
+    /// One JSON object per line.
+    Json,
+}
+
+impl std::str::FromStr for LogFormat {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "text" => Ok(LogFormat::Text),
+            "json" => Ok(LogFormat::Json),
+            _ => Err(format!("expected \"text\" or \"json\", found \"{s}\"")),
+        }
+    }
+}
+
+/// Logging (`[log]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogConfig {
+    pub format: LogFormat,
+    /// A tracing filter: a level (`info`) or directives (`robel=debug,info`).
+    pub level: String,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        LogConfig { format: LogFormat::Text, level: "info".into() }
+    }
+}
+
+impl Config {
+    /// Reads and checks a configuration file; errors name the file and the key.
+    pub fn load(path: &Path) -> Result<Config> {
+        let text = read_file(path)?;
+        let config: Config = parse_toml(path, &text)?;
+        config.check().map_err(|m| Error::file(path, m))?;
+        Ok(config)
+    }
+
+    /// Checks values serde cannot: names, bounds, files the robot needs.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        let r = &self.robot;
+        if r.instance.is_empty()
+            || r.instance.len() > 64
+            || !r.instance.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(format!(
+                "key 'robot.instance': expected 1 to 64 letters, digits, '_' or '-', found \"{}\"",
+                r.instance
+            ));
+        }
+        if let Some(bad) = r.modalities.iter().find(|m| m.is_empty() || m.contains(['/', '\\']) || m.starts_with('.')) {
+            return Err(format!("key 'robot.modalities': \"{bad}\" is not a modality name"));
+        }
+        if r.kind == RobotKind::Simulation && !r.world.is_file() {
+            return Err(format!("key 'robot.world': no world file at {}", r.world.display()));
+        }
+        let s = &self.socket;
+        if !(256..=16 * 1024 * 1024).contains(&s.max_line_bytes) {
+            return Err(format!("key 'socket.max_line_bytes': expected 256 to 16777216, found {}", s.max_line_bytes));
+        }
+        if !(1..=4096).contains(&s.max_clients) {
+            return Err(format!("key 'socket.max_clients': expected 1 to 4096, found {}", s.max_clients));
+        }
+        if !s.group.is_empty() {
+            super::security::resolve_group(&s.group).map_err(|e| format!("key 'socket.group': {e}"))?;
+        }
+        if let Err(e) = tracing_subscriber::EnvFilter::try_new(&self.log.level) {
+            return Err(format!("key 'log.level': {e}"));
+        }
+        Ok(())
+    }
+
+    /// The keys that differ from `old` but only take effect at restart.
+    pub fn restart_only_changes(&self, old: &Config) -> Vec<&'static str> {
+        let mut keys = Vec::new();
+        if self.socket.path != old.socket.path {
+            keys.push("socket.path");
+        }
+        if self.socket.group != old.socket.group {
+            keys.push("socket.group");
+        }
+        if self.log != old.log {
+            keys.push("log");
+        }
+        if self.watchdog != old.watchdog {
+            keys.push("watchdog");
+        }
+        keys
+    }
+}
+
+/// The socket path when none is configured: `$RUNTIME_DIRECTORY/robeld.sock`
+/// (systemd's RuntimeDirectory=), else `$XDG_RUNTIME_DIR/robel/robeld.sock`,
+/// else `/tmp/robel-$UID/robeld.sock`. The CLI uses the same default.
+pub fn default_socket_path() -> PathBuf {
+    if let Some(d) = env_path("RUNTIME_DIRECTORY") {
+        let first = d.to_string_lossy().split(':').next().unwrap_or_default().to_string();
+        return PathBuf::from(first).join("robeld.sock");
+    }
+    if let Some(d) = env_path("XDG_RUNTIME_DIR") {
+        return d.join("robel").join("robeld.sock");
+    }
+    PathBuf::from(format!("/tmp/robel-{}", super::security::current_uid())).join("robeld.sock")
+}
+
+fn env_path(name: &str) -> Option<PathBuf> {
+    std::env::var_os(name).filter(|v| !v.is_empty()).map(PathBuf::from)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Config> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("robeld.toml");
+        std::fs::write(&path, text).unwrap();
+        Config::load(&path)
+    }
+
+    #[test]
+    fn defaults_fill_what_is_absent() {
+        let c = parse("[robot]\nkind = \"none\"\n").unwrap();
+        assert_eq!(c.robot.modalities, ["M1", "M2"]);
+        assert_eq!(c.socket.max_line_bytes, 65536);
+        assert_eq!(c.access.allowed_uids, None);
+        assert!(c.watchdog.enabled);
+        assert_eq!(c.log.format, LogFormat::Text);
+        assert_eq!(c.robot.bus_prefix(), "robel_robel_");
+    }
+
+    #[test]
+    fn unknown_keys_name_line_and_key() {
+        let e = parse("[robot]\nkind = \"none\"\n[socket]\nmax_line = 5\n").unwrap_err().to_string();
+        assert!(e.contains("robeld.toml") && e.contains("line 4") && e.contains("max_line"), "{e}");
+    }
+
+    #[test]
+    fn bad_values_are_rejected_with_the_key() {
+        let cases = [
+            ("[robot]\nkind = \"none\"\ninstance = \"a/b\"\n", "robot.instance"),
+            ("[robot]\nkind = \"none\"\nmodalities = [\"../x\"]\n", "robot.modalities"),
+            ("[robot]\nkind = \"none\"\n[socket]\nmax_clients = 0\n", "socket.max_clients"),
+            ("[robot]\nkind = \"none\"\n[socket]\nmax_line_bytes = 10\n", "socket.max_line_bytes"),
+            ("[robot]\nkind = \"simulation\"\nworld = \"/nonexistent/w.toml\"\n", "robot.world"),
+            ("[robot]\nkind = \"none\"\n[log]\nlevel = \"=>?\"\n", "log.level"),
+            ("[robot]\nkind = \"robotic\"\n", "line 2"),
+        ];
+        for (text, key) in cases {
+            let e = parse(text).unwrap_err().to_string();
+            assert!(e.contains(key), "{text:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn restart_only_keys_are_listed() {
+        let a = Config::default();
+        let mut b = a.clone();
+        b.socket.path = "/run/x.sock".into();
+        b.socket.max_clients = 3;
+        assert_eq!(b.restart_only_changes(&a), ["socket.path"]);
+    }
+}

@@ -1,0 +1,28 @@
+//! The daemon side of robel: `robeld`, a long-lived systemd-style service
+//! that owns the robot's executive and is controlled over a local command
+//! socket (JSON lines, `docs/protocol.md`).
+//!
+//! - [`config`]: the configuration file and its checks.
+//! - [`protocol`]: request parsing, reply and error formats.
+//! - [`executive`]: the [`executive::Executive`] trait the daemon drives; [`idle`]: the daemon with no robot.
+//! - [`host`]: the executive's own thread; [`events`]: the event stream to subscribers.
+//! - [`server`]: the socket, connections, dispatch; [`lines`]: bounded line reading.
+//! - [`security`]: peer credentials, socket mode, path confinement.
+//! - [`notify`]: sd_notify and the watchdog interval; [`signals`]: SIGTERM/SIGHUP.
+//! - [`logging`]: tracing output; [`service`]: start, reload, stop.
+//!
+//! It does not run a robot: the robot comes in through [`executive::attach`].
+
+pub mod config;
+pub mod events;
+pub mod executive;
+pub mod host;
+pub mod idle;
+pub mod lines;
+pub mod logging;
+pub mod notify;
+pub mod protocol;
+pub mod security;
+pub mod server;
+pub mod service;
+pub mod signals;

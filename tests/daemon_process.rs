@@ -1,0 +1,415 @@
+//! robeld as a process, driven through its socket: each test starts its
+//! own daemon (fresh directory, socket, instance name) with no robot
+//! attached (`robot.kind = "none"`), so what is exercised is the daemon:
+//! protocol, errors, reload, signals, sd_notify, peer credentials, limits.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::os::unix::fs::PermissionsExt;
+use std::os::unix::net::{UnixDatagram, UnixStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use robel::cli::client::Client;
+use serde_json::{json, Value};
+
+const ROBELD: &str = env!("CARGO_BIN_EXE_robeld");
+const ROBEL: &str = env!("CARGO_BIN_EXE_robel");
+
+/// One robeld under test.
+struct Robeld {
+    dir: tempfile::TempDir,
+    child: Child,
+    socket: PathBuf,
+    config: PathBuf,
+}
+
+fn config_text(dir: &Path, extra: &str) -> String {
+    let name = dir.file_name().unwrap().to_string_lossy().replace('.', "_");
+    format!(
+        "{extra}\nsocket.path = \"{d}/robeld.sock\"\n[robot]\nkind = \"none\"\nmodalities_dir = \"{d}/modalities\"\n\
+         modalities = [\"M1\", \"M2\"]\ninstance = \"t{name}\"\nstate_dir = \"{d}/state\"\n",
+        d = dir.display()
+    )
+}
+
+impl Robeld {
+    fn start(extra: &str) -> Robeld {
+        Self::start_with(extra, &[])
+    }
+
+    fn start_with(extra: &str, env: &[(&str, &str)]) -> Robeld {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
+        std::fs::create_dir(dir.path().join("modalities")).unwrap();
+        for (name, speed) in [("M1", "elastic_band"), ("M2", "nd")] {
+            let text = format!("name = \"{name}\"\ndescription = \"test {name}\"\n[producers]\nmotion = \"effector\"\nspeed_ref = \"{speed}\"\n");
+            std::fs::write(dir.path().join(format!("modalities/{name}.toml")), text).unwrap();
+        }
+        let config = dir.path().join("robeld.toml");
+        std::fs::write(&config, config_text(dir.path(), extra)).unwrap();
+        let mut cmd = Command::new(ROBELD);
+        cmd.arg("--config").arg(&config).env_remove("NOTIFY_SOCKET").env_remove("WATCHDOG_USEC").stderr(Stdio::null());
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        let child = cmd.spawn().unwrap();
+        let socket = dir.path().join("robeld.sock");
+        let mut d = Robeld { dir, child, socket, config };
+        d.wait_listening();
+        d
+    }
+
+    fn wait_listening(&mut self) {
+        let begun = Instant::now();
+        while UnixStream::connect(&self.socket).is_err() {
+            assert!(self.child.try_wait().unwrap().is_none(), "robeld exited before listening");
+            assert!(begun.elapsed() < Duration::from_secs(20), "robeld did not listen");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn client(&self) -> Client {
+        let c = Client::connect(&self.socket).unwrap();
+        c.set_timeout(Some(Duration::from_secs(20))).unwrap();
+        c
+    }
+
+    fn signal(&self, sig: &str) {
+        let ok = Command::new("kill").arg(format!("-{sig}")).arg(self.child.id().to_string()).status().unwrap();
+        assert!(ok.success());
+    }
+
+    fn wait_exit(&mut self) -> i32 {
+        let begun = Instant::now();
+        loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                return s.code().expect("robeld ended by a signal");
+            }
+            assert!(begun.elapsed() < Duration::from_secs(20), "robeld did not exit");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn rewrite_config(&self, extra: &str) {
+        std::fs::write(&self.config, config_text(self.dir.path(), extra)).unwrap();
+    }
+}
+
+impl Drop for Robeld {
+    fn drop(&mut self) {
+        if self.child.try_wait().ok().flatten().is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+fn code(reply: &Value) -> &str {
+    reply["error"]["code"].as_str().unwrap_or_else(|| panic!("not an error reply: {reply}"))
+}
+
+/// Reads event lines until one of kind `kind` arrives.
+fn wait_event(client: &mut Client, kind: &str) -> Value {
+    loop {
+        let e = client.read_line().unwrap().expect("event stream closed");
+        if e["event"] == kind {
+            return e;
+        }
+    }
+}
+
+/// Sends raw bytes, then reads one reply line.
+fn raw_exchange(stream: &mut UnixStream, bytes: &[u8]) -> Value {
+    stream.write_all(bytes).unwrap();
+    let mut line = String::new();
+    BufReader::new(stream.try_clone().unwrap()).read_line(&mut line).unwrap();
+    serde_json::from_str(line.trim_end()).unwrap_or_else(|e| panic!("reply {line:?}: {e}"))
+}
+
+#[test]
+fn status_and_every_request_answer() {
+    let mut d = Robeld::start("");
+    let mut c = d.client();
+    let s = c.request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(s["ok"], true);
+    assert_eq!(s["status"]["daemon"]["pid"], d.child.id());
+    assert_eq!(s["status"]["robot"]["modalities"], json!(["M1", "M2"]));
+    assert_eq!(s["status"]["robot"]["attached"], false);
+
+    let v = c.request(json!({"cmd": "version"})).unwrap();
+    assert_eq!(v["protocol"], 1);
+    let n = c.request(json!({"cmd": "navigate", "target": "hall"})).unwrap();
+    assert_eq!(code(&n), "no_robot");
+    let n = c.request(json!({"cmd": "navigate", "target": {"x_m": 1.0, "y_m": 2.0}})).unwrap();
+    assert_eq!(code(&n), "no_robot");
+    assert_eq!(c.request(json!({"cmd": "cancel"})).unwrap()["ok"], true);
+    let m = c.request(json!({"cmd": "modalities"})).unwrap();
+    assert_eq!(m["modalities"][1]["functions"], json!(["effector", "nd"]));
+    assert_eq!(code(&c.request(json!({"cmd": "force_modality", "name": "M9"})).unwrap()), "unknown_modality");
+    assert_eq!(c.request(json!({"cmd": "force_modality", "name": "M2"})).unwrap()["ok"], true);
+    assert_eq!(c.request(json!({"cmd": "status"})).unwrap()["status"]["robot"]["forced_modality"], "M2");
+    assert_eq!(c.request(json!({"cmd": "force_modality", "name": null})).unwrap()["ok"], true);
+    assert_eq!(c.request(json!({"cmd": "learning", "on": false})).unwrap()["learning"], false);
+    assert_eq!(code(&c.request(json!({"cmd": "automaton"})).unwrap()), "no_robot");
+    assert_eq!(code(&c.request(json!({"cmd": "automaton", "file": "../../etc/x"})).unwrap()), "path_not_allowed");
+    assert_eq!(code(&c.request(json!({"cmd": "automaton", "file": "/etc/x"})).unwrap()), "path_not_allowed");
+    assert_eq!(code(&c.request(json!({"cmd": "explain"})).unwrap()), "no_robot");
+    assert_eq!(c.request(json!({"cmd": "actors"})).unwrap()["actors"], json!([]));
+    assert_eq!(c.request(json!({"cmd": "shutdown"})).unwrap()["stopping"], true);
+    assert_eq!(d.wait_exit(), 0);
+    assert!(!d.socket.exists(), "the socket file is removed at exit");
+}
+
+#[test]
+fn malformed_input_gets_errors_and_the_daemon_keeps_serving() {
+    let d = Robeld::start("socket.max_line_bytes = 65536");
+    let d_socket = d.socket.clone();
+    let mut bystander = d.client();
+    let mut s = UnixStream::connect(&d.socket).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+
+    let mut rng = robel::rng::Rng::new(7, 0);
+    let mut junk: Vec<u8> = (0..4096).map(|_| (rng.next_u32() & 0xff) as u8).filter(|&b| b != b'\n').collect();
+    junk.push(b'\n');
+    assert_eq!(code(&raw_exchange(&mut s, &junk)), "bad_request");
+    assert_eq!(code(&raw_exchange(&mut s, b"{\"cmd\": \"status\",\n")), "bad_request");
+    assert_eq!(code(&raw_exchange(&mut s, b"[1, 2, 3]\n")), "bad_request");
+    let r = raw_exchange(&mut s, b"{\"cmd\": \"teleport\", \"id\": 42}\n");
+    assert_eq!((code(&r), &r["id"]), ("unknown_command", &json!(42)));
+    assert_eq!(code(&raw_exchange(&mut s, b"{\"cmd\": \"learning\", \"on\": \"yes\"}\n")), "bad_request");
+    assert_eq!(code(&raw_exchange(&mut s, b"{\"cmd\": \"status\", \"protocol\": 99}\n")), "unsupported_protocol");
+    let ok = raw_exchange(&mut s, b"\n\n{\"cmd\": \"status\"}\n");
+    assert_eq!(ok["ok"], true, "the connection stays usable after errors");
+
+    // A 10 MB line: an error reply, then the connection is closed.
+    let mut big = UnixStream::connect(&d_socket).unwrap();
+    big.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let writer = {
+        let mut w = big.try_clone().unwrap();
+        std::thread::spawn(move || {
+            let chunk = vec![b'x'; 1 << 20];
+            for _ in 0..10 {
+                if w.write_all(&chunk).is_err() {
+                    return;
+                }
+            }
+        })
+    };
+    let mut reply = String::new();
+    BufReader::new(big.try_clone().unwrap()).read_line(&mut reply).unwrap();
+    let reply: Value = serde_json::from_str(reply.trim_end()).unwrap();
+    assert_eq!(code(&reply), "line_too_long");
+    writer.join().unwrap();
+    let mut rest = Vec::new();
+    let _ = big.read_to_end(&mut rest);
+    assert!(rest.is_empty(), "nothing follows the error: the connection is closed");
+
+    assert_eq!(bystander.request(json!({"cmd": "status"})).unwrap()["ok"], true);
+    assert_eq!(d.client().request(json!({"cmd": "status"})).unwrap()["ok"], true);
+}
+
+#[test]
+fn sighup_applies_a_good_config_and_keeps_the_old_one_on_a_bad_one() {
+    let d = Robeld::start("");
+    let mut events = d.client();
+    assert_eq!(events.request(json!({"cmd": "subscribe"})).unwrap()["subscribed"], true);
+    let mut c = d.client();
+
+    std::fs::write(&d.config, config_text(d.dir.path(), "").replace("[\"M1\", \"M2\"]", "[\"M2\"]")).unwrap();
+    d.signal("HUP");
+    assert_eq!(wait_event(&mut events, "config_reloaded")["generation"], 1);
+    let s = c.request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(s["status"]["robot"]["modalities"], json!(["M2"]));
+    assert_eq!(s["status"]["daemon"]["last_reload"]["ok"], true);
+
+    d.rewrite_config("socket.max_lines = 3");
+    d.signal("HUP");
+    let reason = wait_event(&mut events, "config_rejected")["reason"].as_str().unwrap().to_string();
+    assert!(reason.contains("max_lines") && reason.contains("robeld.toml"), "{reason}");
+    let s = c.request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(s["status"]["daemon"]["last_reload"]["ok"], false);
+    assert_eq!(s["status"]["daemon"]["last_reload"]["error"], reason.as_str());
+    assert_eq!(s["status"]["daemon"]["config_generation"], 1);
+    assert_eq!(s["status"]["robot"]["modalities"], json!(["M2"]), "the old configuration is kept");
+
+    std::fs::write(&d.config, config_text(d.dir.path(), "").replace("\"M2\"]", "\"M7\"]")).unwrap();
+    let r = c.request(json!({"cmd": "reload"})).unwrap();
+    assert_eq!(code(&r), "config_rejected");
+    assert!(r["error"]["message"].as_str().unwrap().contains("M7.toml"), "{r}");
+    assert_eq!(c.request(json!({"cmd": "modalities"})).unwrap()["modalities"].as_array().unwrap().len(), 1);
+}
+
+fn recv_text(sock: &UnixDatagram) -> String {
+    let mut buf = [0u8; 4096];
+    let n = sock.recv(&mut buf).expect("a notification before the timeout");
+    String::from_utf8_lossy(&buf[..n]).into_owned()
+}
+
+#[test]
+fn sd_notify_ready_watchdog_stopping_and_sigterm_exits_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let notify_path = dir.path().join("notify");
+    let notify = UnixDatagram::bind(&notify_path).unwrap();
+    notify.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let mut d =
+        Robeld::start_with("", &[("NOTIFY_SOCKET", notify_path.to_str().unwrap()), ("WATCHDOG_USEC", "200000")]);
+    let first = recv_text(&notify);
+    assert!(first.lines().any(|l| l == "READY=1"), "{first:?}");
+    assert!(first.lines().any(|l| l.starts_with("STATUS=serving")), "{first:?}");
+    let mut pings = 0;
+    while pings < 3 {
+        let m = recv_text(&notify);
+        if m == "WATCHDOG=1" {
+            pings += 1;
+        }
+    }
+    let s = d.client().request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(s["status"]["daemon"]["watchdog_s"], 0.2);
+    d.signal("TERM");
+    loop {
+        let m = recv_text(&notify);
+        if m.lines().any(|l| l == "STOPPING=1") {
+            break;
+        }
+        assert!(m == "WATCHDOG=1" || m.starts_with("STATUS="), "unexpected {m:?}");
+    }
+    assert_eq!(d.wait_exit(), 0);
+}
+
+#[test]
+fn sd_notify_reaches_an_abstract_socket_and_reload_is_announced() {
+    use std::os::linux::net::SocketAddrExt;
+    let name = format!("robel-test-notify-{}", std::process::id());
+    let addr = std::os::unix::net::SocketAddr::from_abstract_name(name.as_bytes()).unwrap();
+    let notify = UnixDatagram::bind_addr(&addr).unwrap();
+    notify.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let mut d = Robeld::start_with("", &[("NOTIFY_SOCKET", &format!("@{name}"))]);
+    assert!(recv_text(&notify).contains("READY=1"));
+    d.signal("HUP");
+    assert!(recv_text(&notify).contains("RELOADING=1"));
+    let after = recv_text(&notify);
+    assert!(after.contains("READY=1") && after.contains("generation 1"), "{after:?}");
+    d.signal("TERM");
+    assert!(recv_text(&notify).contains("STOPPING=1"));
+    assert_eq!(d.wait_exit(), 0);
+}
+
+#[test]
+fn a_peer_whose_uid_is_not_allowed_is_refused() {
+    let d = Robeld::start("access.allowed_uids = [4242]");
+    let mut s = UnixStream::connect(&d.socket).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let mut line = String::new();
+    BufReader::new(s.try_clone().unwrap()).read_line(&mut line).unwrap();
+    let reply: Value = serde_json::from_str(line.trim_end()).unwrap();
+    assert_eq!(code(&reply), "permission_denied");
+    let mut rest = Vec::new();
+    let _ = s.read_to_end(&mut rest);
+    assert!(rest.is_empty(), "the connection is closed");
+}
+
+fn setpriv_available() -> bool {
+    robel::daemon::security::current_uid() == 0
+        && Command::new("setpriv").arg("--version").stdout(Stdio::null()).status().is_ok_and(|s| s.success())
+}
+
+/// `robel status` run as uid/gid 65534 (nobody) against the socket.
+fn status_as_nobody(socket: &Path) -> (i32, String) {
+    let out = Command::new("setpriv")
+        .args(["--reuid=65534", "--regid=65534", "--clear-groups", ROBEL, "status", "--json", "--socket"])
+        .arg(socket)
+        .output()
+        .unwrap();
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+#[test]
+fn another_uid_is_refused_unless_its_group_is_allowed() {
+    if !setpriv_available() {
+        eprintln!("skipped: needs root and setpriv to run a client under another uid");
+        return;
+    }
+    let d = Robeld::start("socket.group = \"65534\"");
+    let (rc, out) = status_as_nobody(&d.socket);
+    assert_eq!(rc, 1, "{out}");
+    let reply: Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(code(&reply), "permission_denied");
+
+    d.rewrite_config("socket.group = \"65534\"\naccess.allowed_gids = [65534]");
+    assert_eq!(d.client().request(json!({"cmd": "reload"})).unwrap()["ok"], true);
+    let (rc, out) = status_as_nobody(&d.socket);
+    assert_eq!(rc, 0, "{out}");
+    let reply: Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(reply["status"]["robot"]["modalities"], json!(["M1", "M2"]));
+}
+
+#[test]
+fn the_socket_is_mode_0660() {
+    let d = Robeld::start("");
+    let mode = std::fs::metadata(&d.socket).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o660);
+}
+
+#[test]
+fn clients_beyond_the_bound_are_refused_and_others_keep_working() {
+    let d = Robeld::start("socket.max_clients = 2");
+    let mut a = d.client();
+    let mut b = d.client();
+    assert_eq!(a.request(json!({"cmd": "status"})).unwrap()["ok"], true);
+    assert_eq!(b.request(json!({"cmd": "status"})).unwrap()["ok"], true);
+    let mut third = d.client();
+    assert_eq!(code(&third.read_line().unwrap().unwrap()), "too_many_clients");
+    assert!(third.read_line().unwrap().is_none(), "closed after the refusal");
+    assert_eq!(a.request(json!({"cmd": "status"})).unwrap()["ok"], true);
+    drop(b);
+    let begun = Instant::now();
+    loop {
+        let mut c = d.client();
+        if c.request(json!({"cmd": "status"})).map(|r| r["ok"] == true).unwrap_or(false) {
+            break;
+        }
+        assert!(begun.elapsed() < Duration::from_secs(20), "a freed slot is never reused");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn sixty_four_concurrent_clients_all_get_answers() {
+    let d = Robeld::start("");
+    let threads: Vec<_> = (0..64)
+        .map(|_| {
+            let mut c = d.client();
+            std::thread::spawn(move || {
+                (0..25).filter(|_| c.request(json!({"cmd": "status"})).unwrap()["ok"] == true).count()
+            })
+        })
+        .collect();
+    let answered: usize = threads.into_iter().map(|t| t.join().unwrap()).sum();
+    assert_eq!(answered, 64 * 25);
+}
+
+#[test]
+fn learning_events_reach_subscribers_and_the_cli_prints_them() {
+    let d = Robeld::start("");
+    let mut sub = Command::new(ROBEL)
+        .args(["subscribe", "--count", "1", "--json", "--socket"])
+        .arg(&d.socket)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The subscriber is registered once its own connection counts as a client.
+    let begun = Instant::now();
+    while d.client().request(json!({"cmd": "status"})).unwrap()["status"]["daemon"]["clients"].as_u64() < Some(2) {
+        assert!(begun.elapsed() < Duration::from_secs(20));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    let out = Command::new(ROBEL).args(["learning", "off", "--socket"]).arg(&d.socket).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut line = String::new();
+    BufReader::new(sub.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let event: Value = serde_json::from_str(line.trim()).unwrap();
+    assert_eq!((event["event"].as_str(), event["on"].as_bool()), (Some("learning_changed"), Some(false)));
+    assert!(sub.wait().unwrap().success());
+}
