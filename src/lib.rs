@@ -12,6 +12,7 @@ pub mod bus;
 pub mod cli;
 pub mod clock;
 pub mod control;
+pub mod daemon;
 pub mod data;
 pub mod device;
 pub mod error;

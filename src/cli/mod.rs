@@ -8,6 +8,7 @@ use crate::supervisor::NavLog;
 
 pub mod automaton;
 pub mod bench;
+pub mod client;
 pub mod evaluate;
 pub mod experiment;
 pub mod mdp;
@@ -34,6 +35,8 @@ pub enum Command {
     Automaton(automaton::AutomatonArgs),
     /// Benchmarks of the runtime (build with --release).
     Bench(bench::BenchArgs),
+    #[command(flatten)]
+    Daemon(client::DaemonCommand),
 }
 
 /// Runs the CLI; returns the process exit code.
@@ -45,6 +48,7 @@ pub fn run(cli: Cli) -> crate::Result<i32> {
         Command::Mdp(args) => mdp::run(args),
         Command::Automaton(args) => automaton::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::Daemon(c) => client::run(c),
     }
 }
 

@@ -1,0 +1,423 @@
+//! The simulated robot behind the daemon (`robot.kind = "simulation"`): a
+//! [`SimRobot`] on the real clock, on a thread of its own, navigating with
+//! the learning controller (Σ persisted in the state directory). The
+//! daemon's executive thread talks to it through a command channel and a
+//! shared snapshot, so no request ever waits for a navigation.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use serde_json::{json, Value};
+
+use super::config::{RobotConfig, RobotKind};
+use super::executive::{AutomatonView, Event, ExecResult, Executive, NavTarget, Outcome};
+use super::protocol::{CommandError, ErrorCode};
+use crate::actor::{ActorReport, Catalogue};
+use crate::clock::RealClock;
+use crate::control::{AutomatonFile, ControlConfig};
+use crate::data::Pose;
+use crate::modality::ModalitySet;
+use crate::rng::Rng;
+use crate::sim::World;
+use crate::supervisor::{
+    ClockMode, FailureReason, LearningController, ModalityPolicy, NavLog, Observation, RobotSetup, SigmaStore,
+    SimRobot, SupervisorConfig,
+};
+
+/// What the robot thread shares with the executive thread.
+#[derive(Default)]
+struct Shared {
+    pose: Option<[f64; 3]>,
+    confidence: f64,
+    modality: Option<String>,
+    state: Option<String>,
+    task: Option<(u64, NavTarget)>,
+    forced: Option<String>,
+    learning: bool,
+    robot_time_s: f64,
+    actors: Vec<ActorReport>,
+    events: Vec<Event>,
+    navigations: u64,
+    error: Option<String>,
+}
+
+enum Command {
+    Navigate { task: u64, goal: [f64; 2] },
+    Shutdown,
+}
+
+/// The daemon's executive for the simulated robot.
+pub struct SimExecutive {
+    config: RobotConfig,
+    world: World,
+    modalities: ModalitySet,
+    shared: Arc<Mutex<Shared>>,
+    controller: Arc<Mutex<LearningController>>,
+    commands: Sender<Command>,
+    cancel: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    next_task: u64,
+}
+
+fn failed(e: impl std::fmt::Display) -> CommandError {
+    CommandError::new(ErrorCode::ExecutiveFailed, e.to_string())
+}
+
+impl SimExecutive {
+    /// Loads the world, manifests and modalities, opens Σ in the state
+    /// directory and starts the robot thread; errors name the file.
+    pub fn new(config: &RobotConfig) -> crate::Result<SimExecutive> {
+        let world = World::load(&config.world)?;
+        let catalogue = Catalogue::load_dir(&config.functions_dir)?;
+        let modalities = ModalitySet::load(&config.modalities_dir, &config.modalities)?;
+        let control = ControlConfig::default();
+        let sigma = SigmaStore::open(&config.resolved_state_dir().join("automaton"), &modalities.names(), &control)?;
+        let controller = Arc::new(Mutex::new(LearningController::new(sigma, control, config.seed)));
+        let shared = Arc::new(Mutex::new(Shared { learning: true, ..Default::default() }));
+        let mut rng = Rng::new(config.seed, 0x5747);
+        let s = world.random_free_point(&mut rng, world.robot.radius_m + 0.5);
+        let setup = RobotSetup {
+            world: world.clone(),
+            catalogue,
+            modalities: modalities.clone(),
+            available: vec!["goal".into()],
+            start: Pose::new(s[0], s[1], 0.0),
+            seed: config.seed,
+            instance: config.instance.clone(),
+            prefix: config.bus_prefix(),
+            supervisor: SupervisorConfig::default(),
+        };
+        let (commands, receiver) = channel();
+        let cancel = Arc::new(AtomicBool::new(false));
+        let (ready_tx, ready_rx) = channel();
+        let thread = {
+            let (shared, controller, cancel) = (shared.clone(), controller.clone(), cancel.clone());
+            std::thread::Builder::new()
+                .name("robot".into())
+                .spawn(move || robot_thread(setup, receiver, shared, controller, cancel, ready_tx))?
+        };
+        ready_rx.recv().map_err(|_| crate::Error::invalid("the robot thread ended before it was ready"))??;
+        Ok(SimExecutive {
+            config: config.clone(),
+            world,
+            modalities,
+            shared,
+            controller,
+            commands,
+            cancel,
+            thread: Some(thread),
+            next_task: 1,
+        })
+    }
+
+    fn target_point(&self, target: &NavTarget) -> ExecResult<[f64; 2]> {
+        let invalid = |m: String| CommandError::new(ErrorCode::InvalidTarget, m);
+        target.check().map_err(invalid)?;
+        let p = match target {
+            NavTarget::Cell(name) => {
+                let cells = &self.world.map.topology;
+                let i = cells.cell_index(name).ok_or_else(|| {
+                    let names: Vec<&str> = cells.cells.iter().map(|c| c.name.as_str()).collect();
+                    invalid(format!("no cell \"{name}\" in {}; cells: {}", self.world.name, names.join(", ")))
+                })?;
+                cells.cells[i].centre()
+            }
+            NavTarget::Point { x_m, y_m } => [*x_m, *y_m],
+        };
+        if !self.world.is_free(p, self.world.robot.radius_m) {
+            return Err(invalid(format!("({:.2}, {:.2}) is not free space for the robot", p[0], p[1])));
+        }
+        Ok(p)
+    }
+}
+
+fn robot_thread(
+    setup: RobotSetup,
+    commands: Receiver<Command>,
+    shared: Arc<Mutex<Shared>>,
+    controller: Arc<Mutex<LearningController>>,
+    cancel: Arc<AtomicBool>,
+    ready: Sender<crate::Result<()>>,
+) {
+    let mut robot = match SimRobot::new(setup, ClockMode::Real(RealClock::new())) {
+        Ok(r) => {
+            let _ = ready.send(Ok(()));
+            r
+        }
+        Err(e) => {
+            let _ = ready.send(Err(e));
+            return;
+        }
+    };
+    {
+        let t = robot.sim.ground_truth().pose;
+        shared.lock().expect("not poisoned").pose = Some([t.x_m, t.y_m, t.theta_rad]);
+    }
+    while let Ok(command) = commands.recv() {
+        let Command::Navigate { task, goal } = command else { break };
+        cancel.store(false, Ordering::SeqCst);
+        let mut policy = DaemonPolicy { controller: &controller, shared: &shared, task };
+        let result = robot.navigate(goal, &mut policy, &mut NavLog::new(), &cancel);
+        let mut s = shared.lock().expect("not poisoned");
+        s.actors = robot.actor_reports();
+        s.navigations += 1;
+        let target = s.task.take().map(|t| t.1);
+        let event = match result {
+            Ok(r) => Event::TaskEnded {
+                task,
+                outcome: match (&r.failure, cancel.load(Ordering::SeqCst)) {
+                    (None, _) => Outcome::Arrived,
+                    (Some(_), true) => Outcome::Cancelled,
+                    (Some(_), false) => Outcome::Failed,
+                },
+                message: r.failure.clone().unwrap_or_default(),
+                duration_s: r.sim_time_s,
+                distance_m: r.distance_m,
+            },
+            Err(e) => {
+                s.error = Some(e.to_string());
+                Event::TaskEnded { task, outcome: Outcome::Failed, message: e.to_string(), duration_s: 0.0, distance_m: 0.0 }
+            }
+        };
+        tracing::info!(task, ?target, ?event, "task ended");
+        s.events.push(event);
+        drop(s);
+        if let Err(e) = controller.lock().expect("not poisoned").sigma.flush() {
+            tracing::error!(error = %e, "cannot write the automaton snapshot");
+        }
+    }
+}
+
+/// The learning controller, with the daemon's forced modality and learning
+/// switch, publishing what it sees to the shared snapshot.
+struct DaemonPolicy<'a> {
+    controller: &'a Mutex<LearningController>,
+    shared: &'a Mutex<Shared>,
+    task: u64,
+}
+
+impl DaemonPolicy<'_> {
+    fn publish(&self, obs: &Observation<'_>, chosen: &str, reason: &str, state: Option<String>) {
+        let mut s = self.shared.lock().expect("not poisoned");
+        if let Some(p) = obs.pose {
+            s.pose = Some([p.pose.x_m, p.pose.y_m, p.pose.theta_rad]);
+            s.confidence = p.confidence;
+        }
+        s.robot_time_s = obs.now_ns as f64 * 1e-9;
+        if s.modality.as_deref() != Some(chosen) {
+            let from = s.modality.replace(chosen.to_string());
+            s.events.push(Event::ModalitySwitched { from, to: chosen.to_string(), reason: reason.to_string() });
+        }
+        if let Some(k) = state {
+            if s.state.as_deref() != Some(k.as_str()) {
+                s.events.push(Event::ControlStateChanged { state: Value::String(k.clone()) });
+                s.state = Some(k);
+            }
+        }
+    }
+}
+
+impl ModalityPolicy for DaemonPolicy<'_> {
+    fn begin(&mut self, obs: &Observation<'_>) {
+        self.controller.lock().expect("not poisoned").begin(obs);
+    }
+
+    fn choose(&mut self, obs: &Observation<'_>) -> String {
+        let (forced, learning) = {
+            let s = self.shared.lock().expect("not poisoned");
+            (s.forced.clone(), s.learning)
+        };
+        let mut c = self.controller.lock().expect("not poisoned");
+        c.learning = learning;
+        let chosen = c.choose(obs);
+        let state = c.last_state().map(str::to_string);
+        let reason = if c.last_choice_was_policy() { "policy" } else { "exploration" };
+        drop(c);
+        let (chosen, reason) = match forced {
+            Some(f) => (f, "forced"),
+            None => (chosen, reason),
+        };
+        self.publish(obs, &chosen, reason, state);
+        chosen
+    }
+
+    fn recover(&mut self, obs: &Observation<'_>, reason: &FailureReason) -> Option<String> {
+        let next = self.controller.lock().expect("not poisoned").recover(obs, reason);
+        let mut s = self.shared.lock().expect("not poisoned");
+        let modality = s.modality.clone();
+        s.events.push(Event::Failure { task: Some(self.task), modality, message: reason.to_string() });
+        next
+    }
+
+    fn end(&mut self, obs: &Observation<'_>, reached: bool) {
+        self.controller.lock().expect("not poisoned").end(obs, reached);
+    }
+}
+
+impl Executive for SimExecutive {
+    fn status(&mut self) -> Value {
+        let s = self.shared.lock().expect("not poisoned");
+        json!({
+            "attached": true,
+            "kind": "simulation",
+            "instance": self.config.instance,
+            "world": self.world.name,
+            "cells": self.world.map.topology.cells.iter().map(|c| c.name.clone()).collect::<Vec<_>>(),
+            "modalities": self.modalities.names(),
+            "modality": s.modality,
+            "forced_modality": s.forced,
+            "control_state": s.state,
+            "pose": s.pose.map(|p| json!({"x_m": p[0], "y_m": p[1], "theta_rad": p[2]})),
+            "confidence": s.confidence,
+            "task": match &s.task {
+                Some((id, target)) => json!({"state": "navigating", "id": id, "target": target}),
+                None => json!({"state": "idle"}),
+            },
+            "navigations": s.navigations,
+            "learning": s.learning,
+            "robot_time_s": s.robot_time_s,
+            "error": s.error,
+        })
+    }
+
+    fn navigate(&mut self, target: NavTarget) -> ExecResult<u64> {
+        let goal = self.target_point(&target)?;
+        let mut s = self.shared.lock().expect("not poisoned");
+        if let Some((id, t)) = &s.task {
+            return Err(CommandError::new(ErrorCode::Busy, format!("task {id} to {t} is running; cancel it first")));
+        }
+        let task = self.next_task;
+        self.next_task += 1;
+        s.task = Some((task, target.clone()));
+        s.events.push(Event::TaskStarted { task, target });
+        drop(s);
+        self.commands.send(Command::Navigate { task, goal }).map_err(|_| failed("the robot thread has stopped"))?;
+        Ok(task)
+    }
+
+    fn cancel(&mut self) -> ExecResult<()> {
+        self.cancel.store(true, Ordering::SeqCst);
+        Ok(())
+    }
+
+    fn modalities(&mut self) -> Value {
+        let s = self.shared.lock().expect("not poisoned");
+        Value::Array(
+            self.modalities
+                .modalities
+                .iter()
+                .map(|m| {
+                    json!({
+                        "name": m.name,
+                        "task": m.task,
+                        "description": m.description,
+                        "functions": m.functions(),
+                        "producers": m.producers,
+                        "running": s.modality.as_deref() == Some(m.name.as_str()) && s.task.is_some(),
+                        "forced": s.forced.as_deref() == Some(m.name.as_str()),
+                    })
+                })
+                .collect(),
+        )
+    }
+
+    fn force_modality(&mut self, name: Option<String>) -> ExecResult<()> {
+        if let Some(n) = &name {
+            if self.modalities.get(n).is_none() {
+                return Err(CommandError::new(
+                    ErrorCode::UnknownModality,
+                    format!("no modality \"{n}\"; configured: {}", self.modalities.names().join(", ")),
+                ));
+            }
+        }
+        self.shared.lock().expect("not poisoned").forced = name;
+        Ok(())
+    }
+
+    fn set_learning(&mut self, on: bool) -> ExecResult<()> {
+        let mut s = self.shared.lock().expect("not poisoned");
+        if s.learning != on {
+            s.learning = on;
+            s.events.push(Event::LearningChanged { on });
+        }
+        Ok(())
+    }
+
+    fn automaton(&mut self, view: AutomatonView) -> ExecResult<Value> {
+        let c = self.controller.lock().expect("not poisoned");
+        let sigma = c.sigma.automaton();
+        match view {
+            AutomatonView::Stats => Ok(json!({
+                "modalities": sigma.modalities(),
+                "states": sigma.states().len(),
+                "transitions": sigma.edge_count(),
+                "observations": sigma.transition_count(),
+                "failure_cost": c.config.failure_cost,
+            })),
+            AutomatonView::Export => {
+                let goals = c.last_decision().map(|d| d.goals.clone()).unwrap_or_default();
+                serde_json::to_value(AutomatonFile::from_automaton(sigma, &goals, c.config.failure_cost)).map_err(failed)
+            }
+        }
+    }
+
+    fn explain(&mut self) -> ExecResult<Value> {
+        let c = self.controller.lock().expect("not poisoned");
+        let forced = self.shared.lock().expect("not poisoned").forced.clone();
+        Ok(json!({
+            "state": c.last_state(),
+            "decision": c.last_decision(),
+            "route": c.route().map(|r| json!({"colours": r.colours, "length_m": r.length_m})),
+            "forced_modality": forced,
+            "learning": c.learning,
+        }))
+    }
+
+    fn actors(&mut self) -> Value {
+        serde_json::to_value(&self.shared.lock().expect("not poisoned").actors).unwrap_or(Value::Null)
+    }
+
+    fn poll_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.shared.lock().expect("not poisoned").events)
+    }
+
+    fn tick_period(&self) -> Option<Duration> {
+        None
+    }
+
+    fn reconfigure(&mut self, robot: &RobotConfig) -> ExecResult<()> {
+        let rejected = |m: String| CommandError::new(ErrorCode::ConfigRejected, m);
+        if robot.kind != RobotKind::Simulation || robot.world != self.config.world || robot.instance != self.config.instance {
+            return Err(rejected("keys 'robot.kind', 'robot.world', 'robot.instance': changing the robot needs a restart".into()));
+        }
+        if robot.modalities != self.config.modalities {
+            return Err(rejected("key 'robot.modalities': changing the automaton's modalities needs a restart".into()));
+        }
+        ModalitySet::load(&robot.modalities_dir, &robot.modalities).map_err(|e| rejected(e.to_string()))?;
+        self.config = robot.clone();
+        Ok(())
+    }
+
+    fn flush(&mut self) -> ExecResult<()> {
+        self.controller.lock().expect("not poisoned").sigma.flush().map_err(failed)
+    }
+
+    fn stop_robot(&mut self) {
+        self.cancel.store(true, Ordering::SeqCst);
+    }
+}
+
+impl Drop for SimExecutive {
+    fn drop(&mut self) {
+        self.cancel.store(true, Ordering::SeqCst);
+        let _ = self.commands.send(Command::Shutdown);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        let _ = crate::bus::remove_unused_prefix(&self.config.bus_prefix());
+    }
+}
+
