@@ -16,10 +16,11 @@
 //! let mut astar = AStar::new();
 //! let path = astar.plan(&grid, [1.0, 1.0], [9.0, 1.0]).unwrap();
 //! let shortened = grid.shorten(&path);
-//! assert!(shortened.len() >= 3 && shortened.iter().all(|p| p[1] > 8.3 || p[0] != 5.0));
+//! // Around the wall's free end: past y = 8 + 0.4 of inflation.
+//! assert!(shortened.len() >= 3 && shortened.iter().any(|p| p[1] > 8.3));
 //! ```
 
-use std::cmp::Ordering;
+use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 use crate::map::Segment;
@@ -37,7 +38,7 @@ pub struct OccupancyGrid {
 impl OccupancyGrid {
     /// A grid over `bounds_m` = (min x, min y, max x, max y) at `resolution_m`,
     /// where a cell is blocked when its centre lies within `inflation_m` of a
-    /// wall. The bounds are widened to hold every wall.
+    /// wall or outside the bounds. The bounds are widened to hold every wall.
     pub fn from_walls(walls: &[Segment], bounds_m: [f64; 4], resolution_m: f64, inflation_m: f64) -> Self {
         let mut b = bounds_m;
         for w in walls {
@@ -51,6 +52,16 @@ impl OccupancyGrid {
         let mut grid = Self { origin, resolution_m, width, height, blocked: vec![false; width * height] };
         for w in walls {
             grid.block_near(w, inflation_m);
+        }
+        // The ring of padding cells outside the bounds is blocked, so a free
+        // cell's neighbours are always inside the grid.
+        for i in 0..width {
+            grid.blocked[i] = true;
+            grid.blocked[(height - 1) * width + i] = true;
+        }
+        for j in 0..height {
+            grid.blocked[j * width] = true;
+            grid.blocked[j * width + width - 1] = true;
         }
         grid
     }
@@ -200,37 +211,20 @@ impl OccupancyGrid {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Open {
-    f: f32,
-    g: f32,
-    cell: u32,
-}
-
-impl Eq for Open {}
-
-impl Ord for Open {
-    fn cmp(&self, other: &Self) -> Ordering {
-        // Min-heap on f; among equal f prefer the larger g (deeper node).
-        other.f.total_cmp(&self.f).then(self.g.total_cmp(&other.g))
-    }
-}
-
-impl PartialOrd for Open {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
 /// A* search over an [`OccupancyGrid`], 8-connected (no corner cutting),
 /// octile-distance heuristic. Buffers are reused between searches.
+///
+/// The open list is a binary heap of packed keys (f's bits above the cell
+/// index: f ≥ 0, so the bits order as the values), and a closed mark per
+/// cell skips stale entries.
 #[derive(Debug, Default)]
 pub struct AStar {
     g: Vec<f32>,
     parent: Vec<u32>,
     seen: Vec<u32>,
+    closed: Vec<u32>,
     generation: u32,
-    heap: BinaryHeap<Open>,
+    heap: BinaryHeap<Reverse<u64>>,
     /// Nodes expanded by the last search.
     pub expanded: usize,
 }
@@ -266,61 +260,69 @@ impl AStar {
             self.g = vec![f32::INFINITY; n];
             self.parent = vec![NO_PARENT; n];
             self.seen = vec![0; n];
+            self.closed = vec![0; n];
             self.generation = 0;
         }
         self.generation = self.generation.wrapping_add(1);
         if self.generation == 0 {
             self.seen.iter_mut().for_each(|x| *x = 0);
+            self.closed.iter_mut().for_each(|x| *x = 0);
             self.generation = 1;
         }
         let gen = self.generation;
         self.heap.clear();
         self.expanded = 0;
-        let h = |i: usize, j: usize| -> f32 {
-            let (dx, dy) = ((i as i64 - t.0 as i64).abs() as f32, (j as i64 - t.1 as i64).abs() as f32);
+        let (ti, tj) = (t.0 as i64, t.1 as i64);
+        let h = |c: usize| -> f32 {
+            let (dx, dy) = (((c % w) as i64 - ti).abs() as f32, ((c / w) as i64 - tj).abs() as f32);
             dx.max(dy) + (std::f32::consts::SQRT_2 - 1.0) * dx.min(dy)
         };
-        let start = (s.1 * w + s.0) as u32;
-        let goal = (t.1 * w + t.0) as u32;
-        self.seen[start as usize] = gen;
-        self.g[start as usize] = 0.0;
-        self.parent[start as usize] = NO_PARENT;
-        self.heap.push(Open { f: h(s.0, s.1), g: 0.0, cell: start });
-        const MOVES: [(i64, i64, f32); 8] = [
-            (1, 0, 1.0),
-            (-1, 0, 1.0),
-            (0, 1, 1.0),
-            (0, -1, 1.0),
-            (1, 1, std::f32::consts::SQRT_2),
-            (1, -1, std::f32::consts::SQRT_2),
-            (-1, 1, std::f32::consts::SQRT_2),
-            (-1, -1, std::f32::consts::SQRT_2),
+        let key = |f: f32, c: usize| Reverse(((f.to_bits() as u64) << 32) | c as u64);
+        let start = s.1 * w + s.0;
+        let goal = t.1 * w + t.0;
+        self.seen[start] = gen;
+        self.g[start] = 0.0;
+        self.parent[start] = NO_PARENT;
+        self.heap.push(key(h(start), start));
+        let wi = w as isize;
+        // (offset, cost, the two orthogonal cells a diagonal move passes between).
+        let moves: [(isize, f32, isize, isize); 8] = [
+            (1, 1.0, 0, 0),
+            (-1, 1.0, 0, 0),
+            (wi, 1.0, 0, 0),
+            (-wi, 1.0, 0, 0),
+            (wi + 1, std::f32::consts::SQRT_2, 1, wi),
+            (-wi + 1, std::f32::consts::SQRT_2, 1, -wi),
+            (wi - 1, std::f32::consts::SQRT_2, -1, wi),
+            (-wi - 1, std::f32::consts::SQRT_2, -1, -wi),
         ];
-        while let Some(open) = self.heap.pop() {
-            let c = open.cell as usize;
-            if open.g > self.g[c] {
+        let blocked = &grid.blocked;
+        while let Some(Reverse(k)) = self.heap.pop() {
+            let c = (k & 0xFFFF_FFFF) as usize;
+            if self.closed[c] == gen {
                 continue; // a stale entry
             }
+            self.closed[c] = gen;
             self.expanded += 1;
-            if open.cell == goal {
-                return Some(self.trace(w, goal));
+            if c == goal {
+                return Some(self.trace(w, goal as u32));
             }
-            let (ci, cj) = ((c % w) as i64, (c / w) as i64);
-            for &(di, dj, cost) in &MOVES {
-                let (ni, nj) = (ci + di, cj + dj);
-                if !grid.is_free(ni, nj) {
+            let gc = self.g[c];
+            for &(off, cost, side_a, side_b) in &moves {
+                // A free cell is never on the blocked border ring: its neighbours are in the grid.
+                let nc = (c as isize + off) as usize;
+                if blocked[nc]
+                    || (side_a != 0
+                        && (blocked[(c as isize + side_a) as usize] || blocked[(c as isize + side_b) as usize]))
+                {
                     continue;
                 }
-                if di != 0 && dj != 0 && !(grid.is_free(ci + di, cj) && grid.is_free(ci, cj + dj)) {
-                    continue;
-                }
-                let nc = nj as usize * w + ni as usize;
-                let ng = open.g + cost;
+                let ng = gc + cost;
                 if self.seen[nc] != gen || ng < self.g[nc] {
                     self.seen[nc] = gen;
                     self.g[nc] = ng;
                     self.parent[nc] = c as u32;
-                    self.heap.push(Open { f: ng + h(ni as usize, nj as usize), g: ng, cell: nc as u32 });
+                    self.heap.push(key(ng + h(nc), nc));
                 }
             }
         }

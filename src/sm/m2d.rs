@@ -219,15 +219,25 @@ mod tests {
         assert!(map.walls.len() >= 600);
         let mut planner = Planner::new(Arc::new(map.clone()), 0.3, &M2dParams::default());
         let (start, goal) = ([2.0, 2.0], [38.5, 28.5]);
-        let t0 = std::time::Instant::now();
         let path = planner.plan(start, goal).expect("a path exists");
-        let elapsed = t0.elapsed();
+        // Timing is reported, not asserted: min and median of repeated plans.
+        let mut times: Vec<std::time::Duration> = (0..15)
+            .map(|_| {
+                let t0 = std::time::Instant::now();
+                let again = planner.plan(start, goal);
+                let dt = t0.elapsed();
+                assert_eq!(again.as_deref(), Some(path.as_slice()));
+                dt
+            })
+            .collect();
+        times.sort();
         eprintln!(
-            "m2d: 40x30 m hall, {} walls, grid {}x{}: plan in {:?}, {} cells expanded, {} waypoints",
+            "m2d: 40x30 m hall, {} walls, grid {}x{}: plan min {:?}, median {:?}; {} cells expanded, {} waypoints",
             map.walls.len(),
             planner.grid().width(),
             planner.grid().height(),
-            elapsed,
+            times[0],
+            times[times.len() / 2],
             planner.astar.expanded,
             path.len()
         );

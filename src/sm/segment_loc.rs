@@ -299,9 +299,11 @@ impl Localizer {
         let near: Vec<usize> = (0..self.lines.len())
             .filter(|&j| self.lines[j].segment.distance_to(self.x[0], self.x[1]) <= range_max + 0.5)
             .collect();
+        let sigma_xy = self.p.fixed_view::<2, 2>(0, 0).symmetric_eigenvalues().max().max(0.0).sqrt();
+        let margin = self.params.overlap_margin_m + 2.0 * sigma_xy.min(2.0);
         let mut matches = Vec::new();
         for f in &features {
-            if let Some(m) = self.best_match(f, &near) {
+            if let Some(m) = self.best_match(f, &near, margin) {
                 report.matched += 1;
                 report.matched_points += f.n_points;
                 matches.push(m);
@@ -337,13 +339,11 @@ impl Localizer {
         e
     }
 
-    fn best_match(&self, f: &LineFeature, near: &[usize]) -> Option<Match> {
+    fn best_match(&self, f: &LineFeature, near: &[usize], margin: f64) -> Option<Match> {
         let (x, y, th) = (self.x[0], self.x[1], self.x[2]);
         let (c, s) = (th.cos(), th.sin());
         let to_map = |q: [f64; 2]| [x + c * q[0] - s * q[1], y + s * q[0] + c * q[1]];
         let (e1, e2) = (to_map(f.start), to_map(f.end));
-        let sigma_xy = positive_part(&self.p).fixed_view::<2, 2>(0, 0).symmetric_eigenvalues().max().max(0.0).sqrt();
-        let margin = self.params.overlap_margin_m + 2.0 * sigma_xy.min(2.0);
         let map_noise = Matrix2::new(self.params.map_sigma_rad.powi(2), 0.0, 0.0, self.params.map_sigma_m.powi(2));
         let mut candidates: Vec<(f64, usize, Match)> = Vec::new();
         for &j in near {
@@ -739,6 +739,9 @@ mod tests {
         assert!(var_x > 0.01, "{var_x}");
         assert!(var_x > 50.0 * var_y, "{var_x} vs {var_y}");
         assert!(var_y < 0.02f64.powi(2) && var_th < 0.01f64.powi(2));
+        // The along error (the odometry's 0.5 % scale error) is consistent with its variance.
+        let along = (e.pose.x_m - run.truth.x_m).abs();
+        assert!(along < 3.0 * var_x.sqrt() && along > 0.03, "{along} vs σ {}", var_x.sqrt());
         assert!(across.iter().all(|&d| d < 0.05), "{:?}", across.iter().fold(0.0f64, |a, &b| a.max(b)));
         assert!(f.filter.last_report().matched >= 2);
     }

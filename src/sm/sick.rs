@@ -202,16 +202,13 @@ mod tests {
 
     #[test]
     fn inconsistent_angles_are_rejected_naming_the_field() {
-        let mut s = LaserScan::default();
-        s.angle_increment_rad = f32::NAN;
+        let mut s = LaserScan { angle_increment_rad: f32::NAN, ..Default::default() };
         assert!(validate_scan(s, 0.05, 8.0).unwrap_err().contains("angle_increment_rad"));
         s.angle_increment_rad = 0.1;
         assert!(validate_scan(s, 0.05, 8.0).unwrap_err().contains("wider than one turn"));
-        let mut s = LaserScan::default();
-        s.angle_min_rad = 4.0;
+        let s = LaserScan { angle_min_rad: 4.0, ..Default::default() };
         assert!(validate_scan(s, 0.05, 8.0).unwrap_err().contains("angle_min_rad"));
-        let mut s = LaserScan::default();
-        s.range_max_m = 0.0;
+        let s = LaserScan { range_max_m: 0.0, ..Default::default() };
         assert!(validate_scan(s, 0.05, 8.0).unwrap_err().contains("range_max_m"));
     }
 
