@@ -863,6 +863,23 @@ mod tests {
     }
 
     #[test]
+    fn the_hidden_face_of_a_thick_wall_is_not_visible() {
+        // A 10 cm thick wall: faces y = 3.95 (seen from below) and y = 4.05 (hidden).
+        let mut walls = Vec::new();
+        rect(&mut walls, 4.0, 3.95, 8.0, 4.05);
+        let mut loc = Localizer::new(SegmentLocParams::default(), &walls);
+        loc.x = Vector3::new(6.0, 2.0, std::f64::consts::FRAC_PI_2);
+        let near: Vec<usize> = (0..loc.lines.len()).collect();
+        let face = |y: f64| loc.lines.iter().position(|l| l.segment.a[1] == y && l.segment.b[1] == y).unwrap();
+        let (e1, e2) = ([5.0, 3.95], [7.0, 3.95]);
+        assert!(loc.visible(face(3.95), e1, e2, 0.3, &near));
+        assert!(!loc.visible(face(4.05), [5.0, 4.05], [7.0, 4.05], 0.3, &near));
+        // A segment beside the wall's extent does not overlap it.
+        assert!(overlap_midpoint(&walls[face(3.95)], [9.0, 3.95], [11.0, 3.95], 0.3).is_none());
+        assert!(overlap_midpoint(&walls[face(3.95)], [7.5, 3.95], [8.5, 3.95], 0.3).is_some());
+    }
+
+    #[test]
     fn bad_parameters_are_named() {
         let mut env = FunctionEnv {
             map: Arc::new(Map { walls: room(), ..Default::default() }),
