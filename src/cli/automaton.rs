@@ -37,6 +37,17 @@ pub enum AutomatonCommand {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Asks the running robeld for its automaton: statistics, or the full export.
+    Show {
+        /// The whole automaton rather than its statistics.
+        #[arg(long)]
+        export: bool,
+        /// Write the export to this file, relative to the daemon's state directory.
+        #[arg(long)]
+        file: Option<String>,
+        #[command(flatten)]
+        opts: super::client::ClientOpts,
+    },
     /// Generates a synthetic automaton from a seed (for benchmarks).
     Generate(GenerateArgs),
 }
@@ -62,6 +73,13 @@ pub struct GenerateArgs {
 
 pub fn run(args: AutomatonArgs) -> Result<i32> {
     match args.command {
+        AutomatonCommand::Show { export, file, opts } => {
+            let mut request = serde_json::json!({"cmd": "automaton", "export": export});
+            if let Some(f) = file {
+                request["file"] = serde_json::json!(f);
+            }
+            super::client::request_and_print(&opts, request)
+        }
         AutomatonCommand::Merge { a, b, output } => {
             let (fa, fb) = (AutomatonFile::read(&a)?, AutomatonFile::read(&b)?);
             let mut sigma = fa.to_automaton(&a)?;

@@ -85,17 +85,6 @@ pub enum DaemonCommand {
         #[command(flatten)]
         opts: ClientOpts,
     },
-    /// The control automaton: statistics, or the full export.
-    Automaton {
-        /// The whole automaton rather than its statistics.
-        #[arg(long)]
-        export: bool,
-        /// Write the export to this file, relative to the daemon's state directory.
-        #[arg(long)]
-        file: Option<String>,
-        #[command(flatten)]
-        opts: ClientOpts,
-    },
     /// Why the current modality was chosen.
     Explain(ClientOpts),
     /// Per-actor statistics.
@@ -212,18 +201,16 @@ pub fn run(command: DaemonCommand) -> Result<i32> {
             (opts, json!({"cmd": "force_modality", "name": if policy { None } else { name }}))
         }
         DaemonCommand::Learning { switch, opts } => (opts, json!({"cmd": "learning", "on": switch == Switch::On})),
-        DaemonCommand::Automaton { export, file, opts } => {
-            let mut r = json!({"cmd": "automaton", "export": export});
-            if let Some(f) = file {
-                r["file"] = json!(f);
-            }
-            (opts, r)
-        }
         DaemonCommand::Explain(o) => (o, json!({"cmd": "explain"})),
         DaemonCommand::Actors(o) => (o, json!({"cmd": "actors"})),
         DaemonCommand::Reload(o) => (o, json!({"cmd": "reload"})),
         DaemonCommand::Shutdown(o) => (o, json!({"cmd": "shutdown"})),
     };
+    request_and_print(&opts, request)
+}
+
+/// Sends one request to robeld and prints the reply; exit code 1 when refused.
+pub fn request_and_print(opts: &ClientOpts, request: Value) -> Result<i32> {
     let mut client = Client::connect(&opts.path())?;
     let reply = client.request(request)?;
     if opts.json {

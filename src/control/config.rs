@@ -119,7 +119,7 @@ impl Default for ControlConfig {
             max_sweeps: 100_000,
             control_step_cost_s: 1.0,
             strategy: StrategyKind::Normal,
-            min_samples: 2,
+            min_samples: 1,
             snapshot_every: 100,
         }
     }

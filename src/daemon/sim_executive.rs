@@ -384,8 +384,10 @@ impl Executive for SimExecutive {
         std::mem::take(&mut self.shared.lock().expect("not poisoned").events)
     }
 
+    /// The robot runs on its own thread; ticks only refresh the status
+    /// snapshot and forward events.
     fn tick_period(&self) -> Option<Duration> {
-        None
+        Some(Duration::from_millis(200))
     }
 
     fn reconfigure(&mut self, robot: &RobotConfig) -> ExecResult<()> {

@@ -102,6 +102,11 @@ pub struct LearningController {
     /// The modality run before any observation (the last one used).
     fallback: String,
     pub counts: ChoiceCounts,
+    /// A new control state is accepted once observed this many control steps
+    /// in a row: a variable that hovers at a threshold would otherwise make
+    /// the state (and the modality) flicker at the control rate.
+    pub dwell_steps: u32,
+    pending: Option<(String, u32)>,
     /// A record that failed (e.g. the disk is full): learning continues in
     /// memory of what was decided, and the error is reported here.
     pub last_error: Option<String>,
@@ -124,6 +129,8 @@ impl LearningController {
             route: None,
             fallback,
             counts: ChoiceCounts::default(),
+            dwell_steps: 3,
+            pending: None,
             last_error: None,
         }
     }
@@ -206,6 +213,7 @@ fn is_high_clutter(key: &str) -> bool {
 impl ModalityPolicy for LearningController {
     fn begin(&mut self, _obs: &Observation<'_>) {
         self.current = None;
+        self.pending = None;
         self.attempted.clear();
         self.counts = ChoiceCounts::default();
         self.route = None;
@@ -218,12 +226,27 @@ impl ModalityPolicy for LearningController {
         };
         self.last_state = Some(state.clone());
         if let Some(c) = self.current.as_mut() {
+            c.distance_m += obs.step_distance_m;
+            let seen = match &mut self.pending {
+                _ if c.from == state => 0,
+                Some((k, n)) if *k == state => {
+                    *n += 1;
+                    *n
+                }
+                _ => {
+                    self.pending = Some((state.clone(), 1));
+                    1
+                }
+            };
             if c.from == state {
-                c.distance_m += obs.step_distance_m;
+                self.pending = None;
+            }
+            if seen < self.dwell_steps {
                 self.last_was_policy = false;
                 return c.modality.clone();
             }
         }
+        self.pending = None;
         self.close_current(obs.now_ns, Some(&state));
         let modality = self.decide_in(&state, obs);
         self.attempted.entry(state.clone()).or_default().push(modality.clone());
