@@ -78,6 +78,16 @@ fn scan(map: &Map, pose: &Pose) -> LaserScan {
     s
 }
 
+/// This thread's on-CPU time, ns (Linux schedstat, updated at scheduler ticks:
+/// meaningful for runs of many milliseconds). On a shared machine wall time
+/// includes waiting for a core; both are reported for the long solves.
+fn cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}
+
 fn percentile(sorted: &[Duration], p: f64) -> Duration {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
@@ -185,8 +195,37 @@ fn decision_latency() {
         baseline_choice = sigma.modality_name(solution.modality(&mdp, s0 as usize).expect("policy")).to_string();
         jacobi.push(t.elapsed());
     }
-    report("focused ordered value iteration (decide)", ordered);
-    report("baseline: whole-Σ Jacobi value iteration", jacobi);
+    // where a decision's time goes (one run of each step)
+    let t = Instant::now();
+    let v = ControlVariables::observe(&laser, &pose, &map, Some("M1"), &config).expect("valid observation");
+    let s0 = sigma.state_id(&ControlState::from_variables(&v, &config).key()).expect("s0 in Σ");
+    let t_observe = t.elapsed();
+    let t = Instant::now();
+    let route = Route::between_points(&map, (pose.pose.x_m, pose.pose.y_m), goal).expect("route").expect("connected");
+    let t_route = t.elapsed();
+    let t = Instant::now();
+    let projection = project_route(&sigma, s0, &route, config.route_cost_ratio);
+    let t_project = t.elapsed();
+    let t = Instant::now();
+    let mdp = Mdp::compile(&sigma, &projection.explored, config.failure_cost, config.discount);
+    let t_compile = t.elapsed();
+    let local_goals: Vec<u32> = (0..projection.explored.len() as u32)
+        .filter(|&i| projection.goals.contains(&projection.explored[i as usize]))
+        .collect();
+    let t = Instant::now();
+    let solution = solve(&mdp, &local_goals, &opts);
+    let t_solve = t.elapsed();
+    println!(
+        "  one decision: observe {:.0} µs, route {:.0} µs, projection {:.0} µs, compile {:.0} µs, solve {:.0} µs ({} sweeps)",
+        t_observe.as_secs_f64() * 1e6,
+        t_route.as_secs_f64() * 1e6,
+        t_project.as_secs_f64() * 1e6,
+        t_compile.as_secs_f64() * 1e6,
+        t_solve.as_secs_f64() * 1e6,
+        solution.sweeps
+    );
+    report("decide (focused, ordered), wall", ordered);
+    report("baseline: whole-Σ Jacobi, wall", jacobi);
     println!("  choices: decide {} / baseline {}", d.modality, baseline_choice);
 }
 
@@ -221,18 +260,30 @@ fn mdp_solve() {
     let t = Instant::now();
     let mdp = Mdp::compile(&sigma, &all, opts.failure_cost, opts.discount);
     let compile = t.elapsed();
+    let t = Instant::now();
+    let (_, order) = robel::control::distances_to_goals(&mdp, &synthetic.goals);
+    println!(
+        "  backward Dijkstra from the goals (part of the solve): {:.1} ms, {} states reach a goal",
+        t.elapsed().as_secs_f64() * 1e3,
+        order.len()
+    );
     let mut best_ordered = Duration::MAX;
+    let mut best_ordered_cpu = Duration::MAX;
     let mut ordered = None;
     for _ in 0..5 {
+        let c = cpu_ns();
         let t = Instant::now();
         let s = solve(&mdp, &synthetic.goals, &opts);
         best_ordered = best_ordered.min(t.elapsed());
+        best_ordered_cpu = best_ordered_cpu.min(Duration::from_nanos(cpu_ns() - c));
         ordered = Some(s);
     }
     let ordered = ordered.expect("ran");
+    let c = cpu_ns();
     let t = Instant::now();
     let jacobi = solve_jacobi(&mdp, &synthetic.goals, &opts);
     let jacobi_time = t.elapsed();
+    let jacobi_cpu = Duration::from_nanos(cpu_ns() - c);
     let max_diff = ordered.values.iter().zip(&jacobi.values).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     let same_policy = (0..mdp.len()).filter(|&s| ordered.policy[s] == jacobi.policy[s]).count();
     println!(
@@ -242,14 +293,16 @@ fn mdp_solve() {
         compile.as_secs_f64() * 1e3
     );
     println!(
-        "  ordered Gauss–Seidel value iteration   {:>8.1} ms  ({} sweeps, converged {})",
+        "  ordered Gauss–Seidel value iteration   {:>8.1} ms wall, {:>8.1} ms on-CPU  ({} sweeps, converged {})",
         best_ordered.as_secs_f64() * 1e3,
+        best_ordered_cpu.as_secs_f64() * 1e3,
         ordered.sweeps,
         ordered.converged
     );
     println!(
-        "  baseline: Jacobi value iteration       {:>8.1} ms  ({} sweeps, converged {})",
+        "  baseline: Jacobi value iteration       {:>8.1} ms wall, {:>8.1} ms on-CPU  ({} sweeps, converged {})",
         jacobi_time.as_secs_f64() * 1e3,
+        jacobi_cpu.as_secs_f64() * 1e3,
         jacobi.sweeps,
         jacobi.converged
     );

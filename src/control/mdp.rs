@@ -43,7 +43,16 @@ impl Mdp {
             local[s as usize] = i as u32;
         }
         let mut m = Mdp { states: subset.to_vec(), ..Default::default() };
+        let actions: usize = subset.iter().map(|&s| sigma.state(s).actions.len()).sum();
+        let edges: usize = subset.iter().flat_map(|&s| &sigma.state(s).actions).map(|a| a.outcomes.len()).sum();
         m.state_actions.reserve(subset.len() + 1);
+        m.action_modality.reserve(actions);
+        m.action_constant.reserve(actions);
+        m.action_self_loop.reserve(actions);
+        m.action_edges.reserve(actions + 1);
+        m.edge_target.reserve(edges);
+        m.edge_weight.reserve(edges);
+        m.edge_cost.reserve(edges);
         m.state_actions.push(0);
         m.action_edges.push(0);
         for (i, &s) in subset.iter().enumerate() {

@@ -12,8 +12,9 @@
 //! bound min(F, d(s)) where d is the cheapest path cost to a goal; states from
 //! which no goal is reachable get F at once (with γ = 1 every policy there
 //! fails or never ends). [`solve_jacobi`] is the plain synchronous baseline.
-//! Both stop when the largest change of a sweep is below `tolerance`, or
-//! after `max_sweeps` sweeps (`converged` = false).
+//! Both stop when the largest change of a (full) sweep is below `tolerance`,
+//! or after `max_sweeps` sweeps (`converged` = false). [`solve`] skips, within
+//! a sweep, the states none of whose successors moved (see its doc).
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -68,34 +69,56 @@ fn backup(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> (f64, Option<u32>) {
     (best.min(f), arg)
 }
 
-/// Cheapest path cost from each state to a goal (backward Dijkstra), and the settling order.
-pub fn distances_to_goals(mdp: &Mdp, goals: &[u32]) -> (Vec<f64>, Vec<u32>) {
-    let n = mdp.len();
-    // reverse adjacency: for each target, (source, cost)
-    let mut start = vec![0u32; n + 1];
-    for &t in &mdp.edge_target {
-        start[t as usize + 1] += 1;
-    }
-    for i in 0..n {
-        start[i + 1] += start[i];
-    }
-    let mut fill = start.clone();
-    let mut rev_source = vec![0u32; mdp.edge_target.len()];
-    let mut rev_cost = vec![0f64; mdp.edge_target.len()];
-    for s in 0..n {
-        for a in mdp.actions(s) {
-            for e in mdp.edges(a) {
+/// The reversed successor graph of an MDP: for each state, its predecessors and the arcs' costs.
+#[derive(Debug, Clone, Default)]
+pub struct Predecessors {
+    /// Predecessors of `t`: `start[t]..start[t + 1]`.
+    pub start: Vec<u32>,
+    pub source: Vec<u32>,
+    pub cost: Vec<f64>,
+}
+
+impl Predecessors {
+    pub fn of(mdp: &Mdp) -> Self {
+        let n = mdp.len();
+        let mut start = vec![0u32; n + 1];
+        for &t in &mdp.edge_target {
+            start[t as usize + 1] += 1;
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut source = vec![0u32; mdp.edge_target.len()];
+        let mut cost = vec![0f64; mdp.edge_target.len()];
+        for s in 0..n {
+            for e in mdp.action_edges[mdp.state_actions[s] as usize] as usize
+                ..mdp.action_edges[mdp.state_actions[s + 1] as usize] as usize
+            {
                 let t = mdp.edge_target[e] as usize;
                 let slot = fill[t] as usize;
-                rev_source[slot] = s as u32;
-                rev_cost[slot] = mdp.edge_cost[e];
+                source[slot] = s as u32;
+                cost[slot] = mdp.edge_cost[e];
                 fill[t] += 1;
             }
         }
+        Self { start, source, cost }
     }
+
+    pub fn range(&self, t: usize) -> std::ops::Range<usize> {
+        self.start[t] as usize..self.start[t + 1] as usize
+    }
+}
+
+/// Cheapest path cost from each state to a goal (backward Dijkstra), and the settling order.
+pub fn distances_to_goals(mdp: &Mdp, goals: &[u32]) -> (Vec<f64>, Vec<u32>) {
+    distances_over(mdp.len(), &Predecessors::of(mdp), goals)
+}
+
+fn distances_over(n: usize, preds: &Predecessors, goals: &[u32]) -> (Vec<f64>, Vec<u32>) {
     let mut dist = vec![f64::INFINITY; n];
     let mut order = Vec::with_capacity(n);
-    let mut heap = BinaryHeap::with_capacity(goals.len());
+    let mut heap = BinaryHeap::with_capacity(goals.len().max(16));
     for &g in goals {
         dist[g as usize] = 0.0;
         heap.push(Reverse((OrderedCost(0.0), g)));
@@ -107,9 +130,9 @@ pub fn distances_to_goals(mdp: &Mdp, goals: &[u32]) -> (Vec<f64>, Vec<u32>) {
         }
         done[u as usize] = true;
         order.push(u);
-        for slot in start[u as usize] as usize..start[u as usize + 1] as usize {
-            let s = rev_source[slot] as usize;
-            let nd = d + rev_cost[slot];
+        for slot in preds.range(u as usize) {
+            let s = preds.source[slot] as usize;
+            let nd = d + preds.cost[slot];
             if nd < dist[s] {
                 dist[s] = nd;
                 heap.push(Reverse((OrderedCost(nd), s as u32)));
@@ -120,14 +143,22 @@ pub fn distances_to_goals(mdp: &Mdp, goals: &[u32]) -> (Vec<f64>, Vec<u32>) {
 }
 
 /// Gauss–Seidel value iteration in reverse-Dijkstra order from `goals` (local indices).
+///
+/// A sweep backs up only the states marked dirty: a state is marked when a
+/// successor's value has moved by `tolerance` or more (accumulated) since it
+/// was last marked, so the residual of an unmarked state stays below
+/// `tolerance`. When no state is dirty, a full verification sweep decides:
+/// the solve has converged when its largest change is below `tolerance`.
 pub fn solve(mdp: &Mdp, goals: &[u32], opts: &SolveOptions) -> Solution {
     let n = mdp.len();
     let f = opts.failure_cost;
+    let tol = opts.tolerance;
     let mut is_goal = vec![false; n];
     for &g in goals {
         is_goal[g as usize] = true;
     }
-    let (dist, order) = distances_to_goals(mdp, goals);
+    let preds = Predecessors::of(mdp);
+    let (dist, order) = distances_over(n, &preds, goals);
     let undiscounted = opts.discount >= 1.0;
     let mut values: Vec<f64> = if undiscounted { dist.iter().map(|&d| d.min(f)).collect() } else { vec![0.0; n] };
     // sweep order: goal-reachable states nearest first; with γ < 1 the others follow
@@ -135,19 +166,52 @@ pub fn solve(mdp: &Mdp, goals: &[u32], opts: &SolveOptions) -> Solution {
     if !undiscounted {
         sweep.extend((0..n as u32).filter(|&s| !dist[s as usize].is_finite()));
     }
+    let mut in_sweep = vec![false; n];
+    for &s in &sweep {
+        in_sweep[s as usize] = true;
+    }
+    let mut dirty = in_sweep.clone();
+    let mut pending = vec![0.0f64; n];
     let (mut sweeps, mut converged) = (0, false);
     while sweeps < opts.max_sweeps {
         sweeps += 1;
+        let mut any = false;
+        for &s in &sweep {
+            let s = s as usize;
+            if !dirty[s] {
+                continue;
+            }
+            any = true;
+            dirty[s] = false;
+            let (v, _) = backup(mdp, s, &values, f);
+            pending[s] += (v - values[s]).abs();
+            values[s] = v;
+            if pending[s] >= tol {
+                pending[s] = 0.0;
+                for slot in preds.range(s) {
+                    let p = preds.source[slot] as usize;
+                    dirty[p] = in_sweep[p];
+                }
+            }
+        }
+        if any {
+            continue;
+        }
+        // verification: a full sweep
         let mut delta: f64 = 0.0;
         for &s in &sweep {
-            let (v, _) = backup(mdp, s as usize, &values, f);
-            delta = delta.max((v - values[s as usize]).abs());
-            values[s as usize] = v;
+            let s = s as usize;
+            let (v, _) = backup(mdp, s, &values, f);
+            delta = delta.max((v - values[s]).abs());
+            values[s] = v;
         }
-        if delta < opts.tolerance {
+        if delta < tol {
             converged = true;
             break;
         }
+        dirty.copy_from_slice(&in_sweep);
+        pending.iter_mut().for_each(|p| *p = 0.0);
+        sweeps += 1;
     }
     let policy = (0..n).map(|s| if is_goal[s] { None } else { backup(mdp, s, &values, f).1 }).collect();
     Solution { values, policy, sweeps, converged }

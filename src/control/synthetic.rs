@@ -3,8 +3,8 @@
 //!
 //! The states lie along a progress axis (index 0 .. n), cut into regions
 //! whose colours are the route's σ_r; every state tries every modality, each
-//! with a few outcomes: mostly forward (a few states ahead), sometimes back,
-//! sometimes failure. Each modality has its own cost factor per region, so
+//! with a few outcomes: mostly forward (up to n/25 states ahead), sometimes
+//! back, sometimes failure (one failure in 3 to 21 runs of a failing action). Each modality has its own cost factor per region, so
 //! the best modality changes along the route. Goals are the last 1 % of
 //! states. Nothing here is tuned to a result: it only gives Σ a realistic
 //! shape (sparse, locally connected, with cycles and failures).
@@ -53,6 +53,9 @@ pub fn synthetic_automaton(
     }
     let factor: Vec<Vec<f64>> = (0..regions).map(|_| (0..m).map(|_| rng.range(0.5, 2.0)).collect()).collect();
     let per_action = (spec.edges as f64 / (n * m) as f64).max(1.0);
+    // a transition moves up to `span` states ahead (a fifth of that back), so a
+    // navigation from the first states to the goals takes a few tens of transitions
+    let span = (n / 25).max(5) as i64;
     for i in 0..n {
         let region = i * regions / n;
         for (a, name) in modalities.iter().enumerate() {
@@ -63,14 +66,14 @@ pub fn synthetic_automaton(
             }
             let fails = rng.uniform() < spec.failure_rate;
             for o in 0..outcomes.max(1) {
-                let count = 2 + rng.below(9) as u64;
                 if fails && o == 0 {
-                    sigma.add(&keys[i], name, None, count.min(3), rng.range(1.0, 20.0))?;
+                    sigma.add(&keys[i], name, None, 1, rng.range(1.0, 20.0))?;
                     continue;
                 }
-                let step = rng.below(9) as i64 - 2; // -2 ..= 6
+                let count = 2 + rng.below(19) as u64;
+                let step = rng.below(span as usize + span as usize / 5 + 1) as i64 - span / 5;
                 let j = (i as i64 + step).clamp(0, n as i64 - 1) as usize;
-                let cost = factor[region][a] * 4.0 * (1.0 + step.unsigned_abs() as f64) * rng.range(0.8, 1.25);
+                let cost = factor[region][a] * rng.range(3.0, 10.0) * (1.0 + step.unsigned_abs() as f64 / span as f64);
                 sigma.add(&keys[i], name, Some(&keys[j]), count, cost)?;
             }
         }
