@@ -82,6 +82,45 @@ impl Mdp {
         m
     }
 
+    /// The same MDP with its states renumbered: new state `i` is old state
+    /// `order[i]` (`order` a permutation of `0..len`). Returns it with the
+    /// map old → new. Used to lay the arrays out in sweep order.
+    pub fn permuted(&self, order: &[u32]) -> (Mdp, Vec<u32>) {
+        debug_assert_eq!(order.len(), self.len());
+        let mut new_of_old = vec![0u32; self.len()];
+        for (i, &s) in order.iter().enumerate() {
+            new_of_old[s as usize] = i as u32;
+        }
+        let mut m = Mdp {
+            states: order.iter().map(|&s| self.states[s as usize]).collect(),
+            state_actions: Vec::with_capacity(self.state_actions.len()),
+            action_modality: Vec::with_capacity(self.action_modality.len()),
+            action_constant: Vec::with_capacity(self.action_constant.len()),
+            action_self_loop: Vec::with_capacity(self.action_self_loop.len()),
+            action_edges: Vec::with_capacity(self.action_edges.len()),
+            edge_target: Vec::with_capacity(self.edge_target.len()),
+            edge_weight: Vec::with_capacity(self.edge_weight.len()),
+            edge_cost: Vec::with_capacity(self.edge_cost.len()),
+        };
+        m.state_actions.push(0);
+        m.action_edges.push(0);
+        for &s in order {
+            for a in self.actions(s as usize) {
+                for e in self.edges(a) {
+                    m.edge_target.push(new_of_old[self.edge_target[e] as usize]);
+                    m.edge_weight.push(self.edge_weight[e]);
+                    m.edge_cost.push(self.edge_cost[e]);
+                }
+                m.action_modality.push(self.action_modality[a]);
+                m.action_constant.push(self.action_constant[a]);
+                m.action_self_loop.push(self.action_self_loop[a]);
+                m.action_edges.push(m.edge_target.len() as u32);
+            }
+            m.state_actions.push(m.action_modality.len() as u32);
+        }
+        (m, new_of_old)
+    }
+
     pub fn len(&self) -> usize {
         self.states.len()
     }

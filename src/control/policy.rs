@@ -151,33 +151,52 @@ fn distances_over(n: usize, preds: &Predecessors, goals: &[u32]) -> (Vec<f64>, V
 /// the solve has converged when its largest change is below `tolerance`.
 pub fn solve(mdp: &Mdp, goals: &[u32], opts: &SolveOptions) -> Solution {
     let n = mdp.len();
-    let f = opts.failure_cost;
-    let tol = opts.tolerance;
     let mut is_goal = vec![false; n];
     for &g in goals {
         is_goal[g as usize] = true;
     }
-    let preds = Predecessors::of(mdp);
-    let (dist, order) = distances_over(n, &preds, goals);
+    let (dist, order) = distances_over(n, &Predecessors::of(mdp), goals);
     let undiscounted = opts.discount >= 1.0;
-    let mut values: Vec<f64> = if undiscounted { dist.iter().map(|&d| d.min(f)).collect() } else { vec![0.0; n] };
     // sweep order: goal-reachable states nearest first; with γ < 1 the others follow
-    let mut sweep: Vec<u32> = order.into_iter().filter(|&s| !is_goal[s as usize]).collect();
+    let mut sweep: Vec<u32> = order.iter().copied().filter(|&s| !is_goal[s as usize]).collect();
     if !undiscounted {
         sweep.extend((0..n as u32).filter(|&s| !dist[s as usize].is_finite()));
     }
-    let mut in_sweep = vec![false; n];
-    for &s in &sweep {
-        in_sweep[s as usize] = true;
+    let swept = sweep.len();
+    // lay the arrays out in sweep order (sequential memory access), the rest after
+    let mut layout = sweep;
+    let mut placed = vec![false; n];
+    for &s in &layout {
+        placed[s as usize] = true;
     }
-    let mut dirty = in_sweep.clone();
-    let mut pending = vec![0.0f64; n];
+    layout.extend((0..n as u32).filter(|&s| !placed[s as usize]));
+    let (ordered, new_of_old) = mdp.permuted(&layout);
+    let init: Vec<f64> = layout
+        .iter()
+        .map(|&s| match (is_goal[s as usize], undiscounted) {
+            (true, _) => 0.0,
+            (false, true) => dist[s as usize].min(opts.failure_cost),
+            (false, false) => 0.0,
+        })
+        .collect();
+    let (values, sweeps, converged) = sweep_prefix(&ordered, swept, init, opts);
+    let values: Vec<f64> = (0..n).map(|s| values[new_of_old[s] as usize]).collect();
+    let policy = (0..n).map(|s| if is_goal[s] { None } else { backup(mdp, s, &values, opts.failure_cost).1 }).collect();
+    Solution { values, policy, sweeps, converged }
+}
+
+/// Gauss–Seidel over states `0..swept` of `mdp` in index order, the others fixed at their initial values.
+fn sweep_prefix(mdp: &Mdp, swept: usize, mut values: Vec<f64>, opts: &SolveOptions) -> (Vec<f64>, usize, bool) {
+    let (f, tol) = (opts.failure_cost, opts.tolerance);
+    let preds = Predecessors::of(mdp);
+    let mut dirty = vec![false; mdp.len()];
+    dirty[..swept].iter_mut().for_each(|d| *d = true);
+    let mut pending = vec![0.0f64; swept];
     let (mut sweeps, mut converged) = (0, false);
     while sweeps < opts.max_sweeps {
         sweeps += 1;
         let mut any = false;
-        for &s in &sweep {
-            let s = s as usize;
+        for s in 0..swept {
             if !dirty[s] {
                 continue;
             }
@@ -189,8 +208,7 @@ pub fn solve(mdp: &Mdp, goals: &[u32], opts: &SolveOptions) -> Solution {
             if pending[s] >= tol {
                 pending[s] = 0.0;
                 for slot in preds.range(s) {
-                    let p = preds.source[slot] as usize;
-                    dirty[p] = in_sweep[p];
+                    dirty[preds.source[slot] as usize] = true;
                 }
             }
         }
@@ -199,8 +217,7 @@ pub fn solve(mdp: &Mdp, goals: &[u32], opts: &SolveOptions) -> Solution {
         }
         // verification: a full sweep
         let mut delta: f64 = 0.0;
-        for &s in &sweep {
-            let s = s as usize;
+        for s in 0..swept {
             let (v, _) = backup(mdp, s, &values, f);
             delta = delta.max((v - values[s]).abs());
             values[s] = v;
@@ -209,12 +226,12 @@ pub fn solve(mdp: &Mdp, goals: &[u32], opts: &SolveOptions) -> Solution {
             converged = true;
             break;
         }
-        dirty.copy_from_slice(&in_sweep);
+        dirty[..swept].iter_mut().for_each(|d| *d = true);
         pending.iter_mut().for_each(|p| *p = 0.0);
         sweeps += 1;
     }
-    let policy = (0..n).map(|s| if is_goal[s] { None } else { backup(mdp, s, &values, f).1 }).collect();
-    Solution { values, policy, sweeps, converged }
+    // predecessors outside the swept prefix were marked but are never backed up
+    (values, sweeps, converged)
 }
 
 /// Plain synchronous (Jacobi) value iteration from V = 0, in index order: the baseline.
