@@ -1,1 +1,36 @@
 //! A general SHOP-style total-order HTN planner.
+//!
+//! It reads SHOP-syntax domains and problems ([`Domain::parse`],
+//! [`Domain::problem`]), and searches depth-first with backtracking
+//! ([`Planner`]): the first plan, or every plan streamed to a callback, each
+//! once, with its cost and decomposition tree, under depth and plan-count
+//! limits. The semantics (if-then-else method branches, backtracking over
+//! bindings, `:first`, axioms, `forall`, `call`) are SHOP2's; see
+//! `docs/htn.md`.
+//!
+//! ```
+//! use robel::htn::{Domain, Planner};
+//! use std::path::Path;
+//! let d = Domain::parse(Path::new("d.shop"), "(defdomain d ((:operator (!say ?x) () () ())
+//!     (:method (greet ?x) ((friend ?x)) ((!say ?x)))))").unwrap();
+//! let p = d.problem(Path::new("p.shop"), "(defproblem p d ((friend ann)) ((greet ann)))").unwrap();
+//! let plan = Planner::new(&d, &p).first_plan().unwrap().unwrap();
+//! assert_eq!(plan.steps[0].to_string(), "(!say ann)");
+//! ```
+//!
+//! The planner knows nothing of robots: modality synthesis is one domain
+//! file it runs (`crate::synth`).
+
+mod domain;
+mod plan;
+mod search;
+mod sexpr;
+mod state;
+mod store;
+mod term;
+
+pub use domain::{Domain, Problem};
+pub use plan::{Plan, TreeNode};
+pub use search::{with_stack, Flow, Limits, PlanView, Planner, SearchStats};
+pub use sexpr::{parse as parse_sexpr, Node as SxNode, Pos, SyntaxError};
+pub use term::{Atom, Sym, Symbols, Term, Val};
