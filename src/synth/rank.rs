@@ -1,0 +1,139 @@
+//! Choosing a good set of modalities (the paper leaves it to the designer).
+//!
+//! **Rank.** Modalities are ordered by cost: CPU (cores), then the number
+//! of functions, then the number of devices claimed, then name. Cheaper
+//! comes first: it leaves more of the robot free and has fewer parts that
+//! can fail.
+//!
+//! **Dominance.** Modality A dominates B when B runs every function A
+//! runs and more (A's functions are a strict subset of B's), and A's slowest
+//! target rate is no lower than B's. Then B costs at least as much CPU and
+//! devices and has more parts that can fail, for no gain the model can see.
+//! The extra functions may still buy robustness the model does not capture
+//! (a fusion of two localizations, say), which the controller learns, so a
+//! dominated modality is only marked, as the first candidate to drop when
+//! the set is too large to learn. Cheaper is not enough to dominate: M2
+//! (ND) does not dominate M1 (elastic band and m2d), it does a different
+//! thing.
+//!
+//! **Selection.** `select(K)` proposes K modalities that together use the
+//! most distinct functions, so that the controller can learn about as many
+//! functions as possible from K modalities. It is the greedy algorithm for
+//! maximum coverage (within 1 - 1/e of the optimum): repeatedly take the
+//! modality adding the most functions not yet covered, preferring a
+//! non-dominated one, then the better rank, on ties.
+
+use std::collections::BTreeSet;
+
+use super::SynthModality;
+
+/// Rank and dominance of one modality.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rank {
+    /// index into the modality list
+    pub index: usize,
+    /// 1 = cheapest
+    pub position: usize,
+    /// a modality that dominates it, if any
+    pub dominated_by: Option<usize>,
+}
+
+/// The slowest target rate (the criterion to maximize).
+fn target_rate(m: &SynthModality, targets: &[String]) -> f64 {
+    targets.iter().filter_map(|d| m.datum_rate(d)).fold(f64::INFINITY, f64::min)
+}
+
+fn cost(m: &SynthModality) -> (i64, usize, usize) {
+    ((m.cpu * 1e6).round() as i64, m.functions.len(), m.devices.len())
+}
+
+fn dominates(a: &SynthModality, b: &SynthModality, targets: &[String]) -> bool {
+    a.functions.len() < b.functions.len()
+        && a.functions.is_subset(&b.functions)
+        && target_rate(a, targets) >= target_rate(b, targets)
+}
+
+/// Ranks every modality (returned in rank order) and marks the dominated.
+pub fn rank(ms: &[SynthModality], targets: &[String]) -> Vec<Rank> {
+    let mut order: Vec<usize> = (0..ms.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (ka, kb) = (cost(&ms[a]), cost(&ms[b]));
+        ka.cmp(&kb)
+            .then(target_rate(&ms[b], targets).total_cmp(&target_rate(&ms[a], targets)))
+            .then(ms[a].name.cmp(&ms[b].name))
+    });
+    // A dominator has fewer functions, so it comes earlier in function-count
+    // order; dominance is transitive, so comparing with the non-dominated
+    // ones suffices.
+    let mut by_size: Vec<usize> = (0..ms.len()).collect();
+    by_size.sort_by_key(|&i| ms[i].functions.len());
+    let mut front: Vec<usize> = Vec::new();
+    let mut dominated_by = vec![None; ms.len()];
+    for &i in &by_size {
+        dominated_by[i] = front.iter().copied().find(|&f| dominates(&ms[f], &ms[i], targets));
+        if dominated_by[i].is_none() {
+            front.push(i);
+        }
+    }
+    order.iter().enumerate().map(|(pos, &i)| Rank { index: i, position: pos + 1, dominated_by: dominated_by[i] }).collect()
+}
+
+/// K modalities (indices) covering the most distinct functions, greedily.
+pub fn select(ms: &[SynthModality], ranking: &[Rank], k: usize) -> Vec<usize> {
+    let mut covered: BTreeSet<&str> = BTreeSet::new();
+    let mut chosen: Vec<usize> = Vec::new();
+    while chosen.len() < k.min(ms.len()) {
+        let best = ranking
+            .iter()
+            .filter(|r| !chosen.contains(&r.index))
+            .map(|r| {
+                let gain = ms[r.index].functions.iter().filter(|f| !covered.contains(f.as_str())).count();
+                (gain, r.dominated_by.is_none(), std::cmp::Reverse(r.position), r.index)
+            })
+            .max();
+        let Some((_, _, _, i)) = best else { break };
+        covered.extend(ms[i].functions.iter().map(String::as_str));
+        chosen.push(i);
+    }
+    chosen
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeMap;
+
+    fn m(name: &str, cpu: f64, fs: &[&str], rate: f64) -> SynthModality {
+        SynthModality {
+            name: name.into(),
+            producers: [("motion".to_string(), fs[0].to_string())].into(),
+            functions: fs.iter().map(|s| s.to_string()).collect(),
+            cpu,
+            devices: BTreeSet::new(),
+            rates: fs.iter().map(|f| (f.to_string(), rate)).collect::<BTreeMap<_, _>>(),
+            plan: None,
+        }
+    }
+
+    #[test]
+    fn cheaper_ranks_first_and_dominated_ones_are_marked() {
+        let ms = vec![
+            m("big", 1.0, &["e", "a", "b", "c"], 10.0),
+            m("small", 0.5, &["e", "a"], 10.0),
+            m("fast", 0.8, &["e", "d", "f"], 50.0),
+            m("faster_big", 0.9, &["e", "a", "g"], 60.0),
+        ];
+        let r = rank(&ms, &["motion".to_string()]);
+        let order: Vec<&str> = r.iter().map(|x| ms[x.index].name.as_str()).collect();
+        assert_eq!(order, vec!["small", "fast", "faster_big", "big"]);
+        let dom = |name: &str| r.iter().find(|x| ms[x.index].name == name).unwrap().dominated_by.map(|d| ms[d].name.as_str());
+        assert_eq!(dom("big"), Some("small"), "a strict superset at the same rate");
+        assert_eq!(dom("fast"), None, "different functions: not comparable");
+        assert_eq!(dom("faster_big"), None, "a superset, but faster");
+        assert_eq!(dom("small"), None);
+        // two modalities: the ones covering the most functions
+        let pick = select(&ms, &r, 2);
+        let names: BTreeSet<&str> = pick.iter().map(|&i| ms[i].name.as_str()).collect();
+        assert_eq!(names, ["big", "fast"].into());
+    }
+}
