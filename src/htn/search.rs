@@ -288,6 +288,11 @@ impl<'d> Planner<'d> {
                 return Flow::Continue;
             }
         }
+        if matches!(op.pre, Cond::True) {
+            let r = self.apply(op, base, e, depth, out);
+            self.undo(&m);
+            return r;
+        }
         let mut result = None;
         self.sat(&op.pre, base, &mut |p| {
             result = Some(p.apply(op, base, e, depth, out));
@@ -309,6 +314,7 @@ impl<'d> Planner<'d> {
             (Pat::Nil, Val::Nil) => true,
             (Pat::Sym(_) | Pat::Num(_) | Pat::Nil, Val::Var(_)) => true,
             (Pat::Sym(_) | Pat::Num(_) | Pat::Nil, _) => false,
+            (Pat::Cons(..), Val::Sym(_) | Val::Num(_) | Val::Nil) => false,
             _ => true,
         }
     }
@@ -396,6 +402,14 @@ impl<'d> Planner<'d> {
             });
             if ok {
                 for (bi, br) in method.branches.iter().enumerate() {
+                    if matches!(br.pre, Cond::True) {
+                        let r = self.expand(mi, bi, br, base, e, depth, out);
+                        if r == Flow::Stop {
+                            self.undo(&m);
+                            return Flow::Stop;
+                        }
+                        break;
+                    }
                     let mut any = false;
                     let r = self.sat(&br.pre, base, &mut |p| {
                         any = true;

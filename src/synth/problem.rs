@@ -33,7 +33,9 @@ pub fn facts(catalogue: &Catalogue, task: &Task) -> Vec<Atom> {
         }
         out.push(Atom::new("needs", vec![f(), syms(m.needs.iter().cloned())]));
         let devices: BTreeSet<&String> = m.resources.devices.iter().collect();
-        out.push(Atom::new("devices", vec![f(), syms(devices.into_iter().cloned())]));
+        for v in devices {
+            out.push(Atom::new("device", vec![f(), Term::sym(v)]));
+        }
         out.push(Atom::new("cpu", vec![f(), Term::Num(micro_cores(m.resources.cpu))]));
     }
     for d in &task.available {
