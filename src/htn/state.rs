@@ -13,6 +13,11 @@ struct Table {
     args: Vec<Val>,
     alive: Vec<bool>,
     live: usize,
+    /// live fact ids, in insertion order except where a deletion swapped
+    /// the last one into its place (undone exactly on backtracking)
+    live_ids: Vec<u32>,
+    /// position of each fact id in `live_ids`
+    live_pos: Vec<u32>,
     /// per argument position: fact ids by symbol id
     by_sym: Vec<Vec<Vec<u32>>>,
 }
@@ -20,7 +25,8 @@ struct Table {
 #[derive(Debug, Clone, Copy)]
 enum Change {
     Added(u32),
-    Deleted(u32, u32),
+    /// table, fact id, its former position in the live list
+    Deleted(u32, u32, u32),
 }
 
 /// A mark to undo to.
@@ -94,7 +100,7 @@ impl State {
                 best = Some(Cand::Bucket { pos: pos as u16, sym: s, len });
             }
         }
-        best.unwrap_or(Cand::All(tb.alive.len() as u32))
+        best.unwrap_or(Cand::All(tb.live_ids.len() as u32))
     }
 
     /// The `j`-th candidate fact id.
@@ -102,7 +108,7 @@ impl State {
     pub fn cand_at(&self, t: u32, c: Cand, j: u32) -> u32 {
         match c {
             Cand::Bucket { pos, sym, .. } => self.tables[t as usize].by_sym[pos as usize][sym as usize][j as usize],
-            Cand::All(_) => j,
+            Cand::All(_) => self.tables[t as usize].live_ids[j as usize],
         }
     }
 
@@ -126,6 +132,8 @@ impl State {
         tb.args.extend_from_slice(args);
         tb.alive.push(true);
         tb.live += 1;
+        tb.live_pos.push(tb.live_ids.len() as u32);
+        tb.live_ids.push(id);
         for (pos, v) in args.iter().enumerate() {
             if let Val::Sym(s) = v {
                 let idx = &mut tb.by_sym[pos];
@@ -144,7 +152,13 @@ impl State {
             let tb = &mut self.tables[t as usize];
             tb.alive[id as usize] = false;
             tb.live -= 1;
-            self.trail.push(Change::Deleted(t, id));
+            let pos = tb.live_pos[id as usize];
+            let last = tb.live_ids.pop().expect("a live fact is in the live list");
+            if last != id {
+                tb.live_ids[pos as usize] = last;
+                tb.live_pos[last as usize] = pos;
+            }
+            self.trail.push(Change::Deleted(t, id, pos));
         }
     }
 
@@ -165,11 +179,24 @@ impl State {
                     tb.args.truncate(start);
                     tb.alive.pop();
                     tb.live -= 1;
+                    tb.live_pos.pop();
+                    let popped = tb.live_ids.pop();
+                    debug_assert_eq!(popped, Some(id as u32));
                 }
-                Change::Deleted(t, id) => {
+                Change::Deleted(t, id, pos) => {
                     let tb = &mut self.tables[t as usize];
                     tb.alive[id as usize] = true;
                     tb.live += 1;
+                    // put back the fact that took its place, then the fact
+                    if (pos as usize) < tb.live_ids.len() {
+                        let moved = tb.live_ids[pos as usize];
+                        tb.live_pos[moved as usize] = tb.live_ids.len() as u32;
+                        tb.live_ids.push(moved);
+                        tb.live_ids[pos as usize] = id;
+                    } else {
+                        tb.live_ids.push(id);
+                    }
+                    tb.live_pos[id as usize] = pos;
                 }
             }
         }
@@ -193,6 +220,18 @@ mod tests {
         assert!(s.find(0, &[Val::Sym(1), Val::Sym(3)], eq).is_some());
         s.undo(m);
         assert_eq!(s.live_count(0), 1);
+        // deletions in the middle are undone in order
+        for k in 3..7 {
+            s.add(0, &[Val::Sym(k), Val::Sym(k)], eq);
+        }
+        let order = |s: &State| (0..s.tables[0].live_ids.len()).map(|j| s.fact(0, s.tables[0].live_ids[j])[0]).collect::<Vec<_>>();
+        let before = order(&s);
+        let m = s.mark();
+        s.delete(0, &[Val::Sym(4), Val::Sym(4)], eq);
+        s.delete(0, &[Val::Sym(1), Val::Sym(2)], eq);
+        assert_eq!(order(&s).len(), 3);
+        s.undo(m);
+        assert_eq!(order(&s), before);
         assert!(s.find(0, &[Val::Sym(1), Val::Sym(2)], eq).is_some());
         assert!(s.find(0, &[Val::Sym(1), Val::Sym(3)], eq).is_none());
     }

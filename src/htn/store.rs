@@ -256,7 +256,10 @@ mod tests {
         assert!(st.match_pat(&p, base, list));
         assert_eq!(st.slot(base, 0), Val::Sym(1));
         let rest = st.slot(base, 1);
-        let syms = Symbols::default();
+        let mut syms = Symbols::default();
+        for n in ["nil", "t", "b", "c"] {
+            syms.intern(n);
+        }
         assert!(matches!(st.to_term(rest, &syms), Term::List(ref v, None) if v.len() == 2));
         st.undo(m);
         assert_eq!(st.mark().slots, 0);
