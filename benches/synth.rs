@@ -55,7 +55,8 @@ fn bench(name: &str, domain: &Domain, cat: &Catalogue, task: &Task, repeat: u32,
     let count = phase(|| (0..repeat).map(|_| s.count().expect("count").plans).sum());
     report(&format!("count (x{repeat})"), &count);
     if baseline {
-        let collect = phase(|| (0..repeat).map(|_| s.synthesize(false).expect("synthesize").modalities.len() as u64).sum());
+        let collect =
+            phase(|| (0..repeat).map(|_| s.synthesize(false).expect("synthesize").modalities.len() as u64).sum());
         report(&format!("collect-all (x{repeat})"), &collect);
     }
 }

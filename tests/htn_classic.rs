@@ -58,7 +58,15 @@ fn basic_swaps_what_it_has() {
 #[test]
 fn hanoi_moves_three_disks_in_seven_moves_and_ten_in_1023() {
     let got = plans(HANOI, "(defproblem h3 hanoi ((on 1 a) (on 2 a) (on 3 a)) ((hanoi 3 a c b)))");
-    let want = ["(!move 1 a c)", "(!move 2 a b)", "(!move 1 c b)", "(!move 3 a c)", "(!move 1 b a)", "(!move 2 b c)", "(!move 1 a c)"];
+    let want = [
+        "(!move 1 a c)",
+        "(!move 2 a b)",
+        "(!move 1 c b)",
+        "(!move 3 a c)",
+        "(!move 1 b a)",
+        "(!move 2 b c)",
+        "(!move 1 a c)",
+    ];
     assert_eq!(got, vec![want.to_vec()]);
     let facts: String = (1..=10).map(|i| format!("(on {i} a) ")).collect();
     let got = plans(HANOI, &format!("(defproblem h10 hanoi ({facts}) ((hanoi 10 a c b)))"));
@@ -81,7 +89,11 @@ fn travel_walks_when_near_and_takes_a_taxi_when_far() {
 
 fn robel(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_robel")).args(args).output().unwrap();
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 #[test]

@@ -13,7 +13,11 @@ fn root() -> &'static Path {
 
 fn robel(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_robel")).current_dir(root()).args(args).output().unwrap();
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 fn function_sets(v: &serde_json::Value) -> BTreeSet<BTreeSet<String>> {
@@ -39,7 +43,8 @@ fn the_indoor_catalogue_gives_m1_and_m2_in_the_documented_json() {
     let sets = function_sets(&v);
     assert!(sets.contains(&set(&["effector", "elastic_band", "m2d", "segment_loc", "sick", "odometry"])));
     assert!(sets.contains(&set(&["effector", "nd", "segment_loc", "sick", "odometry"])));
-    let m1 = v["modalities"].as_array().unwrap().iter().find(|m| m["producers"]["speed_ref"] == "elastic_band").unwrap();
+    let m1 =
+        v["modalities"].as_array().unwrap().iter().find(|m| m["producers"]["speed_ref"] == "elastic_band").unwrap();
     assert_eq!(m1["producers"]["waypoints"], "m2d");
     assert_eq!(m1["producers"]["motion"], "effector");
     assert_eq!(m1["rates_hz"]["m2d"], 2.0, "on request, capped at its 2 Hz");
@@ -82,10 +87,24 @@ fn the_outdoor_catalogue_has_the_papers_simple_and_complex_modalities() {
         "effector",
     ]);
     assert!(!sets.contains(&fig4), "over the 2-core budget of navigate.toml");
-    let (_, out, _) = robel(&["synth", "--sm-dir", "sm_functions/outdoor", "--task", "modalities/tasks/navigate_outdoor.toml", "--json"]);
+    let (_, out, _) = robel(&[
+        "synth",
+        "--sm-dir",
+        "sm_functions/outdoor",
+        "--task",
+        "modalities/tasks/navigate_outdoor.toml",
+        "--json",
+    ]);
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert!(function_sets(&v).contains(&fig4), "Fig. 4");
-    let (_, count, _) = robel(&["synth", "--sm-dir", "sm_functions/outdoor", "--task", "modalities/tasks/navigate_outdoor.toml", "--count"]);
+    let (_, count, _) = robel(&[
+        "synth",
+        "--sm-dir",
+        "sm_functions/outdoor",
+        "--task",
+        "modalities/tasks/navigate_outdoor.toml",
+        "--count",
+    ]);
     assert_eq!(count.trim().parse::<u64>().unwrap(), v["count"].as_u64().unwrap());
 }
 
@@ -98,7 +117,12 @@ fn dot_files_show_the_decomposition_and_the_data_flow() {
         std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert_eq!(names.len(), 4, "{names:?}");
     let htn = std::fs::read_to_string(dir.path().join("navigate_s2.htn.dot")).unwrap();
-    assert!(htn.starts_with("digraph") && htn.contains("(find_producer motion)") && htn.contains("(!connect_as_prod nd speed_ref)"), "{htn}");
+    assert!(
+        htn.starts_with("digraph")
+            && htn.contains("(find_producer motion)")
+            && htn.contains("(!connect_as_prod nd speed_ref)"),
+        "{htn}"
+    );
     let flow = std::fs::read_to_string(dir.path().join("navigate_s2.dataflow.dot")).unwrap();
     assert!(flow.contains("\"f:nd\" -> \"speed_ref\"") && flow.contains("\"laser_scan\" -> \"f:nd\""), "{flow}");
 }
@@ -125,7 +149,16 @@ fn rate_requirements_reject_modalities_and_explain_why() {
 
 #[test]
 fn select_proposes_modalities_covering_the_most_functions() {
-    let (code, out, err) = robel(&["synth", "--sm-dir", "sm_functions/outdoor", "--task", "modalities/tasks/navigate_outdoor.toml", "--select", "4", "--json"]);
+    let (code, out, err) = robel(&[
+        "synth",
+        "--sm-dir",
+        "sm_functions/outdoor",
+        "--task",
+        "modalities/tasks/navigate_outdoor.toml",
+        "--select",
+        "4",
+        "--json",
+    ]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     let chosen: Vec<&str> = v["selected"].as_array().unwrap().iter().map(|s| s.as_str().unwrap()).collect();
@@ -138,7 +171,8 @@ fn select_proposes_modalities_covering_the_most_functions() {
         .flat_map(|m| m["functions"].as_array().unwrap().iter().map(|f| f.as_str().unwrap()))
         .collect();
     // the biggest single modality covers fewer
-    let biggest = v["modalities"].as_array().unwrap().iter().map(|m| m["functions"].as_array().unwrap().len()).max().unwrap();
+    let biggest =
+        v["modalities"].as_array().unwrap().iter().map(|m| m["functions"].as_array().unwrap().len()).max().unwrap();
     assert!(covered.len() > biggest, "{covered:?}");
 }
 
@@ -169,5 +203,8 @@ fn a_broken_domain_file_is_named_with_line_and_column() {
     std::fs::write(&d, "(defdomain synthesis (\n  (:method (synthesize) () ((find_producer motion)))))").unwrap();
     let (code, _, err) = robel(&["synth", "--domain", d.to_str().unwrap()]);
     assert_eq!(code, 2);
-    assert!(err.contains("bad.shop") && err.contains("line 2") && err.contains("undefined task find_producer"), "{err}");
+    assert!(
+        err.contains("bad.shop") && err.contains("line 2") && err.contains("undefined task find_producer"),
+        "{err}"
+    );
 }

@@ -22,13 +22,16 @@ fn oracle(cat: &Catalogue, task: &Task) -> BTreeSet<Assignment> {
     let data: Vec<&str> = data.into_iter().filter(|d| !task.available.iter().any(|a| a == d)).collect();
     let choices: Vec<Vec<&str>> = data
         .iter()
-        .map(|d| cat.functions.values().filter(|m| m.produces.iter().any(|p| p == d)).map(|m| m.name.as_str()).collect())
+        .map(|d| {
+            cat.functions.values().filter(|m| m.produces.iter().any(|p| p == d)).map(|m| m.name.as_str()).collect()
+        })
         .collect();
     let budget = task.cpu_budget.map_or(f64::INFINITY, micro_cores);
     let mut out = BTreeSet::new();
     let mut idx = vec![0usize; data.len()];
     loop {
-        let full: BTreeMap<&str, &str> = data.iter().zip(&idx).map(|(d, &i)| (*d, choices[data.iter().position(|x| x == d).unwrap()][i])).collect();
+        let full: BTreeMap<&str, &str> =
+            data.iter().zip(&idx).map(|(d, &i)| (*d, choices[data.iter().position(|x| x == d).unwrap()][i])).collect();
         // the part reachable from the targets
         let mut reach: Assignment = BTreeMap::new();
         let mut stack: Vec<&str> = task.targets.iter().map(String::as_str).collect();
@@ -103,7 +106,11 @@ fn random_catalogue(rng: &mut Rng) -> (Catalogue, Task) {
         }
         let mut needs = Vec::new();
         for _ in 0..rng.below(4) {
-            let d = if !available.is_empty() && rng.below(4) == 0 { available[0].clone() } else { data[rng.below(n_data)].clone() };
+            let d = if !available.is_empty() && rng.below(4) == 0 {
+                available[0].clone()
+            } else {
+                data[rng.below(n_data)].clone()
+            };
             if !produces.contains(&d) && !needs.contains(&d) {
                 needs.push(d);
             }

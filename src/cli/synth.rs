@@ -45,7 +45,9 @@ pub struct SynthArgs {
 fn load_domain(path: Option<&Path>) -> Result<Domain> {
     match path {
         Some(p) => Domain::load(p),
-        None if Path::new("modalities/synthesis.shop").is_file() => Domain::load(Path::new("modalities/synthesis.shop")),
+        None if Path::new("modalities/synthesis.shop").is_file() => {
+            Domain::load(Path::new("modalities/synthesis.shop"))
+        }
         None => builtin_domain(),
     }
 }
@@ -120,11 +122,22 @@ pub fn run(a: SynthArgs) -> Result<i32> {
     }
     if let Some(sel) = selected {
         let names: Vec<&str> = sel.iter().map(|&i| s.modalities[i].name.as_str()).collect();
-        let covered: std::collections::BTreeSet<&String> = sel.iter().flat_map(|&i| &s.modalities[i].functions).collect();
-        println!("selected {}: {} ({} of {} functions)", names.len(), names.join(" "), covered.len(), catalogue.functions.len());
+        let covered: std::collections::BTreeSet<&String> =
+            sel.iter().flat_map(|&i| &s.modalities[i].functions).collect();
+        println!(
+            "selected {}: {} ({} of {} functions)",
+            names.len(),
+            names.join(" "),
+            covered.len(),
+            catalogue.functions.len()
+        );
     }
     if !s.rejected.is_empty() {
-        println!("{} plan(s) rejected by the rate requirements{}", s.rejected.len(), if a.explain { ":" } else { " (--explain)" });
+        println!(
+            "{} plan(s) rejected by the rate requirements{}",
+            s.rejected.len(),
+            if a.explain { ":" } else { " (--explain)" }
+        );
     }
     if a.explain {
         for r in &s.rejected {

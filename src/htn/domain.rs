@@ -267,13 +267,7 @@ impl Domain {
             self.check_task(&task, &symbols).map_err(|(_, m)| Error::invalid(format!("problem \"{name}\": {m}")))?;
             out_tasks.push(task);
         }
-        Ok(Problem {
-            name: name.to_string(),
-            domain: self.name.clone(),
-            symbols,
-            facts: out_facts,
-            tasks: out_tasks,
-        })
+        Ok(Problem { name: name.to_string(), domain: self.name.clone(), symbols, facts: out_facts, tasks: out_tasks })
     }
 
     fn compile_problem(&self, form: &Node) -> CResult<Problem> {
@@ -332,11 +326,7 @@ fn check_task(
             None => fail(t.pos, format!("undefined operator {name}: no (:operator ({name} ...)) in the domain")),
             Some(&o) if operators[o].params.len() != t.args.len() => fail(
                 t.pos,
-                format!(
-                    "operator {name} takes {} arguments, task gives {}",
-                    operators[o].params.len(),
-                    t.args.len()
-                ),
+                format!("operator {name} takes {} arguments, task gives {}", operators[o].params.len(), t.args.len()),
             ),
             _ => Ok(()),
         }
@@ -463,7 +453,8 @@ fn head(n: &Node, scope: &mut Scope, symbols: &mut Symbols, primitive: bool) -> 
     let items = n.items().filter(|i| !i.is_empty()).ok_or((n.pos, format!("expected a task head, found {n}")))?;
     let name = items[0].sym().ok_or((items[0].pos, "expected a task name".to_string()))?;
     if primitive != name.starts_with('!') {
-        let what = if primitive { "an operator name must start with '!'" } else { "a method's task must not start with '!'" };
+        let what =
+            if primitive { "an operator name must start with '!'" } else { "a method's task must not start with '!'" };
         return fail(items[0].pos, format!("{what}: {name}"));
     }
     let s = symbols.intern(name);
@@ -499,7 +490,17 @@ fn operator(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
         Some(c) => expr(c, &mut scope, symbols)?,
         None => Expr::Term(Pat::Num(1.0)),
     };
-    Ok(Operator { name, params, nvars: scope.names.len() as u16, var_names: scope.names, pre, delete, add, cost, pos: n.pos })
+    Ok(Operator {
+        name,
+        params,
+        nvars: scope.names.len() as u16,
+        var_names: scope.names,
+        pre,
+        delete,
+        add,
+        cost,
+        pos: n.pos,
+    })
 }
 
 fn op_form(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
@@ -525,7 +526,17 @@ fn op_form(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
         }
         i += 2;
     }
-    Ok(Operator { name, params, nvars: scope.names.len() as u16, var_names: scope.names, pre, delete, add, cost, pos: n.pos })
+    Ok(Operator {
+        name,
+        params,
+        nvars: scope.names.len() as u16,
+        var_names: scope.names,
+        pre,
+        delete,
+        add,
+        cost,
+        pos: n.pos,
+    })
 }
 
 /// Splits `[name1] a1 b1 [name2] a2 b2 ...` (pairs when `pair`, else single
@@ -622,7 +633,8 @@ fn task_list_item(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult
 }
 
 fn task(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<TaskPat> {
-    let items = n.items().filter(|i| !i.is_empty()).ok_or((n.pos, format!("expected a task (name args...), found {n}")))?;
+    let items =
+        n.items().filter(|i| !i.is_empty()).ok_or((n.pos, format!("expected a task (name args...), found {n}")))?;
     let name = items[0].sym().ok_or((items[0].pos, format!("expected a task name, found {}", items[0])))?;
     let primitive = name.starts_with('!');
     let name = symbols.intern(name);
@@ -683,7 +695,9 @@ fn cond(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Cond> {
             arity(1)?;
             Cond::Call(expr(&args[0], scope, symbols)?)
         }
-        ":first" => Cond::First(Box::new(Cond::And(args.iter().map(|c| cond(c, scope, symbols)).collect::<CResult<_>>()?))),
+        ":first" => {
+            Cond::First(Box::new(Cond::And(args.iter().map(|c| cond(c, scope, symbols)).collect::<CResult<_>>()?)))
+        }
         k @ (":sort-by" | "setof" | "bagof" | "enforce" | "exists") => {
             return fail(first.pos, format!("unsupported precondition construct '{k}'"))
         }
@@ -713,7 +727,9 @@ fn expr(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Expr> {
     if matches!(n.sx, Sx::List(_, Some(_))) {
         return Ok(Expr::Term(pat(n, scope, symbols)?));
     }
-    let Some(h) = items[0].sym() else { return fail(items[0].pos, format!("expected a function name, found {}", items[0])) };
+    let Some(h) = items[0].sym() else {
+        return fail(items[0].pos, format!("expected a function name, found {}", items[0]));
+    };
     match h.to_ascii_lowercase().as_str() {
         "quote" if items.len() == 2 => Ok(Expr::Term(pat(&items[1], scope, symbols)?)),
         "call" if items.len() >= 2 => call(&items[1..], n.pos, scope, symbols),
@@ -732,12 +748,10 @@ mod tests {
 
     #[test]
     fn compiles_operators_methods_and_axioms() {
-        let d = dom(
-            "(defdomain d ((:operator (!a ?x) ((p ?x)) ((p ?x)) ((q ?x)) 2)
+        let d = dom("(defdomain d ((:operator (!a ?x) ((p ?x)) ((p ?x)) ((q ?x)) 2)
                (:op (!b) :precond ((q ?y)) :add ((r ?y)))
                (:method (m ?x) first ((p ?x)) ((!a ?x)) second nil ((!b)))
-               (:- (s ?x) ((q ?x)))))",
-        )
+               (:- (s ?x) ((q ?x)))))")
         .unwrap();
         assert_eq!(d.operators.len(), 2);
         assert_eq!(d.methods[0].branches.len(), 2);

@@ -155,7 +155,13 @@ impl<'d> Planner<'d> {
                 let v = store.inst(a, 0);
                 tasks.push(v);
             }
-            agenda.push(Entry { name: t.name, args: start, argc: t.args.len() as u16, primitive: t.primitive, parent: NONE });
+            agenda.push(Entry {
+                name: t.name,
+                args: start,
+                argc: t.args.len() as u16,
+                primitive: t.primitive,
+                parent: NONE,
+            });
         }
         Planner {
             dom,
@@ -319,7 +325,14 @@ impl<'d> Planner<'d> {
         }
     }
 
-    fn apply(&mut self, op: &'d Operator, base: u32, e: Entry, depth: usize, out: &mut dyn FnMut(&PlanView) -> Flow) -> Flow {
+    fn apply(
+        &mut self,
+        op: &'d Operator,
+        base: u32,
+        e: Entry,
+        depth: usize,
+        out: &mut dyn FnMut(&PlanView) -> Flow,
+    ) -> Flow {
         let c = match self.eval(&op.cost, base) {
             Ok(v) => match self.store.deref(v) {
                 Val::Num(c) => c,
@@ -353,7 +366,13 @@ impl<'d> Planner<'d> {
         self.seek(depth + 1, out)
     }
 
-    fn effect(&mut self, op: &Operator, a: &super::domain::AtomPat, base: u32, add: bool) -> std::result::Result<(), String> {
+    fn effect(
+        &mut self,
+        op: &Operator,
+        a: &super::domain::AtomPat,
+        base: u32,
+        add: bool,
+    ) -> std::result::Result<(), String> {
         let mut vals = std::mem::take(&mut self.scratch);
         vals.clear();
         for p in &a.args {
@@ -442,14 +461,27 @@ impl<'d> Planner<'d> {
     ) -> Flow {
         let m = self.mark();
         let node = self.tree.len() as u32;
-        self.tree.push(Node { parent: e.parent, name: e.name, args: e.args, argc: e.argc, method: mi as u32, branch: bi as u16 });
+        self.tree.push(Node {
+            parent: e.parent,
+            name: e.name,
+            args: e.args,
+            argc: e.argc,
+            method: mi as u32,
+            branch: bi as u16,
+        });
         for t in br.tasks.iter().rev() {
             let start = self.tasks.len() as u32;
             for a in &t.args {
                 let v = self.store.inst(a, base);
                 self.tasks.push(v);
             }
-            self.agenda.push(Entry { name: t.name, args: start, argc: t.args.len() as u16, primitive: t.primitive, parent: node });
+            self.agenda.push(Entry {
+                name: t.name,
+                args: start,
+                argc: t.args.len() as u16,
+                primitive: t.primitive,
+                parent: node,
+            });
         }
         self.stats.reductions += 1;
         let r = self.seek(depth + 1, out);
@@ -685,7 +717,15 @@ impl<'d> Planner<'d> {
                     return Err(format!("{pos}: {f:?} expects at least one argument"));
                 }
                 let first = self.num(&args[0], base, f, pos)?;
-                let mut acc = if args.len() == 1 { if f == Func::Sub { -first } else { 1.0 / first } } else { first };
+                let mut acc = if args.len() == 1 {
+                    if f == Func::Sub {
+                        -first
+                    } else {
+                        1.0 / first
+                    }
+                } else {
+                    first
+                };
                 for a in &args[1..] {
                     let x = self.num(a, base, f, pos)?;
                     if f == Func::Div && x == 0.0 {
@@ -875,4 +915,3 @@ pub fn with_stack<T: Send>(bytes: usize, f: impl FnOnce() -> T + Send) -> T {
             .unwrap_or_else(|e| std::panic::resume_unwind(e))
     })
 }
-

@@ -227,10 +227,8 @@ impl Reader<'_> {
             }
             self.bump();
         }
-        let text = std::str::from_utf8(&self.src[start..self.i]).map_err(|_| SyntaxError {
-            pos,
-            message: "invalid UTF-8 in a symbol".into(),
-        })?;
+        let text = std::str::from_utf8(&self.src[start..self.i])
+            .map_err(|_| SyntaxError { pos, message: "invalid UTF-8 in a symbol".into() })?;
         if let Some(v) = text.strip_prefix('?') {
             if v.is_empty() {
                 return self.err(pos, "a variable needs a name after '?'");
@@ -238,7 +236,9 @@ impl Reader<'_> {
             return Ok(Node { sx: Sx::Var(v.to_string()), pos });
         }
         let numeric = text.starts_with(|c: char| c.is_ascii_digit())
-            || (text.len() > 1 && text.starts_with(['-', '+', '.']) && text[1..].starts_with(|c: char| c.is_ascii_digit()));
+            || (text.len() > 1
+                && text.starts_with(['-', '+', '.'])
+                && text[1..].starts_with(|c: char| c.is_ascii_digit()));
         if numeric {
             return match text.parse::<f64>() {
                 Ok(n) => Ok(Node { sx: Sx::Num(n), pos }),

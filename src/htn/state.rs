@@ -60,10 +60,8 @@ impl Cand {
 
 impl State {
     pub fn new(arities: impl IntoIterator<Item = usize>) -> State {
-        let tables = arities
-            .into_iter()
-            .map(|a| Table { arity: a, by_sym: vec![Vec::new(); a], ..Table::default() })
-            .collect();
+        let tables =
+            arities.into_iter().map(|a| Table { arity: a, by_sym: vec![Vec::new(); a], ..Table::default() }).collect();
         State { tables, trail: Vec::new() }
     }
 
@@ -224,7 +222,9 @@ mod tests {
         for k in 3..7 {
             s.add(0, &[Val::Sym(k), Val::Sym(k)], eq);
         }
-        let order = |s: &State| (0..s.tables[0].live_ids.len()).map(|j| s.fact(0, s.tables[0].live_ids[j])[0]).collect::<Vec<_>>();
+        let order = |s: &State| {
+            (0..s.tables[0].live_ids.len()).map(|j| s.fact(0, s.tables[0].live_ids[j])[0]).collect::<Vec<_>>()
+        };
         let before = order(&s);
         let m = s.mark();
         s.delete(0, &[Val::Sym(4), Val::Sym(4)], eq);

@@ -18,11 +18,14 @@ fn quote(s: &str) -> String {
 
 /// The decomposition tree of `plan` as a DOT digraph.
 pub fn htn_dot(name: &str, plan: &Plan) -> String {
-    let mut s = format!("digraph {} {{\n  rankdir=TB;\n  node [fontname=\"Helvetica\"];\n", quote(&format!("{name}_htn")));
+    let mut s =
+        format!("digraph {} {{\n  rankdir=TB;\n  node [fontname=\"Helvetica\"];\n", quote(&format!("{name}_htn")));
     for (i, n) in plan.tree.iter().enumerate() {
         let shape = if n.method.is_some() { "ellipse" } else { "box" };
         let label = match &n.method {
-            Some((_, branch)) if !branch.starts_with("branch") => format!("{}\\n[{}]", esc(&n.task.to_string()), esc(branch)),
+            Some((_, branch)) if !branch.starts_with("branch") => {
+                format!("{}\\n[{}]", esc(&n.task.to_string()), esc(branch))
+            }
             _ => esc(&n.task.to_string()),
         };
         let _ = writeln!(s, "  n{i} [shape={shape}, label=\"{label}\"];");

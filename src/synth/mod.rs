@@ -96,11 +96,8 @@ impl SynthModality {
     }
 
     pub fn to_json(&self) -> Value {
-        let rates: BTreeMap<&String, Value> = self
-            .rates
-            .iter()
-            .map(|(f, r)| (f, if r.is_finite() { json!(r) } else { json!("on_demand") }))
-            .collect();
+        let rates: BTreeMap<&String, Value> =
+            self.rates.iter().map(|(f, r)| (f, if r.is_finite() { json!(r) } else { json!("on_demand") })).collect();
         json!({
             "name": self.name,
             "functions": self.functions,

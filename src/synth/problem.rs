@@ -50,7 +50,11 @@ pub fn facts(catalogue: &Catalogue, task: &Task) -> Vec<Atom> {
 
 /// The synthesis problem for `domain` (which must define `synthesize`).
 pub fn problem(domain: &Domain, catalogue: &Catalogue, task: &Task) -> Result<Problem> {
-    domain.problem_from(&format!("synthesize_{}", task.name), &facts(catalogue, task), &[Atom::new("synthesize", vec![])])
+    domain.problem_from(
+        &format!("synthesize_{}", task.name),
+        &facts(catalogue, task),
+        &[Atom::new("synthesize", vec![])],
+    )
 }
 
 /// The facts as a SHOP `defproblem` (for `robel htn plan` and inspection).

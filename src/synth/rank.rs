@@ -75,7 +75,11 @@ pub fn rank(ms: &[SynthModality], targets: &[String]) -> Vec<Rank> {
             front.push(i);
         }
     }
-    order.iter().enumerate().map(|(pos, &i)| Rank { index: i, position: pos + 1, dominated_by: dominated_by[i] }).collect()
+    order
+        .iter()
+        .enumerate()
+        .map(|(pos, &i)| Rank { index: i, position: pos + 1, dominated_by: dominated_by[i] })
+        .collect()
 }
 
 /// K modalities (indices) covering the most distinct functions, greedily.
@@ -126,7 +130,8 @@ mod tests {
         let r = rank(&ms, &["motion".to_string()]);
         let order: Vec<&str> = r.iter().map(|x| ms[x.index].name.as_str()).collect();
         assert_eq!(order, vec!["small", "fast", "faster_big", "big"]);
-        let dom = |name: &str| r.iter().find(|x| ms[x.index].name == name).unwrap().dominated_by.map(|d| ms[d].name.as_str());
+        let dom =
+            |name: &str| r.iter().find(|x| ms[x.index].name == name).unwrap().dominated_by.map(|d| ms[d].name.as_str());
         assert_eq!(dom("big"), Some("small"), "a strict superset at the same rate");
         assert_eq!(dom("fast"), None, "different functions: not comparable");
         assert_eq!(dom("faster_big"), None, "a superset, but faster");

@@ -36,12 +36,9 @@ pub fn effective_rates(catalogue: &Catalogue, producers: &BTreeMap<String, Strin
             let Some(m) = catalogue.get(f) else { continue };
             let new = match (m.mode, m.sync) {
                 (Mode::Cyclic, Sync::Asynchronous) => own(f),
-                (Mode::Cyclic, Sync::Synchronous) => m
-                    .needs
-                    .iter()
-                    .filter_map(|d| producers.get(d))
-                    .map(|p| rate[p.as_str()])
-                    .fold(own(f), f64::min),
+                (Mode::Cyclic, Sync::Synchronous) => {
+                    m.needs.iter().filter_map(|d| producers.get(d)).map(|p| rate[p.as_str()]).fold(own(f), f64::min)
+                }
                 (Mode::OnRequest, _) => {
                     let requesters = consumers(catalogue, producers, f, &functions);
                     let fastest = requesters.iter().map(|c| rate[*c]).fold(f64::NEG_INFINITY, f64::max);
@@ -74,9 +71,7 @@ fn consumers<'a>(
     functions
         .iter()
         .copied()
-        .filter(|c| {
-            catalogue.get(c).is_some_and(|m| m.needs.iter().any(|d| producers.get(d).is_some_and(|p| p == f)))
-        })
+        .filter(|c| catalogue.get(c).is_some_and(|m| m.needs.iter().any(|d| producers.get(d).is_some_and(|p| p == f))))
         .collect()
 }
 
@@ -196,7 +191,8 @@ mod tests {
             m("plan", &["pose"], &["path"], "on_request", 5.0, "asynchronous"),
             m("follow", &["path", "pose"], &["motion"], "cyclic", 2.0, "asynchronous"),
         ]);
-        let p = producers(&[("img", "cam"), ("img3d", "stereo"), ("pose", "odo"), ("path", "plan"), ("motion", "follow")]);
+        let p =
+            producers(&[("img", "cam"), ("img3d", "stereo"), ("pose", "odo"), ("path", "plan"), ("motion", "follow")]);
         let r = effective_rates(&c, &p);
         assert_eq!(r["stereo"], 15.0);
         assert_eq!(r["odo"], 15.0);
