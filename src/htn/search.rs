@@ -311,17 +311,19 @@ impl<'d> Planner<'d> {
         result.unwrap_or(Flow::Continue)
     }
 
-    /// Quick rejection test used before allocating a frame: a constant
-    /// parameter that cannot match.
+    /// Quick rejection test used before allocating a frame: the pattern's
+    /// constants and list shape against the value, without binding.
     fn match_param(&self, p: &Pat, v: Val) -> bool {
         match (p, self.store.deref(v)) {
+            (Pat::Var(_), _) | (_, Val::Var(_)) => true,
             (Pat::Sym(a), Val::Sym(b)) => *a == b,
             (Pat::Num(a), Val::Num(b)) => *a == b,
             (Pat::Nil, Val::Nil) => true,
-            (Pat::Sym(_) | Pat::Num(_) | Pat::Nil, Val::Var(_)) => true,
-            (Pat::Sym(_) | Pat::Num(_) | Pat::Nil, _) => false,
-            (Pat::Cons(..), Val::Sym(_) | Val::Num(_) | Val::Nil) => false,
-            _ => true,
+            (Pat::Cons(h, t), Val::Cons(c)) => {
+                let (vh, vt) = self.store.cell(c);
+                self.match_param(h, vh) && self.match_param(t, vt)
+            }
+            _ => false,
         }
     }
 
