@@ -11,8 +11,10 @@ pub mod bench;
 pub mod client;
 pub mod evaluate;
 pub mod experiment;
+pub mod htn;
 pub mod mdp;
 pub mod sim;
+pub mod synth;
 
 #[derive(Debug, Parser)]
 #[command(name = "robel", version, about = "Robel: synthesize robot modalities and learn which to use when")]
@@ -23,6 +25,10 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Synthesize every consistent modality of a task from the sm-function manifests.
+    Synth(synth::SynthArgs),
+    /// Run the HTN planner on SHOP domain and problem files.
+    Htn(htn::HtnArgs),
     /// Run one navigation of the simulated robot with one modality.
     Sim(sim::SimArgs),
     /// Success rate and mean time of modalities in worlds over many seeds.
@@ -42,6 +48,8 @@ pub enum Command {
 /// Runs the CLI; returns the process exit code.
 pub fn run(cli: Cli) -> crate::Result<i32> {
     match cli.command {
+        Command::Synth(args) => synth::run(args),
+        Command::Htn(args) => htn::run(args),
         Command::Sim(args) => sim::run(args),
         Command::Evaluate(args) => evaluate::run(args),
         Command::Experiment(args) => experiment::run(args),
