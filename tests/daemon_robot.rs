@@ -146,7 +146,10 @@ fn navigates_learns_flushes_on_sigterm_and_resumes() {
     assert!(kinds.iter().any(|k| k == "control_state_changed"), "{kinds:?}");
     assert!(ended["distance_m"].as_f64().unwrap() > 0.5, "{ended}");
     let explain = c.request(json!({"cmd": "explain"})).unwrap();
-    assert!(explain["explain"]["decision"]["modality"].is_string() || explain["decision"]["modality"].is_string(), "{explain}");
+    assert!(
+        explain["explain"]["decision"]["modality"].is_string() || explain["decision"]["modality"].is_string(),
+        "{explain}"
+    );
     let actors = c.request(json!({"cmd": "actors"})).unwrap();
     assert!(actors.to_string().contains("segment_loc"), "{actors}");
     let learned = automaton_observations(&mut c);

@@ -120,7 +120,9 @@ fn run_paper(c: Common, counts: Vec<usize>) -> Result<i32> {
     println!("paper's experiment, {} seed(s), {wall:.1} s wall; output in {}", seeds.len(), c.out.display());
     println!("| seed | phase 1 states / transitions | phase 1 last 30: M1 share of π | phase 2 M1 failures (first 9 / last 14) | phase 2 M2 failures | phase 2 last 14: M2 share of π in high clutter | phase 3 new states / transitions | phase 3 navs with 100 % M1 | reached |");
     println!("|---|---|---|---|---|---|---|---|---|");
-    println!("| paper | 86 / 159 | 100 % but 2 navs | 6 (6 / 0) | – | 100 % | 10 / 23 | 30 of 38, then 21 in a row | – |");
+    println!(
+        "| paper | 86 / 159 | 100 % but 2 navs | 6 (6 / 0) | – | 100 % | 10 / 23 | 30 of 38, then 21 in a row | – |"
+    );
     for s in &summaries {
         println!(
             "| {} | {} / {} | {:.0} % | {} ({} / {}) | {} | {} | {} / {} | {} of {} | {}/{} |",
@@ -206,11 +208,7 @@ fn run_portability(c: Common, learn: usize, test: usize) -> Result<i32> {
             let test_seed = seed + 1000;
             let mut s = setup(vec![Phase { world: building.clone(), navigations: test }], test_seed, Some(store));
             s.progress = false;
-            let (records, controller) = if learning {
-                paper::run(s)?
-            } else {
-                paper::run_frozen(s)?
-            };
+            let (records, controller) = if learning { paper::run(s)? } else { paper::run_frozen(s)? };
             let ok: Vec<_> = records.iter().filter(|r| r.reached).collect();
             out.push(Variant {
                 variant: name.to_string(),

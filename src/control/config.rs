@@ -91,6 +91,9 @@ pub struct ControlConfig {
     pub max_sweeps: usize,
     /// Cost of one control step (a modality switch or retry inside a transition), seconds.
     pub control_step_cost_s: f64,
+    /// v_ref: progress towards the goal is credited at this speed in a
+    /// transition's cost (m/s; 0 = plain traversal time). See `control::transition_cost`.
+    pub reference_speed_mps: f64,
     /// The learning strategy.
     pub strategy: StrategyKind,
     /// Under normal control, a modality with fewer samples than this in the
@@ -118,6 +121,7 @@ impl Default for ControlConfig {
             tolerance: 1e-9,
             max_sweeps: 100_000,
             control_step_cost_s: 1.0,
+            reference_speed_mps: 1.0,
             strategy: StrategyKind::Normal,
             min_samples: 1,
             snapshot_every: 100,

@@ -179,7 +179,13 @@ fn robot_thread(
             },
             Err(e) => {
                 s.error = Some(e.to_string());
-                Event::TaskEnded { task, outcome: Outcome::Failed, message: e.to_string(), duration_s: 0.0, distance_m: 0.0 }
+                Event::TaskEnded {
+                    task,
+                    outcome: Outcome::Failed,
+                    message: e.to_string(),
+                    duration_s: 0.0,
+                    distance_m: 0.0,
+                }
             }
         };
         tracing::info!(task, ?target, ?event, "task ended");
@@ -359,7 +365,8 @@ impl Executive for SimExecutive {
             })),
             AutomatonView::Export => {
                 let goals = c.last_decision().map(|d| d.goals.clone()).unwrap_or_default();
-                serde_json::to_value(AutomatonFile::from_automaton(sigma, &goals, c.config.failure_cost)).map_err(failed)
+                serde_json::to_value(AutomatonFile::from_automaton(sigma, &goals, c.config.failure_cost))
+                    .map_err(failed)
             }
         }
     }
@@ -392,8 +399,13 @@ impl Executive for SimExecutive {
 
     fn reconfigure(&mut self, robot: &RobotConfig) -> ExecResult<()> {
         let rejected = |m: String| CommandError::new(ErrorCode::ConfigRejected, m);
-        if robot.kind != RobotKind::Simulation || robot.world != self.config.world || robot.instance != self.config.instance {
-            return Err(rejected("keys 'robot.kind', 'robot.world', 'robot.instance': changing the robot needs a restart".into()));
+        if robot.kind != RobotKind::Simulation
+            || robot.world != self.config.world
+            || robot.instance != self.config.instance
+        {
+            return Err(rejected(
+                "keys 'robot.kind', 'robot.world', 'robot.instance': changing the robot needs a restart".into(),
+            ));
         }
         if robot.modalities != self.config.modalities {
             return Err(rejected("key 'robot.modalities': changing the automaton's modalities needs a restart".into()));
@@ -422,4 +434,3 @@ impl Drop for SimExecutive {
         let _ = crate::bus::remove_unused_prefix(&self.config.bus_prefix());
     }
 }
-

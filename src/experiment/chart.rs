@@ -76,7 +76,12 @@ impl LineChart {
         let xstep = nice_step(x1 - x0);
         let mut x = (x0 / xstep).ceil() * xstep;
         while x <= x1 + 1e-9 {
-            let _ = write!(svg, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{x:.0}</text>"#, px(x), H - BOTTOM + 18.0);
+            let _ = write!(
+                svg,
+                r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{x:.0}</text>"#,
+                px(x),
+                H - BOTTOM + 18.0
+            );
             x += xstep;
         }
         let _ = write!(
@@ -178,7 +183,11 @@ mod tests {
             title: "t".into(),
             x_label: "n".into(),
             y_label: "y".into(),
-            series: vec![Series { label: "a<b".into(), colour: "red", points: vec![(0.0, Some(1.0)), (1.0, None), (2.0, Some(3.0))] }],
+            series: vec![Series {
+                label: "a<b".into(),
+                colour: "red",
+                points: vec![(0.0, Some(1.0)), (1.0, None), (2.0, Some(3.0))],
+            }],
             markers: vec![(1.0, "phase 2".into())],
             y_range: None,
         };

@@ -68,9 +68,13 @@ pub fn write_all(dir: &Path, records: &[NavRecord], title: &str) -> Result<()> {
     let mut bars = Vec::new();
     for p in 1..=phases {
         for m in ["M1", "M2"] {
-            let n: u32 = records.iter().filter(|r| r.phase == p).map(|r| *r.failures_by_modality.get(m).unwrap_or(&0)).sum();
+            let n: u32 =
+                records.iter().filter(|r| r.phase == p).map(|r| *r.failures_by_modality.get(m).unwrap_or(&0)).sum();
             bars.push((format!("phase {p} {m}"), n as f64));
         }
     }
-    write(&dir.join("failures_per_phase.svg"), &bar_chart_svg(&format!("Failures per phase ({title})"), "failures", &bars))
+    write(
+        &dir.join("failures_per_phase.svg"),
+        &bar_chart_svg(&format!("Failures per phase ({title})"), "failures", &bars),
+    )
 }

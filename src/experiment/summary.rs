@@ -56,7 +56,8 @@ pub fn summarize(seed: u64, records: &[NavRecord]) -> PaperSummary {
     let end2 = last_of(records, 2);
     let end3 = last_of(records, 3);
     let m1 = |r: &NavRecord| (*r.policy_choices.get("M1").unwrap_or(&0), r.policy_choices.values().sum());
-    let fail = |rs: &[&NavRecord], m: &str| rs.iter().map(|r| *r.failures_by_modality.get(m).unwrap_or(&0)).sum::<u32>();
+    let fail =
+        |rs: &[&NavRecord], m: &str| rs.iter().map(|r| *r.failures_by_modality.get(m).unwrap_or(&0)).sum::<u32>();
     PaperSummary {
         seed,
         phase1_states: end1.map_or(0, |r| r.states),

@@ -31,7 +31,12 @@ impl SigmaStore {
     }
 
     pub fn open(dir: &Path, modalities: &[String], config: &ControlConfig) -> Result<Self> {
-        Ok(SigmaStore::Persistent(PersistentAutomaton::open(dir, modalities, config.failure_cost, config.snapshot_every)?))
+        Ok(SigmaStore::Persistent(PersistentAutomaton::open(
+            dir,
+            modalities,
+            config.failure_cost,
+            config.snapshot_every,
+        )?))
     }
 
     pub fn automaton(&self) -> &Automaton {
@@ -66,6 +71,8 @@ struct Current {
     entered_ns: u64,
     distance_m: f64,
     control_steps: u32,
+    /// Estimated distance to the goal when the transition began, metres.
+    goal_distance_m: Option<f64>,
 }
 
 /// Choices made during one navigation, per modality.
@@ -171,12 +178,18 @@ impl LearningController {
         }
     }
 
-    fn close_current(&mut self, now_ns: u64, to: Option<&str>) {
+    fn close_current(&mut self, obs: &Observation<'_>, to: Option<&str>) {
+        let now_ns = obs.now_ns;
         if let Some(c) = self.current.take() {
+            let progress_m = match (c.goal_distance_m, goal_distance(obs)) {
+                (Some(a), Some(b)) => a - b,
+                _ => 0.0,
+            };
             let t = Traversal {
                 duration_s: now_ns.saturating_sub(c.entered_ns) as f64 * 1e-9,
                 distance_m: c.distance_m,
                 control_steps: c.control_steps,
+                progress_m,
             };
             self.record(&c.from, &c.modality, to, t);
         }
@@ -203,6 +216,11 @@ impl LearningController {
         self.last_decision = Some(d);
         modality
     }
+}
+
+/// The estimated distance to the goal, metres.
+fn goal_distance(obs: &Observation<'_>) -> Option<f64> {
+    obs.pose.map(|p| (p.pose.x_m - obs.goal.x_m).hypot(p.pose.y_m - obs.goal.y_m))
 }
 
 /// Whether a control-state key has the high clutter level.
@@ -247,7 +265,7 @@ impl ModalityPolicy for LearningController {
             }
         }
         self.pending = None;
-        self.close_current(obs.now_ns, Some(&state));
+        self.close_current(obs, Some(&state));
         let modality = self.decide_in(&state, obs);
         self.attempted.entry(state.clone()).or_default().push(modality.clone());
         let switching = obs.modality != Some(modality.as_str());
@@ -257,6 +275,7 @@ impl ModalityPolicy for LearningController {
             entered_ns: obs.now_ns,
             distance_m: 0.0,
             control_steps: switching as u32,
+            goal_distance_m: goal_distance(obs),
         });
         self.fallback = modality.clone();
         modality
@@ -270,7 +289,7 @@ impl ModalityPolicy for LearningController {
             }
         }
         let parent = self.current.as_ref().map(|c| c.from.clone()).or_else(|| self.last_state.clone())?;
-        self.close_current(obs.now_ns, None);
+        self.close_current(obs, None);
         tracing::info!(%parent, %reason, "failure; recovering from the parent state");
         let attempted: Vec<String> = self.attempted.get(&parent).cloned().unwrap_or_default();
         let attempted_refs: Vec<&str> = attempted.iter().map(String::as_str).collect();
@@ -285,6 +304,7 @@ impl ModalityPolicy for LearningController {
                     entered_ns: obs.now_ns,
                     distance_m: 0.0,
                     control_steps: 1,
+                    goal_distance_m: goal_distance(obs),
                 });
                 self.fallback = modality.clone();
                 Some(modality)
@@ -297,7 +317,7 @@ impl ModalityPolicy for LearningController {
         if reached {
             match self.observe_state(obs) {
                 Some(state) if self.current.as_ref().is_some_and(|c| c.from != state) => {
-                    self.close_current(obs.now_ns, Some(&state))
+                    self.close_current(obs, Some(&state))
                 }
                 _ => {
                     self.current = None;

@@ -215,7 +215,8 @@ impl SimRobot {
             ClockMode::Real(clock) => run_realtime(&mut self.graph, &mut hook, clock, stop)?,
         }
         let outcome = hook.outcome.clone().unwrap_or(Outcome::Failed(super::FailureReason::Cancelled));
-        let (failures, modalities_used, switches) = (hook.failures.clone(), hook.modalities_used.clone(), hook.switches);
+        let (failures, modalities_used, switches) =
+            (hook.failures.clone(), hook.modalities_used.clone(), hook.switches);
         drop(hook);
         self.graph.stop_all(self.clock.now_ns());
         let truth = self.sim.ground_truth().pose;
