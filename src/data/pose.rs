@@ -79,8 +79,7 @@ mod tests {
 
     #[test]
     fn position_sigma_is_the_worst_axis() {
-        let mut p = PoseEstimate::default();
-        p.covariance = [4.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.1];
+        let p = PoseEstimate { covariance: [4.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.1], ..Default::default() };
         assert!((p.position_sigma_m() - 2.0).abs() < 1e-12);
     }
 }

@@ -111,7 +111,7 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
             Some(p) if world.is_free([p.x_m, p.y_m], clearance) => p,
             _ => {
                 let s = world.random_free_point(&mut rng, clearance);
-                Pose::new(s[0], s[1], rng.range(-3.14, 3.14))
+                Pose::new(s[0], s[1], rng.range(-std::f64::consts::PI, std::f64::consts::PI))
             }
         };
         let prefix = unique_prefix("exp");

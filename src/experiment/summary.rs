@@ -33,7 +33,7 @@ pub struct PaperSummary {
 }
 
 fn last_of(records: &[NavRecord], phase: usize) -> Option<&NavRecord> {
-    records.iter().filter(|r| r.phase == phase).last()
+    records.iter().rfind(|r| r.phase == phase)
 }
 
 /// The last `k` records of a phase.

@@ -135,9 +135,7 @@ impl OutcomeDetector {
         if secs(now_ns.saturating_sub(self.started_ns)) > c.timeout_s {
             return Some(Outcome::Failed(FailureReason::Timeout));
         }
-        let Some(pose) = pose else {
-            return None;
-        };
+        let pose = pose?;
         let d = (pose.pose.x_m - goal.x_m).hypot(pose.pose.y_m - goal.y_m);
         let tolerance = if goal.tolerance_m > 0.0 { goal.tolerance_m } else { c.goal_tolerance_m };
         if d <= tolerance {
