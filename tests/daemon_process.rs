@@ -355,8 +355,13 @@ fn the_socket_is_mode_0660() {
 fn clients_beyond_the_bound_are_refused_and_others_keep_working() {
     let d = Robeld::start("socket.max_clients = 2");
     let mut a = d.client();
+    // The start-up probe's connection may still be counted: wait until `a` is the only client.
+    let begun = Instant::now();
+    while a.request(json!({"cmd": "status"})).unwrap()["status"]["daemon"]["clients"] != 1 {
+        assert!(begun.elapsed() < Duration::from_secs(20), "the probe connection is never released");
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let mut b = d.client();
-    assert_eq!(a.request(json!({"cmd": "status"})).unwrap()["ok"], true);
     assert_eq!(b.request(json!({"cmd": "status"})).unwrap()["ok"], true);
     let mut third = d.client();
     assert_eq!(code(&third.read_line().unwrap().unwrap()), "too_many_clients");

@@ -1,6 +1,7 @@
 //! The learned controller in the supervisor's loop (paper section 3.3): at
-//! each control step it observes the control state; when the state changes
-//! it records the completed transition in Σ (durably, when Σ is persistent,
+//! each control step it observes the control state; when the situation
+//! (the state less its modality) has changed for `dwell_steps` steps it
+//! records the completed transition in Σ (durably, when Σ is persistent,
 //! before the next decision), updates the route and S_g, and asks
 //! [`control::decide`](crate::control::decide) for the modality. On a
 //! failure it records the failure outcome and recovers from the parent state
@@ -223,6 +224,14 @@ fn goal_distance(obs: &Observation<'_>) -> Option<f64> {
     obs.pose.map(|p| (p.pose.x_m - obs.goal.x_m).hypot(p.pose.y_m - obs.goal.y_m))
 }
 
+/// A control-state key without its modality: what the robot perceives. A
+/// transition lasts until the situation changes, so a switch of modality
+/// (which changes only the key's modality) stays inside the transition it
+/// began, and its cost includes how the new modality then fared.
+fn situation(key: &str) -> &str {
+    key.rsplit_once(",modality=").map_or(key, |(s, _)| s)
+}
+
 /// Whether a control-state key has the high clutter level.
 fn is_high_clutter(key: &str) -> bool {
     key.starts_with("clutter=high")
@@ -245,8 +254,9 @@ impl ModalityPolicy for LearningController {
         self.last_state = Some(state.clone());
         if let Some(c) = self.current.as_mut() {
             c.distance_m += obs.step_distance_m;
+            let same = situation(&c.from) == situation(&state);
             let seen = match &mut self.pending {
-                _ if c.from == state => 0,
+                _ if same => 0,
                 Some((k, n)) if *k == state => {
                     *n += 1;
                     *n
@@ -256,7 +266,7 @@ impl ModalityPolicy for LearningController {
                     1
                 }
             };
-            if c.from == state {
+            if same {
                 self.pending = None;
             }
             if seen < self.dwell_steps {
@@ -316,7 +326,7 @@ impl ModalityPolicy for LearningController {
     fn end(&mut self, obs: &Observation<'_>, reached: bool) {
         if reached {
             match self.observe_state(obs) {
-                Some(state) if self.current.as_ref().is_some_and(|c| c.from != state) => {
+                Some(state) if self.current.as_ref().is_some_and(|c| situation(&c.from) != situation(&state)) => {
                     self.close_current(obs, Some(&state))
                 }
                 _ => {
@@ -333,5 +343,19 @@ impl ModalityPolicy for LearningController {
 
     fn last_choice_was_policy(&self) -> bool {
         self.last_was_policy
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_situation_is_the_key_without_its_modality() {
+        let a = "clutter=low,angular=low,inacc=low,conf=high,colour=open_area,modality=M1";
+        let b = "clutter=low,angular=low,inacc=low,conf=high,colour=open_area,modality=M2";
+        assert_eq!(situation(a), situation(b));
+        assert_ne!(situation(a), situation(&a.replace("clutter=low", "clutter=high")));
+        assert!(is_high_clutter(&a.replace("clutter=low", "clutter=high")));
     }
 }
