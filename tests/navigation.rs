@@ -74,7 +74,8 @@ fn bad_modality_and_world_files_are_named_with_the_key() {
     assert!(err.contains("bad.toml") && err.contains("line 2") && err.contains("producer"), "{err}");
 
     let w = dir.path().join("w.toml");
-    std::fs::write(&w, "name = \"w\"\n[[cells]]\nname = \"a\"\ncolour = \"hallway\"\npolygon = [[0,0],[1,0],[1,1]]\n").unwrap();
+    let hall = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/worlds/open_hall.toml")).unwrap();
+    std::fs::write(&w, hall.replacen("colour = \"open_area\"", "colour = \"hallway\"", 1)).unwrap();
     let (code, _, err) = robel(&["sim", "--world", w.to_str().unwrap()]);
     assert_ne!(code, 0);
     assert!(err.contains("w.toml") && err.contains("hallway"), "{err}");
