@@ -68,6 +68,24 @@ pub fn run_lockstep(
     }
 }
 
+/// Gives the calling thread the real-time FIFO scheduling class at
+/// `priority` (1–99), so the executor is not delayed by ordinary work on a
+/// busy machine. Needs root or CAP_SYS_NICE (`AmbientCapabilities=` in the
+/// unit); the error says so and the executor then runs at normal priority.
+pub fn set_realtime_priority(priority: i32) -> Result<()> {
+    let param = libc::sched_param { sched_priority: priority };
+    // SAFETY: plain syscall on the calling thread with a valid parameter struct.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(Error::invalid(format!(
+            "cannot set SCHED_FIFO priority {priority}: {} (needs root or CAP_SYS_NICE)",
+            std::io::Error::last_os_error()
+        )))
+    }
+}
+
 /// Runs the graph on real time until the hook stops or `stop` is set.
 /// Call it on a thread dedicated to the robot: it blocks that thread for
 /// the final stretch of each sleep.
@@ -92,7 +110,9 @@ pub fn run_realtime(
                 wake_fds = fds;
             }
             let deadline = graph.next_deadline_ns().unwrap_or(u64::MAX).min(next_control);
-            sleep_until(clock, deadline, wakeup.as_ref()).await;
+            if sleep_until(clock, deadline, wakeup.as_ref()).await {
+                graph.drain_wakeups();
+            }
             let now = clock.now_ns();
             if let Err(e) = graph.step_due(now, StepOrder::RateMonotonic) {
                 hook.actor_failed(now, e, graph)?;
@@ -112,10 +132,11 @@ pub fn run_realtime(
 /// tokio's millisecond timer.
 const PRECISE_SLEEP_NS: u64 = 2_000_000;
 
-async fn sleep_until(clock: &RealClock, deadline_ns: u64, wakeup: Option<&Wakeup>) {
+/// Sleeps until the deadline; true if an input's publish woke it earlier.
+async fn sleep_until(clock: &RealClock, deadline_ns: u64, wakeup: Option<&Wakeup>) -> bool {
     let now = clock.now_ns();
     if deadline_ns <= now {
-        return;
+        return false;
     }
     let remaining = deadline_ns - now;
     if remaining > PRECISE_SLEEP_NS {
@@ -123,7 +144,7 @@ async fn sleep_until(clock: &RealClock, deadline_ns: u64, wakeup: Option<&Wakeup
         match wakeup {
             Some(w) => {
                 if w.wait(coarse).await {
-                    return;
+                    return true;
                 }
             }
             None => tokio::time::sleep(coarse).await,
@@ -133,4 +154,5 @@ async fn sleep_until(clock: &RealClock, deadline_ns: u64, wakeup: Option<&Wakeup
     if deadline_ns > now {
         std::thread::sleep(Duration::from_nanos(deadline_ns - now));
     }
+    false
 }

@@ -185,6 +185,15 @@ impl ActorGraph {
             .collect()
     }
 
+    /// Consumes the wake-up notifications of the running synchronous actors' inputs.
+    pub fn drain_wakeups(&self) {
+        self.fixed
+            .iter()
+            .chain(&self.actors)
+            .filter(|a| a.is_running() && a.manifest.sync == super::Sync::Synchronous)
+            .for_each(|a| a.drain_wakeups());
+    }
+
     /// Per-actor statistics, fixed actors first.
     pub fn reports(&self) -> Vec<ActorReport> {
         self.fixed

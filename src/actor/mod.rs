@@ -14,7 +14,7 @@ mod manifest;
 mod ported;
 mod stats;
 
-pub use executor::{run_lockstep, run_realtime, ControlHook, LoopEnd};
+pub use executor::{run_lockstep, run_realtime, set_realtime_priority, ControlHook, LoopEnd};
 pub use function::{InputSource, MemoryIo, OutputSink, SmFunction, StepIo};
 pub use graph::{data_flow_order, ActorFactory, ActorGraph, StepOrder};
 pub use manifest::{Catalogue, Manifest, Mode, Resources, Sync};

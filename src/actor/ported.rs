@@ -81,6 +81,12 @@ impl Actor {
         self.requested = true;
     }
 
+    /// Consumes the inputs' pending wake-up notifications (after a wake-up),
+    /// so their descriptors stay quiet until the next publish.
+    pub fn drain_wakeups(&self) {
+        self.inputs.iter().for_each(|p| p.drain_wakeups());
+    }
+
     /// The wake-up descriptors of the actor's inputs.
     pub fn input_fds(&self) -> Vec<std::os::fd::RawFd> {
         self.inputs.iter().map(|p| p.wakeup_fd()).collect()
@@ -97,12 +103,7 @@ impl Actor {
         }
         match (self.manifest.mode, self.manifest.sync) {
             (Mode::Cyclic, Sync::Asynchronous) => Ok(now_ns >= self.next_due_ns),
-            (Mode::Cyclic, Sync::Synchronous) => {
-                // Consume the wake-up notifications so the descriptors are
-                // quiet until the next publish.
-                self.inputs.iter().for_each(|p| p.drain_wakeups());
-                Ok(now_ns >= self.next_due_ns && self.refresh_inputs()?)
-            }
+            (Mode::Cyclic, Sync::Synchronous) => Ok(now_ns >= self.next_due_ns && self.refresh_inputs()?),
             (Mode::OnRequest, _) => Ok(self.requested && now_ns >= self.next_due_ns),
         }
     }

@@ -94,8 +94,8 @@ fn robel_round_trips(mode: WakeMode, hops: usize) -> Result<Vec<u64>> {
             let wakeup = Wakeup::new(&echo.input_fds())?;
             let mut requests = Vec::new();
             while !done_b.load(Ordering::Relaxed) {
-                if mode == WakeMode::Event {
-                    wakeup.wait(Duration::from_millis(50)).await;
+                if mode == WakeMode::Event && wakeup.wait(Duration::from_millis(50)).await {
+                    echo.drain_wakeups();
                 }
                 let now = origin.elapsed().as_nanos() as u64;
                 if echo.is_due(now)? {

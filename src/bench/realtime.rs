@@ -20,16 +20,22 @@ use crate::supervisor::{ClockMode, FixedModality, NavLog, RobotSetup, SimRobot, 
 #[derive(Debug, Clone, Serialize)]
 pub struct RealtimeReport {
     pub seconds: f64,
+    pub realtime_priority: Option<i32>,
     pub navigations: usize,
     pub actors: Vec<ActorReport>,
     pub baseline_50hz_jitter_p50_us: f64,
     pub baseline_50hz_jitter_p99_us: f64,
 }
 
-pub fn run(setup: super::virtual_speed::SpeedSetup, seconds: f64) -> Result<RealtimeReport> {
+/// `priority`: SCHED_FIFO priority of the executor thread (and of the
+/// baseline sleeper, so both are measured alike), or None.
+pub fn run(setup: super::virtual_speed::SpeedSetup, seconds: f64, priority: Option<i32>) -> Result<RealtimeReport> {
     let stop = Arc::new(AtomicBool::new(false));
     let baseline_stop = stop.clone();
     let baseline = std::thread::spawn(move || {
+        if let Some(p) = priority {
+            let _ = crate::actor::set_realtime_priority(p);
+        }
         let period = Duration::from_millis(20);
         let origin = Instant::now();
         let mut k = 1u32;
@@ -65,7 +71,7 @@ pub fn run(setup: super::virtual_speed::SpeedSetup, seconds: f64) -> Result<Real
                 seed,
                 instance: "rt".into(),
                 prefix: prefix.clone(),
-                supervisor: SupervisorConfig::default(),
+                supervisor: SupervisorConfig { realtime_priority: priority, ..SupervisorConfig::default() },
             },
             ClockMode::Real(RealClock::new()),
         )?;
@@ -83,6 +89,7 @@ pub fn run(setup: super::virtual_speed::SpeedSetup, seconds: f64) -> Result<Real
     let (p50, p99) = percentiles_us(&mut late);
     Ok(RealtimeReport {
         seconds,
+        realtime_priority: priority,
         navigations,
         actors,
         baseline_50hz_jitter_p50_us: p50,

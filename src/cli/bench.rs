@@ -44,6 +44,9 @@ pub enum Bench {
         world: String,
         #[arg(long, default_value = "M1")]
         modality: String,
+        /// SCHED_FIFO priority for the executor (and the baseline); needs root or CAP_SYS_NICE.
+        #[arg(long)]
+        priority: Option<i32>,
     },
 }
 
@@ -86,11 +89,11 @@ pub fn run(args: BenchArgs) -> Result<i32> {
             );
             print(args.json, &r, text)?;
         }
-        Bench::Realtime { seconds, world, modality } => {
-            let r = realtime::run(setup(&world, &modality, vec![1])?, seconds)?;
+        Bench::Realtime { seconds, world, modality, priority } => {
+            let r = realtime::run(setup(&world, &modality, vec![1])?, seconds, priority)?;
             let mut text = format!(
-                "real time, {modality} in {world} for {:.0} s ({} navigations); baseline 50 Hz sleeper start jitter p50 {:.0} us p99 {:.0} us\n",
-                r.seconds, r.navigations, r.baseline_50hz_jitter_p50_us, r.baseline_50hz_jitter_p99_us
+                "real time, {modality} in {world} for {:.0} s ({} navigations), SCHED_FIFO priority {:?}; baseline 50 Hz sleeper start jitter p50 {:.0} us p99 {:.0} us\n",
+                r.seconds, r.navigations, r.realtime_priority, r.baseline_50hz_jitter_p50_us, r.baseline_50hz_jitter_p99_us
             );
             for a in &r.actors {
                 text += &format!(

@@ -37,6 +37,9 @@ pub struct SimArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Also print per-actor statistics (ticks, overruns, step time, start jitter).
+    #[arg(long)]
+    pub actors: bool,
     /// Draw the world, trajectories, planned path and events (SVG).
     #[arg(long)]
     pub plot: Option<PathBuf>,
@@ -122,10 +125,11 @@ pub fn run(args: SimArgs) -> Result<i32> {
         );
     }
     let mut log = NavLog::new();
-    let result = {
+    let (result, actors) = {
         let mut robot = SimRobot::new(setup, clock)?;
         let mut policy = FixedModality::new(&args.modality);
-        robot.navigate(goal, &mut policy, &mut log, &AtomicBool::new(false))?
+        let result = robot.navigate(goal, &mut policy, &mut log, &AtomicBool::new(false))?;
+        (result, robot.actor_reports())
     };
     if let Some(path) = &args.plot {
         crate::sim::plot::write_svg(
@@ -135,7 +139,11 @@ pub fn run(args: SimArgs) -> Result<i32> {
         )?;
     }
     if args.json {
-        println!("{}", serde_json::to_string(&result).map_err(|e| Error::invalid(e.to_string()))?);
+        let mut value = serde_json::to_value(&result).map_err(|e| Error::invalid(e.to_string()))?;
+        if args.actors {
+            value["actors"] = serde_json::to_value(&actors).map_err(|e| Error::invalid(e.to_string()))?;
+        }
+        println!("{value}");
     } else {
         let verdict = match &result.failure {
             None => "reached the goal".to_string(),
@@ -153,6 +161,14 @@ pub fn run(args: SimArgs) -> Result<i32> {
         );
         if let Some(p) = &args.plot {
             println!("plot: {}", p.display());
+        }
+        if args.actors {
+            for a in &actors {
+                println!(
+                    "  {:<14} ticks {:>6}  overruns {:>3}  step p50 {:>8.1} us p99 {:>8.1} us",
+                    a.name, a.ticks, a.overruns, a.step_p50_us, a.step_p99_us
+                );
+            }
         }
     }
     Ok(if result.reached { 0 } else { 1 })

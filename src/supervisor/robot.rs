@@ -44,11 +44,14 @@ pub struct SupervisorConfig {
     /// Lock-step tick of the virtual clock, seconds.
     pub tick_s: f64,
     pub outcome: OutcomeConfig,
+    /// On the real clock, run the executor thread with SCHED_FIFO at this
+    /// priority (1–99); None keeps the normal scheduling class.
+    pub realtime_priority: Option<i32>,
 }
 
 impl Default for SupervisorConfig {
     fn default() -> Self {
-        Self { control_hz: 10.0, tick_s: 0.01, outcome: OutcomeConfig::default() }
+        Self { control_hz: 10.0, tick_s: 0.01, outcome: OutcomeConfig::default(), realtime_priority: None }
     }
 }
 
@@ -212,7 +215,14 @@ impl SimRobot {
                 let until = started_sim + ((self.config.outcome.timeout_s + 60.0) * 1e9) as u64;
                 run_lockstep(&mut self.graph, &mut hook, clock, tick_ns, until)?;
             }
-            ClockMode::Real(clock) => run_realtime(&mut self.graph, &mut hook, clock, stop)?,
+            ClockMode::Real(clock) => {
+                if let Some(p) = self.config.realtime_priority {
+                    if let Err(e) = crate::actor::set_realtime_priority(p) {
+                        tracing::warn!(error = %e, "running the executor at normal priority");
+                    }
+                }
+                run_realtime(&mut self.graph, &mut hook, clock, stop)?
+            }
         }
         let outcome = hook.outcome.clone().unwrap_or(Outcome::Failed(super::FailureReason::Cancelled));
         let (failures, modalities_used, switches) =
