@@ -51,11 +51,12 @@ fn report(label: &str, p: &Phase) {
     );
 }
 
-/// Counting with one planner: `--count` mode, plans streamed and counted.
+/// Counting with one planner: `--count` mode (`Planner::count`: plans
+/// counted, never recorded).
 fn count_plans(domain: &Domain, s: &Synthesizer, repeat: u32) -> u64 {
     with_stack(256 << 20, || {
         let mut planner = Planner::new(domain, s.problem());
-        (0..repeat).map(|_| planner.run(&Limits::default(), |_| Flow::Continue).expect("search").plans).sum()
+        (0..repeat).map(|_| planner.count(&Limits::default()).expect("search").plans).sum()
     })
 }
 

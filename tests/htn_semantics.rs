@@ -11,7 +11,13 @@ fn plans(domain: &str, problem: &str) -> Vec<String> {
 fn plans_with(domain: &str, problem: &str, limits: &Limits) -> Vec<Plan> {
     let d = Domain::parse(Path::new("test.shop"), domain).unwrap();
     let p = d.problem(Path::new("problem.shop"), problem).unwrap();
-    Planner::new(&d, &p).all_plans(limits).unwrap()
+    let all = Planner::new(&d, &p).all_plans(limits).unwrap();
+    // counting runs the same search without recording plans
+    let mut planner = Planner::new(&d, &p);
+    let counted = planner.count(limits).unwrap();
+    assert_eq!(counted.plans, all.len() as u64, "Planner::count disagrees with all_plans");
+    assert_eq!(planner.all_plans(limits).unwrap(), all, "counting left the planner changed");
+    all
 }
 
 fn steps(p: &Plan) -> String {
@@ -168,6 +174,8 @@ fn plan_and_depth_limits() {
     let stats = Planner::new(&dom, &prob).run(&Limits { max_depth: 50, max_plans: None }, |_| Flow::Continue).unwrap();
     assert_eq!(stats.plans, 0);
     assert!(stats.depth_cut);
+    let counted = Planner::new(&dom, &prob).count(&Limits { max_depth: 50, max_plans: None }).unwrap();
+    assert_eq!((counted.plans, counted.depth_cut), (0, true));
 }
 
 #[test]

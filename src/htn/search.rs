@@ -118,6 +118,8 @@ pub struct Planner<'d> {
     stats: SearchStats,
     error: Option<String>,
     axiom_nesting: u32,
+    /// Counting only: no plan, tree or step arguments are recorded.
+    counting: bool,
 }
 
 /// The plan the search has just found, valid during the callback.
@@ -181,15 +183,35 @@ impl<'d> Planner<'d> {
             stats: SearchStats::default(),
             error: None,
             axiom_nesting: 0,
+            counting: false,
         }
     }
 
     /// Runs the search, handing every plan to `on_plan` as it is found.
     pub fn run(&mut self, limits: &Limits, mut on_plan: impl FnMut(&PlanView) -> Flow) -> Result<SearchStats> {
+        self.search(limits, false, &mut on_plan)
+    }
+
+    /// Counts the plans without handing them out: the same search as
+    /// [`Planner::run`] (same plans, same order, same limits and errors),
+    /// but the plan, its step arguments and its decomposition tree are not
+    /// recorded along the path, since nobody reads them.
+    pub fn count(&mut self, limits: &Limits) -> Result<SearchStats> {
+        self.search(limits, true, &mut |_| Flow::Continue)
+    }
+
+    fn search(
+        &mut self,
+        limits: &Limits,
+        counting: bool,
+        on_plan: &mut dyn FnMut(&PlanView) -> Flow,
+    ) -> Result<SearchStats> {
         self.limits = limits.clone();
         self.stats = SearchStats::default();
         self.error = None;
-        self.seek(0, &mut on_plan);
+        self.counting = counting;
+        self.seek(0, on_plan);
+        self.counting = false;
         match self.error.take() {
             Some(e) => Err(Error::invalid(format!("planning failed: {e}"))),
             None => Ok(self.stats.clone()),
@@ -220,6 +242,7 @@ impl<'d> Planner<'d> {
         self.syms
     }
 
+    #[inline]
     fn mark(&self) -> Mark {
         Mark {
             store: self.store.mark(),
@@ -232,6 +255,7 @@ impl<'d> Planner<'d> {
         }
     }
 
+    #[inline]
     fn undo(&mut self, m: &Mark) {
         self.state.undo(m.state);
         self.store.undo(m.store);
@@ -265,7 +289,7 @@ impl<'d> Planner<'d> {
 
     fn found(&mut self, out: &mut dyn FnMut(&PlanView) -> Flow) -> Flow {
         self.stats.plans += 1;
-        let f = out(&PlanView { p: self });
+        let f = if self.counting { Flow::Continue } else { out(&PlanView { p: self }) };
         if f == Flow::Stop || self.limits.max_plans.is_some_and(|m| self.stats.plans >= m) {
             self.stats.stopped = true;
             return Flow::Stop;
@@ -313,6 +337,7 @@ impl<'d> Planner<'d> {
 
     /// Quick rejection test used before allocating a frame: the pattern's
     /// constants and list shape against the value, without binding.
+    #[inline]
     fn match_param(&self, p: &Pat, v: Val) -> bool {
         match (p, self.store.deref(v)) {
             (Pat::Var(_), _) | (_, Val::Var(_)) => true,
@@ -355,14 +380,16 @@ impl<'d> Planner<'d> {
                 return self.fail(msg);
             }
         }
-        let start = self.tasks.len() as u32;
-        for i in 0..e.argc as usize {
-            let v = self.tasks[e.args as usize + i];
-            let v = self.store.resolve(v);
-            self.tasks.push(v);
+        if !self.counting {
+            let start = self.tasks.len() as u32;
+            for i in 0..e.argc as usize {
+                let v = self.tasks[e.args as usize + i];
+                let v = self.store.resolve(v);
+                self.tasks.push(v);
+            }
+            self.tree.push(Node { parent: e.parent, name: e.name, args: start, argc: e.argc, method: NONE, branch: 0 });
+            self.plan.push(Step { name: e.name, args: start, argc: e.argc, cost: c });
         }
-        self.tree.push(Node { parent: e.parent, name: e.name, args: start, argc: e.argc, method: NONE, branch: 0 });
-        self.plan.push(Step { name: e.name, args: start, argc: e.argc, cost: c });
         self.cost += c;
         self.stats.reductions += 1;
         self.seek(depth + 1, out)
@@ -462,15 +489,19 @@ impl<'d> Planner<'d> {
         out: &mut dyn FnMut(&PlanView) -> Flow,
     ) -> Flow {
         let m = self.mark();
-        let node = self.tree.len() as u32;
-        self.tree.push(Node {
-            parent: e.parent,
-            name: e.name,
-            args: e.args,
-            argc: e.argc,
-            method: mi as u32,
-            branch: bi as u16,
-        });
+        let node = if self.counting {
+            NONE
+        } else {
+            self.tree.push(Node {
+                parent: e.parent,
+                name: e.name,
+                args: e.args,
+                argc: e.argc,
+                method: mi as u32,
+                branch: bi as u16,
+            });
+            self.tree.len() as u32 - 1
+        };
         for t in br.tasks.iter().rev() {
             let start = self.tasks.len() as u32;
             for a in &t.args {
@@ -670,6 +701,7 @@ impl<'d> Planner<'d> {
         r
     }
 
+    #[inline]
     fn truthy(&self, v: Val) -> bool {
         !matches!(self.store.deref(v), Val::Nil)
     }

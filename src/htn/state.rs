@@ -65,6 +65,7 @@ impl State {
         State { tables, trail: Vec::new() }
     }
 
+    #[inline]
     pub fn mark(&self) -> StateMark {
         self.trail.len()
     }
@@ -111,6 +112,7 @@ impl State {
     }
 
     /// The live fact equal to `args` (compared by `eq`), if any.
+    #[inline]
     pub fn find(&self, t: u32, args: &[Val], eq: impl Fn(Val, Val) -> bool) -> Option<u32> {
         let known = args.iter().enumerate().filter_map(|(i, v)| if let Val::Sym(s) = v { Some((i, *s)) } else { None });
         let c = self.candidates(t, known);
@@ -120,6 +122,7 @@ impl State {
     }
 
     /// Adds a ground fact (no-op if present; `eq` compares values).
+    #[inline]
     pub fn add(&mut self, t: u32, args: &[Val], eq: impl Fn(Val, Val) -> bool) {
         if self.find(t, args, eq).is_some() {
             return;
@@ -145,6 +148,7 @@ impl State {
     }
 
     /// Deletes a fact (no-op if absent).
+    #[inline]
     pub fn delete(&mut self, t: u32, args: &[Val], eq: impl Fn(Val, Val) -> bool) {
         if let Some(id) = self.find(t, args, eq) {
             let tb = &mut self.tables[t as usize];
@@ -161,6 +165,7 @@ impl State {
     }
 
     /// Undoes every change made since `mark`.
+    #[inline]
     pub fn undo(&mut self, mark: StateMark) {
         while self.trail.len() > mark {
             match self.trail.pop().expect("trail longer than mark") {

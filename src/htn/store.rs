@@ -21,10 +21,12 @@ pub struct Store {
 }
 
 impl Store {
+    #[inline]
     pub fn mark(&self) -> StoreMark {
         StoreMark { slots: self.slots.len() as u32, heap: self.heap.len() as u32, trail: self.trail.len() as u32 }
     }
 
+    #[inline]
     pub fn undo(&mut self, m: StoreMark) {
         while self.trail.len() > m.trail as usize {
             let s = self.trail.pop().expect("trail longer than mark");
@@ -70,6 +72,7 @@ impl Store {
         self.trail.push(s);
     }
 
+    #[inline]
     pub fn cons(&mut self, head: Val, tail: Val) -> Val {
         self.heap.push((head, tail));
         Val::Cons(self.heap.len() as u32 - 1)
@@ -82,6 +85,7 @@ impl Store {
     }
 
     /// Builds the value of a pattern in a frame.
+    #[inline]
     pub fn inst(&mut self, p: &Pat, base: u32) -> Val {
         match p {
             Pat::Sym(s) => Val::Sym(*s),
@@ -142,6 +146,7 @@ impl Store {
     }
 
     /// Unifies two values.
+    #[inline]
     pub fn unify(&mut self, a: Val, b: Val) -> bool {
         let (a, b) = (self.deref(a), self.deref(b));
         match (a, b) {
@@ -167,6 +172,7 @@ impl Store {
     }
 
     /// Structural equality without binding (unbound variables equal only themselves).
+    #[inline]
     pub fn equal(&self, a: Val, b: Val) -> bool {
         match (self.deref(a), self.deref(b)) {
             (Val::Cons(c), Val::Cons(d)) => {
@@ -177,6 +183,7 @@ impl Store {
         }
     }
 
+    #[inline]
     pub fn is_ground(&self, v: Val) -> bool {
         match self.deref(v) {
             Val::Var(_) => false,
@@ -190,6 +197,7 @@ impl Store {
 
     /// Fully dereferences a value into a fresh copy that no longer refers to
     /// variable slots (needed before storing it in the state).
+    #[inline]
     pub fn resolve(&mut self, v: Val) -> Val {
         match self.deref(v) {
             Val::Cons(c) => {

@@ -204,7 +204,7 @@ impl<'a> Synthesizer<'a> {
         with_stack(PLANNER_STACK, || {
             let mut planner = Planner::new(self.domain, &self.problem);
             if self.rates.is_empty() {
-                let stats = planner.run(&Limits::default(), |_| Flow::Continue)?;
+                let stats = planner.count(&Limits::default())?;
                 return Ok(Count { plans: stats.plans, modalities: stats.plans });
             }
             let mut ok = 0;
