@@ -3,10 +3,13 @@
 //! 1. decision latency, observation → π(s0), on a synthetic Σ of 1,000 states
 //!    and 10,000 (s, a, s') entries: laser scan + pose → control variables →
 //!    control state → topological route → goal projection → focused, ordered
-//!    value iteration. Baseline: the same decision with plain Jacobi value
-//!    iteration over the whole automaton (no focus, no ordering).
+//!    value iteration. Repeated decisions on an unchanged Σ share its compiled
+//!    form; "right after a record" recompiles it each time, as at a
+//!    control-state change. Baseline: the same decision with plain Jacobi
+//!    value iteration over the whole automaton (no focus, no ordering).
 //! 2. `robel mdp solve` on a synthetic Σ of 100,000 states and 5 modalities:
-//!    ordered Gauss–Seidel vs plain Jacobi, plus the file parsing it needs.
+//!    ordered Gauss–Seidel vs plain Jacobi, plus the file parsing it needs
+//!    (borrowing parse vs the owned `AutomatonFile`).
 
 use std::collections::HashSet;
 use std::time::{Duration, Instant};
@@ -145,7 +148,7 @@ fn decision_latency() {
         }
     };
     let synthetic = synthetic_automaton(&spec, key_of, &mut Rng::new(42, 0)).expect("synthetic automaton");
-    let sigma = synthetic.sigma;
+    let mut sigma = synthetic.sigma;
     println!(
         "decision latency: Σ with {} states, {} (s, a, s') entries, {} modalities; s0 = {}",
         sigma.states().len(),
@@ -176,6 +179,24 @@ fn decision_latency() {
         let t = Instant::now();
         std::hint::black_box(observe_and_decide(&mut rng));
         ordered.push(t.elapsed());
+    }
+    // after a record (the supervisor records a transition at each control-state change): Σ recompiled each time
+    let s0_id = sigma.state_id(&first).expect("s0 in Σ");
+    let repeat = {
+        let action = &sigma.state(s0_id).actions[0];
+        let o = &action.outcomes[0];
+        (sigma.modality_name(action.modality).to_string(), o.to.map(|t| sigma.state(t).key.clone()), o.mean_cost)
+    };
+    let mut cold = Vec::with_capacity(runs / 4);
+    for _ in 0..runs / 4 {
+        sigma.record(&first, &repeat.0, repeat.1.as_deref(), repeat.2).expect("record");
+        let t = Instant::now();
+        let v = ControlVariables::observe(&laser, &pose, &map, Some("M1"), &config).expect("valid observation");
+        let s0 = ControlState::from_variables(&v, &config).key();
+        let route =
+            Route::between_points(&map, (pose.pose.x_m, pose.pose.y_m), goal).expect("route").expect("connected");
+        std::hint::black_box(decide(&sigma, &s0, &route, StrategyKind::Normal, &config, &mut rng));
+        cold.push(t.elapsed());
     }
     // baseline: same observation and projection, then Jacobi over the whole automaton
     let all: Vec<StateId> = (0..sigma.states().len() as StateId).collect();
@@ -225,6 +246,7 @@ fn decision_latency() {
         solution.sweeps
     );
     report("decide (focused, ordered), wall", ordered);
+    report("decide right after a record, wall", cold);
     report("baseline: whole-Σ Jacobi, wall", jacobi);
     println!("  choices: decide {} / baseline {}", d.modality, baseline_choice);
 }
@@ -255,6 +277,10 @@ fn mdp_solve() {
     let reread = file.to_automaton(std::path::Path::new("bench.json")).expect("import");
     let parse = t.elapsed();
     assert_eq!(reread.edge_count(), sigma.edge_count());
+    let t = Instant::now();
+    let (borrowed, _, _) = AutomatonFile::parse_automaton(std::path::Path::new("bench.json"), &json).expect("parse");
+    let parse_borrowed = t.elapsed();
+    assert!(borrowed == reread, "both parses give the same Σ");
     let opts = SolveOptions { failure_cost: 1000.0, discount: 1.0, tolerance: 1e-9, max_sweeps: 100_000 };
     let all: Vec<StateId> = (0..sigma.states().len() as StateId).collect();
     let t = Instant::now();
@@ -287,8 +313,9 @@ fn mdp_solve() {
     let max_diff = ordered.values.iter().zip(&jacobi.values).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     let same_policy = (0..mdp.len()).filter(|&s| ordered.policy[s] == jacobi.policy[s]).count();
     println!(
-        "  JSON ({:.0} MB) parse + import {:.0} ms, compile to CSR {:.1} ms",
+        "  JSON ({:.0} MB) parse + import: borrowing {:.0} ms (`mdp solve`), baseline owned {:.0} ms; compile to CSR {:.1} ms",
         json.len() as f64 / 1e6,
+        parse_borrowed.as_secs_f64() * 1e3,
         parse.as_secs_f64() * 1e3,
         compile.as_secs_f64() * 1e3
     );

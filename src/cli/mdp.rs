@@ -2,6 +2,7 @@
 //! exchange format of `robel::control::AutomatonFile`), printing each state's
 //! value and policy.
 
+use std::io::Write;
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand, ValueEnum};
@@ -88,19 +89,10 @@ fn run_solve(args: SolveArgs) -> Result<i32> {
     if args.tolerance.is_nan() || args.tolerance <= 0.0 || args.max_sweeps == 0 {
         return Err(Error::invalid("--tolerance must be positive and --max-sweeps at least 1"));
     }
-    let file = AutomatonFile::read(&args.file)?;
-    let sigma = file.to_automaton(&args.file)?;
-    let goals = if args.goals.is_empty() {
-        file.goals.iter().map(|g| sigma.state_id(g).expect("validated on import")).collect()
-    } else {
-        parse_goals(&sigma, &args.goals)?
-    };
-    let opts = SolveOptions {
-        failure_cost: file.failure_cost,
-        discount: args.discount,
-        tolerance: args.tolerance,
-        max_sweeps: args.max_sweeps,
-    };
+    let (sigma, file_goals, failure_cost) = AutomatonFile::read_automaton(&args.file)?;
+    let goals = if args.goals.is_empty() { file_goals } else { parse_goals(&sigma, &args.goals)? };
+    let opts =
+        SolveOptions { failure_cost, discount: args.discount, tolerance: args.tolerance, max_sweeps: args.max_sweeps };
     let all: Vec<StateId> = (0..sigma.states().len() as StateId).collect();
     let mdp = Mdp::compile(&sigma, &all, opts.failure_cost, opts.discount);
     let started = std::time::Instant::now();
@@ -112,6 +104,8 @@ fn run_solve(args: SolveArgs) -> Result<i32> {
     if !solution.converged {
         eprintln!("robel mdp solve: not converged after {} sweeps", solution.sweeps);
     }
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    let io = |e: std::io::Error| Error::Io(e);
     if args.json {
         let mut values = serde_json::Map::new();
         let mut policy = serde_json::Map::new();
@@ -121,27 +115,33 @@ fn run_solve(args: SolveArgs) -> Result<i32> {
                 policy.insert(s.key.clone(), serde_json::json!(sigma.modality_name(a)));
             }
         }
-        let out = serde_json::json!({
+        let json = serde_json::json!({
             "values": values, "policy": policy, "iterations": solution.sweeps, "converged": solution.converged,
         });
-        println!("{out}");
+        writeln!(out, "{json}").map_err(io)?;
     } else {
         let width = sigma.states().iter().map(|s| s.key.len()).max().unwrap_or(5).max(5);
-        println!("{:width$}  {:>14}  policy", "state", "value");
-        for (i, s) in sigma.states().iter().enumerate() {
-            let pi = solution
-                .modality(&mdp, i)
-                .map_or(if goals.contains(&(i as StateId)) { "(goal)" } else { "-" }, |a| sigma.modality_name(a));
-            println!("{:width$}  {:>14.6}  {pi}", s.key, solution.values[i]);
+        writeln!(out, "{:width$}  {:>14}  policy", "state", "value").map_err(io)?;
+        let mut is_goal = vec![false; sigma.states().len()];
+        for &g in &goals {
+            is_goal[g as usize] = true;
         }
-        println!(
+        for (i, s) in sigma.states().iter().enumerate() {
+            let pi =
+                solution.modality(&mdp, i).map_or(if is_goal[i] { "(goal)" } else { "-" }, |a| sigma.modality_name(a));
+            writeln!(out, "{:width$}  {:>14.6}  {pi}", s.key, solution.values[i]).map_err(io)?;
+        }
+        writeln!(
+            out,
             "# {} states, {} goals, {} sweeps ({}), solved in {:.3} ms",
             sigma.states().len(),
             goals.len(),
             solution.sweeps,
             if solution.converged { "converged" } else { "not converged" },
             elapsed.as_secs_f64() * 1e3
-        );
+        )
+        .map_err(io)?;
     }
+    out.flush().map_err(io)?;
     Ok(if solution.converged { 0 } else { 1 })
 }

@@ -14,8 +14,9 @@
 //! Σ reads only the key's `colour` field (for the goal projection).
 
 use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 
-use super::key_colour;
+use super::{key_colour, Mdp, Predecessors};
 use crate::map::CellColour;
 use crate::{Error, Result};
 
@@ -66,6 +67,44 @@ pub struct StateEntry {
     pub actions: Vec<ActionStats>,
 }
 
+/// The whole of Σ compiled for value iteration (local index = state id), with its predecessors.
+#[derive(Debug)]
+pub struct CompiledSigma {
+    pub failure_cost: f64,
+    pub discount: f64,
+    pub mdp: Mdp,
+    pub preds: Predecessors,
+}
+
+/// The last [`CompiledSigma`], dropped whenever Σ changes. Not part of Σ's
+/// value: clones start empty and comparisons ignore it.
+#[derive(Default)]
+struct CompiledCache(Mutex<Option<Arc<CompiledSigma>>>);
+
+impl Clone for CompiledCache {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl PartialEq for CompiledCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for CompiledCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("CompiledCache")
+    }
+}
+
+impl CompiledCache {
+    fn clear(&mut self) {
+        *self.0.get_mut().unwrap_or_else(|e| e.into_inner()) = None;
+    }
+}
+
 /// The control automaton.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Automaton {
@@ -73,6 +112,7 @@ pub struct Automaton {
     states: Vec<StateEntry>,
     index: HashMap<String, StateId>,
     transitions: u64,
+    compiled: CompiledCache,
 }
 
 impl Automaton {
@@ -91,7 +131,13 @@ impl Automaton {
                 return Err(Error::invalid(format!("automaton: modality \"{m}\" listed twice")));
             }
         }
-        Ok(Self { modalities, states: Vec::new(), index: HashMap::new(), transitions: 0 })
+        Ok(Self {
+            modalities,
+            states: Vec::new(),
+            index: HashMap::new(),
+            transitions: 0,
+            compiled: CompiledCache::default(),
+        })
     }
 
     pub fn modalities(&self) -> &[String] {
@@ -118,6 +164,22 @@ impl Automaton {
         self.index.get(key).copied()
     }
 
+    /// Σ compiled for value iteration with failure cost F and discount γ, with
+    /// its predecessors; kept until Σ changes (or F or γ differ), so repeated
+    /// decisions between two recorded transitions compile once.
+    pub fn compiled(&self, failure_cost: f64, discount: f64) -> Arc<CompiledSigma> {
+        let mut cache = self.compiled.0.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(c) = cache.as_ref().filter(|c| c.failure_cost == failure_cost && c.discount == discount) {
+            return Arc::clone(c);
+        }
+        let all: Vec<StateId> = (0..self.states.len() as StateId).collect();
+        let mdp = Mdp::compile(self, &all, failure_cost, discount);
+        let preds = Predecessors::of(&mdp);
+        let c = Arc::new(CompiledSigma { failure_cost, discount, mdp, preds });
+        *cache = Some(Arc::clone(&c));
+        c
+    }
+
     /// The number of recorded transitions (the sum of all counts).
     pub fn transition_count(&self) -> u64 {
         self.transitions
@@ -140,6 +202,7 @@ impl Automaton {
             .ok()
             .filter(|&id| id != StateId::MAX)
             .ok_or_else(|| Error::invalid("automaton: too many states"))?;
+        self.compiled.clear();
         self.states.push(StateEntry { key: key.to_string(), colour: key_colour(key), actions: Vec::new() });
         self.index.insert(key.to_string(), id);
         Ok(id)
@@ -195,6 +258,24 @@ impl Automaton {
         }
         let s = self.ensure_state(from)?;
         let t = to.map(|k| self.ensure_state(k)).transpose()?;
+        self.add_ids(s, a, t, count, mean_cost)
+    }
+
+    /// [`Automaton::add`] for states and a modality already in Σ, by id.
+    pub fn add_ids(&mut self, s: StateId, a: ModalityId, t: Option<StateId>, count: u64, mean_cost: f64) -> Result<()> {
+        let n = self.states.len();
+        if s as usize >= n || t.is_some_and(|t| t as usize >= n) || a as usize >= self.modalities.len() {
+            return Err(Error::invalid("automaton: state or modality id out of range"));
+        }
+        if !(mean_cost.is_finite() && mean_cost >= 0.0) {
+            return Err(Error::invalid(format!(
+                "automaton: transition cost must be finite and >= 0, found {mean_cost}"
+            )));
+        }
+        if count == 0 {
+            return Err(Error::invalid("automaton: a transition count must be at least 1"));
+        }
+        self.compiled.clear();
         let actions = &mut self.states[s as usize].actions;
         let action = match actions.iter().position(|x| x.modality == a) {
             Some(i) => &mut actions[i],

@@ -13,8 +13,8 @@
 use serde::Serialize;
 
 use super::{
-    expansion_choice, exploration_choice, key_modality, project_route, solve, Automaton, ControlConfig, Exploration,
-    Mdp, ModalityId, Route, SolveOptions, StrategyKind,
+    expansion_choice, exploration_choice, key_modality, project_route_compiled, solve_with, Automaton, ControlConfig,
+    Exploration, ModalityId, Route, SolveOptions, StrategyKind,
 };
 use crate::rng::Rng;
 
@@ -80,11 +80,13 @@ pub fn decide(
         return Decision { state: s0.to_string(), modality: name(e.modality()), reason, goals: Vec::new() };
     }
     let source = sigma.state_id(s0).expect("every modality was tried in s0, so s0 is in Σ");
-    let projection = project_route(sigma, source, route, config.route_cost_ratio);
-    let mdp = Mdp::compile(sigma, &projection.explored, config.failure_cost, config.discount);
+    // Σ compiled once per (Σ, F, γ): repeated decisions between two records share it
+    let compiled = sigma.compiled(config.failure_cost, config.discount);
+    let mdp = &compiled.mdp;
+    let projection = project_route_compiled(sigma, mdp, source, route, config.route_cost_ratio);
     let goals: Vec<String> = projection.goals.iter().map(|&g| sigma.state(g).key.clone()).collect();
     let modality_values = |v: &[f64]| -> Vec<ModalityValue> {
-        mdp.actions(0)
+        mdp.actions(source as usize)
             .map(|a| ModalityValue {
                 modality: name(mdp.action_modality[a]),
                 q: mdp.q_value(a, v),
@@ -109,21 +111,48 @@ pub fn decide(
         let reason = Reason::NoGoal { values, explored: projection.explored.len() };
         return Decision { state: s0.to_string(), modality, reason, goals };
     }
-    let mut is_goal = vec![false; sigma.states().len()];
-    for &g in &projection.goals {
-        is_goal[g as usize] = true;
+    // the solve is focused on the states reachable from s0 (a closed subset)
+    let mut active = vec![false; mdp.len()];
+    for &s in &projection.explored {
+        active[s as usize] = true;
     }
-    let local_goals: Vec<u32> =
-        (0..projection.explored.len() as u32).filter(|&i| is_goal[projection.explored[i as usize] as usize]).collect();
-    let solution = solve(&mdp, &local_goals, &SolveOptions::from_config(config));
+    let solution =
+        solve_with(mdp, &compiled.preds, &projection.goals, Some(&active), &SolveOptions::from_config(config));
     let values = modality_values(&solution.values);
     let modality = best(&values);
     let reason = Reason::Policy {
-        value: solution.values[0],
+        value: solution.values[source as usize],
         values,
         explored: projection.explored.len(),
         sweeps: solution.sweeps,
         converged: solution.converged,
     };
     Decision { state: s0.to_string(), modality, reason, goals }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::CellColour::*;
+
+    #[test]
+    fn a_record_between_decisions_is_seen() {
+        let mut sigma = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
+        let (s0, s1) = ("a,colour=open_area", "b,colour=corridor");
+        sigma.record(s0, "M1", Some(s1), 5.0).unwrap();
+        sigma.record(s0, "M2", Some(s1), 9.0).unwrap();
+        let route = Route::from_colours(vec![OpenArea, Corridor], 3.0);
+        let config = ControlConfig::default();
+        let mut rng = Rng::new(1, 0);
+        assert_eq!(decide(&sigma, s0, &route, StrategyKind::Normal, &config, &mut rng).modality, "M1");
+        assert_eq!(decide(&sigma, s0, &route, StrategyKind::Normal, &config, &mut rng).modality, "M1");
+        // M1 now fails half the time: the compiled Σ must be rebuilt
+        sigma.record(s0, "M1", None, 1.0).unwrap();
+        let d = decide(&sigma, s0, &route, StrategyKind::Normal, &config, &mut rng);
+        assert_eq!(d.modality, "M2");
+        match d.reason {
+            Reason::Policy { value, .. } => assert_eq!(value, 9.0),
+            r => panic!("{r:?}"),
+        }
+    }
 }

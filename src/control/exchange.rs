@@ -12,12 +12,13 @@
 //! error naming the file, line and column; an inconsistent one (unknown state
 //! or modality, bad count or cost) names the file and the entry.
 
+use std::borrow::Cow;
 use std::io::Write;
 use std::path::Path;
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
 
-use super::Automaton;
+use super::{Automaton, StateId};
 use crate::{Error, Result};
 
 /// One (s, a, s') entry.
@@ -77,33 +78,39 @@ impl AutomatonFile {
 
     /// Σ described by the file; `origin` names the file in errors.
     pub fn to_automaton(&self, origin: &Path) -> Result<Automaton> {
-        let at = |what: String| Error::file(origin, what);
-        if !(self.failure_cost.is_finite() && self.failure_cost > 0.0) {
-            return Err(at(format!("failure_cost: expected a positive number, found {}", self.failure_cost)));
-        }
-        let mut sigma = Automaton::new(self.modalities.clone()).map_err(|e| at(format!("modalities: {e}")))?;
-        for (i, s) in self.states.iter().enumerate() {
-            if sigma.state_id(s).is_some() {
-                return Err(at(format!("states[{i}]: \"{s}\" listed twice")));
-            }
-            sigma.ensure_state(s).map_err(|e| at(format!("states[{i}]: {e}")))?;
-        }
-        for (i, g) in self.goals.iter().enumerate() {
-            if sigma.state_id(g).is_none() {
-                return Err(at(format!("goals[{i}]: \"{g}\" is not in \"states\"")));
-            }
-        }
-        for (i, t) in self.transitions.iter().enumerate() {
-            for k in std::iter::once(&t.from).chain(t.to.as_ref()) {
-                if sigma.state_id(k).is_none() {
-                    return Err(at(format!("transitions[{i}]: state \"{k}\" is not in \"states\"")));
-                }
-            }
-            sigma
-                .add(&t.from, &t.modality, t.to.as_deref(), t.count, t.cost)
-                .map_err(|e| at(format!("transitions[{i}]: {e}")))?;
-        }
-        Ok(sigma)
+        import(
+            origin,
+            &self.modalities,
+            &self.states,
+            &self.goals,
+            self.failure_cost,
+            self.transitions.iter().map(|t| (t.from.as_str(), t.modality.as_str(), t.to.as_deref(), t.count, t.cost)),
+        )
+        .map(|(sigma, _)| sigma)
+    }
+
+    /// Reads a file straight into Σ, its goals and F, the same as [`AutomatonFile::read`]
+    /// then [`AutomatonFile::to_automaton`] (same errors) but without copying the file's
+    /// strings: they are borrowed from the text while it is parsed.
+    pub fn read_automaton(path: &Path) -> Result<(Automaton, Vec<StateId>, f64)> {
+        Self::parse_automaton(path, &crate::error::read_file(path)?)
+    }
+
+    /// [`AutomatonFile::read_automaton`] of JSON text; errors name `path`.
+    pub fn parse_automaton(path: &Path, text: &str) -> Result<(Automaton, Vec<StateId>, f64)> {
+        let view: FileView<'_> = serde_json::from_str(text).map_err(|e| Error::file(path, json_error_message(&e)))?;
+        let modalities: Vec<String> = view.modalities.iter().map(|m| m.0.to_string()).collect();
+        let states: Vec<&str> = view.states.iter().map(|s| s.0.as_ref()).collect();
+        let goals: Vec<&str> = view.goals.iter().map(|s| s.0.as_ref()).collect();
+        let (sigma, goals) = import(
+            path,
+            &modalities,
+            &states,
+            &goals,
+            view.failure_cost,
+            view.transitions.iter().map(|t| (t.from.as_ref(), t.modality.as_ref(), t.to.as_deref(), t.count, t.cost)),
+        )?;
+        Ok((sigma, goals, view.failure_cost))
     }
 
     /// Reads and parses a file.
@@ -121,6 +128,110 @@ impl AutomatonFile {
     pub fn write(&self, path: &Path) -> Result<()> {
         let text = serde_json::to_vec(self).map_err(|e| Error::file(path, format!("cannot serialize: {e}")))?;
         write_atomically(path, &text)
+    }
+}
+
+/// Builds Σ from a file's parts (states and goals by key, transitions as
+/// (from, modality, to, count, cost)); errors name `origin` and the entry.
+fn import<'k>(
+    origin: &Path,
+    modalities: &[String],
+    states: &[impl AsRef<str>],
+    goals: &[impl AsRef<str>],
+    failure_cost: f64,
+    transitions: impl Iterator<Item = (&'k str, &'k str, Option<&'k str>, u64, f64)>,
+) -> Result<(Automaton, Vec<StateId>)> {
+    let at = |what: String| Error::file(origin, what);
+    if !(failure_cost.is_finite() && failure_cost > 0.0) {
+        return Err(at(format!("failure_cost: expected a positive number, found {failure_cost}")));
+    }
+    let mut sigma = Automaton::new(modalities.to_vec()).map_err(|e| at(format!("modalities: {e}")))?;
+    for (i, s) in states.iter().enumerate() {
+        let s = s.as_ref();
+        if sigma.state_id(s).is_some() {
+            return Err(at(format!("states[{i}]: \"{s}\" listed twice")));
+        }
+        sigma.ensure_state(s).map_err(|e| at(format!("states[{i}]: {e}")))?;
+    }
+    let mut goal_ids = Vec::with_capacity(goals.len());
+    for (i, g) in goals.iter().enumerate() {
+        let g = g.as_ref();
+        goal_ids.push(sigma.state_id(g).ok_or_else(|| at(format!("goals[{i}]: \"{g}\" is not in \"states\"")))?);
+    }
+    for (i, (from, modality, to, count, cost)) in transitions.enumerate() {
+        let state = |k: &str| {
+            sigma.state_id(k).ok_or_else(|| at(format!("transitions[{i}]: state \"{k}\" is not in \"states\"")))
+        };
+        let s = state(from)?;
+        let t = to.map(state).transpose()?;
+        let added = match sigma.modality_id(modality) {
+            Some(a) => sigma.add_ids(s, a, t, count, cost),
+            None => sigma.check(from, modality, to, cost),
+        };
+        added.map_err(|e| at(format!("transitions[{i}]: {e}")))?;
+    }
+    Ok((sigma, goal_ids))
+}
+
+/// The file as [`AutomatonFile::read_automaton`] parses it: strings borrowed from the text.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileView<'a> {
+    #[serde(borrow)]
+    modalities: Vec<Text<'a>>,
+    #[serde(borrow)]
+    states: Vec<Text<'a>>,
+    #[serde(default, borrow)]
+    goals: Vec<Text<'a>>,
+    failure_cost: f64,
+    #[serde(borrow)]
+    transitions: Vec<EntryView<'a>>,
+    #[serde(default, rename = "journal_seq")]
+    _journal_seq: Option<u64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EntryView<'a> {
+    #[serde(borrow)]
+    from: Text<'a>,
+    #[serde(borrow)]
+    modality: Text<'a>,
+    #[serde(borrow, deserialize_with = "Option::deserialize")]
+    to: Option<Text<'a>>,
+    count: u64,
+    cost: f64,
+}
+
+/// A JSON string, borrowed from the text unless it has escapes.
+struct Text<'a>(Cow<'a, str>);
+
+impl std::ops::Deref for Text<'_> {
+    type Target = str;
+    fn deref(&self) -> &str {
+        &self.0
+    }
+}
+
+impl<'de: 'a, 'a> Deserialize<'de> for Text<'a> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = Text<'de>;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a string")
+            }
+            fn visit_borrowed_str<E: serde::de::Error>(self, v: &'de str) -> std::result::Result<Self::Value, E> {
+                Ok(Text(Cow::Borrowed(v)))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<Self::Value, E> {
+                Ok(Text(Cow::Owned(v.to_string())))
+            }
+            fn visit_string<E: serde::de::Error>(self, v: String) -> std::result::Result<Self::Value, E> {
+                Ok(Text(Cow::Owned(v)))
+            }
+        }
+        d.deserialize_str(Visitor)
     }
 }
 
@@ -168,5 +279,29 @@ mod tests {
             "transitions": [{"from": "s", "modality": "M1", "to": "t", "count": 1, "cost": 1}]}"#;
         let e = AutomatonFile::parse(p, text).unwrap().to_automaton(p).unwrap_err().to_string();
         assert!(e.contains("\"t\" is not in \"states\""), "{e}");
+    }
+
+    #[test]
+    fn the_borrowing_parse_gives_the_same_automaton_and_errors() {
+        let p = Path::new("b.json");
+        let text = r#"{"modalities": ["M1", "M2"], "states": ["s", "t\"q", "g"], "goals": ["g"], "failure_cost": 10,
+            "transitions": [{"from": "s", "modality": "M1", "to": "t\"q", "count": 2, "cost": 1.5},
+                            {"from": "t\"q", "modality": "M2", "to": "g", "count": 1, "cost": 3},
+                            {"from": "s", "modality": "M2", "to": null, "count": 1, "cost": 2}]}"#;
+        let owned = AutomatonFile::parse(p, text).unwrap().to_automaton(p).unwrap();
+        let (borrowed, goals, f) = AutomatonFile::parse_automaton(p, text).unwrap();
+        assert_eq!(borrowed, owned);
+        assert_eq!(borrowed.state_id("t\"q"), Some(1), "an escaped key is unescaped");
+        assert_eq!((goals, f), (vec![2], 10.0));
+        for bad in [
+            text.replace(r#""modality": "M2", "to": null"#, r#""modality": "M3", "to": null"#),
+            text.replace(r#""to": "g""#, r#""to": "h""#),
+            text.replace(r#""count": 1, "cost": 2"#, r#""count": 0, "cost": 2"#),
+            text.replace(r#""to": null, "#, ""),
+        ] {
+            let expected = AutomatonFile::parse(p, &bad).and_then(|f| f.to_automaton(p)).unwrap_err().to_string();
+            let got = AutomatonFile::parse_automaton(p, &bad).unwrap_err().to_string();
+            assert_eq!(got, expected);
+        }
     }
 }

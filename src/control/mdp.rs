@@ -8,7 +8,9 @@
 //! - the other successors s' with weight γ·P(s'|s,a),
 //!
 //! so that Q(s, a) = (constant + Σ weight·V(s')) / (1 − self_loop) solves the
-//! self-loop exactly and the inner loop is one multiply-add per successor.
+//! self-loop exactly. The stored constant and weights are already divided by
+//! (1 − self_loop) (constant ∞ when the action only loops), so the inner loop
+//! is one multiply-add per successor, without a division.
 
 use super::{Automaton, ModalityId, StateId};
 
@@ -23,11 +25,14 @@ pub struct Mdp {
     /// Actions of local state `i`: `state_actions[i]..state_actions[i + 1]`.
     pub state_actions: Vec<u32>,
     pub action_modality: Vec<ModalityId>,
+    /// (Σ P·C + γ·P(failure)·F) / (1 − self_loop), ∞ when self_loop ≥ 1.
     pub action_constant: Vec<f64>,
+    /// γ·P(s|s, a).
     pub action_self_loop: Vec<f64>,
     /// Successors of action `j`: `action_edges[j]..action_edges[j + 1]`.
     pub action_edges: Vec<u32>,
     pub edge_target: Vec<u32>,
+    /// γ·P(s'|s, a) / (1 − self_loop).
     pub edge_weight: Vec<f64>,
     /// C(a, s, s') of each edge (for the backward search that orders the sweeps).
     pub edge_cost: Vec<f64>,
@@ -71,6 +76,14 @@ impl Mdp {
                             m.edge_cost.push(o.mean_cost);
                         }
                     }
+                }
+                let first = *m.action_edges.last().expect("starts with 0") as usize;
+                if self_loop < 1.0 {
+                    let scale = 1.0 / (1.0 - self_loop);
+                    constant *= scale;
+                    m.edge_weight[first..].iter_mut().for_each(|w| *w *= scale);
+                } else {
+                    constant = f64::INFINITY;
                 }
                 m.action_modality.push(action.modality);
                 m.action_constant.push(constant);
@@ -141,14 +154,10 @@ impl Mdp {
     #[inline]
     pub fn q_value(&self, a: usize, v: &[f64]) -> f64 {
         let mut acc = self.action_constant[a];
-        for e in self.edges(a) {
-            acc += self.edge_weight[e] * v[self.edge_target[e] as usize];
+        let edges = self.edges(a);
+        for (&w, &t) in self.edge_weight[edges.clone()].iter().zip(&self.edge_target[edges]) {
+            acc += w * v[t as usize];
         }
-        let stay = self.action_self_loop[a];
-        if stay < 1.0 {
-            acc / (1.0 - stay)
-        } else {
-            f64::INFINITY
-        }
+        acc
     }
 }

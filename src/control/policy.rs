@@ -69,6 +69,16 @@ fn backup(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> (f64, Option<u32>) {
     (best.min(f), arg)
 }
 
+/// The new value of `s` (capped at F).
+#[inline]
+fn backup_value(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> f64 {
+    let mut best = f;
+    for a in mdp.actions(s) {
+        best = best.min(mdp.q_value(a, v));
+    }
+    best
+}
+
 /// The reversed successor graph of an MDP: for each state, its predecessors and the arcs' costs.
 #[derive(Debug, Clone, Default)]
 pub struct Predecessors {
@@ -112,10 +122,10 @@ impl Predecessors {
 
 /// Cheapest path cost from each state to a goal (backward Dijkstra), and the settling order.
 pub fn distances_to_goals(mdp: &Mdp, goals: &[u32]) -> (Vec<f64>, Vec<u32>) {
-    distances_over(mdp.len(), &Predecessors::of(mdp), goals)
+    distances_over(mdp.len(), &Predecessors::of(mdp), goals, None)
 }
 
-fn distances_over(n: usize, preds: &Predecessors, goals: &[u32]) -> (Vec<f64>, Vec<u32>) {
+fn distances_over(n: usize, preds: &Predecessors, goals: &[u32], active: Option<&[bool]>) -> (Vec<f64>, Vec<u32>) {
     let mut dist = vec![f64::INFINITY; n];
     let mut order = Vec::with_capacity(n);
     let mut heap = BinaryHeap::with_capacity(goals.len().max(16));
@@ -132,6 +142,9 @@ fn distances_over(n: usize, preds: &Predecessors, goals: &[u32]) -> (Vec<f64>, V
         order.push(u);
         for slot in preds.range(u as usize) {
             let s = preds.source[slot] as usize;
+            if active.is_some_and(|a| !a[s]) {
+                continue;
+            }
             let nd = d + preds.cost[slot];
             if nd < dist[s] {
                 dist[s] = nd;
@@ -142,73 +155,176 @@ fn distances_over(n: usize, preds: &Predecessors, goals: &[u32]) -> (Vec<f64>, V
     (dist, order)
 }
 
-/// Gauss–Seidel value iteration in reverse-Dijkstra order from `goals` (local indices).
-///
-/// A sweep backs up only the states marked dirty: a state is marked when a
-/// successor's value has moved by `tolerance` or more (accumulated) since it
-/// was last marked, so the residual of an unmarked state stays below
-/// `tolerance`. When no state is dirty, a full verification sweep decides:
-/// the solve has converged when its largest change is below `tolerance`.
+/// Gauss–Seidel value iteration from `goals` (local indices); see [`solve_with`].
+/// The arrays are first laid out in sweep order (states nearest a goal first),
+/// so that the sweeps read memory sequentially.
 pub fn solve(mdp: &Mdp, goals: &[u32], opts: &SolveOptions) -> Solution {
     let n = mdp.len();
+    let (mut layout, placed) = breadth_first(n, &Predecessors::of(mdp), goals, None);
+    layout.extend((0..n as u32).filter(|&s| !placed[s as usize]));
+    let (ordered, new_of_old) = mdp.permuted(&layout);
+    let new_goals: Vec<u32> = goals.iter().map(|&g| new_of_old[g as usize]).collect();
+    let solution = solve_with(&ordered, &Predecessors::of(&ordered), &new_goals, None, opts);
+    let values = (0..n).map(|s| solution.values[new_of_old[s] as usize]).collect();
+    // an action keeps its rank among its state's actions
+    let policy = (0..n)
+        .map(|s| {
+            let i = new_of_old[s] as usize;
+            solution.policy[i].map(|a| mdp.state_actions[s] + (a - ordered.state_actions[i]))
+        })
+        .collect();
+    Solution { values, policy, sweeps: solution.sweeps, converged: solution.converged }
+}
+
+/// Gauss–Seidel value iteration over the states of `mdp` marked in `active`
+/// (all when `None`; an active set must be closed under successors), given
+/// the MDP's predecessors, towards `goals` (local indices).
+///
+/// Sweep order: states nearest a goal first. When every action has a
+/// positive expected cost that order is a breadth-first search over the
+/// predecessors and the values start at 0 (with positive costs the capped
+/// Bellman operator has a single fixed point, reached from below); otherwise
+/// (some zero-cost action, where zero-cost cycles admit several fixed points)
+/// it is a backward Dijkstra and, for γ = 1, the values start from the lower
+/// bound min(F, d(s)), d the cheapest path cost to a goal. With γ = 1 the
+/// states from which no goal is reachable get F at once.
+///
+/// Sweeps are full while their largest change is at least 1024 · `tolerance`;
+/// after that a sweep backs up only the states marked dirty: a state is
+/// marked when a successor's value has moved by `tolerance` or more
+/// (accumulated) since it was last marked, so the residual of an unmarked
+/// state stays below `tolerance`. When no state is dirty, a full verification
+/// sweep decides. The solve has converged when the largest change of a full
+/// sweep is below `tolerance`. Inactive states keep the value F and have no policy.
+pub fn solve_with(
+    mdp: &Mdp,
+    preds: &Predecessors,
+    goals: &[u32],
+    active: Option<&[bool]>,
+    opts: &SolveOptions,
+) -> Solution {
+    let n = mdp.len();
+    let f = opts.failure_cost;
+    let is_active = |s: usize| active.is_none_or(|a| a[s]);
     let mut is_goal = vec![false; n];
     for &g in goals {
         is_goal[g as usize] = true;
     }
-    let (dist, order) = distances_over(n, &Predecessors::of(mdp), goals);
     let undiscounted = opts.discount >= 1.0;
-    // sweep order: goal-reachable states nearest first; with γ < 1 the others follow
-    let mut sweep: Vec<u32> = order.iter().copied().filter(|&s| !is_goal[s as usize]).collect();
+    let positive = mdp.action_constant.iter().all(|&c| c > 0.0);
+    let mut values = vec![f; n];
+    let (order, reached) = if positive {
+        breadth_first(n, preds, goals, active)
+    } else {
+        let (dist, order) = distances_over(n, preds, goals, active);
+        if undiscounted {
+            for &s in &order {
+                values[s as usize] = dist[s as usize].min(f);
+            }
+        }
+        let reached = dist.iter().map(|d| d.is_finite()).collect();
+        (order, reached)
+    };
+    if positive || !undiscounted {
+        for &s in &order {
+            values[s as usize] = 0.0;
+        }
+    }
+    let mut sweep: Vec<u32> = order.into_iter().filter(|&s| !is_goal[s as usize]).collect();
     if !undiscounted {
-        sweep.extend((0..n as u32).filter(|&s| !dist[s as usize].is_finite()));
+        for s in (0..n).filter(|&s| is_active(s) && !reached[s]) {
+            values[s] = 0.0;
+            sweep.push(s as u32);
+        }
     }
-    let swept = sweep.len();
-    // lay the arrays out in sweep order (sequential memory access), the rest after
-    let mut layout = sweep;
-    let mut placed = vec![false; n];
-    for &s in &layout {
-        placed[s as usize] = true;
-    }
-    layout.extend((0..n as u32).filter(|&s| !placed[s as usize]));
-    let (ordered, new_of_old) = mdp.permuted(&layout);
-    let init: Vec<f64> = layout
-        .iter()
-        .map(|&s| match (is_goal[s as usize], undiscounted) {
-            (true, _) => 0.0,
-            (false, true) => dist[s as usize].min(opts.failure_cost),
-            (false, false) => 0.0,
-        })
-        .collect();
-    let (values, sweeps, converged) = sweep_prefix(&ordered, swept, init, opts);
-    let values: Vec<f64> = (0..n).map(|s| values[new_of_old[s] as usize]).collect();
-    let policy = (0..n).map(|s| if is_goal[s] { None } else { backup(mdp, s, &values, opts.failure_cost).1 }).collect();
+    let (sweeps, converged) = sweep_in_order(mdp, preds, &sweep, &mut values, opts);
+    let policy =
+        (0..n).map(|s| if is_goal[s] || !is_active(s) { None } else { backup(mdp, s, &values, f).1 }).collect();
     Solution { values, policy, sweeps, converged }
 }
 
-/// Gauss–Seidel over states `0..swept` of `mdp` in index order, the others fixed at their initial values.
-fn sweep_prefix(mdp: &Mdp, swept: usize, mut values: Vec<f64>, opts: &SolveOptions) -> (Vec<f64>, usize, bool) {
+/// Breadth-first search backwards from the goals over the active states: the order, and which were reached.
+fn breadth_first(n: usize, preds: &Predecessors, goals: &[u32], active: Option<&[bool]>) -> (Vec<u32>, Vec<bool>) {
+    let mut seen = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    for &g in goals {
+        if !seen[g as usize] {
+            seen[g as usize] = true;
+            order.push(g);
+        }
+    }
+    let mut head = 0;
+    while head < order.len() {
+        let u = order[head] as usize;
+        head += 1;
+        for &s in &preds.source[preds.range(u)] {
+            if !seen[s as usize] && active.is_none_or(|a| a[s as usize]) {
+                seen[s as usize] = true;
+                order.push(s);
+            }
+        }
+    }
+    (order, seen)
+}
+
+/// Below this many tolerances of largest change, sweeps skip the states none of whose successors moved.
+const MARKING_BELOW: f64 = 1024.0;
+
+/// Gauss–Seidel over the states `sweep`, in that order; the others keep their values.
+fn sweep_in_order(
+    mdp: &Mdp,
+    preds: &Predecessors,
+    sweep: &[u32],
+    values: &mut [f64],
+    opts: &SolveOptions,
+) -> (usize, bool) {
     let (f, tol) = (opts.failure_cost, opts.tolerance);
-    let preds = Predecessors::of(mdp);
-    let mut dirty = vec![false; mdp.len()];
-    dirty[..swept].iter_mut().for_each(|d| *d = true);
-    let mut pending = vec![0.0f64; swept];
+    // dirty[s] and pending[s] live at the position of s in `sweep`; other states are never marked
+    let mut position = vec![u32::MAX; mdp.len()];
+    for (i, &s) in sweep.iter().enumerate() {
+        position[s as usize] = i as u32;
+    }
+    // full sweeps while the largest change is large; then only the states marked dirty
+    let mut marking = false;
+    let mut dirty = vec![true; sweep.len()];
+    let mut pending = vec![0.0f64; sweep.len()];
     let (mut sweeps, mut converged) = (0, false);
     while sweeps < opts.max_sweeps {
+        if !marking {
+            sweeps += 1;
+            let mut delta: f64 = 0.0;
+            for &s in sweep {
+                let s = s as usize;
+                let v = backup_value(mdp, s, values, f);
+                delta = delta.max((v - values[s]).abs());
+                values[s] = v;
+            }
+            if delta < tol {
+                converged = true;
+                break;
+            }
+            marking = delta < tol * MARKING_BELOW;
+            continue;
+        }
         sweeps += 1;
         let mut any = false;
-        for s in 0..swept {
-            if !dirty[s] {
+        for (i, &s) in sweep.iter().enumerate() {
+            if !dirty[i] {
                 continue;
             }
             any = true;
-            dirty[s] = false;
-            let (v, _) = backup(mdp, s, &values, f);
-            pending[s] += (v - values[s]).abs();
+            dirty[i] = false;
+            let s = s as usize;
+            let v = backup_value(mdp, s, values, f);
+            pending[i] += (v - values[s]).abs();
             values[s] = v;
-            if pending[s] >= tol {
-                pending[s] = 0.0;
-                for slot in preds.range(s) {
-                    dirty[preds.source[slot] as usize] = true;
+            if pending[i] >= tol {
+                pending[i] = 0.0;
+                for &p in &preds.source[preds.range(s)] {
+                    let j = position[p as usize];
+                    if j != u32::MAX {
+                        dirty[j as usize] = true;
+                    }
                 }
             }
         }
@@ -217,8 +333,9 @@ fn sweep_prefix(mdp: &Mdp, swept: usize, mut values: Vec<f64>, opts: &SolveOptio
         }
         // verification: a full sweep
         let mut delta: f64 = 0.0;
-        for s in 0..swept {
-            let (v, _) = backup(mdp, s, &values, f);
+        for &s in sweep {
+            let s = s as usize;
+            let v = backup_value(mdp, s, values, f);
             delta = delta.max((v - values[s]).abs());
             values[s] = v;
         }
@@ -226,12 +343,11 @@ fn sweep_prefix(mdp: &Mdp, swept: usize, mut values: Vec<f64>, opts: &SolveOptio
             converged = true;
             break;
         }
-        dirty[..swept].iter_mut().for_each(|d| *d = true);
+        dirty.iter_mut().for_each(|d| *d = true);
         pending.iter_mut().for_each(|p| *p = 0.0);
         sweeps += 1;
     }
-    // predecessors outside the swept prefix were marked but are never backed up
-    (values, sweeps, converged)
+    (sweeps, converged)
 }
 
 /// Plain synchronous (Jacobi) value iteration from V = 0, in index order: the baseline.
@@ -260,4 +376,61 @@ pub fn solve_jacobi(mdp: &Mdp, goals: &[u32], opts: &SolveOptions) -> Solution {
     }
     let policy = (0..n).map(|s| if is_goal[s] { None } else { backup(mdp, s, &values, f).1 }).collect();
     Solution { values, policy, sweeps, converged }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::{Automaton, StateId};
+
+    fn opts() -> SolveOptions {
+        SolveOptions { failure_cost: 100.0, discount: 1.0, tolerance: 1e-12, max_sweeps: 10_000 }
+    }
+
+    #[test]
+    fn zero_cost_cycles_take_the_lower_bound_start() {
+        // a ↔ b at cost 0, a → g at cost 5: from V = 0 the cycle would stay at 0;
+        // from the lower bound d(a) = d(b) = 5 the values are 5 (the proper policy)
+        let mut s = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
+        s.add("a", "M1", Some("b"), 1, 0.0).unwrap();
+        s.add("b", "M1", Some("a"), 1, 0.0).unwrap();
+        s.add("a", "M2", Some("g"), 1, 5.0).unwrap();
+        let all: Vec<StateId> = (0..3).collect();
+        let mdp = Mdp::compile(&s, &all, 100.0, 1.0);
+        let g = s.state_id("g").unwrap();
+        let sol = solve(&mdp, &[g], &opts());
+        assert!(sol.converged);
+        assert_eq!(sol.values[s.state_id("a").unwrap() as usize], 5.0);
+        assert_eq!(sol.values[s.state_id("b").unwrap() as usize], 5.0);
+    }
+
+    #[test]
+    fn focused_solve_matches_the_whole_solve_on_its_states() {
+        // positive costs (breadth-first order, start at 0); "x" does not reach s0's part of Σ
+        let mut s = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
+        s.add("s0", "M1", Some("t"), 3, 2.0).unwrap();
+        s.add("s0", "M1", Some("s0"), 1, 1.0).unwrap();
+        s.add("s0", "M2", None, 1, 1.0).unwrap();
+        s.add("s0", "M2", Some("g"), 3, 9.0).unwrap();
+        s.add("t", "M1", Some("g"), 1, 4.0).unwrap();
+        s.add("t", "M2", Some("s0"), 1, 1.0).unwrap();
+        s.add("x", "M1", Some("s0"), 1, 1.0).unwrap();
+        let n = s.states().len();
+        let all: Vec<StateId> = (0..n as StateId).collect();
+        let mdp = Mdp::compile(&s, &all, 100.0, 1.0);
+        let preds = Predecessors::of(&mdp);
+        let g = s.state_id("g").unwrap();
+        let whole = solve_with(&mdp, &preds, &[g], None, &opts());
+        let mut active = vec![true; n];
+        active[s.state_id("x").unwrap() as usize] = false;
+        let focused = solve_with(&mdp, &preds, &[g], Some(&active), &opts());
+        // V(t) = 4; V(s0) under M1: ¾(2 + 4) + ¼(1 + V) ⇒ V = (4.5 + 0.25)/0.75 = 19/3
+        for sol in [&whole, &focused] {
+            assert!(sol.converged);
+            assert!((sol.values[0] - 19.0 / 3.0).abs() < 1e-9, "{:?}", sol.values);
+            assert!((sol.values[s.state_id("t").unwrap() as usize] - 4.0).abs() < 1e-12);
+        }
+        assert_eq!(focused.policy[s.state_id("x").unwrap() as usize], None);
+        assert!(whole.policy[s.state_id("x").unwrap() as usize].is_some());
+    }
 }

@@ -10,7 +10,7 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use super::{colour_runs, Automaton, MatchProgress, OrderedCost, Route, StateId};
+use super::{colour_runs, Automaton, MatchProgress, Mdp, OrderedCost, Route, StateId};
 
 /// Marks "no state" in parent arrays.
 pub const NO_STATE: StateId = StateId::MAX;
@@ -48,6 +48,38 @@ impl Projection {
 
 /// Moore–Dijkstra from `source` over Σ, then S_g for `route` with ratio `k` (K).
 pub fn project_route(sigma: &Automaton, source: StateId, route: &Route, k: f64) -> Projection {
+    project(sigma, source, route, k, |u, visit| {
+        for action in &sigma.state(u).actions {
+            for o in &action.outcomes {
+                if let Some(v) = o.to {
+                    visit(v, o.mean_cost);
+                }
+            }
+        }
+    })
+}
+
+/// [`project_route`] over Σ's compiled form (`mdp` compiled over all of Σ, in state order, as
+/// [`Automaton::compiled`] does): the same arcs but self-loops, which never shorten a path.
+pub fn project_route_compiled(sigma: &Automaton, mdp: &Mdp, source: StateId, route: &Route, k: f64) -> Projection {
+    debug_assert_eq!(mdp.len(), sigma.states().len());
+    project(sigma, source, route, k, |u, visit| {
+        let u = u as usize;
+        let edges = mdp.action_edges[mdp.state_actions[u] as usize] as usize
+            ..mdp.action_edges[mdp.state_actions[u + 1] as usize] as usize;
+        for (&v, &c) in mdp.edge_target[edges.clone()].iter().zip(&mdp.edge_cost[edges]) {
+            visit(v, c);
+        }
+    })
+}
+
+fn project(
+    sigma: &Automaton,
+    source: StateId,
+    route: &Route,
+    k: f64,
+    arcs: impl Fn(StateId, &mut dyn FnMut(StateId, f64)),
+) -> Projection {
     let n = sigma.states().len();
     let mut cost = vec![f64::INFINITY; n];
     let mut parent = vec![NO_STATE; n];
@@ -62,17 +94,14 @@ pub fn project_route(sigma: &Automaton, source: StateId, route: &Route, k: f64) 
         }
         settled[u as usize] = true;
         explored.push(u);
-        for action in &sigma.state(u).actions {
-            for o in &action.outcomes {
-                let Some(v) = o.to else { continue };
-                let nc = c + o.mean_cost;
-                if nc < cost[v as usize] {
-                    cost[v as usize] = nc;
-                    parent[v as usize] = u;
-                    heap.push(Reverse((OrderedCost(nc), v)));
-                }
+        arcs(u, &mut |v, w| {
+            let nc = c + w;
+            if nc < cost[v as usize] {
+                cost[v as usize] = nc;
+                parent[v as usize] = u;
+                heap.push(Reverse((OrderedCost(nc), v)));
             }
-        }
+        });
     }
     let runs = colour_runs(&route.colours);
     let threshold = k * route.length_m;
