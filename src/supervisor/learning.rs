@@ -325,16 +325,16 @@ impl ModalityPolicy for LearningController {
 
     fn end(&mut self, obs: &Observation<'_>, reached: bool) {
         if reached {
-            match self.observe_state(obs) {
-                Some(state) if self.current.as_ref().is_some_and(|c| situation(&c.from) != situation(&state)) => {
-                    self.close_current(obs, Some(&state))
-                }
-                _ => {
-                    self.current = None;
-                }
+            // The last stretch ends at the goal: record it even when the
+            // situation did not change on the way (a self-transition), or a
+            // navigation through one uniform area would teach nothing.
+            let to = self.observe_state(obs).or_else(|| self.current.as_ref().map(|c| c.from.clone()));
+            if let Some(to) = to {
+                self.close_current(obs, Some(&to));
             }
         }
         self.current = None;
+        self.pending = None;
     }
 
     fn last_reason(&self) -> String {
