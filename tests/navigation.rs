@@ -64,7 +64,8 @@ fn a_plot_shows_the_world_and_the_run() {
 fn bad_modality_and_world_files_are_named_with_the_key() {
     let dir = tempfile::tempdir().unwrap();
     let m = dir.path().join("bad.toml");
-    std::fs::write(&m, "name = \"bad\"\n[producers]\nmotion = \"effector\"\n[parameters.nd]\nmax_speed_mps = 1\n").unwrap();
+    std::fs::write(&m, "name = \"bad\"\n[producers]\nmotion = \"effector\"\n[parameters.nd]\nmax_speed_mps = 1\n")
+        .unwrap();
     let (code, _, err) = robel(&["sim", "--modalities-dir", dir.path().to_str().unwrap(), "--modality", "bad"]);
     assert_ne!(code, 0);
     assert!(err.contains("bad.toml") && err.contains("parameters.nd"), "{err}");
@@ -74,7 +75,8 @@ fn bad_modality_and_world_files_are_named_with_the_key() {
     assert!(err.contains("bad.toml") && err.contains("line 2") && err.contains("producer"), "{err}");
 
     let w = dir.path().join("w.toml");
-    let hall = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/worlds/open_hall.toml")).unwrap();
+    let hall =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/worlds/open_hall.toml")).unwrap();
     std::fs::write(&w, hall.replacen("colour = \"open_area\"", "colour = \"hallway\"", 1)).unwrap();
     let (code, _, err) = robel(&["sim", "--world", w.to_str().unwrap()]);
     assert_ne!(code, 0);
