@@ -13,6 +13,28 @@ use super::executive::{AutomatonView, Event, ExecResult, Executive, NavTarget};
 use super::protocol::{CommandError, ErrorCode};
 use crate::modality::ModalitySet;
 
+/// The `modalities` reply: each modality with its functions, whether it
+/// runs now and whether it is forced.
+pub fn modality_list(modalities: &ModalitySet, running: Option<&str>, forced: Option<&str>) -> Value {
+    Value::Array(
+        modalities
+            .modalities
+            .iter()
+            .map(|m| {
+                json!({
+                    "name": m.name,
+                    "task": m.task,
+                    "description": m.description,
+                    "functions": m.functions(),
+                    "producers": m.producers,
+                    "running": running == Some(m.name.as_str()),
+                    "forced": forced == Some(m.name.as_str()),
+                })
+            })
+            .collect(),
+    )
+}
+
 /// An executive with no robot.
 #[derive(Debug)]
 pub struct IdleExecutive {
@@ -58,23 +80,7 @@ impl Executive for IdleExecutive {
     }
 
     fn modalities(&mut self) -> Value {
-        let list: Vec<Value> = self
-            .modalities
-            .modalities
-            .iter()
-            .map(|m| {
-                json!({
-                    "name": m.name,
-                    "task": m.task,
-                    "description": m.description,
-                    "functions": m.functions(),
-                    "producers": m.producers,
-                    "running": false,
-                    "forced": self.forced.as_deref() == Some(m.name.as_str()),
-                })
-            })
-            .collect();
-        Value::Array(list)
+        modality_list(&self.modalities, None, self.forced.as_deref())
     }
 
     fn force_modality(&mut self, name: Option<String>) -> ExecResult<()> {

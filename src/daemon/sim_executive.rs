@@ -311,23 +311,8 @@ impl Executive for SimExecutive {
 
     fn modalities(&mut self) -> Value {
         let s = self.shared.lock().expect("not poisoned");
-        Value::Array(
-            self.modalities
-                .modalities
-                .iter()
-                .map(|m| {
-                    json!({
-                        "name": m.name,
-                        "task": m.task,
-                        "description": m.description,
-                        "functions": m.functions(),
-                        "producers": m.producers,
-                        "running": s.modality.as_deref() == Some(m.name.as_str()) && s.task.is_some(),
-                        "forced": s.forced.as_deref() == Some(m.name.as_str()),
-                    })
-                })
-                .collect(),
-        )
+        let running = s.task.as_ref().and(s.modality.as_deref());
+        super::idle::modality_list(&self.modalities, running, s.forced.as_deref())
     }
 
     fn force_modality(&mut self, name: Option<String>) -> ExecResult<()> {

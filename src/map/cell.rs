@@ -54,6 +54,21 @@ impl FromStr for CellColour {
     }
 }
 
+/// Crossing-number point-in-polygon test (vertices in either orientation;
+/// boundary points may go either way).
+pub fn polygon_contains(p: &[[f64; 2]], x: f64, y: f64) -> bool {
+    let mut inside = false;
+    let mut j = p.len().wrapping_sub(1);
+    for i in 0..p.len() {
+        let (xi, yi, xj, yj) = (p[i][0], p[i][1], p[j][0], p[j][1]);
+        if (yi > y) != (yj > y) && x < (xj - xi) * (y - yi) / (yj - yi) + xi {
+            inside = !inside;
+        }
+        j = i;
+    }
+    inside
+}
+
 /// A named convex or concave polygon of the free space.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Cell {
@@ -66,17 +81,7 @@ pub struct Cell {
 impl Cell {
     /// Point-in-polygon (crossing number; boundary points may go either way).
     pub fn contains(&self, x: f64, y: f64) -> bool {
-        let p = &self.polygon;
-        let mut inside = false;
-        let mut j = p.len().wrapping_sub(1);
-        for i in 0..p.len() {
-            let (xi, yi, xj, yj) = (p[i][0], p[i][1], p[j][0], p[j][1]);
-            if (yi > y) != (yj > y) && x < (xj - xi) * (y - yi) / (yj - yi) + xi {
-                inside = !inside;
-            }
-            j = i;
-        }
-        inside
+        polygon_contains(&self.polygon, x, y)
     }
 
     /// The centroid of the polygon's vertices (a point to aim at), metres.

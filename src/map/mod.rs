@@ -10,7 +10,7 @@ mod cell;
 mod segment;
 mod topology;
 
-pub use cell::{Cell, CellColour};
+pub use cell::{polygon_contains, Cell, CellColour};
 pub use segment::{normalize_angle, Segment};
 pub use topology::{Edge, Topology};
 

@@ -76,19 +76,7 @@ impl Shape {
     }
 }
 
-/// Crossing-number point-in-polygon test.
-pub fn polygon_contains(p: &[[f64; 2]], x: f64, y: f64) -> bool {
-    let mut inside = false;
-    let mut j = p.len().wrapping_sub(1);
-    for i in 0..p.len() {
-        let (xi, yi, xj, yj) = (p[i][0], p[i][1], p[j][0], p[j][1]);
-        if (yi > y) != (yj > y) && x < (xj - xi) * (y - yi) / (yj - yi) + xi {
-            inside = !inside;
-        }
-        j = i;
-    }
-    inside
-}
+pub use crate::map::polygon_contains;
 
 /// Signed area of a polygon (positive when counter-clockwise), m².
 pub fn polygon_area(p: &[[f64; 2]]) -> f64 {
