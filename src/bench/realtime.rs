@@ -63,15 +63,8 @@ pub fn run(setup: super::virtual_speed::SpeedSetup, seconds: f64, priority: Opti
     let actors = {
         let mut robot = SimRobot::new(
             RobotSetup {
-                world: setup.world.clone(),
-                catalogue: setup.catalogue.clone(),
-                modalities: setup.modalities.clone(),
-                available: vec!["goal".into()],
-                start,
-                seed,
-                instance: "rt".into(),
-                prefix: prefix.clone(),
                 supervisor: SupervisorConfig { realtime_priority: priority, ..SupervisorConfig::default() },
+                ..RobotSetup::navigation(&setup.world, &setup.catalogue, &setup.modalities, start, seed, "rt", &prefix)
             },
             ClockMode::Real(RealClock::new()),
         )?;

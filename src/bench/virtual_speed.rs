@@ -11,7 +11,7 @@ use serde::Serialize;
 use crate::cli::sim::{start_and_goal, unique_prefix};
 use crate::clock::VirtualClock;
 use crate::error::Result;
-use crate::supervisor::{ClockMode, FixedModality, NavLog, RobotSetup, SimRobot, SupervisorConfig};
+use crate::supervisor::{ClockMode, FixedModality, NavLog, RobotSetup, SimRobot};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct SpeedReport {
@@ -42,17 +42,15 @@ pub fn run(setup: SpeedSetup) -> Result<SpeedReport> {
         let _cleanup = crate::bus::PrefixGuard(prefix.clone());
         {
             let mut robot = SimRobot::new(
-                RobotSetup {
-                    world: setup.world.clone(),
-                    catalogue: setup.catalogue.clone(),
-                    modalities: setup.modalities.clone(),
-                    available: vec!["goal".into()],
+                RobotSetup::navigation(
+                    &setup.world,
+                    &setup.catalogue,
+                    &setup.modalities,
                     start,
                     seed,
-                    instance: "speed".into(),
-                    prefix: prefix.clone(),
-                    supervisor: SupervisorConfig::default(),
-                },
+                    "speed",
+                    &prefix,
+                ),
                 ClockMode::Virtual(VirtualClock::new()),
             )?;
             let mut policy = FixedModality::new(&setup.modality);

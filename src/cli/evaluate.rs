@@ -16,7 +16,7 @@ use crate::clock::VirtualClock;
 use crate::error::{Error, Result};
 use crate::sim::World;
 use crate::supervisor::{
-    load_modalities, world_path, ClockMode, FixedModality, NavLog, NavResult, RobotSetup, SimRobot, SupervisorConfig,
+    load_modalities, world_path, ClockMode, FixedModality, NavLog, NavResult, RobotSetup, SimRobot,
 };
 
 #[derive(Debug, Args)]
@@ -130,15 +130,18 @@ pub fn run(args: EvaluateArgs) -> Result<i32> {
         println!("|---|---|---|---|---|---|---|");
         for c in &cells {
             let f: Vec<String> = c.failures.iter().map(|(k, n)| format!("{k} x{n}")).collect();
+            let (time, speed) = if c.reached > 0 {
+                (format!("{:.1}", c.mean_time_s), format!("{:.2}", c.mean_speed_mps))
+            } else {
+                ("–".to_string(), "–".to_string())
+            };
             println!(
-                "| {} | {} | {}/{} | {:.0} % | {:.1} | {:.2} | {} |",
+                "| {} | {} | {}/{} | {:.0} % | {time} | {speed} | {} |",
                 c.world,
                 c.modality,
                 c.reached,
                 c.runs,
                 100.0 * c.success_rate,
-                c.mean_time_s,
-                c.mean_speed_mps,
                 f.join(", ")
             );
         }
@@ -157,17 +160,7 @@ fn one(
     let prefix = unique_prefix("eval");
     let _cleanup = PrefixGuard(prefix.clone());
     let mut robot = SimRobot::new(
-        RobotSetup {
-            world: world.clone(),
-            catalogue: catalogue.clone(),
-            modalities: modalities.clone(),
-            available: vec!["goal".into()],
-            start,
-            seed,
-            instance: "eval".into(),
-            prefix,
-            supervisor: SupervisorConfig::default(),
-        },
+        RobotSetup::navigation(world, catalogue, modalities, start, seed, "eval", &prefix),
         ClockMode::Virtual(VirtualClock::new()),
     )?;
     robot.navigate(goal, &mut FixedModality::new(modality), &mut NavLog::new(), &AtomicBool::new(false))

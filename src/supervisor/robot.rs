@@ -35,6 +35,32 @@ pub struct RobotSetup {
     pub supervisor: SupervisorConfig,
 }
 
+impl RobotSetup {
+    /// A navigation robot in `world`: the task makes the goal available and
+    /// the supervisor has its default settings.
+    pub fn navigation(
+        world: &World,
+        catalogue: &Catalogue,
+        modalities: &ModalitySet,
+        start: Pose,
+        seed: u64,
+        instance: &str,
+        prefix: &str,
+    ) -> RobotSetup {
+        RobotSetup {
+            world: world.clone(),
+            catalogue: catalogue.clone(),
+            modalities: modalities.clone(),
+            available: vec!["goal".into()],
+            start,
+            seed,
+            instance: instance.to_string(),
+            prefix: prefix.to_string(),
+            supervisor: SupervisorConfig::default(),
+        }
+    }
+}
+
 /// The supervisor's settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
