@@ -35,6 +35,17 @@ pub fn modality_list(modalities: &ModalitySet, running: Option<&str>, forced: Op
     )
 }
 
+/// Refuses a modality name that is not configured (`unknown_modality`).
+pub fn known_modality(modalities: &ModalitySet, name: &str) -> ExecResult<()> {
+    match modalities.get(name) {
+        Some(_) => Ok(()),
+        None => Err(CommandError::new(
+            ErrorCode::UnknownModality,
+            format!("no modality \"{name}\"; configured: {}", modalities.names().join(", ")),
+        )),
+    }
+}
+
 /// An executive with no robot.
 #[derive(Debug)]
 pub struct IdleExecutive {
@@ -85,12 +96,7 @@ impl Executive for IdleExecutive {
 
     fn force_modality(&mut self, name: Option<String>) -> ExecResult<()> {
         if let Some(n) = &name {
-            if self.modalities.get(n).is_none() {
-                return Err(CommandError::new(
-                    ErrorCode::UnknownModality,
-                    format!("no modality \"{n}\"; configured: {}", self.modalities.names().join(", ")),
-                ));
-            }
+            known_modality(&self.modalities, n)?;
         }
         self.forced = name;
         Ok(())

@@ -317,12 +317,7 @@ impl Executive for SimExecutive {
 
     fn force_modality(&mut self, name: Option<String>) -> ExecResult<()> {
         if let Some(n) = &name {
-            if self.modalities.get(n).is_none() {
-                return Err(CommandError::new(
-                    ErrorCode::UnknownModality,
-                    format!("no modality \"{n}\"; configured: {}", self.modalities.names().join(", ")),
-                ));
-            }
+            super::idle::known_modality(&self.modalities, n)?;
         }
         self.shared.lock().expect("not poisoned").forced = name;
         Ok(())

@@ -601,7 +601,7 @@ impl SmFunction for ElasticBand {
 mod tests {
     use super::*;
     use crate::actor::MemoryIo;
-    use crate::sm::motion_scene::{drive, Run, Scene};
+    use crate::sm::motion_scene::{drive, env, Run, Scene};
 
     fn robot() -> RobotSpec {
         RobotSpec::default()
@@ -769,15 +769,6 @@ mod tests {
         assert!(memory.len() > 5);
         memory.update(&Scene::default().scan(&ahead, 3_100_000_000), &ahead, 3_100_000_000, 1_500_000_000, 9.0);
         assert_eq!(memory.len(), 0, "a point the scan sees through is dropped");
-    }
-
-    fn env() -> FunctionEnv {
-        FunctionEnv {
-            map: std::sync::Arc::new(crate::map::Map::default()),
-            robot: robot(),
-            devices: Default::default(),
-            seed: 0,
-        }
     }
 
     #[test]

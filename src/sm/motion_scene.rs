@@ -135,6 +135,16 @@ impl Run {
     }
 }
 
+/// A function environment with an empty map and the default robot.
+pub fn env() -> crate::sm::FunctionEnv {
+    crate::sm::FunctionEnv {
+        map: std::sync::Arc::new(crate::map::Map::default()),
+        robot: RobotSpec::default(),
+        devices: Default::default(),
+        seed: 0,
+    }
+}
+
 /// Runs `f` at 10 Hz for up to `seconds` from `start`: each step gives it the
 /// true pose and the scan, lets `feed` add its other inputs (it returns
 /// `false` to end the run), steps it and integrates its speed reference with

@@ -354,7 +354,7 @@ mod tests {
     use super::*;
     use crate::actor::MemoryIo;
     use crate::data::Pose;
-    use crate::sm::motion_scene::{drive, Run, Scene};
+    use crate::sm::motion_scene::{drive, env, Run, Scene};
 
     fn robot() -> RobotSpec {
         RobotSpec::default()
@@ -487,15 +487,6 @@ mod tests {
         assert!(pushed.heading_rad < -0.05, "away from the nearer left wall: {pushed:?}");
 
         assert_eq!(decide_in(&Scene::default(), [0.1, 0.1]).situation, Situation::GoalReached);
-    }
-
-    fn env() -> FunctionEnv {
-        FunctionEnv {
-            map: std::sync::Arc::new(crate::map::Map::default()),
-            robot: robot(),
-            devices: Default::default(),
-            seed: 0,
-        }
     }
 
     #[test]
