@@ -189,7 +189,7 @@ fn decision_latency() {
     };
     let mut cold = Vec::with_capacity(runs / 4);
     for _ in 0..runs / 4 {
-        sigma.record(&first, &repeat.0, repeat.1.as_deref(), repeat.2).expect("record");
+        sigma.record(&first, &repeat.0, repeat.1.as_ref().map(String::as_str), repeat.2).expect("record");
         let t = Instant::now();
         let v = ControlVariables::observe(&laser, &pose, &map, Some("M1"), &config).expect("valid observation");
         let s0 = ControlState::from_variables(&v, &config).key();

@@ -2,7 +2,7 @@
 
 use std::process::Command;
 
-use robel::control::{Automaton, AutomatonFile};
+use robel::control::{Automaton, AutomatonFile, Successor};
 
 const S0: &str = "clutter=low,angular=low,inacc=low,conf=high,colour=open_area,modality=none";
 const S1: &str = "clutter=high,angular=low,inacc=low,conf=high,colour=open_area,modality=M1";
@@ -13,12 +13,12 @@ const G: &str = "clutter=low,angular=low,inacc=low,conf=high,colour=corridor,mod
 fn write(path: &std::path::Path, goals: &[String]) {
     let mut sigma = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
     for (from, m, to, count, cost) in [
-        (S0, "M1", Some(S1), 1, 2.0),
-        (S0, "M2", Some(G), 1, 10.0),
-        (S0, "M2", None, 1, 1.0),
-        (S1, "M1", Some(G), 1, 4.0),
-        (S1, "M1", Some(S1), 3, 4.0),
-        (S1, "M2", Some(G), 2, 6.0),
+        (S0, "M1", Successor::State(S1), 1, 2.0),
+        (S0, "M2", Successor::State(G), 1, 10.0),
+        (S0, "M2", Successor::Failure, 1, 1.0),
+        (S1, "M1", Successor::State(G), 1, 4.0),
+        (S1, "M1", Successor::State(S1), 3, 4.0),
+        (S1, "M2", Successor::State(G), 2, 6.0),
     ] {
         sigma.add(from, m, to, count, cost).unwrap();
     }

@@ -7,7 +7,7 @@ use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-use robel::control::{Automaton, AutomatonFile, PersistentAutomaton, JOURNAL_FILE, SNAPSHOT_FILE};
+use robel::control::{Automaton, AutomatonFile, PersistentAutomaton, Successor, JOURNAL_FILE, SNAPSHOT_FILE};
 
 fn modalities() -> Vec<String> {
     vec!["M1".into(), "M2".into()]
@@ -15,9 +15,9 @@ fn modalities() -> Vec<String> {
 
 fn sample() -> Automaton {
     let mut s = Automaton::new(modalities()).unwrap();
-    s.add("a,colour=open_area", "M1", Some("b,colour=corridor"), 3, 12.5).unwrap();
-    s.add("a,colour=open_area", "M2", None, 1, 4.0).unwrap();
-    s.add("b,colour=corridor", "M2", Some("a,colour=open_area"), 2, 0.25).unwrap();
+    s.add("a,colour=open_area", "M1", Successor::State("b,colour=corridor"), 3, 12.5).unwrap();
+    s.add("a,colour=open_area", "M2", Successor::Failure, 1, 4.0).unwrap();
+    s.add("b,colour=corridor", "M2", Successor::State("a,colour=open_area"), 2, 0.25).unwrap();
     s
 }
 
@@ -44,8 +44,8 @@ fn merge_adds_counts_and_weights_costs_through_the_cli() {
     let (a, b, c) = (dir.path().join("a.json"), dir.path().join("b.json"), dir.path().join("c.json"));
     AutomatonFile::from_automaton(&sample(), &[], 500.0).write(&a).unwrap();
     let mut other = Automaton::new(vec!["M2".into(), "M3".into()]).unwrap();
-    other.add("a,colour=open_area", "M2", None, 3, 8.0).unwrap();
-    other.add("z,colour=corridor", "M3", Some("a,colour=open_area"), 1, 1.0).unwrap();
+    other.add("a,colour=open_area", "M2", Successor::Failure, 3, 8.0).unwrap();
+    other.add("z,colour=corridor", "M3", Successor::State("a,colour=open_area"), 1, 1.0).unwrap();
     AutomatonFile::from_automaton(&other, &["z,colour=corridor".into()], 500.0).write(&b).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_robel"))
         .args(["automaton", "merge"])
@@ -87,9 +87,9 @@ fn journal_survives_reopen_torn_tail_and_names_a_corrupt_line() {
     {
         let mut store = PersistentAutomaton::open(&d, &modalities(), 100.0, 1000).unwrap();
         for i in 0..5 {
-            store.record(&format!("s{i}"), "M1", Some(&format!("s{}", i + 1)), 1.0 + i as f64).unwrap();
+            store.record(&format!("s{i}"), "M1", Successor::State(&format!("s{}", i + 1)), 1.0 + i as f64).unwrap();
         }
-        assert!(store.record("s0", "M9", None, 1.0).is_err(), "an invalid transition is not journaled");
+        assert!(store.record("s0", "M9", Successor::Failure, 1.0).is_err(), "an invalid transition is not journaled");
     }
     // a torn write: half a line at the end
     let journal = d.join(JOURNAL_FILE);
@@ -104,7 +104,7 @@ fn journal_survives_reopen_torn_tail_and_names_a_corrupt_line() {
         assert_eq!(store.automaton().transition_count(), 5);
         assert_eq!(store.warnings().len(), 1, "{:?}", store.warnings());
         assert!(store.warnings()[0].contains("line 6"), "{:?}", store.warnings());
-        assert_eq!(store.record("s5", "M2", None, 2.0).unwrap(), 6);
+        assert_eq!(store.record("s5", "M2", Successor::Failure, 2.0).unwrap(), 6);
     }
     let store = PersistentAutomaton::open(&d, &modalities(), 100.0, 1000).unwrap();
     assert!(store.warnings().is_empty());
@@ -128,7 +128,7 @@ fn snapshots_truncate_the_journal_and_keep_everything() {
     {
         let mut store = PersistentAutomaton::open(d, &modalities(), 100.0, 3).unwrap();
         for i in 0..7 {
-            store.record(&format!("s{i}"), "M2", Some("t"), 2.0).unwrap();
+            store.record(&format!("s{i}"), "M2", Successor::State("t"), 2.0).unwrap();
         }
     }
     let journal_lines = std::fs::read_to_string(d.join(JOURNAL_FILE)).unwrap().lines().count();
@@ -151,7 +151,12 @@ fn crash_child(dir: &Path) -> ! {
     let stdout = std::io::stdout();
     for i in 0u64.. {
         store
-            .record(&format!("s{i}"), if i % 2 == 0 { "M1" } else { "M2" }, Some(&format!("s{}", i + 1)), 1.0)
+            .record(
+                &format!("s{i}"),
+                if i % 2 == 0 { "M1" } else { "M2" },
+                Successor::State(&format!("s{}", i + 1)),
+                1.0,
+            )
             .unwrap();
         let mut out = stdout.lock();
         writeln!(out, "ack {i}").unwrap();

@@ -4,7 +4,7 @@
 use robel::control::synthetic::{plain_key, synthetic_automaton, SyntheticSpec};
 use robel::control::{
     decide, project_route, solve, solve_jacobi, Automaton, ControlConfig, Mdp, Reason, Route, SolveOptions, StateId,
-    StrategyKind,
+    StrategyKind, Successor,
 };
 use robel::map::CellColour::{self, *};
 use robel::rng::Rng;
@@ -25,15 +25,15 @@ const D: &str = "d,colour=open_area";
 fn hand_automaton() -> Automaton {
     let mut s = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
     for (from, m, to, count, cost) in [
-        (A, "M1", Some(G), 2, 10.0),
-        (A, "M1", Some(B), 2, 4.0),
-        (A, "M2", Some(G), 3, 6.0),
-        (A, "M2", None, 1, 2.0),
-        (B, "M1", Some(B), 1, 1.0),
-        (B, "M1", Some(G), 1, 3.0),
-        (B, "M2", Some(A), 1, 1.0),
-        (D, "M1", Some(C), 1, 1.0),
-        (C, "M1", None, 1, 5.0),
+        (A, "M1", Successor::State(G), 2, 10.0),
+        (A, "M1", Successor::State(B), 2, 4.0),
+        (A, "M2", Successor::State(G), 3, 6.0),
+        (A, "M2", Successor::Failure, 1, 2.0),
+        (B, "M1", Successor::State(B), 1, 1.0),
+        (B, "M1", Successor::State(G), 1, 3.0),
+        (B, "M2", Successor::State(A), 1, 1.0),
+        (D, "M1", Successor::State(C), 1, 1.0),
+        (C, "M1", Successor::Failure, 1, 5.0),
     ] {
         s.add(from, m, to, count, cost).unwrap();
     }
@@ -106,9 +106,9 @@ fn projection_needs_as_many_states_as_a_repeated_route_colour() {
     let mut sigma = Automaton::new(vec!["M1".into()]).unwrap();
     let (s0, d1, c2, d2) =
         ("s0,colour=corridor", "d1,colour=narrow_door", "c2,colour=corridor", "d2,colour=narrow_door");
-    sigma.record(s0, "M1", Some(d1), 1.0).unwrap();
-    sigma.record(s0, "M1", Some(c2), 2.0).unwrap();
-    sigma.record(c2, "M1", Some(d2), 2.0).unwrap();
+    sigma.record(s0, "M1", Successor::State(d1), 1.0).unwrap();
+    sigma.record(s0, "M1", Successor::State(c2), 2.0).unwrap();
+    sigma.record(c2, "M1", Successor::State(d2), 2.0).unwrap();
     let route = Route::from_colours(vec![Corridor, Corridor, NarrowDoor], 2.0);
     let p = project_route(&sigma, 0, &route, 1.0);
     let id = |k: &str| sigma.state_id(k).unwrap();

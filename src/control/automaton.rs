@@ -5,7 +5,9 @@
 //! - C(a, s, s') = the count-weighted mean cost of the observed transitions
 //!   (traversal time plus control steps, see [`super::transition_cost`]).
 //!
-//! A failure is an outcome like any other, with s' = failure (`None`). The
+//! Failure and arrival are outcomes like any other ([`Successor`]): a
+//! failure ends the modality's run (terminal, cost F in the policy), an
+//! arrival ends the navigation at its goal (terminal, no further cost). The
 //! modalities are fixed at creation; Σ knows which were tried in which state
 //! (those with at least one recorded outcome there). Σ keeps statistics, not
 //! probabilities, so two automata merge by adding them ([`Automaton::merge`]).
@@ -25,11 +27,60 @@ pub type StateId = u32;
 /// Index of a modality in Σ's modality list.
 pub type ModalityId = u16;
 
+/// Where a transition s —a→ · ends: a state s' (by id, or by key when
+/// recording), a failure, or the arrival at the navigation's goal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Successor<S> {
+    State(S),
+    Failure,
+    Arrival,
+}
+
+impl<S> Successor<S> {
+    /// The state s', if the transition ends in one.
+    pub fn state(self) -> Option<S> {
+        match self {
+            Successor::State(s) => Some(s),
+            Successor::Failure | Successor::Arrival => None,
+        }
+    }
+
+    pub fn map<T>(self, f: impl FnOnce(S) -> T) -> Successor<T> {
+        match self {
+            Successor::State(s) => Successor::State(f(s)),
+            Successor::Failure => Successor::Failure,
+            Successor::Arrival => Successor::Arrival,
+        }
+    }
+
+    pub fn as_ref(&self) -> Successor<&S> {
+        match self {
+            Successor::State(s) => Successor::State(s),
+            Successor::Failure => Successor::Failure,
+            Successor::Arrival => Successor::Arrival,
+        }
+    }
+
+    pub fn is_failure(&self) -> bool {
+        matches!(self, Successor::Failure)
+    }
+
+    /// The successor a state key or `None` stands for in the exchange formats,
+    /// where `to: null` is a failure unless `arrived` says the goal was reached.
+    pub fn from_parts(to: Option<S>, arrived: bool) -> std::result::Result<Self, &'static str> {
+        match (to, arrived) {
+            (Some(s), false) => Ok(Successor::State(s)),
+            (None, false) => Ok(Successor::Failure),
+            (None, true) => Ok(Successor::Arrival),
+            (Some(_), true) => Err("an arrival has no successor state: \"to\" must be null when \"arrived\" is true"),
+        }
+    }
+}
+
 /// The statistics of one outcome s' of (s, a).
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutcomeStats {
-    /// s', or `None` for failure.
-    pub to: Option<StateId>,
+    pub to: Successor<StateId>,
     /// n(s, a, s').
     pub count: u64,
     /// C(a, s, s'): mean cost of the observed transitions, seconds.
@@ -53,7 +104,7 @@ impl ActionStats {
 
     /// The probability that running the modality here ends in failure.
     pub fn failure_probability(&self) -> f64 {
-        self.outcomes.iter().filter(|o| o.to.is_none()).map(|o| o.count).sum::<u64>() as f64 / self.count as f64
+        self.outcomes.iter().filter(|o| o.to.is_failure()).map(|o| o.count).sum::<u64>() as f64 / self.count as f64
     }
 }
 
@@ -227,13 +278,13 @@ impl Automaton {
         }
     }
 
-    /// Records one transition `from —modality→ to` (`to = None`: failure) of cost `cost` (seconds).
-    pub fn record(&mut self, from: &str, modality: &str, to: Option<&str>, cost: f64) -> Result<()> {
+    /// Records one transition `from —modality→ to` of cost `cost` (seconds).
+    pub fn record(&mut self, from: &str, modality: &str, to: Successor<&str>, cost: f64) -> Result<()> {
         self.add(from, modality, to, 1, cost)
     }
 
     /// Checks that [`Automaton::record`] would accept this transition, without recording it.
-    pub fn check(&self, from: &str, modality: &str, to: Option<&str>, cost: f64) -> Result<()> {
+    pub fn check(&self, from: &str, modality: &str, to: Successor<&str>, cost: f64) -> Result<()> {
         if self.modality_id(modality).is_none() {
             return Err(Error::invalid(format!(
                 "automaton: modality \"{modality}\" is not one of {}",
@@ -243,28 +294,39 @@ impl Automaton {
         if !(cost.is_finite() && cost >= 0.0) {
             return Err(Error::invalid(format!("automaton: transition cost must be finite and >= 0, found {cost}")));
         }
-        if from.is_empty() || to == Some("") {
+        if from.is_empty() || to == Successor::State("") {
             return Err(Error::invalid("automaton: a state key may not be empty"));
         }
         Ok(())
     }
 
     /// Adds `count` transitions of mean cost `mean_cost` (used by import, merge and the journal).
-    pub fn add(&mut self, from: &str, modality: &str, to: Option<&str>, count: u64, mean_cost: f64) -> Result<()> {
+    pub fn add(&mut self, from: &str, modality: &str, to: Successor<&str>, count: u64, mean_cost: f64) -> Result<()> {
         self.check(from, modality, to, mean_cost)?;
         let a = self.modality_id(modality).expect("checked");
         if count == 0 {
             return Err(Error::invalid("automaton: a transition count must be at least 1"));
         }
         let s = self.ensure_state(from)?;
-        let t = to.map(|k| self.ensure_state(k)).transpose()?;
+        let t = match to {
+            Successor::State(k) => Successor::State(self.ensure_state(k)?),
+            Successor::Failure => Successor::Failure,
+            Successor::Arrival => Successor::Arrival,
+        };
         self.add_ids(s, a, t, count, mean_cost)
     }
 
     /// [`Automaton::add`] for states and a modality already in Σ, by id.
-    pub fn add_ids(&mut self, s: StateId, a: ModalityId, t: Option<StateId>, count: u64, mean_cost: f64) -> Result<()> {
+    pub fn add_ids(
+        &mut self,
+        s: StateId,
+        a: ModalityId,
+        t: Successor<StateId>,
+        count: u64,
+        mean_cost: f64,
+    ) -> Result<()> {
         let n = self.states.len();
-        if s as usize >= n || t.is_some_and(|t| t as usize >= n) || a as usize >= self.modalities.len() {
+        if s as usize >= n || t.state().is_some_and(|t| t as usize >= n) || a as usize >= self.modalities.len() {
             return Err(Error::invalid("automaton: state or modality id out of range"));
         }
         if !(mean_cost.is_finite() && mean_cost >= 0.0) {
@@ -334,10 +396,10 @@ mod tests {
     #[test]
     fn statistics_give_probabilities_and_mean_costs() {
         let mut a = sigma();
-        a.record("s", "M1", Some("t"), 10.0).unwrap();
-        a.record("s", "M1", Some("t"), 20.0).unwrap();
-        a.record("s", "M1", Some("u"), 5.0).unwrap();
-        a.record("s", "M1", None, 3.0).unwrap();
+        a.record("s", "M1", Successor::State("t"), 10.0).unwrap();
+        a.record("s", "M1", Successor::State("t"), 20.0).unwrap();
+        a.record("s", "M1", Successor::State("u"), 5.0).unwrap();
+        a.record("s", "M1", Successor::Failure, 3.0).unwrap();
         let s = a.state_id("s").unwrap();
         let stats = a.action(s, 0).unwrap();
         assert_eq!(stats.count, 4);
@@ -352,18 +414,18 @@ mod tests {
         assert_eq!(a.samples(s, 0), 4);
         assert_eq!(a.transition_count(), 4);
         assert_eq!(a.edge_count(), 3);
-        assert!(a.record("s", "M3", None, 1.0).unwrap_err().to_string().contains("M3"));
-        assert!(a.record("s", "M1", None, f64::NAN).is_err());
+        assert!(a.record("s", "M3", Successor::Failure, 1.0).unwrap_err().to_string().contains("M3"));
+        assert!(a.record("s", "M1", Successor::Failure, f64::NAN).is_err());
     }
 
     #[test]
     fn merge_adds_counts_and_weights_costs() {
         let mut a = sigma();
-        a.add("s", "M1", Some("t"), 3, 10.0).unwrap();
+        a.add("s", "M1", Successor::State("t"), 3, 10.0).unwrap();
         let mut b = Automaton::new(vec!["M2".into(), "M1".into(), "M3".into()]).unwrap();
-        b.add("s", "M1", Some("t"), 1, 30.0).unwrap();
-        b.add("s", "M3", None, 2, 4.0).unwrap();
-        b.add("v", "M2", Some("s"), 1, 1.0).unwrap();
+        b.add("s", "M1", Successor::State("t"), 1, 30.0).unwrap();
+        b.add("s", "M3", Successor::Failure, 2, 4.0).unwrap();
+        b.add("v", "M2", Successor::State("s"), 1, 1.0).unwrap();
         a.merge(&b).unwrap();
         assert_eq!(a.modalities(), &["M1", "M2", "M3"]);
         let s = a.state_id("s").unwrap();

@@ -5,10 +5,12 @@
 //! Order of the rules: initial expansion keeps or draws a random modality;
 //! under normal control an untried or under-sampled modality in s0 is run
 //! without computing π; otherwise the route is projected into Σ (S_g) and
-//! value iteration over the states Dijkstra explored gives π(s0). When no
-//! state of Σ projects the route (S_g = ∅) the choice is a one-step
-//! look-ahead: Q(a) = Σ P(s'|s0,a)·(C + γ·V(s')) with V = 0 for states and F
-//! for failure, i.e. the cheapest, least failing modality.
+//! value iteration over the states Dijkstra explored gives π(s0), towards S_g
+//! and the arrivals at a goal Σ has seen from those states (terminal, value
+//! 0). When neither exists (no state projects the route, no arrival known)
+//! the choice is a one-step look-ahead: Q(a) = Σ P(s'|s0,a)·(C + γ·V(s')) with
+//! V = 0 for states and F for failure, i.e. the cheapest, least failing
+//! modality.
 
 use serde::Serialize;
 
@@ -38,7 +40,7 @@ pub enum Reason {
     UnderSampled { samples: u64, min_samples: u64 },
     /// π(s0) of the value iteration towards S_g.
     Policy { value: f64, values: Vec<ModalityValue>, explored: usize, sweeps: usize, converged: bool },
-    /// S_g is empty: one-step look-ahead.
+    /// S_g is empty and no arrival is known: one-step look-ahead.
     NoGoal { values: Vec<ModalityValue>, explored: usize },
 }
 
@@ -103,7 +105,8 @@ pub fn decide(
         }
         best.modality.clone()
     };
-    if projection.goals.is_empty() {
+    let arrivals_known = projection.explored.iter().any(|&s| mdp.state_exit[s as usize].is_finite());
+    if projection.goals.is_empty() && !arrivals_known {
         // one-step look-ahead: successors valued 0, failure F (already in the constant)
         let zeros = vec![0.0; mdp.len()];
         let values = modality_values(&zeros);
@@ -133,25 +136,50 @@ pub fn decide(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::Successor;
     use crate::map::CellColour::*;
 
     #[test]
     fn a_record_between_decisions_is_seen() {
         let mut sigma = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
         let (s0, s1) = ("a,colour=open_area", "b,colour=corridor");
-        sigma.record(s0, "M1", Some(s1), 5.0).unwrap();
-        sigma.record(s0, "M2", Some(s1), 9.0).unwrap();
+        sigma.record(s0, "M1", Successor::State(s1), 5.0).unwrap();
+        sigma.record(s0, "M2", Successor::State(s1), 9.0).unwrap();
         let route = Route::from_colours(vec![OpenArea, Corridor], 3.0);
         let config = ControlConfig::default();
         let mut rng = Rng::new(1, 0);
         assert_eq!(decide(&sigma, s0, &route, StrategyKind::Normal, &config, &mut rng).modality, "M1");
         assert_eq!(decide(&sigma, s0, &route, StrategyKind::Normal, &config, &mut rng).modality, "M1");
         // M1 now fails half the time: the compiled Σ must be rebuilt
-        sigma.record(s0, "M1", None, 1.0).unwrap();
+        sigma.record(s0, "M1", Successor::Failure, 1.0).unwrap();
         let d = decide(&sigma, s0, &route, StrategyKind::Normal, &config, &mut rng);
         assert_eq!(d.modality, "M2");
         match d.reason {
             Reason::Policy { value, .. } => assert_eq!(value, 9.0),
+            r => panic!("{r:?}"),
+        }
+    }
+
+    #[test]
+    fn arrivals_alone_give_a_policy() {
+        // no state projects the route (one colour, no corridor in Σ), but s1 has arrivals:
+        // from s0, M1 reaches s1 (cost 2) where M2 arrives for 3; M2 from s0 arrives for 8
+        let mut sigma = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
+        let (s0, s1) = ("a,colour=open_area", "b,colour=open_area");
+        sigma.record(s0, "M1", Successor::State(s1), 2.0).unwrap();
+        sigma.record(s0, "M2", Successor::Arrival, 8.0).unwrap();
+        sigma.record(s1, "M1", Successor::Arrival, 6.0).unwrap();
+        sigma.record(s1, "M2", Successor::Arrival, 3.0).unwrap();
+        let route = Route::from_colours(vec![Corridor], 10.0);
+        let config = ControlConfig::default();
+        let d = decide(&sigma, s0, &route, StrategyKind::Normal, &config, &mut Rng::new(1, 0));
+        assert!(d.goals.is_empty(), "{:?}", d.goals);
+        assert_eq!(d.modality, "M1");
+        match d.reason {
+            Reason::Policy { value, values, .. } => {
+                assert_eq!(value, 5.0, "2 to s1, then 3 to arrive");
+                assert_eq!(values[1].q, 8.0);
+            }
             r => panic!("{r:?}"),
         }
     }

@@ -3,12 +3,14 @@
 //! ```json
 //! {"modalities": ["M1", "M2"], "states": ["..."], "goals": ["..."], "failure_cost": 1000.0,
 //!  "transitions": [{"from": "s", "modality": "M1", "to": "s2", "count": 3, "cost": 12.5},
-//!                  {"from": "s", "modality": "M2", "to": null, "count": 1, "cost": 4.0}]}
+//!                  {"from": "s", "modality": "M2", "to": null, "count": 1, "cost": 4.0},
+//!                  {"from": "s2", "modality": "M1", "to": null, "arrived": true, "count": 2, "cost": 6.0}]}
 //! ```
 //!
 //! Statistics, not probabilities: `count` is n(s, a, s') and `cost` the mean
 //! C(a, s, s'), so two files merge by adding counts and weighting costs.
-//! `to` is required (`null` = failure). A file that is not valid JSON is an
+//! `to` is required: `null` is a failure, or an arrival at the navigation's
+//! goal when `"arrived": true` (optional, default false; written only when true). A file that is not valid JSON is an
 //! error naming the file, line and column; an inconsistent one (unknown state
 //! or modality, bad count or cost) names the file and the entry.
 
@@ -18,7 +20,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use super::{Automaton, StateId};
+use super::{Automaton, StateId, Successor};
 use crate::{Error, Result};
 
 /// One (s, a, s') entry.
@@ -29,6 +31,8 @@ pub struct TransitionEntry {
     pub modality: String,
     #[serde(deserialize_with = "Option::deserialize")]
     pub to: Option<String>,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub arrived: bool,
     pub count: u64,
     pub cost: f64,
 }
@@ -59,7 +63,8 @@ impl AutomatonFile {
                     transitions.push(TransitionEntry {
                         from: s.key.clone(),
                         modality: sigma.modality_name(a.modality).to_string(),
-                        to: o.to.map(key),
+                        to: o.to.state().map(key),
+                        arrived: o.to == Successor::Arrival,
                         count: o.count,
                         cost: o.mean_cost,
                     });
@@ -84,7 +89,9 @@ impl AutomatonFile {
             &self.states,
             &self.goals,
             self.failure_cost,
-            self.transitions.iter().map(|t| (t.from.as_str(), t.modality.as_str(), t.to.as_deref(), t.count, t.cost)),
+            self.transitions
+                .iter()
+                .map(|t| (t.from.as_str(), t.modality.as_str(), t.to.as_deref(), t.arrived, t.count, t.cost)),
         )
         .map(|(sigma, _)| sigma)
     }
@@ -108,7 +115,9 @@ impl AutomatonFile {
             &states,
             &goals,
             view.failure_cost,
-            view.transitions.iter().map(|t| (t.from.as_ref(), t.modality.as_ref(), t.to.as_deref(), t.count, t.cost)),
+            view.transitions
+                .iter()
+                .map(|t| (t.from.as_ref(), t.modality.as_ref(), t.to.as_deref(), t.arrived, t.count, t.cost)),
         )?;
         Ok((sigma, goals, view.failure_cost))
     }
@@ -132,14 +141,14 @@ impl AutomatonFile {
 }
 
 /// Builds Σ from a file's parts (states and goals by key, transitions as
-/// (from, modality, to, count, cost)); errors name `origin` and the entry.
+/// (from, modality, to, arrived, count, cost)); errors name `origin` and the entry.
 fn import<'k>(
     origin: &Path,
     modalities: &[String],
     states: &[impl AsRef<str>],
     goals: &[impl AsRef<str>],
     failure_cost: f64,
-    transitions: impl Iterator<Item = (&'k str, &'k str, Option<&'k str>, u64, f64)>,
+    transitions: impl Iterator<Item = (&'k str, &'k str, Option<&'k str>, bool, u64, f64)>,
 ) -> Result<(Automaton, Vec<StateId>)> {
     let at = |what: String| Error::file(origin, what);
     if !(failure_cost.is_finite() && failure_cost > 0.0) {
@@ -158,12 +167,17 @@ fn import<'k>(
         let g = g.as_ref();
         goal_ids.push(sigma.state_id(g).ok_or_else(|| at(format!("goals[{i}]: \"{g}\" is not in \"states\"")))?);
     }
-    for (i, (from, modality, to, count, cost)) in transitions.enumerate() {
+    for (i, (from, modality, to, arrived, count, cost)) in transitions.enumerate() {
         let state = |k: &str| {
             sigma.state_id(k).ok_or_else(|| at(format!("transitions[{i}]: state \"{k}\" is not in \"states\"")))
         };
         let s = state(from)?;
-        let t = to.map(state).transpose()?;
+        let to = Successor::from_parts(to, arrived).map_err(|e| at(format!("transitions[{i}]: {e}")))?;
+        let t = match to {
+            Successor::State(k) => Successor::State(state(k)?),
+            Successor::Failure => Successor::Failure,
+            Successor::Arrival => Successor::Arrival,
+        };
         let added = match sigma.modality_id(modality) {
             Some(a) => sigma.add_ids(s, a, t, count, cost),
             None => sigma.check(from, modality, to, cost),
@@ -199,6 +213,8 @@ struct EntryView<'a> {
     modality: Text<'a>,
     #[serde(borrow, deserialize_with = "Option::deserialize")]
     to: Option<Text<'a>>,
+    #[serde(default)]
+    arrived: bool,
     count: u64,
     cost: f64,
 }
@@ -303,5 +319,25 @@ mod tests {
             let got = AutomatonFile::parse_automaton(p, &bad).unwrap_err().to_string();
             assert_eq!(got, expected);
         }
+    }
+
+    #[test]
+    fn arrivals_round_trip_and_need_a_null_successor() {
+        let p = Path::new("c.json");
+        let text = r#"{"modalities": ["M1"], "states": ["s"], "failure_cost": 10,
+            "transitions": [{"from": "s", "modality": "M1", "to": null, "arrived": true, "count": 2, "cost": 3},
+                            {"from": "s", "modality": "M1", "to": null, "count": 1, "cost": 1}]}"#;
+        let (sigma, _, _) = AutomatonFile::parse_automaton(p, text).unwrap();
+        let action = sigma.action(0, 0).unwrap();
+        assert_eq!(action.outcomes[0].to, Successor::Arrival);
+        assert_eq!(action.outcomes[1].to, Successor::Failure);
+        assert!((action.failure_probability() - 1.0 / 3.0).abs() < 1e-12);
+        let file = AutomatonFile::from_automaton(&sigma, &[], 10.0);
+        let written = serde_json::to_string(&file).unwrap();
+        assert_eq!(written.matches("\"arrived\":true").count(), 1, "written only when true: {written}");
+        assert_eq!(AutomatonFile::parse(p, &written).unwrap().to_automaton(p).unwrap(), sigma);
+        let bad = text.replace(r#""to": null, "arrived""#, r#""to": "s", "arrived""#);
+        let e = AutomatonFile::parse_automaton(p, &bad).unwrap_err().to_string();
+        assert!(e.contains("transitions[0]") && e.contains("arrival"), "{e}");
     }
 }

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::{Automaton, AutomatonFile};
+use super::{Automaton, AutomatonFile, Successor};
 use crate::{Error, Result};
 
 /// The snapshot's file name inside the directory.
@@ -33,9 +33,19 @@ pub struct JournalEntry {
     pub seq: u64,
     pub from: String,
     pub modality: String,
+    /// s'; `null` for a failure or, with `arrived`, an arrival.
     #[serde(deserialize_with = "Option::deserialize")]
     pub to: Option<String>,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub arrived: bool,
     pub cost: f64,
+}
+
+impl JournalEntry {
+    /// Where the entry's transition ends.
+    pub fn successor(&self) -> std::result::Result<Successor<&str>, &'static str> {
+        Successor::from_parts(self.to.as_deref(), self.arrived)
+    }
 }
 
 /// Σ backed by a snapshot and a journal.
@@ -115,14 +125,15 @@ impl PersistentAutomaton {
     }
 
     /// Records a transition; when this returns `Ok`, it is on disk.
-    pub fn record(&mut self, from: &str, modality: &str, to: Option<&str>, cost: f64) -> Result<u64> {
+    pub fn record(&mut self, from: &str, modality: &str, to: Successor<&str>, cost: f64) -> Result<u64> {
         // validate first so that the journal never holds an entry replay would reject
         self.sigma.check(from, modality, to, cost)?;
         let entry = JournalEntry {
             seq: self.seq + 1,
             from: from.to_string(),
             modality: modality.to_string(),
-            to: to.map(str::to_string),
+            to: to.state().map(str::to_string),
+            arrived: to == Successor::Arrival,
             cost,
         };
         let path = self.dir.join(JOURNAL_FILE);
@@ -200,8 +211,10 @@ fn replay(path: &Path, sigma: &mut Automaton, snapshot_seq: u64, warnings: &mut 
         } else if entry.seq != seq + 1 {
             return Err(Error::file(path, format!("line {line_no}: sequence {} after {seq}", entry.seq)));
         } else {
-            sigma
-                .record(&entry.from, &entry.modality, entry.to.as_deref(), entry.cost)
+            entry
+                .successor()
+                .map_err(Error::invalid)
+                .and_then(|to| sigma.record(&entry.from, &entry.modality, to, entry.cost))
                 .map_err(|e| Error::file(path, format!("line {line_no}: {e}")))?;
             seq = entry.seq;
         }

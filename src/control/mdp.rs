@@ -3,7 +3,8 @@
 //!
 //! For each action (state, tried modality) the compiled form keeps
 //!
-//! - `constant` = Σ_{s'} P(s'|s,a)·C(a,s,s') + γ·P(failure|s,a)·F,
+//! - `constant` = Σ_{s'} P(s'|s,a)·C(a,s,s') + γ·P(failure|s,a)·F (an
+//!   arrival at the goal is terminal: its cost, and nothing after it),
 //! - `self_loop` = γ·P(s|s,a),
 //! - the other successors s' with weight γ·P(s'|s,a),
 //!
@@ -12,7 +13,7 @@
 //! (1 − self_loop) (constant ∞ when the action only loops), so the inner loop
 //! is one multiply-add per successor, without a division.
 
-use super::{Automaton, ModalityId, StateId};
+use super::{Automaton, ModalityId, StateId, Successor};
 
 /// "Not in the subset" in the global-to-local map.
 const OUTSIDE: u32 = u32::MAX;
@@ -36,6 +37,9 @@ pub struct Mdp {
     pub edge_weight: Vec<f64>,
     /// C(a, s, s') of each edge (for the backward search that orders the sweeps).
     pub edge_cost: Vec<f64>,
+    /// Per state, the cheapest mean cost of an arrival outcome of its actions (∞ if none):
+    /// like the goals, where the backward search that orders the sweeps starts.
+    pub state_exit: Vec<f64>,
 }
 
 impl Mdp {
@@ -58,9 +62,11 @@ impl Mdp {
         m.edge_target.reserve(edges);
         m.edge_weight.reserve(edges);
         m.edge_cost.reserve(edges);
+        m.state_exit.reserve(subset.len());
         m.state_actions.push(0);
         m.action_edges.push(0);
         for (i, &s) in subset.iter().enumerate() {
+            let mut exit = f64::INFINITY;
             for action in &sigma.state(s).actions {
                 let n = action.count as f64;
                 let (mut constant, mut self_loop) = (0.0, 0.0);
@@ -68,9 +74,10 @@ impl Mdp {
                     let p = o.count as f64 / n;
                     constant += p * o.mean_cost;
                     match o.to.map(|t| local[t as usize]) {
-                        None | Some(OUTSIDE) => constant += discount * p * failure_cost,
-                        Some(t) if t == i as u32 => self_loop += discount * p,
-                        Some(t) => {
+                        Successor::Arrival => exit = exit.min(o.mean_cost),
+                        Successor::Failure | Successor::State(OUTSIDE) => constant += discount * p * failure_cost,
+                        Successor::State(t) if t == i as u32 => self_loop += discount * p,
+                        Successor::State(t) => {
                             m.edge_target.push(t);
                             m.edge_weight.push(discount * p);
                             m.edge_cost.push(o.mean_cost);
@@ -91,6 +98,7 @@ impl Mdp {
                 m.action_edges.push(m.edge_target.len() as u32);
             }
             m.state_actions.push(m.action_modality.len() as u32);
+            m.state_exit.push(exit);
         }
         m
     }
@@ -114,6 +122,7 @@ impl Mdp {
             edge_target: Vec::with_capacity(self.edge_target.len()),
             edge_weight: Vec::with_capacity(self.edge_weight.len()),
             edge_cost: Vec::with_capacity(self.edge_cost.len()),
+            state_exit: order.iter().map(|&s| self.state_exit[s as usize]).collect(),
         };
         m.state_actions.push(0);
         m.action_edges.push(0);

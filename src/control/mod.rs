@@ -13,14 +13,14 @@
 //! calls [`recover`].
 //!
 //! ```
-//! use robel::control::{decide, Automaton, ControlConfig, Route, StrategyKind};
+//! use robel::control::{decide, Automaton, ControlConfig, Route, StrategyKind, Successor};
 //! use robel::map::CellColour::*;
 //! use robel::rng::Rng;
 //!
 //! let mut sigma = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
 //! let (s0, s1) = ("a,colour=open_area", "b,colour=corridor");
 //! for (m, cost) in [("M1", 5.0), ("M1", 5.0), ("M2", 9.0), ("M2", 9.0)] {
-//!     sigma.record(s0, m, Some(s1), cost).unwrap();
+//!     sigma.record(s0, m, Successor::State(s1), cost).unwrap();
 //! }
 //! let route = Route::from_colours(vec![OpenArea, Corridor], 3.0);
 //! let d = decide(&sigma, s0, &route, StrategyKind::Normal, &ControlConfig::default(), &mut Rng::new(1, 0));
@@ -53,7 +53,7 @@ pub mod synthetic;
 mod variables;
 
 pub use angular::angular_variation;
-pub use automaton::{ActionStats, Automaton, CompiledSigma, ModalityId, OutcomeStats, StateEntry, StateId};
+pub use automaton::{ActionStats, Automaton, CompiledSigma, ModalityId, OutcomeStats, StateEntry, StateId, Successor};
 pub use clutter::cluttering;
 pub use config::{ControlConfig, StrategyKind, Thresholds};
 pub use cost::{transition_cost, Traversal};

@@ -7,6 +7,11 @@
 //! (`failure_cost`), and a state where nothing was tried has V = F. The
 //! policy π(s) is the minimizing modality (also when the minimum is capped at F).
 //!
+//! An arrival outcome (the navigation ended at its goal) is terminal too,
+//! with value 0: Q(s, a) counts only its cost. The searches below therefore
+//! start from the goals and from the states with an arrival outcome ("exits",
+//! at the arrival's cost), and "a goal" below means either.
+//!
 //! [`solve`] runs Gauss–Seidel sweeps in reverse-Dijkstra order from the
 //! goals (states nearest a goal first), starting, for γ = 1, from the lower
 //! bound min(F, d(s)) where d is the cheapest path cost to a goal; states from
@@ -122,16 +127,28 @@ impl Predecessors {
 
 /// Cheapest path cost from each state to a goal (backward Dijkstra), and the settling order.
 pub fn distances_to_goals(mdp: &Mdp, goals: &[u32]) -> (Vec<f64>, Vec<u32>) {
-    distances_over(mdp.len(), &Predecessors::of(mdp), goals, None)
+    distances_over(mdp.len(), &Predecessors::of(mdp), goals, &mdp.state_exit, None)
 }
 
-fn distances_over(n: usize, preds: &Predecessors, goals: &[u32], active: Option<&[bool]>) -> (Vec<f64>, Vec<u32>) {
+fn distances_over(
+    n: usize,
+    preds: &Predecessors,
+    goals: &[u32],
+    exits: &[f64],
+    active: Option<&[bool]>,
+) -> (Vec<f64>, Vec<u32>) {
     let mut dist = vec![f64::INFINITY; n];
     let mut order = Vec::with_capacity(n);
     let mut heap = BinaryHeap::with_capacity(goals.len().max(16));
     for &g in goals {
         dist[g as usize] = 0.0;
         heap.push(Reverse((OrderedCost(0.0), g)));
+    }
+    for (s, &exit) in exits.iter().enumerate() {
+        if exit < dist[s] && active.is_none_or(|a| a[s]) {
+            dist[s] = exit;
+            heap.push(Reverse((OrderedCost(exit), s as u32)));
+        }
     }
     let mut done = vec![false; n];
     while let Some(Reverse((OrderedCost(d), u))) = heap.pop() {
@@ -160,7 +177,7 @@ fn distances_over(n: usize, preds: &Predecessors, goals: &[u32], active: Option<
 /// so that the sweeps read memory sequentially.
 pub fn solve(mdp: &Mdp, goals: &[u32], opts: &SolveOptions) -> Solution {
     let n = mdp.len();
-    let (mut layout, placed) = breadth_first(n, &Predecessors::of(mdp), goals, None);
+    let (mut layout, placed) = breadth_first(n, &Predecessors::of(mdp), goals, &mdp.state_exit, None);
     layout.extend((0..n as u32).filter(|&s| !placed[s as usize]));
     let (ordered, new_of_old) = mdp.permuted(&layout);
     let new_goals: Vec<u32> = goals.iter().map(|&g| new_of_old[g as usize]).collect();
@@ -214,9 +231,9 @@ pub fn solve_with(
     let positive = mdp.action_constant.iter().all(|&c| c > 0.0);
     let mut values = vec![f; n];
     let (order, reached) = if positive {
-        breadth_first(n, preds, goals, active)
+        breadth_first(n, preds, goals, &mdp.state_exit, active)
     } else {
-        let (dist, order) = distances_over(n, preds, goals, active);
+        let (dist, order) = distances_over(n, preds, goals, &mdp.state_exit, active);
         if undiscounted {
             for &s in &order {
                 values[s as usize] = dist[s as usize].min(f);
@@ -243,14 +260,27 @@ pub fn solve_with(
     Solution { values, policy, sweeps, converged }
 }
 
-/// Breadth-first search backwards from the goals over the active states: the order, and which were reached.
-fn breadth_first(n: usize, preds: &Predecessors, goals: &[u32], active: Option<&[bool]>) -> (Vec<u32>, Vec<bool>) {
+/// Breadth-first search backwards from the goals and exits over the active states: the order, and which were
+/// reached.
+fn breadth_first(
+    n: usize,
+    preds: &Predecessors,
+    goals: &[u32],
+    exits: &[f64],
+    active: Option<&[bool]>,
+) -> (Vec<u32>, Vec<bool>) {
     let mut seen = vec![false; n];
     let mut order = Vec::with_capacity(n);
     for &g in goals {
         if !seen[g as usize] {
             seen[g as usize] = true;
             order.push(g);
+        }
+    }
+    for (s, exit) in exits.iter().enumerate() {
+        if exit.is_finite() && !seen[s] && active.is_none_or(|a| a[s]) {
+            seen[s] = true;
+            order.push(s as u32);
         }
     }
     let mut head = 0;
@@ -381,7 +411,7 @@ pub fn solve_jacobi(mdp: &Mdp, goals: &[u32], opts: &SolveOptions) -> Solution {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::{Automaton, StateId};
+    use crate::control::{Automaton, StateId, Successor};
 
     fn opts() -> SolveOptions {
         SolveOptions { failure_cost: 100.0, discount: 1.0, tolerance: 1e-12, max_sweeps: 10_000 }
@@ -392,9 +422,9 @@ mod tests {
         // a ↔ b at cost 0, a → g at cost 5: from V = 0 the cycle would stay at 0;
         // from the lower bound d(a) = d(b) = 5 the values are 5 (the proper policy)
         let mut s = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
-        s.add("a", "M1", Some("b"), 1, 0.0).unwrap();
-        s.add("b", "M1", Some("a"), 1, 0.0).unwrap();
-        s.add("a", "M2", Some("g"), 1, 5.0).unwrap();
+        s.add("a", "M1", Successor::State("b"), 1, 0.0).unwrap();
+        s.add("b", "M1", Successor::State("a"), 1, 0.0).unwrap();
+        s.add("a", "M2", Successor::State("g"), 1, 5.0).unwrap();
         let all: Vec<StateId> = (0..3).collect();
         let mdp = Mdp::compile(&s, &all, 100.0, 1.0);
         let g = s.state_id("g").unwrap();
@@ -408,13 +438,13 @@ mod tests {
     fn focused_solve_matches_the_whole_solve_on_its_states() {
         // positive costs (breadth-first order, start at 0); "x" does not reach s0's part of Σ
         let mut s = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
-        s.add("s0", "M1", Some("t"), 3, 2.0).unwrap();
-        s.add("s0", "M1", Some("s0"), 1, 1.0).unwrap();
-        s.add("s0", "M2", None, 1, 1.0).unwrap();
-        s.add("s0", "M2", Some("g"), 3, 9.0).unwrap();
-        s.add("t", "M1", Some("g"), 1, 4.0).unwrap();
-        s.add("t", "M2", Some("s0"), 1, 1.0).unwrap();
-        s.add("x", "M1", Some("s0"), 1, 1.0).unwrap();
+        s.add("s0", "M1", Successor::State("t"), 3, 2.0).unwrap();
+        s.add("s0", "M1", Successor::State("s0"), 1, 1.0).unwrap();
+        s.add("s0", "M2", Successor::Failure, 1, 1.0).unwrap();
+        s.add("s0", "M2", Successor::State("g"), 3, 9.0).unwrap();
+        s.add("t", "M1", Successor::State("g"), 1, 4.0).unwrap();
+        s.add("t", "M2", Successor::State("s0"), 1, 1.0).unwrap();
+        s.add("x", "M1", Successor::State("s0"), 1, 1.0).unwrap();
         let n = s.states().len();
         let all: Vec<StateId> = (0..n as StateId).collect();
         let mdp = Mdp::compile(&s, &all, 100.0, 1.0);
@@ -432,5 +462,23 @@ mod tests {
         }
         assert_eq!(focused.policy[s.state_id("x").unwrap() as usize], None);
         assert!(whole.policy[s.state_id("x").unwrap() as usize].is_some());
+    }
+
+    #[test]
+    fn arrivals_are_terminal_without_goals() {
+        // a —M1→ b (cost 1); b —M1→ arrival (cost 2) or failure (p ½); a —M2→ arrival (cost 10)
+        let mut s = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
+        s.add("a", "M1", Successor::State("b"), 2, 1.0).unwrap();
+        s.add("b", "M1", Successor::Arrival, 1, 2.0).unwrap();
+        s.add("b", "M1", Successor::Failure, 1, 4.0).unwrap();
+        s.add("a", "M2", Successor::Arrival, 1, 10.0).unwrap();
+        let mdp = Mdp::compile(&s, &[0, 1], 100.0, 1.0);
+        assert_eq!(mdp.state_exit, vec![10.0, 2.0]);
+        let sol = solve(&mdp, &[], &opts());
+        assert!(sol.converged);
+        // V(b) = ½·2 + ½·(4 + 100) = 53; Q(a, M1) = 1 + 53 = 54 > Q(a, M2) = 10
+        assert_eq!(sol.values, vec![10.0, 53.0]);
+        assert_eq!(sol.modality(&mdp, 0), Some(1));
+        assert_eq!(solve_jacobi(&mdp, &[], &opts()).values, sol.values);
     }
 }

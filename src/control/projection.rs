@@ -10,7 +10,7 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use super::{colour_runs, Automaton, MatchProgress, Mdp, OrderedCost, Route, StateId};
+use super::{colour_runs, Automaton, MatchProgress, Mdp, OrderedCost, Route, StateId, Successor};
 
 /// Marks "no state" in parent arrays.
 pub const NO_STATE: StateId = StateId::MAX;
@@ -51,7 +51,7 @@ pub fn project_route(sigma: &Automaton, source: StateId, route: &Route, k: f64) 
     project(sigma, source, route, k, |u, visit| {
         for action in &sigma.state(u).actions {
             for o in &action.outcomes {
-                if let Some(v) = o.to {
+                if let Successor::State(v) = o.to {
                     visit(v, o.mean_cost);
                 }
             }
@@ -136,12 +136,12 @@ mod tests {
         let mut a = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
         let (s0, s1, s2, s3) =
             (key("a", "open_area"), key("b", "open_area"), key("c", "large_door"), key("d", "corridor"));
-        a.record(&s0, "M1", Some(&s1), 5.0).unwrap();
-        a.record(&s0, "M2", Some(&s1), 2.0).unwrap(); // cheaper modality for the same arc
-        a.record(&s0, "M1", Some(&s2), 10.0).unwrap(); // direct, but 10 > 2 + 3
-        a.record(&s1, "M1", Some(&s2), 3.0).unwrap();
-        a.record(&s2, "M1", Some(&s3), 4.0).unwrap();
-        a.record(&s2, "M2", None, 0.5).unwrap(); // failure: not an arc
+        a.record(&s0, "M1", Successor::State(&s1), 5.0).unwrap();
+        a.record(&s0, "M2", Successor::State(&s1), 2.0).unwrap(); // cheaper modality for the same arc
+        a.record(&s0, "M1", Successor::State(&s2), 10.0).unwrap(); // direct, but 10 > 2 + 3
+        a.record(&s1, "M1", Successor::State(&s2), 3.0).unwrap();
+        a.record(&s2, "M1", Successor::State(&s3), 4.0).unwrap();
+        a.record(&s2, "M2", Successor::Failure, 0.5).unwrap(); // failure: not an arc
         let p = project_route(&a, 0, &Route::from_colours(vec![OpenArea, LargeDoor, Corridor], 5.0), 1.0);
         let id = |k: &str| a.state_id(k).unwrap();
         assert_eq!(p.cost[id(&s2) as usize], 5.0);

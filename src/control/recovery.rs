@@ -46,13 +46,14 @@ pub fn recover(sigma: &Automaton, parent: &str, attempted: &[&str], strategy: St
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::Successor;
 
     #[test]
     fn untried_modalities_then_global_failure() {
         let mut a = Automaton::new(vec!["M1".into(), "M2".into(), "M3".into()]).unwrap();
         let mut rng = Rng::new(1, 0);
-        a.record("p", "M1", None, 4.0).unwrap();
-        a.record("p", "M2", Some("q"), 4.0).unwrap();
+        a.record("p", "M1", Successor::Failure, 4.0).unwrap();
+        a.record("p", "M2", Successor::State("q"), 4.0).unwrap();
         match recover(&a, "p", &["M1"], StrategyKind::Normal, &mut rng) {
             Recovery::Retry { modality, candidates, .. } => {
                 assert_eq!(candidates, vec!["M3"]);
@@ -60,7 +61,7 @@ mod tests {
             }
             r => panic!("{r:?}"),
         }
-        a.record("p", "M3", None, 4.0).unwrap();
+        a.record("p", "M3", Successor::Failure, 4.0).unwrap();
         assert_eq!(
             recover(&a, "p", &["M1", "M3"], StrategyKind::Normal, &mut rng),
             Recovery::GlobalFailure { parent: "p".into(), attempted: vec!["M1".into(), "M3".into()] }

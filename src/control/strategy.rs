@@ -62,12 +62,13 @@ pub fn exploration_choice(sigma: &Automaton, key: &str, min_samples: u64, rng: &
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::Successor;
 
     #[test]
     fn untried_first_then_least_sampled_then_none() {
         let mut a = Automaton::new(vec!["M1".into(), "M2".into(), "M3".into()]).unwrap();
         let mut rng = Rng::new(3, 0);
-        a.record("s", "M1", Some("t"), 1.0).unwrap();
+        a.record("s", "M1", Successor::State("t"), 1.0).unwrap();
         match exploration_choice(&a, "s", 2, &mut rng).unwrap() {
             Exploration::Untried { modality, untried } => {
                 assert_eq!(untried, vec![1, 2]);
@@ -75,10 +76,10 @@ mod tests {
             }
             e => panic!("{e:?}"),
         }
-        a.record("s", "M2", Some("t"), 1.0).unwrap();
-        a.record("s", "M2", Some("t"), 1.0).unwrap();
-        a.record("s", "M3", None, 1.0).unwrap();
-        a.record("s", "M3", None, 1.0).unwrap();
+        a.record("s", "M2", Successor::State("t"), 1.0).unwrap();
+        a.record("s", "M2", Successor::State("t"), 1.0).unwrap();
+        a.record("s", "M3", Successor::Failure, 1.0).unwrap();
+        a.record("s", "M3", Successor::Failure, 1.0).unwrap();
         assert_eq!(
             exploration_choice(&a, "s", 2, &mut rng),
             Some(Exploration::UnderSampled { modality: 0, samples: 1 }),

@@ -9,7 +9,7 @@
 //! states. Nothing here is tuned to a result: it only gives Σ a realistic
 //! shape (sparse, locally connected, with cycles and failures).
 
-use super::{Automaton, Route, StateId};
+use super::{Automaton, Route, StateId, Successor};
 use crate::map::CellColour;
 use crate::rng::Rng;
 use crate::Result;
@@ -67,14 +67,14 @@ pub fn synthetic_automaton(
             let fails = rng.uniform() < spec.failure_rate;
             for o in 0..outcomes.max(1) {
                 if fails && o == 0 {
-                    sigma.add(&keys[i], name, None, 1, rng.range(1.0, 20.0))?;
+                    sigma.add(&keys[i], name, Successor::Failure, 1, rng.range(1.0, 20.0))?;
                     continue;
                 }
                 let count = 2 + rng.below(19) as u64;
                 let step = rng.below(span as usize + span as usize / 5 + 1) as i64 - span / 5;
                 let j = (i as i64 + step).clamp(0, n as i64 - 1) as usize;
                 let cost = factor[region][a] * rng.range(3.0, 10.0) * (1.0 + step.unsigned_abs() as f64 / span as f64);
-                sigma.add(&keys[i], name, Some(&keys[j]), count, cost)?;
+                sigma.add(&keys[i], name, Successor::State(&keys[j]), count, cost)?;
             }
         }
     }

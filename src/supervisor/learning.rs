@@ -5,7 +5,8 @@
 //! before the next decision), updates the route and S_g, and asks
 //! [`control::decide`](crate::control::decide) for the modality. On a
 //! failure it records the failure outcome and recovers from the parent state
-//! with a modality not tried there.
+//! with a modality not tried there; at the goal it records the last stretch
+//! as an arrival outcome.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -15,7 +16,7 @@ use serde::Serialize;
 use super::{FailureReason, ModalityPolicy, Observation};
 use crate::control::{
     decide, recover, transition_cost, Automaton, ControlConfig, ControlState, ControlVariables, Decision,
-    PersistentAutomaton, Reason, Recovery, Route, StrategyKind, Traversal,
+    PersistentAutomaton, Reason, Recovery, Route, StrategyKind, Successor, Traversal,
 };
 use crate::error::Result;
 use crate::rng::Rng;
@@ -48,7 +49,7 @@ impl SigmaStore {
     }
 
     /// Records one transition; durable on return when persistent.
-    pub fn record(&mut self, from: &str, modality: &str, to: Option<&str>, cost: f64) -> Result<()> {
+    pub fn record(&mut self, from: &str, modality: &str, to: Successor<&str>, cost: f64) -> Result<()> {
         match self {
             SigmaStore::Memory(a) => a.record(from, modality, to, cost),
             SigmaStore::Persistent(p) => p.record(from, modality, to, cost).map(|_| ()),
@@ -168,7 +169,7 @@ impl LearningController {
         }
     }
 
-    fn record(&mut self, from: &str, modality: &str, to: Option<&str>, t: Traversal) {
+    fn record(&mut self, from: &str, modality: &str, to: Successor<&str>, t: Traversal) {
         if !self.learning {
             return;
         }
@@ -179,7 +180,7 @@ impl LearningController {
         }
     }
 
-    fn close_current(&mut self, obs: &Observation<'_>, to: Option<&str>) {
+    fn close_current(&mut self, obs: &Observation<'_>, to: Successor<&str>) {
         let now_ns = obs.now_ns;
         if let Some(c) = self.current.take() {
             let progress_m = match (c.goal_distance_m, goal_distance(obs)) {
@@ -275,7 +276,7 @@ impl ModalityPolicy for LearningController {
             }
         }
         self.pending = None;
-        self.close_current(obs, Some(&state));
+        self.close_current(obs, Successor::State(&state));
         let modality = self.decide_in(&state, obs);
         self.attempted.entry(state.clone()).or_default().push(modality.clone());
         let switching = obs.modality != Some(modality.as_str());
@@ -299,7 +300,7 @@ impl ModalityPolicy for LearningController {
             }
         }
         let parent = self.current.as_ref().map(|c| c.from.clone()).or_else(|| self.last_state.clone())?;
-        self.close_current(obs, None);
+        self.close_current(obs, Successor::Failure);
         tracing::info!(%parent, %reason, "failure; recovering from the parent state");
         let attempted: Vec<String> = self.attempted.get(&parent).cloned().unwrap_or_default();
         let attempted_refs: Vec<&str> = attempted.iter().map(String::as_str).collect();
@@ -325,13 +326,10 @@ impl ModalityPolicy for LearningController {
 
     fn end(&mut self, obs: &Observation<'_>, reached: bool) {
         if reached {
-            // The last stretch ends at the goal: record it even when the
-            // situation did not change on the way (a self-transition), or a
-            // navigation through one uniform area would teach nothing.
-            let to = self.observe_state(obs).or_else(|| self.current.as_ref().map(|c| c.from.clone()));
-            if let Some(to) = to {
-                self.close_current(obs, Some(&to));
-            }
+            // The last stretch ends at the goal: an arrival outcome, terminal
+            // like a failure but without its cost, so a navigation through
+            // one uniform area still teaches what each modality costs there.
+            self.close_current(obs, Successor::Arrival);
         }
         self.current = None;
         self.pending = None;
