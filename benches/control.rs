@@ -336,7 +336,14 @@ fn mdp_solve() {
     println!("  max |V_ordered − V_jacobi| = {max_diff:.2e}; same policy in {same_policy} of {} states", mdp.len());
 }
 
+/// `cargo bench --bench control [-- decision|solve]`: both parts, or the one named.
 fn main() {
-    decision_latency();
-    mdp_solve();
+    let only: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    let wanted = |name: &str| only.is_empty() || only.iter().any(|o| o == name);
+    if wanted("decision") {
+        decision_latency();
+    }
+    if wanted("solve") {
+        mdp_solve();
+    }
 }

@@ -127,10 +127,17 @@ pub struct CompiledSigma {
     pub preds: Predecessors,
 }
 
-/// The last [`CompiledSigma`], dropped whenever Σ changes. Not part of Σ's
-/// value: clones start empty and comparisons ignore it.
+/// The last [`CompiledSigma`], dropped whenever Σ changes, and the values of
+/// the last solve (by state id), kept across changes as the next solve's
+/// start. Not part of Σ's value: clones start empty and comparisons ignore it.
 #[derive(Default)]
-struct CompiledCache(Mutex<Option<Arc<CompiledSigma>>>);
+struct CompiledCache(Mutex<CacheEntries>);
+
+#[derive(Default)]
+struct CacheEntries {
+    compiled: Option<Arc<CompiledSigma>>,
+    values: Vec<f64>,
+}
 
 impl Clone for CompiledCache {
     fn clone(&self) -> Self {
@@ -151,8 +158,12 @@ impl std::fmt::Debug for CompiledCache {
 }
 
 impl CompiledCache {
+    fn lock(&self) -> std::sync::MutexGuard<'_, CacheEntries> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
     fn clear(&mut self) {
-        *self.0.get_mut().unwrap_or_else(|e| e.into_inner()) = None;
+        self.0.get_mut().unwrap_or_else(|e| e.into_inner()).compiled = None;
     }
 }
 
@@ -219,16 +230,29 @@ impl Automaton {
     /// its predecessors; kept until Σ changes (or F or γ differ), so repeated
     /// decisions between two recorded transitions compile once.
     pub fn compiled(&self, failure_cost: f64, discount: f64) -> Arc<CompiledSigma> {
-        let mut cache = self.compiled.0.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(c) = cache.as_ref().filter(|c| c.failure_cost == failure_cost && c.discount == discount) {
+        let mut cache = self.compiled.lock();
+        if let Some(c) = cache.compiled.as_ref().filter(|c| c.failure_cost == failure_cost && c.discount == discount) {
             return Arc::clone(c);
         }
         let all: Vec<StateId> = (0..self.states.len() as StateId).collect();
         let mdp = Mdp::compile(self, &all, failure_cost, discount);
         let preds = Predecessors::of(&mdp);
         let c = Arc::new(CompiledSigma { failure_cost, discount, mdp, preds });
-        *cache = Some(Arc::clone(&c));
+        cache.compiled = Some(Arc::clone(&c));
         c
+    }
+
+    /// The values of the last solve stored with [`Automaton::keep_values`] (by
+    /// state id; states added since have none), for warm-starting the next.
+    pub fn last_values(&self) -> Vec<f64> {
+        self.compiled.lock().values.clone()
+    }
+
+    /// Keeps a solve's values (by state id) for [`Automaton::last_values`].
+    pub fn keep_values(&self, values: &[f64]) {
+        let mut cache = self.compiled.lock();
+        cache.values.clear();
+        cache.values.extend_from_slice(values);
     }
 
     /// The number of recorded transitions (the sum of all counts).

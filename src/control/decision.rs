@@ -15,7 +15,7 @@
 use serde::Serialize;
 
 use super::{
-    expansion_choice, exploration_choice, key_modality, project_route_compiled, solve_with, Automaton, ControlConfig,
+    expansion_choice, exploration_choice, key_modality, project_route_compiled, solve_from, Automaton, ControlConfig,
     Exploration, ModalityId, Route, SolveOptions, StrategyKind,
 };
 use crate::rng::Rng;
@@ -119,8 +119,11 @@ pub fn decide(
     for &s in &projection.explored {
         active[s as usize] = true;
     }
-    let solution =
-        solve_with(mdp, &compiled.preds, &projection.goals, Some(&active), &SolveOptions::from_config(config));
+    // warm-started from the last decision's values: Σ and S_g change little between decisions
+    let start = sigma.last_values();
+    let options = SolveOptions::from_config(config);
+    let solution = solve_from(mdp, &compiled.preds, &projection.goals, Some(&active), &start, &options);
+    sigma.keep_values(&solution.values);
     let values = modality_values(&solution.values);
     let modality = best(&values);
     let reason = Reason::Policy {

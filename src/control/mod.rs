@@ -64,7 +64,9 @@ pub use level::Level;
 pub use matching::{colour_runs, matches_route, ColourRun, MatchProgress};
 pub use mdp::Mdp;
 use ordered_cost::OrderedCost;
-pub use policy::{distances_to_goals, solve, solve_jacobi, solve_with, Predecessors, Solution, SolveOptions};
+pub use policy::{
+    distances_to_goals, solve, solve_from, solve_jacobi, solve_with, Predecessors, Solution, SolveOptions,
+};
 pub use projection::{project_route, project_route_compiled, Projection, NO_STATE};
 pub use recovery::{recover, Recovery};
 pub use route::Route;

@@ -220,6 +220,24 @@ pub fn solve_with(
     active: Option<&[bool]>,
     opts: &SolveOptions,
 ) -> Solution {
+    solve_from(mdp, preds, goals, active, &[], opts)
+}
+
+/// [`solve_with`] warm-started from `start` (values by local index, e.g. the
+/// last solve's; states beyond its end start as without it). Used when every
+/// action has a positive expected cost or γ < 1: the capped Bellman operator
+/// then has a single fixed point, and any start within [0, F] is bracketed by
+/// the iterates from 0 and from F, which both reach it; the stopping rule is
+/// unchanged. Otherwise (zero-cost cycles, γ = 1) the start is ignored and the
+/// lower bound is used, which picks the proper fixed point.
+pub fn solve_from(
+    mdp: &Mdp,
+    preds: &Predecessors,
+    goals: &[u32],
+    active: Option<&[bool]>,
+    start: &[f64],
+    opts: &SolveOptions,
+) -> Solution {
     let n = mdp.len();
     let f = opts.failure_cost;
     let is_active = |s: usize| active.is_none_or(|a| a[s]);
@@ -244,7 +262,8 @@ pub fn solve_with(
     };
     if positive || !undiscounted {
         for &s in &order {
-            values[s as usize] = 0.0;
+            let warm = start.get(s as usize).copied().filter(|v| (0.0..=f).contains(v));
+            values[s as usize] = warm.unwrap_or(0.0);
         }
     }
     let mut sweep: Vec<u32> = order.into_iter().filter(|&s| !is_goal[s as usize]).collect();
@@ -480,5 +499,30 @@ mod tests {
         assert_eq!(sol.values, vec![10.0, 53.0]);
         assert_eq!(sol.modality(&mdp, 0), Some(1));
         assert_eq!(solve_jacobi(&mdp, &[], &opts()).values, sol.values);
+    }
+
+    #[test]
+    fn a_warm_start_reaches_the_same_values() {
+        let mut s = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
+        s.add("s0", "M1", Successor::State("t"), 3, 2.0).unwrap();
+        s.add("s0", "M1", Successor::State("s0"), 1, 1.0).unwrap();
+        s.add("s0", "M2", Successor::State("g"), 3, 9.0).unwrap();
+        s.add("t", "M1", Successor::State("g"), 1, 4.0).unwrap();
+        s.add("t", "M2", Successor::State("s0"), 1, 1.0).unwrap();
+        let all: Vec<StateId> = (0..3).collect();
+        let mdp = Mdp::compile(&s, &all, 100.0, 1.0);
+        let preds = Predecessors::of(&mdp);
+        let g = s.state_id("g").unwrap();
+        let cold = solve_with(&mdp, &preds, &[g], None, &opts());
+        for start in [vec![100.0, 100.0, 0.0], vec![0.0, 50.0], cold.values.clone()] {
+            let warm = solve_from(&mdp, &preds, &[g], None, &start, &opts());
+            assert!(warm.converged);
+            for (a, b) in warm.values.iter().zip(&cold.values) {
+                assert!((a - b).abs() < 1e-9, "{:?} vs {:?}", warm.values, cold.values);
+            }
+            assert_eq!(warm.policy, cold.policy);
+        }
+        let from_solution = solve_from(&mdp, &preds, &[g], None, &cold.values, &opts());
+        assert!(from_solution.sweeps < cold.sweeps, "{} vs {}", from_solution.sweeps, cold.sweeps);
     }
 }
