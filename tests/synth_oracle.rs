@@ -85,6 +85,7 @@ fn manifest(name: String, needs: Vec<String>, produces: Vec<String>, devices: Ve
         frequency_hz: Some(10.0),
         sync: Sync::Asynchronous,
         resources: Resources { devices, cpu, memory_mb: None },
+        inputs: Default::default(),
     }
 }
 

@@ -11,12 +11,16 @@
 //!   millisecond granularity), or until a synchronous actor's input is
 //!   published (iceoryx2 event via `AsyncFd`), then steps the due actors
 //!   shortest period first.
+//!
+//! In both, each pass first restarts the failed actors whose backoff has
+//! passed (on the executor's clock), then steps the due actors, then hands
+//! the pass's [`ActorFault`]s to the hook.
 
 use std::os::fd::RawFd;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use super::{ActorGraph, StepOrder};
+use super::{ActorFactory, ActorFault, ActorGraph, StepOrder};
 use crate::bus::Wakeup;
 use crate::clock::{Clock, RealClock, VirtualClock};
 use crate::error::{Error, Result};
@@ -34,10 +38,29 @@ pub trait ControlHook {
     fn period_ns(&self) -> u64;
     /// One control step; may switch modalities on `graph`.
     fn control(&mut self, now_ns: u64, graph: &mut ActorGraph) -> Result<LoopEnd>;
-    /// An actor's step failed. The default ends the loop with the error.
-    fn actor_failed(&mut self, _now_ns: u64, error: Error, _graph: &mut ActorGraph) -> Result<()> {
-        Err(error)
+    /// What re-creates a failed actor; None restarts the old instance.
+    fn factory(&mut self) -> Option<&mut dyn ActorFactory> {
+        None
     }
+    /// An actor fault. The default ends the loop with an error when the
+    /// fault fails the modality, and only logs restarts.
+    fn actor_fault(&mut self, _now_ns: u64, fault: ActorFault, _graph: &mut ActorGraph) -> Result<()> {
+        if fault.fails_modality() {
+            return Err(Error::actor(fault.actor(), fault.to_string()));
+        }
+        tracing::info!(%fault, "actor fault");
+        Ok(())
+    }
+}
+
+/// One pass: restarts due, steps due, faults to the hook.
+fn pass(graph: &mut ActorGraph, hook: &mut dyn ControlHook, now: u64, order: StepOrder) -> Result<()> {
+    graph.restart_due(now, hook.factory());
+    graph.step_due(now, order)?;
+    for fault in graph.take_faults() {
+        hook.actor_fault(now, fault, graph)?;
+    }
+    Ok(())
 }
 
 /// Runs the graph on virtual time from the clock's current time, in ticks
@@ -52,9 +75,7 @@ pub fn run_lockstep(
     let mut next_control = clock.now_ns();
     loop {
         let now = clock.now_ns();
-        if let Err(e) = graph.step_due(now, StepOrder::DataFlow) {
-            hook.actor_failed(now, e, graph)?;
-        }
+        pass(graph, hook, now, StepOrder::DataFlow)?;
         if now >= next_control {
             if hook.control(now, graph)? == LoopEnd::Stop {
                 return Ok(now);
@@ -114,9 +135,7 @@ pub fn run_realtime(
                 graph.drain_wakeups();
             }
             let now = clock.now_ns();
-            if let Err(e) = graph.step_due(now, StepOrder::RateMonotonic) {
-                hook.actor_failed(now, e, graph)?;
-            }
+            pass(graph, hook, now, StepOrder::RateMonotonic)?;
             if now >= next_control {
                 if hook.control(now, graph)? == LoopEnd::Stop {
                     break;

@@ -1,10 +1,19 @@
 //! The actor graph of a robot: every sm function the robot has created, in
 //! a fixed data-flow order, with the subset a modality needs running.
 //! Switching modality stops and starts only the actors that differ.
+//!
+//! The graph also applies the fault configuration: an actor whose step
+//! fails is stopped and, by its restart policy, re-created and started
+//! after its backoff ([`ActorGraph::restart_due`]) or failed for good; the
+//! staleness timeouts of the running actors' inputs follow the running
+//! modality's producers. What happened is queued as [`ActorFault`]s for
+//! the executor to hand to the supervisor ([`ActorGraph::take_faults`]).
 
 use std::collections::{BTreeMap, BTreeSet};
+use std::sync::atomic::AtomicU64;
+use std::sync::Arc;
 
-use super::{Actor, ActorReport, Catalogue, Manifest, Mode, SmFunction};
+use super::{Actor, ActorFault, ActorReport, Catalogue, FaultConfig, FaultInjector, Manifest, Mode, SmFunction};
 use crate::bus::Bus;
 use crate::error::Result;
 use crate::modality::{diff, Modality, ModalityDiff};
@@ -37,6 +46,10 @@ pub struct ActorGraph {
     actors: Vec<Actor>,
     current: Option<Modality>,
     pending_requests: Vec<String>,
+    faults: FaultConfig,
+    fault_events: Vec<ActorFault>,
+    /// Steps of each function with injected faults, over its instances.
+    injected_steps: BTreeMap<String, Arc<AtomicU64>>,
 }
 
 impl ActorGraph {
@@ -49,15 +62,52 @@ impl ActorGraph {
             actors: Vec::new(),
             current: None,
             pending_requests: Vec::new(),
+            faults: FaultConfig::default(),
+            fault_events: Vec::new(),
+            injected_steps: BTreeMap::new(),
         }
+    }
+
+    /// Sets the restart policies, staleness timeouts and injected faults
+    /// (for actors created or started from now on).
+    pub fn set_faults(&mut self, faults: FaultConfig) {
+        self.faults = faults;
+    }
+
+    pub fn faults(&self) -> &FaultConfig {
+        &self.faults
+    }
+
+    /// The faults since the last call, in the order they happened.
+    pub fn take_faults(&mut self) -> Vec<ActorFault> {
+        std::mem::take(&mut self.fault_events)
+    }
+
+    /// Creates a function with the factory, wrapped with its injected faults if any.
+    fn create_function(
+        &mut self,
+        factory: &mut dyn ActorFactory,
+        manifest: &Manifest,
+        params: &toml::Table,
+    ) -> Result<Box<dyn SmFunction>> {
+        let function = factory.create(manifest, params)?;
+        Ok(match self.faults.inject.get(&manifest.name) {
+            Some(injection) => {
+                let steps = self.injected_steps.entry(manifest.name.clone()).or_default().clone();
+                Box::new(FaultInjector::new(&manifest.name, function, *injection, steps))
+            }
+            None => function,
+        })
     }
 
     pub fn catalogue(&self) -> &Catalogue {
         &self.catalogue
     }
 
-    /// Adds an always-running actor, started at once.
+    /// Adds an always-running actor, started at once (restarted, when it
+    /// fails, with the same instance).
     pub fn add_fixed(&mut self, mut actor: Actor, now_ns: u64) -> Result<()> {
+        actor.set_policy(self.faults.policy_for(actor.name()));
         actor.start(now_ns)?;
         self.fixed.push(actor);
         Ok(())
@@ -69,7 +119,9 @@ impl ActorGraph {
 
     /// Switches to `modality`: validates it against the manifests (a device
     /// claimed twice is refused), stops the actors it does not use, creates
-    /// and starts the ones it adds; actors common to both keep running.
+    /// and starts the ones it adds; actors common to both keep running. An
+    /// actor whose instance failed is re-created. The input watches of every
+    /// running actor restart with the new producers' timeouts.
     pub fn switch_to(
         &mut self,
         bus: &Bus,
@@ -86,11 +138,19 @@ impl ActorGraph {
         for name in &d.start {
             let params = modality.parameters_of(name);
             let idx = match self.actors.iter().position(|a| a.name() == name) {
-                Some(i) if self.actors[i].parameters == params => i,
+                Some(i) if self.actors[i].parameters == params => {
+                    if self.actors[i].is_faulted() {
+                        let manifest = self.actors[i].manifest.clone();
+                        let function = self.create_function(factory, &manifest, &params)?;
+                        self.actors[i].replace_function(function);
+                    }
+                    i
+                }
                 existing => {
                     let manifest = self.catalogue.get(name).expect("validated").clone();
-                    let function = factory.create(&manifest, &params)?;
-                    let actor = Actor::new(bus, manifest, params, function)?;
+                    let function = self.create_function(factory, &manifest, &params)?;
+                    let mut actor = Actor::new(bus, manifest, params, function)?;
+                    actor.set_policy(self.faults.policy_for(name));
                     match existing {
                         Some(i) => {
                             self.actors[i] = actor;
@@ -103,7 +163,87 @@ impl ActorGraph {
             self.actors[idx].start(now_ns)?;
         }
         self.current = Some(modality.clone());
+        self.watch_inputs(now_ns);
         Ok(d)
+    }
+
+    /// Sets every running actor's input timeouts from the running
+    /// modality's producers and restarts the watches at `now_ns`.
+    fn watch_inputs(&mut self, now_ns: u64) {
+        let Some(modality) = &self.current else { return };
+        let grace = self.faults.grace_ns();
+        for a in self.actors.iter_mut().filter(|a| a.is_running()) {
+            let timeouts: Vec<Option<u64>> = a
+                .manifest
+                .needs
+                .iter()
+                .map(|d| {
+                    let producer = modality.producers.get(d).and_then(|p| self.catalogue.get(p));
+                    self.faults.input_timeout_ns(&a.manifest, d, producer)
+                })
+                .collect();
+            a.watch_inputs(&timeouts, grace, now_ns);
+        }
+    }
+
+    /// Pauses (`pause`) or restarts the watches on the outputs of `producer`.
+    fn rewatch_consumers_of(&mut self, producer: usize, pause: bool, now_ns: u64) {
+        let produces = self.actors[producer].manifest.produces.clone();
+        for a in self.actors.iter_mut() {
+            for d in &produces {
+                a.rewatch(d, pause, now_ns);
+            }
+        }
+    }
+
+    /// Applies the restart policy to a failure of sm function `i` (and
+    /// pauses the watches on its outputs: its consumers do not also fail
+    /// for the silence it causes).
+    fn fail_actor(&mut self, i: usize, now_ns: u64, error: crate::Error) {
+        let fault = self.actors[i].fail(now_ns, error);
+        tracing::warn!(%fault, "actor fault");
+        self.fault_events.push(fault);
+        self.rewatch_consumers_of(i, true, now_ns);
+    }
+
+    /// Restarts the failed actors whose backoff has passed: sm functions get
+    /// a fresh instance from `factory` (without one, and for fixed actors,
+    /// the old instance is started again). A restart that fails counts as a
+    /// failure.
+    pub fn restart_due(&mut self, now_ns: u64, mut factory: Option<&mut dyn ActorFactory>) {
+        for a in self.fixed.iter_mut().filter(|a| a.restart_at_ns().is_some_and(|t| t <= now_ns)) {
+            let fault = match a.restart(now_ns, None) {
+                Ok(f) => f,
+                Err(e) => a.fail(now_ns, e),
+            };
+            self.fault_events.push(fault);
+        }
+        for i in 0..self.actors.len() {
+            if !self.actors[i].restart_at_ns().is_some_and(|t| t <= now_ns) {
+                continue;
+            }
+            let function = match factory.as_mut() {
+                Some(f) => {
+                    let (manifest, params) = (self.actors[i].manifest.clone(), self.actors[i].parameters.clone());
+                    match self.create_function(&mut **f, &manifest, &params) {
+                        Ok(function) => Some(function),
+                        Err(e) => {
+                            self.fail_actor(i, now_ns, e);
+                            continue;
+                        }
+                    }
+                }
+                None => None,
+            };
+            match self.actors[i].restart(now_ns, function) {
+                Ok(fault) => {
+                    tracing::info!(%fault, "actor fault");
+                    self.fault_events.push(fault);
+                    self.rewatch_consumers_of(i, false, now_ns);
+                }
+                Err(e) => self.fail_actor(i, now_ns, e),
+            }
+        }
     }
 
     fn insert_ranked(&mut self, actor: Actor) -> usize {
@@ -130,16 +270,22 @@ impl ActorGraph {
     /// Runs every actor due at `now_ns`, fixed actors first, then the sm
     /// functions in `order`. An on-request run asked for during the pass
     /// happens in the same pass if the requested actor comes later, else in
-    /// the next. Returns the first actor error (the other actors still ran).
+    /// the next. A failing actor (an error or a panic in its step, or in
+    /// reading its inputs) is handed to its restart policy and the pass goes
+    /// on; see [`ActorGraph::take_faults`].
     pub fn step_due(&mut self, now_ns: u64, order: StepOrder) -> Result<()> {
-        let mut first_error = None;
         let mut requests = std::mem::take(&mut self.pending_requests);
         for a in &mut self.fixed {
-            if a.is_due(now_ns)? {
-                let deadline = a.next_due_ns();
-                if let Err(e) = a.run_step(deadline, now_ns, &mut requests) {
-                    first_error.get_or_insert(e);
-                }
+            let stepped = match a.is_due(now_ns) {
+                Ok(true) => a.run_step(a.next_due_ns(), now_ns, &mut requests),
+                Ok(false) => Ok(()),
+                Err(e) => Err(e),
+            };
+            self.fault_events.extend(a.take_stale());
+            if let Err(e) = stepped {
+                let fault = a.fail(now_ns, e);
+                tracing::warn!(%fault, "actor fault");
+                self.fault_events.push(fault);
             }
         }
         let mut sequence: Vec<usize> = (0..self.actors.len()).collect();
@@ -149,28 +295,36 @@ impl ActorGraph {
         for i in sequence {
             dispatch_requests(&mut self.actors, &mut requests);
             let a = &mut self.actors[i];
-            if a.is_due(now_ns)? {
-                let deadline = if a.manifest.mode == Mode::Cyclic { a.next_due_ns() } else { now_ns };
-                if let Err(e) = a.run_step(deadline, now_ns, &mut requests) {
-                    first_error.get_or_insert(e);
+            let stepped = match a.is_due(now_ns) {
+                Ok(true) => {
+                    let deadline = if a.manifest.mode == Mode::Cyclic { a.next_due_ns() } else { now_ns };
+                    a.run_step(deadline, now_ns, &mut requests)
                 }
+                Ok(false) => Ok(()),
+                Err(e) => Err(e),
+            };
+            let stale = a.take_stale();
+            for f in &stale {
+                tracing::warn!(fault = %f, "actor fault");
+            }
+            self.fault_events.extend(stale);
+            if let Err(e) = stepped {
+                self.fail_actor(i, now_ns, e);
             }
         }
         dispatch_requests(&mut self.actors, &mut requests);
         self.pending_requests = requests;
-        match first_error {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
+        Ok(())
     }
 
-    /// The earliest deadline of a running actor (now, if an on-request run is pending).
+    /// The earliest deadline of a running actor or a pending restart (now,
+    /// if an on-request run is pending).
     pub fn next_deadline_ns(&self) -> Option<u64> {
-        self.fixed
-            .iter()
-            .chain(&self.actors)
+        let actors = || self.fixed.iter().chain(&self.actors);
+        actors()
             .filter(|a| a.is_running() && (a.manifest.mode == Mode::Cyclic || a.is_requested()))
             .map(|a| a.next_due_ns())
+            .chain(actors().filter_map(|a| a.restart_at_ns()))
             .chain((!self.pending_requests.is_empty()).then_some(0))
             .min()
     }

@@ -2,8 +2,8 @@
 //! declaration of each function's data, mode, rate and resources.
 //!
 //! Unknown keys, a missing `name`, a name that differs from the file name,
-//! a bad `mode` or `sync`, a non-positive rate are errors naming the file and
-//! the key. Whether every datum used is produced is checked on a catalogue
+//! a bad `mode` or `sync`, a non-positive rate, an `[inputs.<datum>]` table
+//! for a datum not in `needs` are errors naming the file and the key. Whether every datum used is produced is checked on a catalogue
 //! (a set of manifests plus what the task makes available), see
 //! [`Catalogue::check_produced`].
 
@@ -50,6 +50,16 @@ pub struct Resources {
     pub memory_mb: Option<f64>,
 }
 
+/// Settings of one input (`[inputs.<datum>]`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct InputSpec {
+    /// The input is stale when no sample arrived for this long, milliseconds
+    /// of clock time (0: never stale). Overrides the timeout derived from the
+    /// producer's rate; see `actor::FaultConfig`.
+    pub stale_after_ms: u64,
+}
+
 /// One sm function's manifest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -70,6 +80,9 @@ pub struct Manifest {
     pub sync: Sync,
     #[serde(default)]
     pub resources: Resources,
+    /// Per-input settings, keyed by datum (each must be in `needs`).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub inputs: BTreeMap<String, InputSpec>,
 }
 
 impl Manifest {
@@ -120,6 +133,9 @@ impl Manifest {
                 return bad("frequency_hz", format!("expected a positive number, found {f}"))
             }
             _ => {}
+        }
+        if let Some(d) = self.inputs.keys().find(|d| !self.needs.contains(d)) {
+            return bad(&format!("inputs.{d}"), format!("\"{d}\" is not in needs ({})", self.needs.join(", ")));
         }
         if !(self.resources.cpu.is_finite() && self.resources.cpu >= 0.0) {
             return bad("resources.cpu", format!("expected a non-negative number, found {}", self.resources.cpu));
@@ -230,6 +246,19 @@ cpu = 0.15
     fn the_name_must_match_the_file() {
         let e = Manifest::parse(Path::new("other.toml"), GOOD).unwrap_err().to_string();
         assert!(e.contains("key 'name'") && e.contains("other"), "{e}");
+    }
+
+    #[test]
+    fn input_settings_must_name_a_needed_datum() {
+        let text = format!("{GOOD}[inputs.odo_pose]\nstale_after_ms = 300\n");
+        let m = Manifest::parse(Path::new("segment_loc.toml"), &text).unwrap();
+        assert_eq!(m.inputs["odo_pose"].stale_after_ms, 300);
+        let text = format!("{GOOD}[inputs.goal]\nstale_after_ms = 300\n");
+        let e = Manifest::parse(Path::new("segment_loc.toml"), &text).unwrap_err().to_string();
+        assert!(e.contains("key 'inputs.goal'"), "{e}");
+        let text = format!("{GOOD}[inputs.odo_pose]\nstale_ms = 300\n");
+        let e = Manifest::parse(Path::new("segment_loc.toml"), &text).unwrap_err().to_string();
+        assert!(e.contains("stale_ms"), "{e}");
     }
 
     #[test]

@@ -1,11 +1,14 @@
-//! An sm function wired to the bus: its manifest, its ports, its schedule
-//! and its statistics. Both executors (lock-step and real-time) run actors
-//! through [`Actor::run_step`].
+//! An sm function wired to the bus: its manifest, its ports, its schedule,
+//! its statistics and its fault state (restart policy, restarts used,
+//! staleness watches of its inputs). Both executors (lock-step and
+//! real-time) run actors through [`Actor::run_step`]; a panic in a step,
+//! start or stop is caught and becomes an error naming the actor.
 
 use std::any::Any;
+use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use super::function::InputSource;
-use super::{ActorStats, Manifest, Mode, OutputSink, SmFunction, StepIo, Sync};
+use super::{ActorFault, ActorStats, InputWatch, Manifest, Mode, OutputSink, RestartPolicy, SmFunction, StepIo, Sync};
 use crate::bus::{input_port, output_port, Bus, InputPort, OutputPort};
 use crate::error::{Error, Result};
 
@@ -24,6 +27,33 @@ pub struct Actor {
     /// Next deadline of a cyclic actor; earliest next run of an on-request one.
     next_due_ns: u64,
     requested: bool,
+    policy: RestartPolicy,
+    /// Restarts since the supervisor last started the actor.
+    restarts: u32,
+    /// When a failed actor is due to restart.
+    restart_at_ns: Option<u64>,
+    /// The instance failed (a panic may have left it inconsistent): the
+    /// next start by the supervisor re-creates it.
+    faulted: bool,
+    /// One per input, in `needs` order.
+    watches: Vec<InputWatch>,
+    /// Stale inputs found since the last [`Actor::take_stale`]: (input, age ns).
+    stale: Vec<(usize, u64)>,
+}
+
+/// Runs `f`, turning a panic into an error naming the actor.
+fn guarded<R>(actor: &str, what: &str, f: impl FnOnce() -> Result<R>) -> Result<R> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(payload) => {
+            let message = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a non-string payload".into());
+            Err(Error::actor(actor, format!("panicked in {what}: {message}")))
+        }
+    }
 }
 
 impl Actor {
@@ -32,6 +62,7 @@ impl Actor {
         let inputs = manifest.needs.iter().map(|d| input_port(bus, d)).collect::<Result<Vec<_>>>()?;
         let outputs = manifest.produces.iter().map(|d| output_port(bus, d)).collect::<Result<Vec<_>>>()?;
         let fresh = vec![false; inputs.len()];
+        let watches = vec![InputWatch::new(None, 0, 0); inputs.len()];
         Ok(Actor {
             manifest,
             parameters,
@@ -43,7 +74,145 @@ impl Actor {
             running: false,
             next_due_ns: 0,
             requested: false,
+            policy: RestartPolicy::default(),
+            restarts: 0,
+            restart_at_ns: None,
+            faulted: false,
+            watches,
+            stale: Vec::new(),
         })
+    }
+
+    pub fn policy(&self) -> RestartPolicy {
+        self.policy
+    }
+
+    pub fn set_policy(&mut self, policy: RestartPolicy) {
+        self.policy = policy;
+    }
+
+    /// Restarts used since the supervisor last started the actor.
+    pub fn restarts(&self) -> u32 {
+        self.restarts
+    }
+
+    /// When a restart is pending, the time it is due.
+    pub fn restart_at_ns(&self) -> Option<u64> {
+        self.restart_at_ns
+    }
+
+    /// Whether the function instance failed and must be re-created before it runs again.
+    pub fn is_faulted(&self) -> bool {
+        self.faulted
+    }
+
+    /// Replaces the function instance (after a failure); keeps ports and statistics.
+    pub fn replace_function(&mut self, function: Box<dyn SmFunction>) {
+        self.function = function;
+        self.faulted = false;
+    }
+
+    /// Sets the staleness timeout of each input (`needs` order, ns; None:
+    /// never stale) and starts the watches at `now_ns` with `grace_ns`.
+    pub fn watch_inputs(&mut self, timeouts: &[Option<u64>], grace_ns: u64, now_ns: u64) {
+        debug_assert_eq!(timeouts.len(), self.inputs.len());
+        self.watches = timeouts.iter().map(|t| InputWatch::new(*t, grace_ns, now_ns)).collect();
+        self.watches.resize(self.inputs.len(), InputWatch::new(None, 0, now_ns));
+    }
+
+    /// The staleness timeout of each input, ns.
+    pub fn input_timeouts_ns(&self) -> Vec<Option<u64>> {
+        self.watches.iter().map(InputWatch::timeout).collect()
+    }
+
+    /// Restarts (`pause` false) or pauses the watches of the inputs of `datum`
+    /// (its producer restarted, or went down on purpose).
+    pub fn rewatch(&mut self, datum: &str, pause: bool, now_ns: u64) {
+        for (w, _) in self.watches.iter_mut().zip(&self.manifest.needs).filter(|(_, d)| *d == datum) {
+            if pause {
+                w.pause();
+            } else {
+                w.restart(now_ns);
+            }
+        }
+    }
+
+    /// The stale-input faults found since the last call.
+    pub fn take_stale(&mut self) -> Vec<ActorFault> {
+        let stale = std::mem::take(&mut self.stale);
+        stale
+            .into_iter()
+            .map(|(i, age)| ActorFault::StaleInput {
+                actor: self.manifest.name.clone(),
+                datum: self.manifest.needs[i].clone(),
+                age_ms: age / 1_000_000,
+            })
+            .collect()
+    }
+
+    /// A step, start or input refresh failed at `now_ns`: stops the actor and
+    /// applies its policy (schedules a restart, or fails it for good).
+    pub fn fail(&mut self, now_ns: u64, error: Error) -> ActorFault {
+        self.stats.errors += 1;
+        self.stop_function(now_ns);
+        self.faulted = true;
+        let actor = self.manifest.name.clone();
+        let error = match error {
+            Error::Actor { message, .. } => message,
+            other => other.to_string(),
+        };
+        match self.policy.delay_ns(self.restarts) {
+            Some(delay) => {
+                self.restarts += 1;
+                self.restart_at_ns = Some(now_ns.saturating_add(delay));
+                ActorFault::Restarting { actor, error, restart: self.restarts, delay_ms: delay / 1_000_000 }
+            }
+            None => {
+                self.restart_at_ns = None;
+                ActorFault::Failed { actor, error, restarts: self.restarts }
+            }
+        }
+    }
+
+    /// Starts a failed actor again at `now_ns`, with a fresh `function`
+    /// instance when given (else the old one). On an error the actor stays
+    /// stopped; pass the error to [`Actor::fail`].
+    pub fn restart(&mut self, now_ns: u64, function: Option<Box<dyn SmFunction>>) -> Result<ActorFault> {
+        self.restart_at_ns = None;
+        if let Some(f) = function {
+            self.replace_function(f);
+        }
+        self.start_function(now_ns)?;
+        self.faulted = false;
+        self.stats.restarts += 1;
+        self.watches.iter_mut().for_each(|w| w.restart(now_ns));
+        Ok(ActorFault::Restarted { actor: self.manifest.name.clone(), restart: self.restarts })
+    }
+
+    fn start_function(&mut self, now_ns: u64) -> Result<()> {
+        let name = self.manifest.name.clone();
+        let function = &mut self.function;
+        guarded(&name, "start", || function.start(now_ns)).map_err(|e| match e {
+            Error::Actor { .. } => e,
+            other => Error::actor(&name, other.to_string()),
+        })?;
+        self.running = true;
+        self.next_due_ns = now_ns;
+        self.requested = false;
+        Ok(())
+    }
+
+    fn stop_function(&mut self, now_ns: u64) {
+        if self.running {
+            let function = &mut self.function;
+            if let Err(e) = guarded(&self.manifest.name, "stop", || {
+                function.stop(now_ns);
+                Ok(())
+            }) {
+                tracing::warn!(error = %e, "stopping an actor");
+            }
+            self.running = false;
+        }
     }
 
     pub fn name(&self) -> &str {
@@ -59,21 +228,22 @@ impl Actor {
         self.manifest.period_ns()
     }
 
+    /// Starts the actor (the supervisor's start: the restart budget is
+    /// renewed and the input watches begin, with their grace).
     pub fn start(&mut self, now_ns: u64) -> Result<()> {
         if !self.running {
-            self.function.start(now_ns).map_err(|e| Error::actor(self.name(), e.to_string()))?;
-            self.running = true;
-            self.next_due_ns = now_ns;
-            self.requested = false;
+            self.restart_at_ns = None;
+            self.start_function(now_ns)?;
+            self.restarts = 0;
+            self.watches.iter_mut().for_each(|w| w.restart(now_ns));
         }
         Ok(())
     }
 
+    /// Stops the actor; a pending restart is cancelled.
     pub fn stop(&mut self, now_ns: u64) {
-        if self.running {
-            self.function.stop(now_ns);
-            self.running = false;
-        }
+        self.restart_at_ns = None;
+        self.stop_function(now_ns);
     }
 
     /// Asks an on-request actor to run once.
@@ -103,7 +273,7 @@ impl Actor {
         }
         match (self.manifest.mode, self.manifest.sync) {
             (Mode::Cyclic, Sync::Asynchronous) => Ok(now_ns >= self.next_due_ns),
-            (Mode::Cyclic, Sync::Synchronous) => Ok(now_ns >= self.next_due_ns && self.refresh_inputs()?),
+            (Mode::Cyclic, Sync::Synchronous) => Ok(now_ns >= self.next_due_ns && self.refresh_inputs(now_ns)?),
             (Mode::OnRequest, _) => Ok(self.requested && now_ns >= self.next_due_ns),
         }
     }
@@ -113,12 +283,20 @@ impl Actor {
         self.next_due_ns
     }
 
-    fn refresh_inputs(&mut self) -> Result<bool> {
+    /// Drains the inputs at `now_ns`; true if any sample arrived. Each
+    /// input's watch sees whether it was updated; a newly stale one is kept
+    /// for [`Actor::take_stale`].
+    fn refresh_inputs(&mut self, now_ns: u64) -> Result<bool> {
         let mut any = false;
-        for (port, fresh) in self.inputs.iter_mut().zip(self.fresh.iter_mut()) {
-            if port.refresh()? {
+        for (i, (port, fresh)) in self.inputs.iter_mut().zip(self.fresh.iter_mut()).enumerate() {
+            let updated = port.refresh()?;
+            if updated {
                 *fresh = true;
                 any = true;
+            }
+            if let Some(age) = self.watches.get_mut(i).and_then(|w| w.observe(now_ns, updated)) {
+                self.stats.stale_inputs += 1;
+                self.stale.push((i, age));
             }
         }
         Ok(any)
@@ -127,13 +305,15 @@ impl Actor {
     /// Runs one step at `now_ns` (the actor was due at `deadline_ns`):
     /// refreshes the inputs, steps the function, publishes its outputs,
     /// records statistics. On-request runs it asked for are appended to
-    /// `requests`. An error from the function is returned naming the actor.
+    /// `requests`. An error from the function, or its panic, is returned
+    /// naming the actor.
     pub fn run_step(&mut self, deadline_ns: u64, now_ns: u64, requests: &mut Vec<String>) -> Result<()> {
         let started = std::time::Instant::now();
-        self.refresh_inputs()?;
+        self.refresh_inputs(now_ns)?;
         let inputs = PortInputs { ports: &self.inputs, fresh: &self.fresh };
         let mut sink = PortSink { actor: &self.manifest.name, ports: &self.outputs, requests, error: None };
-        let result = self.function.step(&mut StepIo::new(now_ns, &inputs, &mut sink));
+        let function = &mut self.function;
+        let result = guarded(&self.manifest.name, "step", || function.step(&mut StepIo::new(now_ns, &inputs, &mut sink)));
         let publish_error = sink.error.take();
         self.fresh.iter_mut().for_each(|f| *f = false);
         self.requested = false;
@@ -156,15 +336,11 @@ impl Actor {
             }
         }
         if let Some(e) = publish_error {
-            self.stats.errors += 1;
             return Err(e);
         }
-        result.map_err(|e| {
-            self.stats.errors += 1;
-            match e {
-                Error::Actor { .. } => e,
-                other => Error::actor(self.name(), other.to_string()),
-            }
+        result.map_err(|e| match e {
+            Error::Actor { .. } => e,
+            other => Error::actor(self.name(), other.to_string()),
         })
     }
 }

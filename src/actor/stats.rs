@@ -1,4 +1,5 @@
-//! Per-actor run-time statistics: ticks, overruns, step time and start
+//! Per-actor run-time statistics: ticks, overruns, errors, restarts, stale
+//! inputs, step time and start
 //! jitter percentiles. Samples are kept in a bounded ring so memory does not
 //! grow with run time; percentiles are computed on demand.
 
@@ -49,6 +50,10 @@ pub struct ActorStats {
     /// Steps that took longer than the actor's period.
     pub overruns: u64,
     pub errors: u64,
+    /// Restarts after failures (by the restart policy).
+    pub restarts: u64,
+    /// Times an input went stale.
+    pub stale_inputs: u64,
     pub step_ns: Samples,
     /// How late each cyclic step started after its deadline.
     pub start_jitter_ns: Samples,
@@ -63,6 +68,8 @@ pub struct ActorReport {
     pub ticks: u64,
     pub overruns: u64,
     pub errors: u64,
+    pub restarts: u64,
+    pub stale_inputs: u64,
     pub step_p50_us: f64,
     pub step_p99_us: f64,
     pub start_jitter_p99_us: f64,
@@ -77,6 +84,8 @@ impl ActorStats {
             ticks: self.ticks,
             overruns: self.overruns,
             errors: self.errors,
+            restarts: self.restarts,
+            stale_inputs: self.stale_inputs,
             step_p50_us: self.step_ns.quantile(0.5) as f64 / 1e3,
             step_p99_us: self.step_ns.quantile(0.99) as f64 / 1e3,
             start_jitter_p99_us: self.start_jitter_ns.quantile(0.99) as f64 / 1e3,

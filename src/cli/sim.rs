@@ -5,7 +5,7 @@ use std::sync::atomic::AtomicBool;
 
 use clap::Args;
 
-use crate::actor::Catalogue;
+use crate::actor::{Catalogue, FaultConfig};
 use crate::clock::{RealClock, VirtualClock};
 use crate::data::Pose;
 use crate::error::{Error, Result};
@@ -37,7 +37,7 @@ pub struct SimArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
-    /// Also print per-actor statistics (ticks, overruns, step time, start jitter).
+    /// Also print per-actor statistics (ticks, overruns, errors, restarts, stale inputs, step time, start jitter).
     #[arg(long)]
     pub actors: bool,
     /// Draw the world, trajectories, planned path and events (SVG).
@@ -49,6 +49,10 @@ pub struct SimArgs {
     pub sm_dir: PathBuf,
     #[arg(long, default_value = "config")]
     pub config_dir: PathBuf,
+    /// A TOML file with a `[faults]` section (restart policies, staleness
+    /// timeouts, injected faults), as in robeld.toml; default: the defaults.
+    #[arg(long)]
+    pub faults: Option<PathBuf>,
 }
 
 pub fn parse_xy(s: &str) -> std::result::Result<[f64; 2], String> {
@@ -95,6 +99,10 @@ pub fn unique_prefix(tag: &str) -> String {
 pub fn run(args: SimArgs) -> Result<i32> {
     let world = World::load(&world_path(&args.config_dir, &args.world))?;
     let catalogue = Catalogue::load_dir(&args.sm_dir)?;
+    let faults = match &args.faults {
+        Some(path) => FaultConfig::load(path, Some(&catalogue))?,
+        None => FaultConfig::default(),
+    };
     let modalities = load_modalities(&args.modalities_dir, std::slice::from_ref(&args.modality))?;
     let (start, goal) = start_and_goal(&world, args.seed, args.start, args.goal);
     let clock = if args.realtime { ClockMode::Real(RealClock::new()) } else { ClockMode::Virtual(VirtualClock::new()) };
@@ -110,6 +118,7 @@ pub fn run(args: SimArgs) -> Result<i32> {
         instance: "sim".into(),
         prefix: prefix.clone(),
         supervisor: SupervisorConfig::default(),
+        faults,
     };
     if !args.json {
         eprintln!(
@@ -165,8 +174,8 @@ pub fn run(args: SimArgs) -> Result<i32> {
         if args.actors {
             for a in &actors {
                 println!(
-                    "  {:<14} ticks {:>6}  overruns {:>3}  step p50 {:>8.1} us p99 {:>8.1} us",
-                    a.name, a.ticks, a.overruns, a.step_p50_us, a.step_p99_us
+                    "  {:<14} ticks {:>6}  overruns {:>3}  errors {:>2}  restarts {:>2}  stale {:>2}  step p50 {:>8.1} us p99 {:>8.1} us",
+                    a.name, a.ticks, a.overruns, a.errors, a.restarts, a.stale_inputs, a.step_p50_us, a.step_p99_us
                 );
             }
         }

@@ -51,6 +51,9 @@ pub struct Config {
     pub watchdog: WatchdogConfig,
     #[serde(default)]
     pub log: LogConfig,
+    /// Restart policies, input staleness timeouts, injected faults (`[faults]`, see `actor::FaultConfig`).
+    #[serde(default)]
+    pub faults: crate::actor::FaultConfig,
 }
 
 /// Which executive the daemon drives.
@@ -260,6 +263,8 @@ impl Config {
         if let Err(e) = tracing_subscriber::EnvFilter::try_new(&self.log.level) {
             return Err(format!("key 'log.level': {e}"));
         }
+        let functions = crate::actor::Catalogue::load_dir(&r.functions_dir).ok();
+        self.faults.check(functions.as_ref())?;
         Ok(())
     }
 
@@ -277,6 +282,9 @@ impl Config {
         }
         if self.watchdog != old.watchdog {
             keys.push("watchdog");
+        }
+        if self.faults != old.faults {
+            keys.push("faults");
         }
         keys
     }

@@ -112,6 +112,27 @@ pub enum Event {
         modality: Option<String>,
         message: String,
     },
+    /// An actor's step failed (`message` says whether it restarts or failed for good).
+    ActorFault {
+        #[serde(default)]
+        task: Option<u64>,
+        message: String,
+    },
+    /// A failed actor was re-created and started again (`restart`: its count since it was started).
+    ActorRestarted {
+        #[serde(default)]
+        task: Option<u64>,
+        actor: String,
+        restart: u32,
+    },
+    /// An input of `actor` was not updated for `age_ms`; the modality fails.
+    StaleInput {
+        #[serde(default)]
+        task: Option<u64>,
+        actor: String,
+        datum: String,
+        age_ms: u64,
+    },
     /// Learning was turned on or off.
     LearningChanged { on: bool },
     /// The daemon reloaded its configuration (`generation` counts reloads).
@@ -186,10 +207,10 @@ pub trait Executive: Send {
 }
 
 /// Builds the executive the configuration names.
-pub fn attach(robot: &RobotConfig) -> crate::Result<Box<dyn Executive>> {
+pub fn attach(robot: &RobotConfig, faults: &crate::actor::FaultConfig) -> crate::Result<Box<dyn Executive>> {
     match robot.kind {
         RobotKind::None => Ok(Box::new(IdleExecutive::new(robot)?)),
-        RobotKind::Simulation => Ok(Box::new(super::sim_executive::SimExecutive::new(robot)?)),
+        RobotKind::Simulation => Ok(Box::new(super::sim_executive::SimExecutive::new(robot, faults)?)),
     }
 }
 

@@ -198,7 +198,7 @@ async fn serve(options: Options, config: Config) -> i32 {
         notifier.send(&format!("STATUS=state directory {}: {e}", settings.state_dir.display()));
         return 1;
     }
-    let executive = match attach(&config.robot) {
+    let executive = match attach(&config.robot, &config.faults) {
         Ok(e) => e,
         Err(e) => {
             error!("{e}");

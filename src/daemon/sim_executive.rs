@@ -15,7 +15,7 @@ use serde_json::{json, Value};
 use super::config::{RobotConfig, RobotKind};
 use super::executive::{AutomatonView, Event, ExecResult, Executive, NavTarget, Outcome};
 use super::protocol::{CommandError, ErrorCode};
-use crate::actor::{ActorReport, Catalogue};
+use crate::actor::{ActorFault, ActorReport, Catalogue, FaultConfig};
 use crate::clock::RealClock;
 use crate::control::{AutomatonFile, ControlConfig};
 use crate::data::Pose;
@@ -69,7 +69,7 @@ fn failed(e: impl std::fmt::Display) -> CommandError {
 impl SimExecutive {
     /// Loads the world, manifests and modalities, opens Σ in the state
     /// directory and starts the robot thread; errors name the file.
-    pub fn new(config: &RobotConfig) -> crate::Result<SimExecutive> {
+    pub fn new(config: &RobotConfig, faults: &FaultConfig) -> crate::Result<SimExecutive> {
         let world = World::load(&config.world)?;
         let catalogue = Catalogue::load_dir(&config.functions_dir)?;
         let modalities = ModalitySet::load(&config.modalities_dir, &config.modalities)?;
@@ -89,6 +89,7 @@ impl SimExecutive {
             instance: config.instance.clone(),
             prefix: config.bus_prefix(),
             supervisor: SupervisorConfig::default(),
+            faults: faults.clone(),
         };
         let (commands, receiver) = channel();
         let cancel = Arc::new(AtomicBool::new(false));
@@ -260,6 +261,26 @@ impl ModalityPolicy for DaemonPolicy<'_> {
 
     fn end(&mut self, obs: &Observation<'_>, reached: bool) {
         self.controller.lock().expect("not poisoned").end(obs, reached);
+    }
+
+    fn actor_fault(&mut self, fault: &ActorFault) {
+        let event = match fault {
+            ActorFault::Restarted { actor, restart } => {
+                Event::ActorRestarted { task: Some(self.task), actor: actor.clone(), restart: *restart }
+            }
+            ActorFault::StaleInput { actor, datum, age_ms } => Event::StaleInput {
+                task: Some(self.task),
+                actor: actor.clone(),
+                datum: datum.clone(),
+                age_ms: *age_ms,
+            },
+            // A step failure is an actor_fault event; when it fails the
+            // modality, `recover` also sends a failure event.
+            ActorFault::Restarting { .. } | ActorFault::Failed { .. } => {
+                Event::ActorFault { task: Some(self.task), message: fault.to_string() }
+            }
+        };
+        self.shared.lock().expect("not poisoned").events.push(event);
     }
 }
 

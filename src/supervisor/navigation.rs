@@ -2,8 +2,10 @@
 //! for a modality at each control step and switches when it changes,
 //! detects the outcome from the robot's own signals, recovers from failures
 //! with the modality the policy proposes, and logs for scoring and plots.
+//! Actor faults from the runtime are logged and passed to the policy; an
+//! actor that failed for good or a stale input fails the modality.
 
-use crate::actor::{ActorGraph, ControlHook, LoopEnd};
+use crate::actor::{ActorFactory, ActorFault, ActorGraph, ControlHook, LoopEnd};
 use crate::bus::Bus;
 use crate::data::Goal;
 use crate::error::{Error, Result};
@@ -202,9 +204,27 @@ impl ControlHook for NavigationHook<'_> {
         }
     }
 
-    fn actor_failed(&mut self, _now_ns: u64, error: Error, _graph: &mut ActorGraph) -> Result<()> {
-        tracing::warn!(%error, "actor failed; the modality fails");
-        self.pending_failure.get_or_insert(FailureReason::ActorError(error.to_string()));
+    fn factory(&mut self) -> Option<&mut dyn ActorFactory> {
+        Some(&mut *self.factory)
+    }
+
+    fn actor_fault(&mut self, now_ns: u64, fault: ActorFault, _graph: &mut ActorGraph) -> Result<()> {
+        let kind = match &fault {
+            ActorFault::Restarting { .. } => "actor_restarting",
+            ActorFault::Restarted { .. } => "actor_restarted",
+            ActorFault::Failed { .. } => "actor_failed",
+            ActorFault::StaleInput { .. } => "stale_input",
+        };
+        let at = self.last_estimate.unwrap_or([f64::NAN, f64::NAN]);
+        self.log.event(secs(now_ns.saturating_sub(self.started_ns)), at, kind, fault.to_string());
+        self.policy.actor_fault(&fault);
+        let reason = match fault {
+            ActorFault::Failed { .. } => FailureReason::ActorError(fault.to_string()),
+            ActorFault::StaleInput { actor, datum, age_ms } => FailureReason::StaleInput { actor, datum, age_ms },
+            ActorFault::Restarting { .. } | ActorFault::Restarted { .. } => return Ok(()),
+        };
+        tracing::warn!(%reason, "the modality fails");
+        self.pending_failure.get_or_insert(reason);
         Ok(())
     }
 }

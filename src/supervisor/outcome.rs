@@ -19,8 +19,11 @@ pub enum FailureReason {
     LocalizationLost,
     /// The navigation took longer than allowed.
     Timeout,
-    /// An actor failed (its error message).
+    /// An actor failed for good (its error message; restarts were used up
+    /// or its policy is `never`).
     ActorError(String),
+    /// An actor's input was not updated for `age_ms` (its producer fell silent).
+    StaleInput { actor: String, datum: String, age_ms: u64 },
     /// No modality is left to try (recovery exhausted).
     GlobalFailure,
     /// The navigation was cancelled.
@@ -31,6 +34,9 @@ impl std::fmt::Display for FailureReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             FailureReason::ActorError(m) => write!(f, "actor_error: {m}"),
+            FailureReason::StaleInput { actor, datum, age_ms } => {
+                write!(f, "stale_input{{actor={actor}, datum={datum}, age_ms={age_ms}}}")
+            }
             other => {
                 let s = serde_json::to_value(other).ok().and_then(|v| v.as_str().map(str::to_string));
                 f.write_str(&s.unwrap_or_default())

@@ -7,6 +7,7 @@ use crate::data::{Goal, LaserScan, PoseEstimate};
 use crate::map::Map;
 
 use super::FailureReason;
+use crate::actor::ActorFault;
 
 /// What the robot observes at a control step (its own signals only).
 pub struct Observation<'a> {
@@ -32,6 +33,9 @@ pub trait ModalityPolicy {
     fn recover(&mut self, obs: &Observation<'_>, reason: &FailureReason) -> Option<String>;
     /// The navigation ended (reached, or failed for good).
     fn end(&mut self, _obs: &Observation<'_>, _reached: bool) {}
+    /// The runtime reported an actor fault (a restart, a failure, a stale
+    /// input); a failure also reaches [`ModalityPolicy::recover`].
+    fn actor_fault(&mut self, _fault: &ActorFault) {}
     /// How the last choice was made (for logs and `explain`).
     fn last_reason(&self) -> String {
         String::new()

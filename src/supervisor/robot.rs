@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::actor::{run_lockstep, run_realtime, Actor, ActorGraph, Catalogue, Manifest};
+use crate::actor::{run_lockstep, run_realtime, Actor, ActorGraph, Catalogue, FaultConfig, Manifest};
 use crate::bus::Bus;
 use crate::clock::{Clock, RealClock, VirtualClock};
 use crate::data::{Goal, Pose};
@@ -33,6 +33,8 @@ pub struct RobotSetup {
     pub instance: String,
     pub prefix: String,
     pub supervisor: SupervisorConfig,
+    /// Restart policies, input staleness timeouts, injected faults.
+    pub faults: FaultConfig,
 }
 
 impl RobotSetup {
@@ -57,6 +59,7 @@ impl RobotSetup {
             instance: instance.to_string(),
             prefix: prefix.to_string(),
             supervisor: SupervisorConfig::default(),
+            faults: FaultConfig::default(),
         }
     }
 }
@@ -144,13 +147,16 @@ fn world_manifest() -> Manifest {
 
 impl SimRobot {
     pub fn new(setup: RobotSetup, clock: ClockMode) -> Result<SimRobot> {
-        let RobotSetup { world, catalogue, modalities, available, start, seed, instance, prefix, supervisor } = setup;
+        let RobotSetup { world, catalogue, modalities, available, start, seed, instance, prefix, supervisor, faults } =
+            setup;
         for m in &modalities.modalities {
             m.validate(&catalogue, &available)?;
         }
+        faults.check(Some(&catalogue)).map_err(Error::invalid)?;
         let bus = Bus::open(&instance, &prefix)?;
         let sim = Simulation::new(world.clone(), start, seed);
         let mut graph = ActorGraph::new(catalogue);
+        graph.set_faults(faults);
         let now = clock.now_ns();
         graph.add_fixed(
             Actor::new(&bus, world_manifest(), Default::default(), Box::new(WorldActor::new(sim.clone())))?,

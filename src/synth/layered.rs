@@ -33,6 +33,7 @@ fn manifest(name: String, needs: Vec<String>, produces: Vec<String>) -> Manifest
         frequency_hz: Some(10.0),
         sync: Sync::Asynchronous,
         resources: Resources { devices: Vec::new(), cpu: 0.01, memory_mb: None },
+        inputs: Default::default(),
     }
 }
 
