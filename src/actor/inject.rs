@@ -71,12 +71,12 @@ mod tests {
         let injection = Injection { error_at_tick: Some(2), silent_from_tick: Some(4), ..Default::default() };
         let mut io = MemoryIo::new();
         let mut a = FaultInjector::new("ping", Box::new(Ping), injection, steps.clone());
-        a.step(&mut io, 1).unwrap();
-        assert!(a.step(&mut io, 2).unwrap_err().to_string().contains("injected error at step 2"));
+        io.step(&mut a, 1).unwrap();
+        assert!(io.step(&mut a, 2).unwrap_err().to_string().contains("injected error at step 2"));
         let mut b = FaultInjector::new("ping", Box::new(Ping), injection, steps);
-        b.step(&mut io, 3).unwrap();
-        b.step(&mut io, 4).unwrap();
-        b.step(&mut io, 5).unwrap();
+        io.step(&mut b, 3).unwrap();
+        io.step(&mut b, 4).unwrap();
+        io.step(&mut b, 5).unwrap();
         let stamps: Vec<u64> = io.all_published::<SpeedRef>().iter().map(|s| s.stamp_ns).collect();
         assert_eq!(stamps, [1, 3], "silent from step 4");
     }
@@ -87,8 +87,8 @@ mod tests {
         let injection = Injection { panic_at_tick: Some(1), ..Default::default() };
         let mut a = FaultInjector::new("ping", Box::new(Ping), injection, steps);
         let mut io = MemoryIo::new();
-        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| a.step(&mut io, 1)));
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| io.step(&mut a, 1)));
         assert!(r.is_err());
-        a.step(&mut io, 2).unwrap();
+        io.step(&mut a, 2).unwrap();
     }
 }
