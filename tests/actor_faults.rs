@@ -107,13 +107,19 @@ impl ControlHook for Hook {
 }
 
 fn manifest(name: &str, needs: &[&str], produces: &[&str]) -> Manifest {
-    let text =
-        format!("name = \"{name}\"\nneeds = {needs:?}\nproduces = {produces:?}\nmode = \"cyclic\"\nfrequency_hz = 10.0\n");
+    let text = format!(
+        "name = \"{name}\"\nneeds = {needs:?}\nproduces = {produces:?}\nmode = \"cyclic\"\nfrequency_hz = 10.0\n"
+    );
     Manifest::parse(Path::new(&format!("{name}.toml")), &text).unwrap()
 }
 
 /// Runs source -> sink for `until_ns` of virtual time with `faults`.
-fn run_graph(test: &str, faults: FaultConfig, factory: Factory, until_ns: u64) -> (robel::Result<u64>, Hook, ActorGraph) {
+fn run_graph(
+    test: &str,
+    faults: FaultConfig,
+    factory: Factory,
+    until_ns: u64,
+) -> (robel::Result<u64>, Hook, ActorGraph) {
     let p = prefix(test);
     let _cleanup = PrefixGuard(p.clone());
     let bus = Bus::open("g", &p).unwrap();
@@ -137,7 +143,7 @@ fn run_graph(test: &str, faults: FaultConfig, factory: Factory, until_ns: u64) -
     (end, hook, graph)
 }
 
-fn report<'a>(graph: &'a ActorGraph, name: &str) -> robel::actor::ActorReport {
+fn report(graph: &ActorGraph, name: &str) -> robel::actor::ActorReport {
     graph.reports().into_iter().find(|r| r.name == name).unwrap()
 }
 
@@ -171,7 +177,8 @@ fn a_panicking_actor_is_recreated_after_its_backoff_on_virtual_time() {
 
 #[test]
 fn an_exhausted_budget_fails_the_actor_and_the_default_hook_ends_the_run() {
-    let mut faults = FaultConfig { max_restarts: 2, backoff_initial_ms: 100, backoff_max_ms: 150, ..Default::default() };
+    let mut faults =
+        FaultConfig { max_restarts: 2, backoff_initial_ms: 100, backoff_max_ms: 150, ..Default::default() };
     let factory = Factory { source_from_ns: 0, broken_sink: true, created: Vec::new() };
     let (_, hook, graph) = run_graph("budget", faults.clone(), factory, 2000 * MS);
     // The modality starts at the first control step (0 ms); its actors first step in the next tick (10 ms).
@@ -190,7 +197,9 @@ fn an_exhausted_budget_fails_the_actor_and_the_default_hook_ends_the_run() {
     assert_eq!((sink.errors, sink.restarts, sink.running), (3, 2, false));
 
     // With `never`, the first failure is final; ControlHook's default turns it into the run's error.
-    faults.actors.insert("sink".into(), robel::actor::ActorFaults { restart: Some(Restart::Never), ..Default::default() });
+    faults
+        .actors
+        .insert("sink".into(), robel::actor::ActorFaults { restart: Some(Restart::Never), ..Default::default() });
     let p = prefix("never");
     let _cleanup = PrefixGuard(p.clone());
     struct Plain(Hook);
@@ -272,7 +281,12 @@ impl ModalityPolicy for InOrder {
     }
 }
 
-fn navigate(test: &str, modalities: &[&str], faults: FaultConfig, policy: &mut dyn ModalityPolicy) -> (NavResult, Vec<robel::actor::ActorReport>) {
+fn navigate(
+    test: &str,
+    modalities: &[&str],
+    faults: FaultConfig,
+    policy: &mut dyn ModalityPolicy,
+) -> (NavResult, Vec<robel::actor::ActorReport>) {
     let p = prefix(test);
     let _cleanup = PrefixGuard(p.clone());
     let world = World::load(&repo("config/worlds/open_hall.toml")).unwrap();
@@ -308,14 +322,20 @@ fn a_panicking_nd_is_restarted_and_the_navigation_reaches_the_goal() {
 #[test]
 fn with_never_the_modality_fails_and_the_supervisor_recovers_with_the_other() {
     let mut faults = inject("nd", Injection { panic_at_tick: Some(50), ..Default::default() });
-    faults.actors.insert("nd".into(), robel::actor::ActorFaults { restart: Some(Restart::Never), ..Default::default() });
+    faults
+        .actors
+        .insert("nd".into(), robel::actor::ActorFaults { restart: Some(Restart::Never), ..Default::default() });
     let mut policy = InOrder { order: vec!["M2".into(), "M1".into()], at: 0, faults: Vec::new() };
     let (r, actors) = navigate("nav_never", &["M1", "M2"], faults, &mut policy);
     assert_eq!(r.failures.len(), 1, "{r:?}");
     assert!(r.failures[0].starts_with("actor_error: actor \"nd\" failed: panicked in step"), "{:?}", r.failures);
     assert_eq!(r.modalities_used, ["M2", "M1"]);
     assert!(r.reached, "M1 takes over: {r:?}");
-    assert!(matches!(&policy.faults[..], [ActorFault::Failed { actor, restarts: 0, .. }] if actor == "nd"), "{:?}", policy.faults);
+    assert!(
+        matches!(&policy.faults[..], [ActorFault::Failed { actor, restarts: 0, .. }] if actor == "nd"),
+        "{:?}",
+        policy.faults
+    );
     let nd = actors.iter().find(|a| a.name == "nd").unwrap();
     assert_eq!((nd.errors, nd.restarts, nd.running), (1, 0, false));
 }

@@ -118,7 +118,10 @@ impl FaultConfig {
     pub fn check(&self, catalogue: Option<&Catalogue>) -> std::result::Result<(), String> {
         self.default_policy().check("faults.")?;
         if !(self.stale_periods.is_finite() && self.stale_periods >= 0.0) {
-            return Err(format!("key 'faults.stale_periods': expected a non-negative number, found {}", self.stale_periods));
+            return Err(format!(
+                "key 'faults.stale_periods': expected a non-negative number, found {}",
+                self.stale_periods
+            ));
         }
         for (key, v) in [("stale_min_ms", self.stale_min_ms), ("stale_grace_ms", self.stale_grace_ms)] {
             if v > 3_600_000 {
@@ -155,7 +158,11 @@ impl FaultConfig {
         }
         for (name, i) in &self.inject {
             manifest("inject", name)?;
-            let ticks = [("panic_at_tick", i.panic_at_tick), ("error_at_tick", i.error_at_tick), ("silent_from_tick", i.silent_from_tick)];
+            let ticks = [
+                ("panic_at_tick", i.panic_at_tick),
+                ("error_at_tick", i.error_at_tick),
+                ("silent_from_tick", i.silent_from_tick),
+            ];
             if ticks.iter().all(|(_, t)| t.is_none()) {
                 return Err(format!(
                     "key 'faults.inject.{name}': expected one of panic_at_tick, error_at_tick, silent_from_tick"
@@ -239,7 +246,10 @@ mod tests {
         assert_eq!(c.policy_for("segment_loc").restart, Restart::Never);
         assert_eq!(c.policy_for("segment_loc").max_restarts, 5);
         let nd = c.policy_for("nd");
-        assert_eq!((nd.restart, nd.max_restarts, nd.backoff_initial_ms, nd.backoff_max_ms), (Restart::OnFailure, 5, 50, 2000));
+        assert_eq!(
+            (nd.restart, nd.max_restarts, nd.backoff_initial_ms, nd.backoff_max_ms),
+            (Restart::OnFailure, 5, 50, 2000)
+        );
         assert_eq!(load("").unwrap(), FaultConfig::default());
     }
 
@@ -289,7 +299,10 @@ mod tests {
         assert_eq!(c.input_timeout_ns(&declared, "goal", None), Some(2000 * MS));
         c.actors.insert(
             "nd".into(),
-            ActorFaults { stale_after_ms: [("goal".into(), 0), ("laser_scan".into(), 900)].into(), ..Default::default() },
+            ActorFaults {
+                stale_after_ms: [("goal".into(), 0), ("laser_scan".into(), 900)].into(),
+                ..Default::default()
+            },
         );
         assert_eq!(c.input_timeout_ns(&declared, "goal", None), None, "0 turns it off");
         assert_eq!(c.input_timeout_ns(&declared, "laser_scan", Some(sick)), Some(900 * MS));

@@ -219,7 +219,7 @@ impl ActorGraph {
             self.fault_events.push(fault);
         }
         for i in 0..self.actors.len() {
-            if !self.actors[i].restart_at_ns().is_some_and(|t| t <= now_ns) {
+            if self.actors[i].restart_at_ns().is_none_or(|t| t > now_ns) {
                 continue;
             }
             let function = match factory.as_mut() {

@@ -313,7 +313,8 @@ impl Actor {
         let inputs = PortInputs { ports: &self.inputs, fresh: &self.fresh };
         let mut sink = PortSink { actor: &self.manifest.name, ports: &self.outputs, requests, error: None };
         let function = &mut self.function;
-        let result = guarded(&self.manifest.name, "step", || function.step(&mut StepIo::new(now_ns, &inputs, &mut sink)));
+        let result =
+            guarded(&self.manifest.name, "step", || function.step(&mut StepIo::new(now_ns, &inputs, &mut sink)));
         let publish_error = sink.error.take();
         self.fresh.iter_mut().for_each(|f| *f = false);
         self.requested = false;

@@ -93,7 +93,12 @@ mod tests {
 
     #[test]
     fn the_delay_doubles_up_to_the_cap_and_stops_at_the_budget() {
-        let p = RestartPolicy { restart: Restart::OnFailure, max_restarts: 6, backoff_initial_ms: 100, backoff_max_ms: 2000 };
+        let p = RestartPolicy {
+            restart: Restart::OnFailure,
+            max_restarts: 6,
+            backoff_initial_ms: 100,
+            backoff_max_ms: 2000,
+        };
         let delays: Vec<Option<u64>> = (0..7).map(|k| p.delay_ns(k)).collect();
         assert_eq!(
             delays,

@@ -268,12 +268,9 @@ impl ModalityPolicy for DaemonPolicy<'_> {
             ActorFault::Restarted { actor, restart } => {
                 Event::ActorRestarted { task: Some(self.task), actor: actor.clone(), restart: *restart }
             }
-            ActorFault::StaleInput { actor, datum, age_ms } => Event::StaleInput {
-                task: Some(self.task),
-                actor: actor.clone(),
-                datum: datum.clone(),
-                age_ms: *age_ms,
-            },
+            ActorFault::StaleInput { actor, datum, age_ms } => {
+                Event::StaleInput { task: Some(self.task), actor: actor.clone(), datum: datum.clone(), age_ms: *age_ms }
+            }
             // A step failure is an actor_fault event; when it fails the
             // modality, `recover` also sends a failure event.
             ActorFault::Restarting { .. } | ActorFault::Failed { .. } => {
