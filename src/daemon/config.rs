@@ -346,6 +346,8 @@ mod tests {
             ("[robot]\nkind = \"simulation\"\nworld = \"/nonexistent/w.toml\"\n", "robot.world"),
             ("[robot]\nkind = \"none\"\n[log]\nlevel = \"=>?\"\n", "log.level"),
             ("[robot]\nkind = \"robotic\"\n", "line 2"),
+            ("[robot]\nkind = \"none\"\n[faults]\nrestart = \"always\"\n", "line 4"),
+            ("[robot]\nkind = \"none\"\n[faults.actors.ndd]\nrestart = \"never\"\n", "faults.actors.ndd"),
         ];
         for (text, key) in cases {
             let e = parse(text).unwrap_err().to_string();
