@@ -145,6 +145,9 @@ fn robot_thread(
 ) {
     let mut robot = match SimRobot::new(setup, ClockMode::Real(RealClock::new())) {
         Ok(r) => {
+            // The pose is known before the daemon serves its first status.
+            let t = r.sim.ground_truth().pose;
+            shared.lock().expect("not poisoned").pose = Some([t.x_m, t.y_m, t.theta_rad]);
             let _ = ready.send(Ok(()));
             r
         }
@@ -153,10 +156,6 @@ fn robot_thread(
             return;
         }
     };
-    {
-        let t = robot.sim.ground_truth().pose;
-        shared.lock().expect("not poisoned").pose = Some([t.x_m, t.y_m, t.theta_rad]);
-    }
     while let Ok(command) = commands.recv() {
         let Command::Navigate { task, goal } = command else { break };
         cancel.store(false, Ordering::SeqCst);
