@@ -113,13 +113,23 @@ fn manifest(name: &str, needs: &[&str], produces: &[&str]) -> Manifest {
     Manifest::parse(Path::new(&format!("{name}.toml")), &text).unwrap()
 }
 
-/// Runs source -> sink for `until_ns` of virtual time with `faults`.
-fn run_graph(
-    test: &str,
-    faults: FaultConfig,
-    factory: Factory,
-    until_ns: u64,
-) -> (robel::Result<u64>, Hook, ActorGraph) {
+/// What a run of the graph gave.
+struct Run {
+    end: robel::Result<u64>,
+    faults: Vec<(u64, ActorFault)>,
+    created: Vec<String>,
+    reports: Vec<robel::actor::ActorReport>,
+}
+
+impl Run {
+    fn report(&self, name: &str) -> robel::actor::ActorReport {
+        self.reports.iter().find(|r| r.name == name).cloned().unwrap()
+    }
+}
+
+/// Runs source -> sink for `until_ns` of virtual time with `faults`; the
+/// bus is gone (and the prefix cleaned) when it returns.
+fn run_graph(test: &str, faults: FaultConfig, factory: Factory, until_ns: u64) -> Run {
     let p = prefix(test);
     let _cleanup = PrefixGuard(p.clone());
     let bus = Bus::open("g", &p).unwrap();
@@ -140,11 +150,9 @@ fn run_graph(
     let clock = VirtualClock::new();
     let end = run_lockstep(&mut graph, &mut hook, &clock, 10 * MS, until_ns);
     graph.stop_all(clock.now_ns());
-    (end, hook, graph)
-}
-
-fn report(graph: &ActorGraph, name: &str) -> robel::actor::ActorReport {
-    graph.reports().into_iter().find(|r| r.name == name).unwrap()
+    let reports = graph.reports();
+    drop(graph);
+    Run { end, faults: hook.faults, created: hook.factory.created, reports }
 }
 
 #[test]
@@ -152,11 +160,11 @@ fn a_panicking_actor_is_recreated_after_its_backoff_on_virtual_time() {
     let mut faults = FaultConfig::default();
     faults.inject.insert("source".into(), Injection { panic_at_tick: Some(3), ..Default::default() });
     let factory = Factory { source_from_ns: 0, broken_sink: false, created: Vec::new() };
-    let (end, hook, graph) = run_graph("panic", faults, factory, 2000 * MS);
-    assert_eq!(end.unwrap(), 2000 * MS);
+    let run = run_graph("panic", faults, factory, 2000 * MS);
+    assert_eq!(run.end.as_ref().ok(), Some(&(2000 * MS)));
     // Steps at 10 (the first tick after the start), 100 and 200 ms on the 10 Hz grid: the third
     // panics; the restart comes 100 ms later, on the virtual clock.
-    let got: Vec<(u64, ActorFault)> = hook.faults.clone();
+    let got = &run.faults;
     assert_eq!(got.len(), 2, "{got:?}");
     assert_eq!(got[0].0, 200 * MS);
     match &got[0].1 {
@@ -167,8 +175,8 @@ fn a_panicking_actor_is_recreated_after_its_backoff_on_virtual_time() {
         other => panic!("{other:?}"),
     }
     assert_eq!(got[1], (300 * MS, ActorFault::Restarted { actor: "source".into(), restart: 1 }));
-    assert_eq!(hook.factory.created, ["sink", "source", "source"], "a fresh instance from the factory");
-    let (source, sink) = (report(&graph, "source"), report(&graph, "sink"));
+    assert_eq!(run.created, ["sink", "source", "source"], "a fresh instance from the factory");
+    let (source, sink) = (run.report("source"), run.report("sink"));
     assert_eq!((source.errors, source.restarts, source.stale_inputs), (1, 1, 0));
     // 10, 100, 200 (the panic), then the restart re-anchors the grid at 300 ms: 300..=2000 is 18 more.
     assert_eq!(source.ticks, 21);
@@ -180,9 +188,9 @@ fn an_exhausted_budget_fails_the_actor_and_the_default_hook_ends_the_run() {
     let mut faults =
         FaultConfig { max_restarts: 2, backoff_initial_ms: 100, backoff_max_ms: 150, ..Default::default() };
     let factory = Factory { source_from_ns: 0, broken_sink: true, created: Vec::new() };
-    let (_, hook, graph) = run_graph("budget", faults.clone(), factory, 2000 * MS);
+    let run = run_graph("budget", faults.clone(), factory, 2000 * MS);
     // The modality starts at the first control step (0 ms); its actors first step in the next tick (10 ms).
-    let kinds: Vec<String> = hook.faults.iter().map(|(t, f)| format!("{}:{f}", t / MS)).collect();
+    let kinds: Vec<String> = run.faults.iter().map(|(t, f)| format!("{}:{f}", t / MS)).collect();
     assert_eq!(
         kinds,
         [
@@ -193,7 +201,7 @@ fn an_exhausted_budget_fails_the_actor_and_the_default_hook_ends_the_run() {
             "260:actor \"sink\" failed after 2 restart(s): the sink is broken",
         ]
     );
-    let sink = report(&graph, "sink");
+    let sink = run.report("sink");
     assert_eq!((sink.errors, sink.restarts, sink.running), (3, 2, false));
 
     // With `never`, the first failure is final; ControlHook's default turns it into the run's error.
@@ -237,25 +245,25 @@ fn a_silent_producer_makes_the_input_stale_once_and_a_slow_start_does_not() {
     let mut faults = FaultConfig::default();
     faults.inject.insert("source".into(), Injection { silent_from_tick: Some(3), ..Default::default() });
     let factory = Factory { source_from_ns: 0, broken_sink: false, created: Vec::new() };
-    let (_, hook, graph) = run_graph("silent", faults, factory, 3000 * MS);
+    let run = run_graph("silent", faults, factory, 3000 * MS);
     // Last goal at 100 ms; the derived timeout is 5 periods of the 10 Hz source = 500 ms; the sink
     // sees no update at its steps from 200 ms on and reports at 700 ms (age 600 > 500), once.
     assert_eq!(
-        hook.faults,
+        run.faults,
         [(700 * MS, ActorFault::StaleInput { actor: "sink".into(), datum: "goal".into(), age_ms: 600 })]
     );
-    assert_eq!(report(&graph, "sink").stale_inputs, 1);
+    assert_eq!(run.report("sink").stale_inputs, 1);
 
     // A producer that needs 1.2 s for its first sample is within the start-up grace (1 s + 500 ms).
     let factory = Factory { source_from_ns: 1200 * MS, broken_sink: false, created: Vec::new() };
-    let (_, hook, _) = run_graph("slow_start", FaultConfig::default(), factory, 3000 * MS);
-    assert_eq!(hook.faults, []);
+    let run = run_graph("slow_start", FaultConfig::default(), factory, 3000 * MS);
+    assert_eq!(run.faults, []);
     // ... and is stale without the grace.
     let factory = Factory { source_from_ns: 1200 * MS, broken_sink: false, created: Vec::new() };
     let no_grace = FaultConfig { stale_grace_ms: 0, ..Default::default() };
-    let (_, hook, _) = run_graph("no_grace", no_grace, factory, 3000 * MS);
+    let run = run_graph("no_grace", no_grace, factory, 3000 * MS);
     assert_eq!(
-        hook.faults,
+        run.faults,
         [(600 * MS, ActorFault::StaleInput { actor: "sink".into(), datum: "goal".into(), age_ms: 600 })]
     );
 }
