@@ -362,3 +362,47 @@ fn a_localizer_that_stops_publishing_raises_a_stale_input_failure() {
     // The failure came well before the no-progress watch (12 s) could notice.
     assert!(r.sim_time_s < 12.0, "{r:?}");
 }
+
+#[test]
+fn the_learning_controller_recovers_from_each_failed_motion_generator_and_reaches_the_goal() {
+    let dir = tempfile::tempdir().unwrap();
+    let names = vec!["M1".to_string(), "M2".to_string()];
+    let control = robel::control::ControlConfig::default();
+    let sigma = robel::supervisor::SigmaStore::open(dir.path(), &names, &control).unwrap();
+    let mut controller = robel::supervisor::LearningController::new(sigma, control, 1);
+    // The motion generator of each modality panics at its 50th step, and is never restarted:
+    // each failure fails the modality running at the time.
+    let mut faults = FaultConfig::default();
+    for f in ["nd", "elastic_band"] {
+        faults.inject.insert(f.into(), Injection { panic_at_tick: Some(50), ..Default::default() });
+        faults
+            .actors
+            .insert(f.into(), robel::actor::ActorFaults { restart: Some(Restart::Never), ..Default::default() });
+    }
+    let (r, actors) = navigate("nav_learning", &["M1", "M2"], faults, &mut controller);
+    let mut failed: Vec<&str> = r
+        .failures
+        .iter()
+        .map(|f| {
+            if f.contains("actor \"nd\" failed: panicked") {
+                "nd"
+            } else if f.contains("actor \"elastic_band\" failed: panicked") {
+                "elastic_band"
+            } else {
+                f
+            }
+        })
+        .collect();
+    failed.sort();
+    assert_eq!(failed, ["elastic_band", "nd"], "{r:?}");
+    let mut used = r.modalities_used.clone();
+    used.sort();
+    assert_eq!(used, ["M1", "M2"]);
+    // Recovery re-created the failed function when the controller went back to its modality
+    // (the injected panic is spent), so the navigation still arrives.
+    assert!(r.reached, "{r:?}");
+    for f in ["nd", "elastic_band"] {
+        let a = actors.iter().find(|a| a.name == f).unwrap();
+        assert_eq!((a.errors, a.restarts), (1, 0), "{a:?}");
+    }
+}
