@@ -406,3 +406,38 @@ fn the_learning_controller_recovers_from_each_failed_motion_generator_and_reache
         assert_eq!((a.errors, a.restarts), (1, 0), "{a:?}");
     }
 }
+
+#[test]
+fn robel_sim_reads_a_faults_file_and_names_bad_keys() {
+    let robel = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_robel"))
+            .args(args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .env("RUST_BACKTRACE", "0")
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("faults.toml");
+    std::fs::write(&file, "[faults]\nmax_restarts = 2\n[faults.actors.nd]\nbackof_max_ms = 10\n").unwrap();
+    let (code, _, err) = robel(&["sim", "--modality", "M2", "--faults", file.to_str().unwrap()]);
+    assert_ne!(code, Some(0));
+    assert!(err.contains("faults.toml") && err.contains("line 4") && err.contains("backof_max_ms"), "{err}");
+
+    std::fs::write(&file, "[faults.inject.nd]\nerror_at_tick = 30\n").unwrap();
+    let (code, out, err) =
+        robel(&["sim", "--modality", "M2", "--json", "--actors", "--faults", file.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{err}");
+    let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let nd = r["actors"].as_array().unwrap().iter().find(|a| a["name"] == "nd").unwrap().clone();
+    assert_eq!(
+        (nd["errors"].as_u64(), nd["restarts"].as_u64(), nd["stale_inputs"].as_u64()),
+        (Some(1), Some(1), Some(0)),
+        "{nd}"
+    );
+}
