@@ -15,7 +15,7 @@ use serde_json::{json, Value};
 use super::config::{RobotConfig, RobotKind};
 use super::executive::{AutomatonView, Event, ExecResult, Executive, NavTarget, Outcome};
 use super::protocol::{CommandError, ErrorCode};
-use crate::actor::{ActorReport, Catalogue};
+use crate::actor::{ActorFault, ActorReport, Catalogue, FaultConfig};
 use crate::clock::RealClock;
 use crate::control::{AutomatonFile, ControlConfig};
 use crate::data::Pose;
@@ -69,7 +69,7 @@ fn failed(e: impl std::fmt::Display) -> CommandError {
 impl SimExecutive {
     /// Loads the world, manifests and modalities, opens Σ in the state
     /// directory and starts the robot thread; errors name the file.
-    pub fn new(config: &RobotConfig) -> crate::Result<SimExecutive> {
+    pub fn new(config: &RobotConfig, faults: &FaultConfig) -> crate::Result<SimExecutive> {
         let world = World::load(&config.world)?;
         let catalogue = Catalogue::load_dir(&config.functions_dir)?;
         let modalities = ModalitySet::load(&config.modalities_dir, &config.modalities)?;
@@ -89,6 +89,7 @@ impl SimExecutive {
             instance: config.instance.clone(),
             prefix: config.bus_prefix(),
             supervisor: SupervisorConfig::default(),
+            faults: faults.clone(),
         };
         let (commands, receiver) = channel();
         let cancel = Arc::new(AtomicBool::new(false));
@@ -144,6 +145,9 @@ fn robot_thread(
 ) {
     let mut robot = match SimRobot::new(setup, ClockMode::Real(RealClock::new())) {
         Ok(r) => {
+            // The pose is known before the daemon serves its first status.
+            let t = r.sim.ground_truth().pose;
+            shared.lock().expect("not poisoned").pose = Some([t.x_m, t.y_m, t.theta_rad]);
             let _ = ready.send(Ok(()));
             r
         }
@@ -152,10 +156,6 @@ fn robot_thread(
             return;
         }
     };
-    {
-        let t = robot.sim.ground_truth().pose;
-        shared.lock().expect("not poisoned").pose = Some([t.x_m, t.y_m, t.theta_rad]);
-    }
     while let Ok(command) = commands.recv() {
         let Command::Navigate { task, goal } = command else { break };
         cancel.store(false, Ordering::SeqCst);
@@ -260,6 +260,23 @@ impl ModalityPolicy for DaemonPolicy<'_> {
 
     fn end(&mut self, obs: &Observation<'_>, reached: bool) {
         self.controller.lock().expect("not poisoned").end(obs, reached);
+    }
+
+    fn actor_fault(&mut self, fault: &ActorFault) {
+        let event = match fault {
+            ActorFault::Restarted { actor, restart } => {
+                Event::ActorRestarted { task: Some(self.task), actor: actor.clone(), restart: *restart }
+            }
+            ActorFault::StaleInput { actor, datum, age_ms } => {
+                Event::StaleInput { task: Some(self.task), actor: actor.clone(), datum: datum.clone(), age_ms: *age_ms }
+            }
+            // A step failure is an actor_fault event; when it fails the
+            // modality, `recover` also sends a failure event.
+            ActorFault::Restarting { .. } | ActorFault::Failed { .. } => {
+                Event::ActorFault { task: Some(self.task), message: fault.to_string() }
+            }
+        };
+        self.shared.lock().expect("not poisoned").events.push(event);
     }
 }
 
