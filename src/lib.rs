@@ -19,6 +19,7 @@ pub mod error;
 pub mod experiment;
 pub mod htn;
 pub mod map;
+pub mod mcap;
 pub mod modality;
 pub mod rng;
 pub mod sim;

@@ -76,12 +76,24 @@ impl Bus {
 
     /// A publisher of `T` on its datum's service (and its wake-up notifier).
     pub fn publisher<T: Datum>(&self) -> Result<Publisher<T>> {
-        Publisher::create(self)
+        Publisher::create(self, T::NAME)
+    }
+
+    /// A publisher of `T` on the service `robel/<instance>/<service>`, for
+    /// messages of a datum's type that are not that datum (a device's raw
+    /// output, e.g. `device/laser`). Same quality of service as every datum.
+    pub fn publisher_on<T: Datum>(&self, service: &str) -> Result<Publisher<T>> {
+        Publisher::create(self, service)
     }
 
     /// A subscriber of `T` on its datum's service (and its wake-up listener).
     pub fn subscriber<T: Datum>(&self) -> Result<Subscriber<T>> {
-        Subscriber::create(self)
+        Subscriber::create(self, T::NAME)
+    }
+
+    /// A subscriber of `T` on the service `robel/<instance>/<service>` (see [`Bus::publisher_on`]).
+    pub fn subscriber_on<T: Datum>(&self, service: &str) -> Result<Subscriber<T>> {
+        Subscriber::create(self, service)
     }
 
     /// The number of live nodes under this bus's prefix (this one included).

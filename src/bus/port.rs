@@ -26,9 +26,10 @@ fn bus_err(what: &str, datum: &str, e: impl std::fmt::Debug) -> Error {
 
 fn pubsub<T: Datum>(
     bus: &Bus,
+    service: &str,
 ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Service, T, ()>> {
     bus.node()
-        .service_builder(&bus.iceoryx_name(T::NAME)?)
+        .service_builder(&bus.iceoryx_name(service)?)
         .publish_subscribe::<T>()
         .history_size(HISTORY)
         .subscriber_max_buffer_size(BUFFER)
@@ -36,7 +37,7 @@ fn pubsub<T: Datum>(
         .max_publishers(MAX_PUBLISHERS)
         .max_subscribers(MAX_SUBSCRIBERS)
         .open_or_create()
-        .map_err(|e| bus_err("service", T::NAME, e))
+        .map_err(|e| bus_err("service", service, e))
 }
 
 pub(super) fn event_service(
@@ -57,22 +58,28 @@ pub struct Publisher<T: Datum> {
     port: IoxPublisher<Service, T, ()>,
     notifier: Notifier<Service>,
     stats: Arc<BusStats>,
+    service: String,
 }
 
 impl<T: Datum> Publisher<T> {
-    pub(super) fn create(bus: &Bus) -> Result<Self> {
-        let port = pubsub::<T>(bus)?.publisher_builder().create().map_err(|e| bus_err("publisher", T::NAME, e))?;
+    pub(super) fn create(bus: &Bus, service: &str) -> Result<Self> {
+        let port = pubsub::<T>(bus, service)?.publisher_builder().create().map_err(|e| bus_err("publisher", service, e))?;
         let notifier =
-            event_service(bus, T::NAME)?.notifier_builder().create().map_err(|e| bus_err("notifier", T::NAME, e))?;
-        Ok(Self { port, notifier, stats: bus.stats().clone() })
+            event_service(bus, service)?.notifier_builder().create().map_err(|e| bus_err("notifier", service, e))?;
+        Ok(Self { port, notifier, stats: bus.stats().clone(), service: bus.service_name(service) })
+    }
+
+    /// The full iceoryx2 service name (`robel/<instance>/<service>`).
+    pub fn service_name(&self) -> &str {
+        &self.service
     }
 
     /// Writes `value` straight into a loaned shared-memory sample, sends it
     /// and wakes the synchronous readers.
     pub fn publish(&self, value: &T) -> Result<()> {
-        let sample = self.port.loan_uninit().map_err(|e| bus_err("loan", T::NAME, e))?;
-        sample.write_payload(*value).send().map_err(|e| bus_err("send", T::NAME, e))?;
-        self.notifier.notify().map_err(|e| bus_err("notify", T::NAME, e))?;
+        let sample = self.port.loan_uninit().map_err(|e| bus_err("loan", &self.service, e))?;
+        sample.write_payload(*value).send().map_err(|e| bus_err("send", &self.service, e))?;
+        self.notifier.notify().map_err(|e| bus_err("notify", &self.service, e))?;
         self.stats.published.fetch_add(1, Ordering::Relaxed);
         Ok(())
     }
@@ -81,7 +88,7 @@ impl<T: Datum> Publisher<T> {
     /// the history (the last sample), without sending anything new.
     pub fn update_connections(&self) -> Result<()> {
         use iceoryx2::port::update_connections::UpdateConnections;
-        self.port.update_connections().map_err(|e| bus_err("update connections", T::NAME, e))
+        self.port.update_connections().map_err(|e| bus_err("update connections", &self.service, e))
     }
 }
 
@@ -91,25 +98,40 @@ pub struct Subscriber<T: Datum> {
     listener: Listener<Service>,
     latest: Option<T>,
     stats: Arc<BusStats>,
+    service: String,
 }
 
 impl<T: Datum> Subscriber<T> {
-    pub(super) fn create(bus: &Bus) -> Result<Self> {
-        let port = pubsub::<T>(bus)?.subscriber_builder().create().map_err(|e| bus_err("subscriber", T::NAME, e))?;
+    pub(super) fn create(bus: &Bus, service: &str) -> Result<Self> {
+        let port =
+            pubsub::<T>(bus, service)?.subscriber_builder().create().map_err(|e| bus_err("subscriber", service, e))?;
         let listener =
-            event_service(bus, T::NAME)?.listener_builder().create().map_err(|e| bus_err("listener", T::NAME, e))?;
-        Ok(Self { port, listener, latest: None, stats: bus.stats().clone() })
+            event_service(bus, service)?.listener_builder().create().map_err(|e| bus_err("listener", service, e))?;
+        Ok(Self { port, listener, latest: None, stats: bus.stats().clone(), service: bus.service_name(service) })
+    }
+
+    /// The full iceoryx2 service name (`robel/<instance>/<service>`).
+    pub fn service_name(&self) -> &str {
+        &self.service
+    }
+
+    /// Hands every sample that arrived since the last call to `each`, oldest
+    /// first (at most the buffer's 2 per publisher: older ones were
+    /// overwritten), and keeps the newest; returns how many arrived.
+    pub fn drain(&mut self, mut each: impl FnMut(&T)) -> Result<usize> {
+        let mut n = 0;
+        while let Some(sample) = self.port.receive().map_err(|e| bus_err("receive", &self.service, e))? {
+            each(&sample);
+            self.latest = Some(*sample);
+            n += 1;
+            self.stats.received.fetch_add(1, Ordering::Relaxed);
+        }
+        Ok(n)
     }
 
     /// Drains what arrived and keeps the newest sample; true if anything arrived.
     pub fn refresh(&mut self) -> Result<bool> {
-        let mut got = false;
-        while let Some(sample) = self.port.receive().map_err(|e| bus_err("receive", T::NAME, e))? {
-            self.latest = Some(*sample);
-            got = true;
-            self.stats.received.fetch_add(1, Ordering::Relaxed);
-        }
-        Ok(got)
+        Ok(self.drain(|_| {})? > 0)
     }
 
     /// The newest sample received so far.
