@@ -9,6 +9,12 @@ use crate::data::{LaserScan, WheelEncoders};
 pub trait LaserDevice: Send {
     /// The scan taken at `now_ns`, or `None` when the device has no new scan.
     fn read_scan(&mut self, now_ns: u64) -> Option<LaserScan>;
+
+    /// Why the device gives no scans, when it is faulty (e.g. an external
+    /// driver that stopped publishing); `None` while it works.
+    fn fault(&self) -> Option<String> {
+        None
+    }
 }
 
 /// Wheel encoders of a differential-drive base.
@@ -30,6 +36,41 @@ pub struct Devices {
     pub laser: Option<Box<dyn LaserDevice>>,
     pub encoders: Option<Box<dyn EncoderDevice>>,
     pub motors: Option<Box<dyn MotorDevice>>,
+}
+
+/// Where a device's data come from: the simulator, or a separate process
+/// publishing on the device's iceoryx2 service (docs/devices.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DeviceBinding {
+    #[default]
+    Sim,
+    External,
+}
+
+/// Which of a simulated robot's devices are external. Only the laser can
+/// be: the simulated encoders and motors are the simulated base itself
+/// (the motors move the robot whose pose the encoders integrate), so an
+/// external one would drive or report a robot the simulator does not move.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeviceChoice {
+    pub laser: DeviceBinding,
+    /// How long an external device may stay silent (and how long the robot
+    /// waits for its first message at start) before it counts as missing.
+    pub external_timeout_s: f64,
+}
+
+impl Default for DeviceChoice {
+    fn default() -> Self {
+        DeviceChoice { laser: DeviceBinding::Sim, external_timeout_s: 2.0 }
+    }
+}
+
+impl DeviceChoice {
+    /// Whether any device is external.
+    pub fn any_external(&self) -> bool {
+        self.laser == DeviceBinding::External
+    }
 }
 
 /// Physical description of a differential-drive robot.

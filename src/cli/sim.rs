@@ -110,6 +110,7 @@ pub fn run(args: SimArgs) -> Result<i32> {
         instance: "sim".into(),
         prefix: prefix.clone(),
         supervisor: SupervisorConfig::default(),
+        devices: Default::default(),
     };
     if !args.json {
         eprintln!(

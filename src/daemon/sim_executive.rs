@@ -89,6 +89,7 @@ impl SimExecutive {
             instance: config.instance.clone(),
             prefix: config.bus_prefix(),
             supervisor: SupervisorConfig::default(),
+            devices: Default::default(),
         };
         let (commands, receiver) = channel();
         let cancel = Arc::new(AtomicBool::new(false));

@@ -127,6 +127,7 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
                 instance: "exp".into(),
                 prefix: prefix.clone(),
                 supervisor: SupervisorConfig::default(),
+                devices: Default::default(),
             },
             ClockMode::Virtual(VirtualClock::new()),
         )?;

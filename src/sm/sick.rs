@@ -13,6 +13,9 @@
 //!   meets NaN or infinity);
 //! - `valid_beams` is recounted.
 //!
+//! A device that reports a fault (an external driver gone silent) makes the
+//! step fail with the device's reason.
+//!
 //! The range limit is the scan's own `range_max_m`, lowered to the robot's
 //! `laser_range_max_m` or to the `range_max_m` parameter when those are smaller.
 
@@ -127,7 +130,12 @@ fn build(params: &toml::Table, env: &mut FunctionEnv) -> Result<Sick> {
 impl SmFunction for Sick {
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<()> {
         let now = io.now_ns();
-        let Some(raw) = self.laser.read_scan(now) else { return Ok(()) };
+        let Some(raw) = self.laser.read_scan(now) else {
+            return match self.laser.fault() {
+                Some(why) => Err(Error::actor(NAME, format!("laser device: {why}"))),
+                None => Ok(()),
+            };
+        };
         match validate_scan(raw, self.range_min_m, self.range_limit_m) {
             Ok(mut scan) => {
                 scan.stamp_ns = now;

@@ -13,11 +13,16 @@ use crate::actor::{run_lockstep, run_realtime, Actor, ActorGraph, Catalogue, Man
 use crate::bus::Bus;
 use crate::clock::{Clock, RealClock, VirtualClock};
 use crate::data::{Goal, Pose};
+use crate::device::{DeviceBinding, DeviceChoice, Devices};
 use crate::error::{Error, Result};
+use crate::external::{wait_for_laser_driver, ExternalLaser};
+use crate::record::{recorder_manifest, Recorder, RecorderActor, SharedRecorder};
 use crate::modality::ModalitySet;
 use crate::sim::{Simulation, World, WorldActor};
 
-use super::{ModalityPolicy, NavLog, NavigationHook, Outcome, OutcomeConfig, RobotFactory, SupervisorPorts};
+use super::{
+    DeviceSource, ModalityPolicy, NavLog, NavigationHook, Outcome, OutcomeConfig, RobotFactory, SupervisorPorts,
+};
 
 /// Everything needed to build a simulated robot.
 #[derive(Debug, Clone)]
@@ -33,6 +38,8 @@ pub struct RobotSetup {
     pub instance: String,
     pub prefix: String,
     pub supervisor: SupervisorConfig,
+    /// Which devices are simulated and which are external processes.
+    pub devices: DeviceChoice,
 }
 
 impl RobotSetup {
@@ -57,6 +64,7 @@ impl RobotSetup {
             instance: instance.to_string(),
             prefix: prefix.to_string(),
             supervisor: SupervisorConfig::default(),
+            devices: DeviceChoice::default(),
         }
     }
 }
@@ -144,11 +152,23 @@ fn world_manifest() -> Manifest {
 
 impl SimRobot {
     pub fn new(setup: RobotSetup, clock: ClockMode) -> Result<SimRobot> {
-        let RobotSetup { world, catalogue, modalities, available, start, seed, instance, prefix, supervisor } = setup;
+        let RobotSetup { world, catalogue, modalities, available, start, seed, instance, prefix, supervisor, devices } =
+            setup;
         for m in &modalities.modalities {
             m.validate(&catalogue, &available)?;
         }
         let bus = Bus::open(&instance, &prefix)?;
+        let timeout = external_timeout(&devices)?;
+        if devices.any_external() {
+            if matches!(clock, ClockMode::Virtual(_)) {
+                return Err(Error::invalid(
+                    "an external device publishes on the real clock: run the robot on the real clock (robeld, --realtime)",
+                ));
+            }
+            if devices.laser == DeviceBinding::External {
+                wait_for_laser_driver(&bus, timeout)?;
+            }
+        }
         let sim = Simulation::new(world.clone(), start, seed);
         let mut graph = ActorGraph::new(catalogue);
         let now = clock.now_ns();
@@ -159,7 +179,12 @@ impl SimRobot {
         let factory = RobotFactory {
             map: Arc::new(world.map.clone()),
             robot: world.robot,
-            devices: Box::new(sim.clone()),
+            devices: Box::new(RobotDevices {
+                sim: sim.clone(),
+                external: if devices.any_external() { Some(Bus::open(&instance, &prefix)?) } else { None },
+                choice: devices,
+                timeout,
+            }),
             seed,
             start,
         };
@@ -276,6 +301,28 @@ impl SimRobot {
         })
     }
 
+    /// Records `topics` of this robot's bus to the MCAP file `path` from
+    /// now on, by an always-running actor that drains the bus every tick;
+    /// call [`SharedRecorder::finish`] at the end. On the virtual clock the
+    /// file is a deterministic function of the run.
+    pub fn record(
+        &mut self,
+        path: &Path,
+        topics: &[String],
+        metadata: &std::collections::BTreeMap<String, String>,
+    ) -> Result<SharedRecorder> {
+        let recorder = SharedRecorder::new(Recorder::create(path, &self.bus, topics, metadata)?);
+        let hz = 1.0 / self.config.tick_s.max(1e-4);
+        let actor = Actor::new(
+            &self.bus,
+            recorder_manifest(hz),
+            Default::default(),
+            Box::new(RecorderActor(recorder.clone())),
+        )?;
+        self.graph.add_fixed(actor, self.clock.now_ns())?;
+        Ok(recorder)
+    }
+
     /// Per-actor statistics.
     pub fn actor_reports(&self) -> Vec<crate::actor::ActorReport> {
         self.graph.reports()
@@ -285,6 +332,40 @@ impl SimRobot {
 impl Drop for SimRobot {
     fn drop(&mut self) {
         self.graph.stop_all(self.clock.now_ns());
+    }
+}
+
+fn external_timeout(choice: &DeviceChoice) -> Result<std::time::Duration> {
+    let t = choice.external_timeout_s;
+    if !(t.is_finite() && t > 0.0 && t <= 3600.0) {
+        return Err(Error::invalid(format!("external device timeout: expected 0 < seconds <= 3600, found {t}")));
+    }
+    Ok(std::time::Duration::from_secs_f64(t))
+}
+
+/// The robot's devices: the simulator's, with the external ones read from
+/// their services instead.
+struct RobotDevices {
+    sim: Simulation,
+    /// A bus node of the robot's instance for the external devices' ports.
+    external: Option<Bus>,
+    choice: DeviceChoice,
+    timeout: std::time::Duration,
+}
+
+impl DeviceSource for RobotDevices {
+    fn devices(&self) -> Devices {
+        let mut d = self.sim.devices();
+        if let (DeviceBinding::External, Some(bus)) = (self.choice.laser, &self.external) {
+            d.laser = match ExternalLaser::open(bus, self.timeout) {
+                Ok(l) => Some(Box::new(l)),
+                Err(e) => {
+                    tracing::error!(error = %e, "cannot open the external laser");
+                    None
+                }
+            };
+        }
+        d
     }
 }
 

@@ -1,0 +1,137 @@
+//! Recorded topics: which message type each topic carries, and type-erased
+//! ports that turn bus samples into JSON and JSON back into bus samples.
+//!
+//! A topic is the part of the service name after `robel/<instance>/`: a
+//! datum name (`laser_scan`, `pose`, ...) or an external device's service
+//! ([`DEVICE_LASER`](crate::external::DEVICE_LASER), carrying `LaserScan`).
+
+use serde_json::Value;
+
+use super::json::JsonField;
+use crate::bus::{Bus, Publisher, Subscriber};
+use crate::data::*;
+use crate::error::{Error, Result};
+
+/// Drains a topic's samples as (publish stamp ns, JSON bytes).
+pub trait RecordPort: Send {
+    fn topic(&self) -> &str;
+    /// Every sample that arrived since the last call, oldest first.
+    fn drain(&mut self, each: &mut dyn FnMut(u64, Vec<u8>)) -> Result<usize>;
+}
+
+/// Publishes JSON-encoded messages of a topic.
+pub trait ReplayPort: Send {
+    fn topic(&self) -> &str;
+    /// Decodes `data` and publishes it; with `restamp`, its `stamp_ns` is
+    /// replaced first. A decoding error names the field.
+    fn publish_json(&self, data: &[u8], restamp: Option<u64>) -> Result<()>;
+}
+
+struct Rec<T: Datum> {
+    topic: String,
+    port: Subscriber<T>,
+}
+
+impl<T: Datum + JsonField> RecordPort for Rec<T> {
+    fn topic(&self) -> &str {
+        &self.topic
+    }
+    fn drain(&mut self, each: &mut dyn FnMut(u64, Vec<u8>)) -> Result<usize> {
+        self.port.drain(|v| each(v.stamp_ns(), serde_json::to_vec(&v.to_json()).expect("a JSON value serializes")))
+    }
+}
+
+struct Rep<T: Datum> {
+    topic: String,
+    port: Publisher<T>,
+}
+
+/// Decodes a recorded message of type `T`.
+pub fn decode<T: JsonField>(data: &[u8], restamp: Option<u64>) -> std::result::Result<T, String> {
+    let mut v: Value = serde_json::from_slice(data).map_err(|e| format!("not JSON: {e}"))?;
+    if let (Some(t), Some(obj)) = (restamp, v.as_object_mut()) {
+        obj.insert("stamp_ns".into(), t.into());
+    }
+    T::from_json(&v, "")
+}
+
+impl<T: Datum + JsonField> ReplayPort for Rep<T> {
+    fn topic(&self) -> &str {
+        &self.topic
+    }
+    fn publish_json(&self, data: &[u8], restamp: Option<u64>) -> Result<()> {
+        let value: T = decode(data, restamp).map_err(Error::invalid)?;
+        self.port.publish(&value)
+    }
+}
+
+/// The datum whose type a topic carries (the device services carry their datum's type).
+pub fn topic_datum(topic: &str) -> Option<&'static str> {
+    if topic == crate::external::DEVICE_LASER {
+        return Some(LaserScan::NAME);
+    }
+    DATUM_NAMES.iter().copied().find(|d| *d == topic)
+}
+
+fn unknown(topic: &str) -> Error {
+    Error::invalid(format!(
+        "topic \"{topic}\" carries no known message type (known: {}, {})",
+        DATUM_NAMES.join(", "),
+        crate::external::DEVICE_LASER
+    ))
+}
+
+macro_rules! by_type {
+    ($topic:expr, $f:ident ( $($arg:expr),* )) => {
+        match topic_datum($topic) {
+            Some(LaserScan::NAME) => $f::<LaserScan>($($arg),*),
+            Some(WheelEncoders::NAME) => $f::<WheelEncoders>($($arg),*),
+            Some(OdoPose::NAME) => $f::<OdoPose>($($arg),*),
+            Some(PoseEstimate::NAME) => $f::<PoseEstimate>($($arg),*),
+            Some(SpeedRef::NAME) => $f::<SpeedRef>($($arg),*),
+            Some(Waypoints::NAME) => $f::<Waypoints>($($arg),*),
+            Some(Goal::NAME) => $f::<Goal>($($arg),*),
+            Some(Bumper::NAME) => $f::<Bumper>($($arg),*),
+            Some(Motion::NAME) => $f::<Motion>($($arg),*),
+            Some(GroundTruth::NAME) => $f::<GroundTruth>($($arg),*),
+            _ => Err(unknown($topic)),
+        }
+    };
+}
+
+fn rec<T: Datum + JsonField>(bus: &Bus, topic: &str) -> Result<Box<dyn RecordPort>> {
+    Ok(Box::new(Rec::<T> { topic: topic.to_string(), port: bus.subscriber_on::<T>(topic)? }))
+}
+
+fn rep<T: Datum + JsonField>(bus: &Bus, topic: &str) -> Result<Box<dyn ReplayPort>> {
+    Ok(Box::new(Rep::<T> { topic: topic.to_string(), port: bus.publisher_on::<T>(topic)? }))
+}
+
+fn schema<T: Datum + JsonField>() -> Result<(String, Value)> {
+    let s = T::schema();
+    Ok((s["title"].as_str().unwrap_or(T::NAME).to_string(), s))
+}
+
+fn check<T: Datum + JsonField>(data: &[u8]) -> Result<()> {
+    decode::<T>(data, None).map(|_| ()).map_err(Error::invalid)
+}
+
+/// A port that records `topic` from `bus`.
+pub fn record_port(bus: &Bus, topic: &str) -> Result<Box<dyn RecordPort>> {
+    by_type!(topic, rec(bus, topic))
+}
+
+/// A port that replays `topic` onto `bus`.
+pub fn replay_port(bus: &Bus, topic: &str) -> Result<Box<dyn ReplayPort>> {
+    by_type!(topic, rep(bus, topic))
+}
+
+/// The schema name (`robel.LaserScan`) and JSON Schema of `topic`'s type.
+pub fn topic_schema(topic: &str) -> Result<(String, Value)> {
+    by_type!(topic, schema())
+}
+
+/// Checks that `data` decodes as `topic`'s message type; the error names the field.
+pub fn check_message(topic: &str, data: &[u8]) -> Result<()> {
+    by_type!(topic, check(data))
+}
