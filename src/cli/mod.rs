@@ -12,7 +12,10 @@ pub mod client;
 pub mod evaluate;
 pub mod experiment;
 pub mod htn;
+pub mod interrupt;
 pub mod mdp;
+pub mod record;
+pub mod replay;
 pub mod sim;
 pub mod synth;
 
@@ -39,6 +42,10 @@ pub enum Command {
     Mdp(mdp::MdpArgs),
     /// Merge, export or generate control automata.
     Automaton(automaton::AutomatonArgs),
+    /// Record the bus traffic of a running instance to an MCAP file.
+    Record(record::RecordArgs),
+    /// Publish an MCAP recording through the bus at its recorded pace.
+    Replay(replay::ReplayArgs),
     /// Benchmarks of the runtime (build with --release).
     Bench(bench::BenchArgs),
     #[command(flatten)]
@@ -55,6 +62,8 @@ pub fn run(cli: Cli) -> crate::Result<i32> {
         Command::Experiment(args) => experiment::run(args),
         Command::Mdp(args) => mdp::run(args),
         Command::Automaton(args) => automaton::run(args),
+        Command::Record(args) => record::run(args),
+        Command::Replay(args) => replay::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Daemon(c) => client::run(c),
     }

@@ -1,5 +1,6 @@
 //! `robel sim`: one navigation of the simulated robot with one modality.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
@@ -9,6 +10,7 @@ use crate::actor::Catalogue;
 use crate::clock::{RealClock, VirtualClock};
 use crate::data::Pose;
 use crate::error::{Error, Result};
+use crate::record::all_topics;
 use crate::rng::Rng;
 use crate::sim::World;
 use crate::supervisor::{
@@ -43,6 +45,16 @@ pub struct SimArgs {
     /// Draw the world, trajectories, planned path and events (SVG).
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Record the run's bus traffic to this MCAP file (deterministic on the virtual clock).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Topics recorded with --record, comma-separated (default: every datum).
+    #[arg(long, value_delimiter = ',')]
+    pub record_topics: Vec<String>,
+    /// Bus instance name, prefix `robel_<instance>_`, so `robel record --instance` can attach
+    /// (default: a private instance).
+    #[arg(long)]
+    pub instance: Option<String>,
     #[arg(long, default_value = "modalities/handwritten")]
     pub modalities_dir: PathBuf,
     #[arg(long, default_value = "sm_functions")]
@@ -98,7 +110,10 @@ pub fn run(args: SimArgs) -> Result<i32> {
     let modalities = load_modalities(&args.modalities_dir, std::slice::from_ref(&args.modality))?;
     let (start, goal) = start_and_goal(&world, args.seed, args.start, args.goal);
     let clock = if args.realtime { ClockMode::Real(RealClock::new()) } else { ClockMode::Virtual(VirtualClock::new()) };
-    let prefix = unique_prefix("sim");
+    let prefix = match &args.instance {
+        Some(name) => super::record::instance_prefix(name),
+        None => unique_prefix("sim"),
+    };
     let _cleanup = crate::bus::PrefixGuard(prefix.clone());
     let setup = RobotSetup {
         world: world.clone(),
@@ -107,7 +122,7 @@ pub fn run(args: SimArgs) -> Result<i32> {
         available: vec!["goal".into()],
         start,
         seed: args.seed,
-        instance: "sim".into(),
+        instance: args.instance.clone().unwrap_or_else(|| "sim".into()),
         prefix: prefix.clone(),
         supervisor: SupervisorConfig::default(),
         devices: Default::default(),
@@ -126,12 +141,31 @@ pub fn run(args: SimArgs) -> Result<i32> {
         );
     }
     let mut log = NavLog::new();
-    let (result, actors) = {
+    let (result, actors, recorded) = {
         let mut robot = SimRobot::new(setup, clock)?;
+        let recorder = match &args.record {
+            Some(path) => {
+                let topics = if args.record_topics.is_empty() { all_topics() } else { args.record_topics.clone() };
+                let meta = BTreeMap::from([
+                    ("world".to_string(), world.name.clone()),
+                    ("modality".to_string(), args.modality.clone()),
+                    ("seed".to_string(), args.seed.to_string()),
+                    ("clock".to_string(), if args.realtime { "real" } else { "virtual" }.to_string()),
+                    ("start".to_string(), format!("{},{},{}", start.x_m, start.y_m, start.theta_rad)),
+                    ("goal".to_string(), format!("{},{}", goal[0], goal[1])),
+                ]);
+                Some(robot.record(path, &topics, &meta)?)
+            }
+            None => None,
+        };
         let mut policy = FixedModality::new(&args.modality);
         let result = robot.navigate(goal, &mut policy, &mut log, &AtomicBool::new(false))?;
-        (result, robot.actor_reports())
+        let recorded = recorder.map(|r| r.finish()).transpose()?;
+        (result, robot.actor_reports(), recorded)
     };
+    if let Some(r) = &recorded {
+        eprintln!("robel sim: recorded {} message(s) to {}", r.messages, r.path.display());
+    }
     if let Some(path) = &args.plot {
         crate::sim::plot::write_svg(
             &world,

@@ -10,6 +10,9 @@
 //! modalities = ["M1", "M2"]
 //! instance = "robel"                  # iceoryx2 prefix: services robel/<instance>/...
 //! state_dir = ""                      # learned data; "" = $STATE_DIRECTORY, else XDG state dir
+//! [robot.devices]
+//! laser = "sim"                       # "sim" | "external": scans from a driver on robel/<instance>/device/laser
+//! external_timeout_s = 2.0            # an external device silent this long counts as missing
 //! [socket]
 //! path = ""                           # "" = $RUNTIME_DIRECTORY/robeld.sock, else $XDG_RUNTIME_DIR/robel/..., else /tmp/robel-$UID/...
 //! max_line_bytes = 65536
@@ -32,6 +35,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::device::{DeviceBinding, DeviceChoice};
 use crate::error::{parse_toml, read_file, Error, Result};
 
 /// The default configuration file, relative to the working directory.
@@ -83,6 +87,8 @@ pub struct RobotConfig {
     pub state_dir: PathBuf,
     /// Seed of every random choice the robot makes.
     pub seed: u64,
+    /// Which devices are simulated and which external (`[robot.devices]`).
+    pub devices: DevicesConfig,
 }
 
 impl Default for RobotConfig {
@@ -96,6 +102,7 @@ impl Default for RobotConfig {
             instance: "robel".into(),
             state_dir: PathBuf::new(),
             seed: 1,
+            devices: DevicesConfig::default(),
         }
     }
 }
@@ -125,6 +132,58 @@ impl RobotConfig {
     /// The iceoryx2 prefix for this instance (`robel_<instance>_`).
     pub fn bus_prefix(&self) -> String {
         format!("robel_{}_", self.instance)
+    }
+}
+
+/// Where the robot's devices' data come from (`[robot.devices]`,
+/// docs/devices.md). Only the laser may be `external`: the simulated
+/// encoders and motors are the simulated base itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DevicesConfig {
+    /// `sim`, or `external`: a driver process publishes scans on `robel/<instance>/device/laser`.
+    pub laser: DeviceBinding,
+    /// Only `sim`.
+    pub encoders: DeviceBinding,
+    /// Only `sim`.
+    pub motors: DeviceBinding,
+    /// How long an external device may be silent, and how long the robot
+    /// waits for its first message at start, seconds.
+    pub external_timeout_s: f64,
+}
+
+impl Default for DevicesConfig {
+    fn default() -> Self {
+        DevicesConfig {
+            laser: DeviceBinding::Sim,
+            encoders: DeviceBinding::Sim,
+            motors: DeviceBinding::Sim,
+            external_timeout_s: DeviceChoice::default().external_timeout_s,
+        }
+    }
+}
+
+impl DevicesConfig {
+    /// Checks what serde cannot; the error names the key.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        for (key, binding) in [("encoders", self.encoders), ("motors", self.motors)] {
+            if binding == DeviceBinding::External {
+                return Err(format!(
+                    "key 'robot.devices.{key}': \"external\" is not supported: the simulated encoders and motors \
+                     are the simulated base itself (only the laser can be external)"
+                ));
+            }
+        }
+        let t = self.external_timeout_s;
+        if !(t.is_finite() && t > 0.0 && t <= 3600.0) {
+            return Err(format!("key 'robot.devices.external_timeout_s': expected 0 < seconds <= 3600, found {t}"));
+        }
+        Ok(())
+    }
+
+    /// The choice handed to the robot.
+    pub fn choice(&self) -> DeviceChoice {
+        DeviceChoice { laser: self.laser, external_timeout_s: self.external_timeout_s }
     }
 }
 
@@ -244,6 +303,7 @@ impl Config {
         if let Some(bad) = r.modalities.iter().find(|m| m.is_empty() || m.contains(['/', '\\']) || m.starts_with('.')) {
             return Err(format!("key 'robot.modalities': \"{bad}\" is not a modality name"));
         }
+        r.devices.check()?;
         if r.kind == RobotKind::Simulation && !r.world.is_file() {
             return Err(format!("key 'robot.world': no world file at {}", r.world.display()));
         }
@@ -338,11 +398,21 @@ mod tests {
             ("[robot]\nkind = \"simulation\"\nworld = \"/nonexistent/w.toml\"\n", "robot.world"),
             ("[robot]\nkind = \"none\"\n[log]\nlevel = \"=>?\"\n", "log.level"),
             ("[robot]\nkind = \"robotic\"\n", "line 2"),
+            ("[robot]\nkind = \"none\"\n[robot.devices]\nmotors = \"external\"\n", "robot.devices.motors"),
+            ("[robot]\nkind = \"none\"\n[robot.devices]\nexternal_timeout_s = 0\n", "robot.devices.external_timeout_s"),
+            ("[robot]\nkind = \"none\"\n[robot.devices]\nlaser = \"usb\"\n", "line 4"),
         ];
         for (text, key) in cases {
             let e = parse(text).unwrap_err().to_string();
             assert!(e.contains(key), "{text:?}: {e}");
         }
+    }
+
+    #[test]
+    fn an_external_laser_is_configured_in_its_own_table() {
+        let c = parse("[robot]\nkind = \"none\"\n[robot.devices]\nlaser = \"external\"\nexternal_timeout_s = 0.5\n").unwrap();
+        assert_eq!(c.robot.devices.choice(), DeviceChoice { laser: DeviceBinding::External, external_timeout_s: 0.5 });
+        assert_eq!(parse("[robot]\nkind = \"none\"\n").unwrap().robot.devices, DevicesConfig::default());
     }
 
     #[test]

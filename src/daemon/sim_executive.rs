@@ -89,7 +89,7 @@ impl SimExecutive {
             instance: config.instance.clone(),
             prefix: config.bus_prefix(),
             supervisor: SupervisorConfig::default(),
-            devices: Default::default(),
+            devices: config.devices.choice(),
         };
         let (commands, receiver) = channel();
         let cancel = Arc::new(AtomicBool::new(false));
@@ -383,9 +383,11 @@ impl Executive for SimExecutive {
         if robot.kind != RobotKind::Simulation
             || robot.world != self.config.world
             || robot.instance != self.config.instance
+            || robot.devices != self.config.devices
         {
             return Err(rejected(
-                "keys 'robot.kind', 'robot.world', 'robot.instance': changing the robot needs a restart".into(),
+                "keys 'robot.kind', 'robot.world', 'robot.instance', 'robot.devices': changing the robot needs a restart"
+                    .into(),
             ));
         }
         if robot.modalities != self.config.modalities {
