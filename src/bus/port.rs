@@ -55,6 +55,7 @@ pub(super) fn event_service(
 
 /// Publishes samples of `T` and notifies the datum's listeners.
 pub struct Publisher<T: Datum> {
+    factory: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Service, T, ()>,
     port: IoxPublisher<Service, T, ()>,
     notifier: Notifier<Service>,
     stats: Arc<BusStats>,
@@ -63,10 +64,17 @@ pub struct Publisher<T: Datum> {
 
 impl<T: Datum> Publisher<T> {
     pub(super) fn create(bus: &Bus, service: &str) -> Result<Self> {
-        let port = pubsub::<T>(bus, service)?.publisher_builder().create().map_err(|e| bus_err("publisher", service, e))?;
+        let factory = pubsub::<T>(bus, service)?;
+        let port = factory.publisher_builder().create().map_err(|e| bus_err("publisher", service, e))?;
         let notifier =
             event_service(bus, service)?.notifier_builder().create().map_err(|e| bus_err("notifier", service, e))?;
-        Ok(Self { port, notifier, stats: bus.stats().clone(), service: bus.service_name(service) })
+        Ok(Self { factory, port, notifier, stats: bus.stats().clone(), service: bus.service_name(service) })
+    }
+
+    /// How many subscribers the service has now (in any process).
+    pub fn subscriber_count(&self) -> usize {
+        use iceoryx2::service::port_factory::PortFactory;
+        self.factory.dynamic_config().number_of_subscribers()
     }
 
     /// The full iceoryx2 service name (`robel/<instance>/<service>`).

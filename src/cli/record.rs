@@ -70,7 +70,10 @@ pub fn run(args: RecordArgs) -> Result<i32> {
     let summary = recorder.finish()?;
     println!("{}", serde_json::to_string(&summary).map_err(|e| Error::invalid(e.to_string()))?);
     if summary.messages == 0 {
-        eprintln!("robel record: nothing was published: is instance \"{}\" running with prefix {prefix}?", args.instance);
+        eprintln!(
+            "robel record: nothing was published: is instance \"{}\" running with prefix {prefix}?",
+            args.instance
+        );
         return Ok(1);
     }
     Ok(0)

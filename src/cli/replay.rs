@@ -36,6 +36,9 @@ pub struct ReplayArgs {
     /// Play the recording this many times.
     #[arg(long, default_value_t = 1)]
     pub loops: u32,
+    /// Start only once every replayed topic has a subscriber.
+    #[arg(long)]
+    pub wait_for_subscribers: bool,
     /// Only print what the file holds (topics, counts, times, metadata).
     #[arg(long)]
     pub info: bool,
@@ -78,6 +81,7 @@ pub fn run(args: ReplayArgs) -> Result<i32> {
         remap: args.remap.iter().cloned().collect::<BTreeMap<_, _>>(),
         restamp: args.restamp,
         loops: args.loops,
+        wait_for_subscribers: args.wait_for_subscribers,
     };
     eprintln!(
         "robel replay: {} message(s) from {} onto instance \"{instance}\" (prefix {prefix}){}",

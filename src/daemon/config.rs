@@ -410,7 +410,8 @@ mod tests {
 
     #[test]
     fn an_external_laser_is_configured_in_its_own_table() {
-        let c = parse("[robot]\nkind = \"none\"\n[robot.devices]\nlaser = \"external\"\nexternal_timeout_s = 0.5\n").unwrap();
+        let c = parse("[robot]\nkind = \"none\"\n[robot.devices]\nlaser = \"external\"\nexternal_timeout_s = 0.5\n")
+            .unwrap();
         assert_eq!(c.robot.devices.choice(), DeviceChoice { laser: DeviceBinding::External, external_timeout_s: 0.5 });
         assert_eq!(parse("[robot]\nkind = \"none\"\n").unwrap().robot.devices, DevicesConfig::default());
     }

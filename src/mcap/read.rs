@@ -137,10 +137,8 @@ impl<'a> Cursor<'a> {
     fn string(&mut self, f: &str) -> Result<String, McapError> {
         let at = self.at();
         let b = self.bytes32(f)?;
-        String::from_utf8(b.to_vec()).map_err(|e| McapError {
-            offset: at,
-            message: format!("{} field '{f}' is not UTF-8: {e}", self.what),
-        })
+        String::from_utf8(b.to_vec())
+            .map_err(|e| McapError { offset: at, message: format!("{} field '{f}' is not UTF-8: {e}", self.what) })
     }
     fn string_map(&mut self, f: &str) -> Result<BTreeMap<String, String>, McapError> {
         let at = self.at();
@@ -215,7 +213,10 @@ impl McapFile {
             }
             let (at, opcode, content) = cur.record()?;
             if !seen_header && opcode != op::HEADER {
-                return err(at, format!("expected the Header record first, found {} (0x{opcode:02x})", record_name(opcode)));
+                return err(
+                    at,
+                    format!("expected the Header record first, found {} (0x{opcode:02x})", record_name(opcode)),
+                );
             }
             let mut c = Cursor::new(content, at + 9, record_name(opcode));
             match opcode {
@@ -233,7 +234,9 @@ impl McapFile {
                     }
                     file.chunk(&mut c)?;
                 }
-                op::METADATA => file.metadata.push(Metadata { name: c.string("name")?, entries: c.string_map("metadata")? }),
+                op::METADATA => {
+                    file.metadata.push(Metadata { name: c.string("name")?, entries: c.string_map("metadata")? })
+                }
                 op::STATISTICS => {
                     statistics_at = at;
                     file.statistics = Some(statistics(&mut c)?);
@@ -243,7 +246,12 @@ impl McapFile {
                     if crc != 0 {
                         let actual = crc32(&bytes[..at as usize]);
                         if actual != crc {
-                            return err(at, format!("data section CRC mismatch: DataEnd says {crc:08x}, the bytes give {actual:08x}"));
+                            return err(
+                                at,
+                                format!(
+                                    "data section CRC mismatch: DataEnd says {crc:08x}, the bytes give {actual:08x}"
+                                ),
+                            );
                         }
                         file.data_crc_checked = true;
                     }
@@ -259,7 +267,10 @@ impl McapFile {
                         }
                         let actual = crc32(&bytes[summary_start as usize..(at + 9 + 16) as usize]);
                         if actual != crc {
-                            return err(at, format!("summary CRC mismatch: the Footer says {crc:08x}, the bytes give {actual:08x}"));
+                            return err(
+                                at,
+                                format!("summary CRC mismatch: the Footer says {crc:08x}, the bytes give {actual:08x}"),
+                            );
                         }
                         file.summary_crc_checked = true;
                     }
@@ -292,7 +303,12 @@ impl McapFile {
                 match self.schemas.get(&s.id) {
                     Some(old) if *old != s => return err(at, format!("Schema {} is defined twice, differently", s.id)),
                     Some(_) => {}
-                    None if in_summary => return err(at, format!("the summary lists Schema {}, which the data section does not define", s.id)),
+                    None if in_summary => {
+                        return err(
+                            at,
+                            format!("the summary lists Schema {}, which the data section does not define", s.id),
+                        )
+                    }
                     None => {
                         self.schemas.insert(s.id, s);
                     }
@@ -309,13 +325,23 @@ impl McapFile {
                 if ch.schema_id != 0 && !self.schemas.contains_key(&ch.schema_id) {
                     return err(
                         at,
-                        format!("Channel {} (\"{}\") refers to Schema {}, which no record before it defines", ch.id, ch.topic, ch.schema_id),
+                        format!(
+                            "Channel {} (\"{}\") refers to Schema {}, which no record before it defines",
+                            ch.id, ch.topic, ch.schema_id
+                        ),
                     );
                 }
                 match self.channels.get(&ch.id) {
-                    Some(old) if *old != ch => return err(at, format!("Channel {} is defined twice, differently", ch.id)),
+                    Some(old) if *old != ch => {
+                        return err(at, format!("Channel {} is defined twice, differently", ch.id))
+                    }
                     Some(_) => {}
-                    None if in_summary => return err(at, format!("the summary lists Channel {}, which the data section does not define", ch.id)),
+                    None if in_summary => {
+                        return err(
+                            at,
+                            format!("the summary lists Channel {}, which the data section does not define", ch.id),
+                        )
+                    }
                     None => {
                         self.channels.insert(ch.id, ch);
                     }
@@ -353,7 +379,10 @@ impl McapFile {
         let records_at = c.at();
         let records = c.take(len.min(usize::MAX as u64) as usize, "records")?;
         if !compression.is_empty() {
-            return err(at_compression, format!("chunk compression \"{compression}\" is not supported (only uncompressed chunks)"));
+            return err(
+                at_compression,
+                format!("chunk compression \"{compression}\" is not supported (only uncompressed chunks)"),
+            );
         }
         if size != len {
             return err(records_at, format!("chunk: uncompressed_size {size} differs from the records' length {len}"));
@@ -361,7 +390,10 @@ impl McapFile {
         if crc != 0 {
             let actual = crc32(records);
             if actual != crc {
-                return err(records_at, format!("chunk CRC mismatch: the chunk says {crc:08x}, its records give {actual:08x}"));
+                return err(
+                    records_at,
+                    format!("chunk CRC mismatch: the chunk says {crc:08x}, its records give {actual:08x}"),
+                );
             }
         }
         let mut inner = Cursor::new(records, records_at, "record");

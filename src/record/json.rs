@@ -70,7 +70,11 @@ fn float_from_json(v: &Value, path: &str) -> Result<f64, String> {
         Value::String(s) if s == "NaN" => Ok(f64::NAN),
         Value::String(s) if s == "Infinity" => Ok(f64::INFINITY),
         Value::String(s) if s == "-Infinity" => Ok(f64::NEG_INFINITY),
-        other => Err(format!("{}: expected a number (or \"NaN\", \"Infinity\", \"-Infinity\"), found {}", name(path), kind(other))),
+        other => Err(format!(
+            "{}: expected a number (or \"NaN\", \"Infinity\", \"-Infinity\"), found {}",
+            name(path),
+            kind(other)
+        )),
     }
 }
 
@@ -234,7 +238,17 @@ mod tests {
         round_trip(&PoseEstimate {
             stamp_ns: 5,
             pose: Pose::new(1.0 / 3.0, -2.5, 3.1),
-            covariance: [0.1, 1e-300, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 5e-7],
+            covariance: [
+                0.1,
+                1e-300,
+                -1.507_120_874_392_643_2e-19,
+                2.747_308_827_182_308_3e-22,
+                2.0,
+                0.0,
+                0.0,
+                0.0,
+                5e-7,
+            ],
             confidence: 0.75,
         });
         round_trip(&Waypoints::from_points(9, 2, &[[1.0, 2.0], [3.5, -4.25]]));
@@ -248,9 +262,14 @@ mod tests {
         scan.ranges_m[0] = f32::NAN;
         scan.ranges_m[1] = f32::NEG_INFINITY;
         let j = scan.to_json();
-        assert_eq!((j["ranges_m"][0].clone(), j["ranges_m"][1].clone(), j["ranges_m"][2].clone()), (json!("NaN"), json!("-Infinity"), json!("Infinity")));
+        assert_eq!(
+            (j["ranges_m"][0].clone(), j["ranges_m"][1].clone(), j["ranges_m"][2].clone()),
+            (json!("NaN"), json!("-Infinity"), json!("Infinity"))
+        );
         let back = LaserScan::from_json(&j, "").unwrap();
-        assert!(back.ranges_m[0].is_nan() && back.ranges_m[1] == f32::NEG_INFINITY && back.ranges_m[2] == f32::INFINITY);
+        assert!(
+            back.ranges_m[0].is_nan() && back.ranges_m[1] == f32::NEG_INFINITY && back.ranges_m[2] == f32::INFINITY
+        );
     }
 
     #[test]

@@ -27,5 +27,5 @@ pub use recorder::{
     all_topics, recorder_manifest, RecordSummary, Recorder, RecorderActor, SharedRecorder, MESSAGE_ENCODING, PROFILE,
     RUN_METADATA, SCHEMA_ENCODING,
 };
-pub use replay::{replay, Recording, ReplayOptions, ReplaySummary};
+pub use replay::{replay, Recording, ReplayOptions, ReplaySummary, Replayer};
 pub use topics::{check_message, decode, record_port, replay_port, topic_datum, topic_schema, RecordPort, ReplayPort};

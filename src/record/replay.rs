@@ -101,6 +101,8 @@ pub struct ReplayOptions {
     pub restamp: bool,
     /// Play the recording this many times in a row (at least once).
     pub loops: u32,
+    /// Start only once every replayed topic has a subscriber (or `stop` is set).
+    pub wait_for_subscribers: bool,
 }
 
 /// What a replay published.
@@ -113,34 +115,90 @@ pub struct ReplaySummary {
     pub stopped: bool,
 }
 
+/// The publishers of a recording's topics on one bus.
+pub struct Replayer<'a> {
+    recording: &'a Recording,
+    ports: BTreeMap<String, Box<dyn ReplayPort>>,
+}
+
+impl<'a> Replayer<'a> {
+    /// Publishers for `topics` of `recording` (all when empty), each on its
+    /// `remap` target when it has one; errors name an unknown topic.
+    pub fn new(
+        bus: &Bus,
+        recording: &'a Recording,
+        topics: &[String],
+        remap: &BTreeMap<String, String>,
+    ) -> Result<Replayer<'a>> {
+        let known = recording.topics();
+        for t in topics.iter().chain(remap.keys()) {
+            if !known.contains_key(t) {
+                let names: Vec<&str> = known.keys().map(String::as_str).collect();
+                return Err(Error::file(
+                    &recording.path,
+                    format!("no topic \"{t}\" recorded (topics: {})", names.join(", ")),
+                ));
+            }
+        }
+        for (from, to) in remap {
+            if topic_datum(from) != topic_datum(to) {
+                return Err(Error::invalid(format!(
+                    "cannot publish \"{from}\" as \"{to}\": their message types differ"
+                )));
+            }
+        }
+        let mut ports = BTreeMap::new();
+        for t in known.keys().filter(|t| topics.is_empty() || topics.contains(t)) {
+            ports.insert(t.clone(), replay_port(bus, remap.get(t).unwrap_or(t))?);
+        }
+        Ok(Replayer { recording, ports })
+    }
+
+    /// Whether `m`'s topic is replayed.
+    pub fn replays(&self, m: &Message) -> bool {
+        self.ports.contains_key(self.recording.topic_of(m))
+    }
+
+    /// Whether every replayed topic has a subscriber.
+    pub fn all_subscribed(&self) -> bool {
+        self.ports.values().all(|p| p.subscriber_count() > 0)
+    }
+
+    /// Publishes one message of the recording (skipped if its topic is not
+    /// replayed); with `restamp`, its `stamp_ns` replaced.
+    pub fn publish(&self, m: &Message, restamp: Option<u64>) -> Result<bool> {
+        let topic = self.recording.topic_of(m);
+        let Some(port) = self.ports.get(topic) else { return Ok(false) };
+        port.publish_json(&m.data, restamp).map_err(|e| {
+            Error::file(
+                &self.recording.path,
+                format!("offset {}: message {} on \"{topic}\": {e}", m.offset, m.sequence),
+            )
+        })?;
+        Ok(true)
+    }
+}
+
 /// Publishes `recording` on `bus` (see [`ReplayOptions`]) until it ends or `stop` is set.
 pub fn replay(bus: &Bus, recording: &Recording, options: &ReplayOptions, stop: &AtomicBool) -> Result<ReplaySummary> {
-    let known = recording.topics();
-    for t in options.topics.iter().chain(options.remap.keys()) {
-        if !known.contains_key(t) {
-            let names: Vec<&str> = known.keys().map(String::as_str).collect();
-            return Err(Error::file(&recording.path, format!("no topic \"{t}\" recorded (topics: {})", names.join(", "))));
-        }
-    }
-    for (from, to) in &options.remap {
-        if topic_datum(from) != topic_datum(to) {
-            return Err(Error::invalid(format!("cannot publish \"{from}\" as \"{to}\": their message types differ")));
-        }
-    }
-    let selected = |t: &str| options.topics.is_empty() || options.topics.iter().any(|s| s == t);
-    let mut ports: BTreeMap<String, Box<dyn ReplayPort>> = BTreeMap::new();
-    for t in known.keys().filter(|t| selected(t)) {
-        let target = options.remap.get(t).unwrap_or(t);
-        ports.insert(t.clone(), replay_port(bus, target)?);
-    }
-    let messages: Vec<&Message> = recording.in_log_order().into_iter().filter(|m| selected(recording.topic_of(m))).collect();
+    let replayer = Replayer::new(bus, recording, &options.topics, &options.remap)?;
+    let messages: Vec<&Message> = recording.in_log_order().into_iter().filter(|m| replayer.replays(m)).collect();
     let mut summary = ReplaySummary::default();
+    if options.wait_for_subscribers {
+        while !replayer.all_subscribed() {
+            if stop.load(Ordering::Relaxed) {
+                summary.stopped = true;
+                return Ok(summary);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
     let started = Instant::now();
     let span = match (messages.first(), messages.last()) {
         (Some(a), Some(b)) => b.log_time - a.log_time,
         _ => 0,
     };
-    // One period more between loops, so the first message of a loop is not sent with the last of the previous one.
+    // One mean period between loops, so a loop's first message does not go out with the previous loop's last.
     let gap = if messages.len() > 1 { span / (messages.len() as u64 - 1) } else { 0 };
     'outer: for lap in 0..options.loops.max(1) as u64 {
         let Some(first) = messages.first() else { break };
@@ -150,19 +208,16 @@ pub fn replay(bus: &Bus, recording: &Recording, options: &ReplayOptions, stop: &
                 summary.stopped = true;
                 break 'outer;
             }
-            let due = Duration::from_nanos(lap_offset + (m.log_time - first.log_time));
             if !options.fast {
+                let due = Duration::from_nanos(lap_offset + (m.log_time - first.log_time));
                 let elapsed = started.elapsed();
                 if due > elapsed {
                     std::thread::sleep(due - elapsed);
                 }
             }
-            let topic = recording.topic_of(m);
             let restamp = options.restamp.then(|| started.elapsed().as_nanos() as u64);
-            ports[topic].publish_json(&m.data, restamp).map_err(|e| {
-                Error::file(&recording.path, format!("offset {}: message {} on \"{topic}\": {e}", m.offset, m.sequence))
-            })?;
-            *summary.per_topic.entry(topic.to_string()).or_default() += 1;
+            replayer.publish(m, restamp)?;
+            *summary.per_topic.entry(recording.topic_of(m).to_string()).or_default() += 1;
             summary.messages += 1;
         }
     }

@@ -25,6 +25,8 @@ pub trait ReplayPort: Send {
     /// Decodes `data` and publishes it; with `restamp`, its `stamp_ns` is
     /// replaced first. A decoding error names the field.
     fn publish_json(&self, data: &[u8], restamp: Option<u64>) -> Result<()>;
+    /// How many subscribers the topic's service has.
+    fn subscriber_count(&self) -> usize;
 }
 
 struct Rec<T: Datum> {
@@ -62,6 +64,9 @@ impl<T: Datum + JsonField> ReplayPort for Rep<T> {
     fn publish_json(&self, data: &[u8], restamp: Option<u64>) -> Result<()> {
         let value: T = decode(data, restamp).map_err(Error::invalid)?;
         self.port.publish(&value)
+    }
+    fn subscriber_count(&self) -> usize {
+        self.port.subscriber_count()
     }
 }
 

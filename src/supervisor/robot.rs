@@ -16,8 +16,8 @@ use crate::data::{Goal, Pose};
 use crate::device::{DeviceBinding, DeviceChoice, Devices};
 use crate::error::{Error, Result};
 use crate::external::{wait_for_laser_driver, ExternalLaser};
-use crate::record::{recorder_manifest, Recorder, RecorderActor, SharedRecorder};
 use crate::modality::ModalitySet;
+use crate::record::{recorder_manifest, Recorder, RecorderActor, SharedRecorder};
 use crate::sim::{Simulation, World, WorldActor};
 
 use super::{
