@@ -4,7 +4,9 @@
 //!
 //! Modules, lower never importing higher: [`data`], [`map`], [`device`],
 //! [`error`] → [`actor`], [`modality`] → [`sim`], [`sm`] → [`htn`] →
-//! [`synth`] → [`control`] → [`cli`].
+//! [`synth`] → [`control`] → [`cli`]. [`mcap`] (the file format) imports
+//! nothing; [`record`] (bus traffic as MCAP) and [`external`] (devices
+//! served by other processes) sit on [`bus`] and [`data`].
 
 pub mod actor;
 pub mod bench;

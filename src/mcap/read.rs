@@ -202,7 +202,7 @@ impl McapFile {
             return err(0, "not an MCAP file: it does not start with the magic \\x89MCAP0\\r\\n");
         }
         let mut file = McapFile::default();
-        let mut cur = Cursor::new(&bytes[..], 0, "record");
+        let mut cur = Cursor::new(bytes, 0, "record");
         cur.pos = 8;
         let mut seen_header = false;
         let mut in_summary = false;
