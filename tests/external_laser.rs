@@ -78,8 +78,10 @@ impl Driver {
 }
 
 impl Drop for Driver {
+    /// SIGTERM: the driver stops at its next message and removes its ports and services.
     fn drop(&mut self) {
-        let _ = self.0.kill();
+        // SAFETY: plain syscall on the child's pid, which has not been reaped yet.
+        unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
         let _ = self.0.wait();
     }
 }
@@ -180,9 +182,12 @@ fn a_driver_that_dies_fails_the_navigation_naming_the_service() {
         std::thread::sleep(Duration::from_secs(1));
         let _ = driver.0.kill();
         let _ = driver.0.wait();
+        std::mem::forget(driver);
     });
     let (result, _) = run_hil(setup, goal, 6.0, &dir.path().join("dying.mcap"));
     killer.join().unwrap();
+    // The killed driver left its services behind; opening the bus removes a dead node's resources.
+    drop(robel::bus::Bus::open("dying", &prefix).unwrap());
     let all: Vec<&String> = result.failures.iter().chain(result.failure.iter()).collect();
     assert!(
         all.iter().any(|f| f.contains("no scan on \"robel/dying/device/laser\"")),
