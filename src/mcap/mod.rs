@@ -9,7 +9,7 @@
 //! the Footer and the magic again. Every record is an opcode byte, a
 //! little-endian u64 length and the content.
 //!
-//! The [`Writer`] writes exactly that; the [`Reader`] reads a whole file in
+//! The [`Writer`] writes exactly that; [`McapFile::parse`] reads a whole file in
 //! memory, checks every CRC that is not zero, the record lengths, the
 //! references between records and the statistics, and reads files written
 //! by other tools as long as their chunks are uncompressed. Every error
