@@ -4,7 +4,9 @@
 //!
 //! Modules, lower never importing higher: [`data`], [`map`], [`device`],
 //! [`error`] → [`actor`], [`modality`] → [`sim`], [`sm`] → [`htn`] →
-//! [`synth`] → [`control`] → [`cli`].
+//! [`synth`] → [`control`] → [`cli`]. [`mcap`] (the file format) imports
+//! nothing; [`record`] (bus traffic as MCAP) and [`external`] (devices
+//! served by other processes) sit on [`bus`] and [`data`].
 
 pub mod actor;
 pub mod bench;
@@ -17,9 +19,12 @@ pub mod data;
 pub mod device;
 pub mod error;
 pub mod experiment;
+pub mod external;
 pub mod htn;
 pub mod map;
+pub mod mcap;
 pub mod modality;
+pub mod record;
 pub mod rng;
 pub mod sim;
 pub mod sm;

@@ -128,6 +128,7 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
                 prefix: prefix.clone(),
                 supervisor: SupervisorConfig::default(),
                 faults: Default::default(),
+                devices: Default::default(),
             },
             ClockMode::Virtual(VirtualClock::new()),
         )?;
