@@ -4,6 +4,7 @@
 
 pub mod bus_hop;
 pub mod realtime;
+pub mod synth;
 pub mod virtual_speed;
 
 /// p50 and p99 of nanosecond samples, in microseconds.

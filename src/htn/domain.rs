@@ -13,6 +13,7 @@ use std::path::Path;
 
 use super::sexpr::{self, Node, Pos, Sx};
 use super::term::{Atom, Pat, Sym, Symbols, Term};
+use super::unused;
 use crate::error::{Error, Result};
 
 /// A compiled atom pattern.
@@ -22,6 +23,9 @@ pub struct AtomPat {
     pub pred: Sym,
     pub args: Vec<Pat>,
     pub pos: Pos,
+    /// Argument positions (bit i: argument i) holding a variable that
+    /// nothing else in its scope reads (set by `unused`).
+    pub unread: u64,
 }
 
 /// A compiled task in a method body or problem.
@@ -383,23 +387,26 @@ fn compile_domain(form: &Node) -> CResult<Domain> {
         };
         match kw.to_ascii_lowercase().as_str() {
             ":operator" | ":op" => {
-                let op = if kw.eq_ignore_ascii_case(":op") {
+                let mut op = if kw.eq_ignore_ascii_case(":op") {
                     op_form(item, &mut symbols)?
                 } else {
                     operator(item, &mut symbols)?
                 };
+                unused::operator(&mut op);
                 if d.operator_of.insert(op.name, d.operators.len()).is_some() {
                     return fail(item.pos, format!("operator {} is defined twice", symbols.name(op.name)));
                 }
                 d.operators.push(op);
             }
             ":method" => {
-                let m = method(item, &mut symbols)?;
+                let mut m = method(item, &mut symbols)?;
+                unused::method(&mut m);
                 d.methods_of.entry(m.task).or_default().push(d.methods.len());
                 d.methods.push(m);
             }
             ":-" => {
-                let a = axiom(item, &mut symbols)?;
+                let mut a = axiom(item, &mut symbols)?;
+                unused::axiom(&mut a);
                 d.axioms_of.entry(a.head.table).or_default().push(d.axioms.len());
                 d.axioms.push(a);
             }
@@ -446,7 +453,7 @@ fn atom(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<AtomPat> 
     let pred = symbols.intern(pred);
     let args = items[1..].iter().map(|a| pat(a, scope, symbols)).collect::<CResult<Vec<_>>>()?;
     let table = symbols.table(pred, args.len());
-    Ok(AtomPat { table, pred, args, pos: n.pos })
+    Ok(AtomPat { table, pred, args, pos: n.pos, unread: 0 })
 }
 
 fn head(n: &Node, scope: &mut Scope, symbols: &mut Symbols, primitive: bool) -> CResult<(Sym, Vec<Pat>)> {

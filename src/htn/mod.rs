@@ -22,12 +22,14 @@
 //! file it runs (`crate::synth`).
 
 mod domain;
+mod memo;
 mod plan;
 mod search;
 mod sexpr;
 mod state;
 mod store;
 mod term;
+mod unused;
 
 pub use domain::{Domain, Problem};
 pub use plan::{Plan, TreeNode};

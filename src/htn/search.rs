@@ -18,6 +18,7 @@
 //! bounded by the depth of the search, not by the number of plans.
 
 use super::domain::{Axiom, Branch, Cond, Domain, Expr, Func, Method, Operator, Problem};
+use super::memo::{hash_val, CountMemo, Lookup, QueryKey, H2};
 use super::plan::{Plan, TreeNode};
 use super::state::State;
 use super::store::{Store, StoreMark};
@@ -56,6 +57,9 @@ pub struct SearchStats {
     pub depth_cut: bool,
     /// The callback or `max_plans` stopped the search early.
     pub stopped: bool,
+    /// Count mode: nodes whose plans were counted from the memo instead of
+    /// searched again (their reductions are not in `reductions`).
+    pub memo_hits: u64,
 }
 
 const NONE: u32 = u32::MAX;
@@ -69,6 +73,9 @@ struct Entry {
     argc: u16,
     primitive: bool,
     parent: u32,
+    /// count mode: hash of the task list from the bottom up to this entry
+    /// (`None` when some task is not ground)
+    hash: Option<H2>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -120,6 +127,11 @@ pub struct Planner<'d> {
     axiom_nesting: u32,
     /// Counting only: no plan, tree or step arguments are recorded.
     counting: bool,
+    /// Counting with the memo (see `memo`).
+    memo_on: bool,
+    memo: CountMemo,
+    /// count mode: deepest search depth reached in the current memo frame
+    deep: usize,
 }
 
 /// The plan the search has just found, valid during the callback.
@@ -150,20 +162,28 @@ impl<'d> Planner<'d> {
             state.add(*t, &vals, |a, b| store.equal(a, b));
         }
         let mut tasks = Vec::new();
-        let mut agenda = Vec::new();
+        let mut agenda: Vec<Entry> = Vec::new();
         for t in problem.tasks.iter().rev() {
             let start = tasks.len() as u32;
             for a in &t.args {
                 let v = store.inst(a, 0);
                 tasks.push(v);
             }
+            let below = agenda.last().map_or(Some(H2::SEED), |e| e.hash);
             agenda.push(Entry {
                 name: t.name,
                 args: start,
                 argc: t.args.len() as u16,
                 primitive: t.primitive,
                 parent: NONE,
+                hash: task_hash(&store, below, t.name, &tasks[start as usize..]),
             });
+        }
+        let mut dynamic = vec![false; syms.table_count()];
+        for op in &dom.operators {
+            for a in op.add.iter().chain(&op.delete) {
+                dynamic[a.table as usize] = true;
+            }
         }
         Planner {
             dom,
@@ -184,33 +204,60 @@ impl<'d> Planner<'d> {
             error: None,
             axiom_nesting: 0,
             counting: false,
+            memo_on: false,
+            memo: CountMemo::new(dynamic),
+            deep: 0,
         }
     }
 
     /// Runs the search, handing every plan to `on_plan` as it is found.
     pub fn run(&mut self, limits: &Limits, mut on_plan: impl FnMut(&PlanView) -> Flow) -> Result<SearchStats> {
-        self.search(limits, false, &mut on_plan)
+        self.search(limits, false, false, &mut on_plan)
     }
 
-    /// Counts the plans without handing them out: the same search as
-    /// [`Planner::run`] (same plans, same order, same limits and errors),
-    /// but the plan, its step arguments and its decomposition tree are not
-    /// recorded along the path, since nobody reads them.
+    /// Counts the plans without handing them out: the number of plans
+    /// [`Planner::run`] would stream under the same limits (each plan once;
+    /// `max_plans` and `max_depth` apply alike; a search error is an error
+    /// here too). Plans, step arguments and decomposition trees are not
+    /// recorded, and the count of every node is memoized (see `memo` in
+    /// `docs/htn.md`): a node equivalent to one already searched is counted
+    /// from the memo instead of searched again, so `reductions` can be far
+    /// below `plans`. Memory is bounded by the memo's caps, whatever the
+    /// count.
     pub fn count(&mut self, limits: &Limits) -> Result<SearchStats> {
-        self.search(limits, true, &mut |_| Flow::Continue)
+        self.memo.reset();
+        self.search(limits, true, true, &mut |_| Flow::Continue)
+    }
+
+    /// Counts the plans by visiting every one of them: [`Planner::count`]
+    /// without the memo (the same search as [`Planner::run`], with nothing
+    /// recorded). For comparison and measurement.
+    pub fn count_exhaustive(&mut self, limits: &Limits) -> Result<SearchStats> {
+        self.search(limits, true, false, &mut |_| Flow::Continue)
+    }
+
+    /// Bytes held by the count memo.
+    pub fn memo_bytes(&self) -> usize {
+        self.memo.bytes()
     }
 
     fn search(
         &mut self,
         limits: &Limits,
         counting: bool,
+        memo: bool,
         on_plan: &mut dyn FnMut(&PlanView) -> Flow,
     ) -> Result<SearchStats> {
         self.limits = limits.clone();
         self.stats = SearchStats::default();
         self.error = None;
         self.counting = counting;
+        self.memo_on = counting && memo;
+        self.deep = 0;
         self.seek(0, on_plan);
+        self.stats.memo_hits = if self.memo_on { self.memo.hits } else { 0 };
+        self.memo.frames.clear();
+        self.memo_on = false;
         self.counting = false;
         match self.error.take() {
             Some(e) => Err(Error::invalid(format!("planning failed: {e}"))),
@@ -274,6 +321,51 @@ impl<'d> Planner<'d> {
     }
 
     fn seek(&mut self, depth: usize, out: &mut dyn FnMut(&PlanView) -> Flow) -> Flow {
+        if self.memo_on {
+            self.deep = self.deep.max(depth);
+            if let Some(&Entry { primitive: false, hash: Some(h), .. }) = self.agenda.last() {
+                if depth < self.limits.max_depth {
+                    return self.seek_memo(h, depth, out);
+                }
+            }
+        }
+        self.seek_node(depth, out)
+    }
+
+    /// A node with a ground task list and a compound task first, in count
+    /// mode: its count from the memo, or searched and stored.
+    fn seek_memo(&mut self, h: H2, depth: usize, out: &mut dyn FnMut(&PlanView) -> Flow) -> Flow {
+        if let Lookup::Hit { count, extent, fp } = self.memo.lookup(h, &self.state, &self.store) {
+            if depth + (extent as usize) < self.limits.max_depth {
+                self.memo.hits += 1;
+                self.memo.log_footprint(fp);
+                self.deep = self.deep.max(depth + extent as usize);
+                self.stats.plans += count;
+                if self.limits.max_plans.is_some_and(|m| self.stats.plans >= m) {
+                    self.stats.plans = self.limits.max_plans.unwrap_or(self.stats.plans);
+                    self.stats.stopped = true;
+                    return Flow::Stop;
+                }
+                return Flow::Continue;
+            }
+        }
+        self.memo.push(self.stats.plans, self.deep, self.stats.depth_cut);
+        self.deep = depth;
+        self.stats.depth_cut = false;
+        let r = self.seek_node(depth, out);
+        let (f, fp) = self.memo.pop();
+        if let Some(fp) = fp {
+            if r == Flow::Continue && !self.stats.depth_cut && self.error.is_none() {
+                let extent = (self.deep - depth) as u32;
+                self.memo.store(h, fp, &self.state, &self.store, self.stats.plans - f.plans, extent);
+            }
+        }
+        self.deep = self.deep.max(f.deep);
+        self.stats.depth_cut |= f.cut;
+        r
+    }
+
+    fn seek_node(&mut self, depth: usize, out: &mut dyn FnMut(&PlanView) -> Flow) -> Flow {
         let Some(e) = self.agenda.pop() else { return self.found(out) };
         let r = if depth >= self.limits.max_depth {
             self.stats.depth_cut = true;
@@ -508,12 +600,19 @@ impl<'d> Planner<'d> {
                 let v = self.store.inst(a, base);
                 self.tasks.push(v);
             }
+            let hash = if self.memo_on {
+                let below = self.agenda.last().map_or(Some(H2::SEED), |e| e.hash);
+                task_hash(&self.store, below, t.name, &self.tasks[start as usize..])
+            } else {
+                None
+            };
             self.agenda.push(Entry {
                 name: t.name,
                 args: start,
                 argc: t.args.len() as u16,
                 primitive: t.primitive,
                 parent: node,
+                hash,
             });
         }
         self.stats.reductions += 1;
@@ -618,8 +717,32 @@ impl<'d> Planner<'d> {
         }
     }
 
+    /// Logs a query of a changing table in the count memo's open frames.
+    fn log_query(&mut self, a: &super::domain::AtomPat, base: u32) {
+        if a.args.len() > 64 {
+            self.memo.frames.iter_mut().for_each(|f| f.ok = false);
+            return;
+        }
+        let mut key = QueryKey { table: a.table, syms: Vec::new(), read: 0 };
+        for (i, p) in a.args.iter().enumerate() {
+            match p {
+                Pat::Sym(s) => key.syms.push((i as u16, *s)),
+                Pat::Var(v) => match self.store.deref(Val::Var(base + *v as u32)) {
+                    Val::Sym(s) => key.syms.push((i as u16, s)),
+                    Val::Var(_) if a.unread & (1 << i) != 0 => {}
+                    _ => key.read |= 1 << i,
+                },
+                _ => key.read |= 1 << i,
+            }
+        }
+        self.memo.log_query(key);
+    }
+
     fn sat_atom(&mut self, a: &'d super::domain::AtomPat, base: u32, k: &mut dyn FnMut(&mut Self) -> Flow) -> Flow {
         let t = a.table;
+        if self.memo_on && !self.memo.frames.is_empty() && self.memo.dynamic[t as usize] {
+            self.log_query(a, base);
+        }
         let cand = {
             let store = &self.store;
             let known = a.args.iter().enumerate().filter_map(|(i, p)| match p {
@@ -936,6 +1059,14 @@ impl PlanView<'_, '_> {
         }
         Plan { steps, step_costs, cost: p.cost, tree }
     }
+}
+
+/// The hash of a task list: `below` (the tasks under it) extended with one
+/// task; `None` if `below` is or the task's arguments are not ground.
+fn task_hash(store: &Store, below: Option<H2>, name: Sym, args: &[Val]) -> Option<H2> {
+    let mut h = below?;
+    h.add(name as u64 | (args.len() as u64) << 32);
+    args.iter().all(|v| hash_val(store, *v, &mut h)).then_some(h)
 }
 
 /// Runs `f` on a thread with a stack of `bytes` (deep plans recurse deeply).

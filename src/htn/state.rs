@@ -2,6 +2,12 @@
 //! (predicate, arity), indexed by the symbol at each argument position, with
 //! a trail so that backtracking undoes additions and deletions in O(changes)
 //! instead of copying the state at every node.
+//!
+//! Every query sees the matching facts in the order they were added (fact
+//! id order), whichever index answers it: the index buckets and the live
+//! list are both kept sorted by id. So the facts a query sees, in order,
+//! depend only on the facts matching it, never on the rest of the table;
+//! the count memo of the search relies on this.
 
 use super::term::Val;
 
@@ -13,11 +19,8 @@ struct Table {
     args: Vec<Val>,
     alive: Vec<bool>,
     live: usize,
-    /// live fact ids, in insertion order except where a deletion swapped
-    /// the last one into its place (undone exactly on backtracking)
+    /// live fact ids, in increasing id (insertion) order
     live_ids: Vec<u32>,
-    /// position of each fact id in `live_ids`
-    live_pos: Vec<u32>,
     /// per argument position: fact ids by symbol id
     by_sym: Vec<Vec<Vec<u32>>>,
 }
@@ -133,7 +136,6 @@ impl State {
         tb.args.extend_from_slice(args);
         tb.alive.push(true);
         tb.live += 1;
-        tb.live_pos.push(tb.live_ids.len() as u32);
         tb.live_ids.push(id);
         for (pos, v) in args.iter().enumerate() {
             if let Val::Sym(s) = v {
@@ -154,13 +156,9 @@ impl State {
             let tb = &mut self.tables[t as usize];
             tb.alive[id as usize] = false;
             tb.live -= 1;
-            let pos = tb.live_pos[id as usize];
-            let last = tb.live_ids.pop().expect("a live fact is in the live list");
-            if last != id {
-                tb.live_ids[pos as usize] = last;
-                tb.live_pos[last as usize] = pos;
-            }
-            self.trail.push(Change::Deleted(t, id, pos));
+            let pos = tb.live_ids.binary_search(&id).expect("a live fact is in the live list");
+            tb.live_ids.remove(pos);
+            self.trail.push(Change::Deleted(t, id, pos as u32));
         }
     }
 
@@ -182,7 +180,6 @@ impl State {
                     tb.args.truncate(start);
                     tb.alive.pop();
                     tb.live -= 1;
-                    tb.live_pos.pop();
                     let popped = tb.live_ids.pop();
                     debug_assert_eq!(popped, Some(id as u32));
                 }
@@ -190,16 +187,7 @@ impl State {
                     let tb = &mut self.tables[t as usize];
                     tb.alive[id as usize] = true;
                     tb.live += 1;
-                    // put back the fact that took its place, then the fact
-                    if (pos as usize) < tb.live_ids.len() {
-                        let moved = tb.live_ids[pos as usize];
-                        tb.live_pos[moved as usize] = tb.live_ids.len() as u32;
-                        tb.live_ids.push(moved);
-                        tb.live_ids[pos as usize] = id;
-                    } else {
-                        tb.live_ids.push(id);
-                    }
-                    tb.live_pos[id as usize] = pos;
+                    tb.live_ids.insert(pos as usize, id);
                 }
             }
         }
