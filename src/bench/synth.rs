@@ -32,11 +32,13 @@ pub struct Options {
     pub outdoor_repeat: u32,
     /// Run the exhaustive baseline only up to this many modalities.
     pub exhaustive_max: u64,
+    /// Also the large layered catalogue ([`LARGE`], about 10^11 modalities).
+    pub large: bool,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { filter: None, outdoor_repeat: 20_000, exhaustive_max: 5_000_000 }
+        Options { filter: None, outdoor_repeat: 20_000, exhaustive_max: 5_000_000, large: false }
     }
 }
 
@@ -106,11 +108,8 @@ fn count_plans(domain: &Domain, s: &Synthesizer, repeat: u32, memo: bool) -> Res
         let mut planner = Planner::new(domain, s.problem());
         let mut run = Run { modalities: 0, last: SearchStats::default(), memo_bytes: 0 };
         for _ in 0..repeat {
-            let st = if memo {
-                planner.count(&Limits::default())?
-            } else {
-                planner.count_exhaustive(&Limits::default())?
-            };
+            let st =
+                if memo { planner.count(&Limits::default())? } else { planner.count_exhaustive(&Limits::default())? };
             run.modalities += st.plans;
             run.last = st;
         }
@@ -172,13 +171,14 @@ pub fn bench_catalogue(
 }
 
 /// The layered catalogues measured (the second has 3^12 = 531441 modalities).
-pub const SHAPES: [layered::Layered; 5] = [
+pub const SHAPES: [layered::Layered; 3] = [
     layered::Layered { layers: 2, width: 6, producers: 3, needs: 2 },
     layered::Layered { layers: 3, width: 4, producers: 3, needs: 3 },
     layered::Layered { layers: 4, width: 5, producers: 2, needs: 2 },
-    layered::Layered { layers: 4, width: 6, producers: 3, needs: 2 },
-    layered::Layered { layers: 6, width: 8, producers: 3, needs: 2 },
 ];
+
+/// A layered catalogue of 140,593,324,941 modalities (a minute or more).
+pub const LARGE: layered::Layered = layered::Layered { layers: 4, width: 6, producers: 3, needs: 2 };
 
 /// One line of text per catalogue and phase.
 pub fn format_phase(p: &Phase) -> String {
@@ -216,7 +216,8 @@ pub fn run(root: &Path, opts: &Options, line: &mut dyn FnMut(String)) -> Result<
             report(bench_catalogue(&label, &domain, &outdoor, &task, opts.outdoor_repeat, opts, true)?, line);
         }
     }
-    for (i, shape) in SHAPES.iter().enumerate() {
+    let large = opts.large.then_some(LARGE);
+    for (i, shape) in SHAPES.iter().chain(large.iter()).enumerate() {
         let (cat, task) = layered::layered(*shape);
         let label = format!(
             "layered catalogue ({} layers x {} data, {} producers each, {} needs)",

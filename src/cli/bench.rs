@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 
 use crate::actor::Catalogue;
-use crate::bench::{bus_hop, realtime, virtual_speed};
+use crate::bench::{bus_hop, realtime, synth, virtual_speed};
 use crate::error::{Error, Result};
 use crate::sim::World;
 use crate::supervisor::{load_modalities, world_path};
@@ -47,6 +47,21 @@ pub enum Bench {
         /// SCHED_FIFO priority for the executor (and the baseline); needs root or CAP_SYS_NICE.
         #[arg(long)]
         priority: Option<i32>,
+    },
+    /// Modality synthesis `--count` (memoized planner count) vs exhaustive count and collect-all.
+    Synth {
+        /// Only the catalogues whose label contains this (e.g. "outdoor", "3 layers").
+        #[arg(long)]
+        only: Option<String>,
+        /// Counts of the outdoor catalogue per phase.
+        #[arg(long, default_value_t = 20_000)]
+        outdoor_repeat: u32,
+        /// Skip the exhaustive baselines above this many modalities.
+        #[arg(long, default_value_t = 5_000_000)]
+        exhaustive_max: u64,
+        /// Also a layered catalogue of about 10^11 modalities (a minute or more).
+        #[arg(long)]
+        large: bool,
     },
 }
 
@@ -108,6 +123,18 @@ pub fn run(args: BenchArgs) -> Result<i32> {
                 );
             }
             print(args.json, &r, text)?;
+        }
+        Bench::Synth { only, outdoor_repeat, exhaustive_max, large } => {
+            let opts = synth::Options { filter: only, outdoor_repeat, exhaustive_max, large };
+            let json = args.json;
+            let r = synth::run(std::path::Path::new("."), &opts, &mut |line| {
+                if !json {
+                    println!("{line}")
+                }
+            })?;
+            if json {
+                print(true, &r, String::new())?;
+            }
         }
     }
     Ok(0)

@@ -31,6 +31,7 @@
 //! footprint members; past those, new nodes are searched and not stored.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use super::state::State;
 use super::store::Store;
@@ -46,6 +47,43 @@ const FIRST_SLOTS: usize = 1 << 10;
 /// Footprints remembered per task list.
 const GROUP: usize = 4;
 const NONE: u32 = u32::MAX;
+
+/// A fast hasher for the memo's maps (keys are small integer tuples).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Fx(u64);
+
+impl Hasher for Fx {
+    #[inline]
+    fn write(&mut self, bytes: &[u8]) {
+        for c in bytes.chunks(8) {
+            let mut w = [0u8; 8];
+            w[..c.len()].copy_from_slice(c);
+            self.write_u64(u64::from_le_bytes(w));
+        }
+    }
+    #[inline]
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x517C_C1B7_2722_0A95);
+    }
+    #[inline]
+    fn write_u32(&mut self, x: u32) {
+        self.write_u64(x as u64);
+    }
+    #[inline]
+    fn write_u16(&mut self, x: u16) {
+        self.write_u64(x as u64);
+    }
+    #[inline]
+    fn write_usize(&mut self, x: usize) {
+        self.write_u64(x as u64);
+    }
+    #[inline]
+    fn finish(&self) -> u64 {
+        splitmix(self.0)
+    }
+}
+
+type FxMap<K, V> = HashMap<K, V, BuildHasherDefault<Fx>>;
 
 /// A 128-bit order-sensitive hash.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -99,7 +137,7 @@ pub fn hash_val(store: &Store, v: Val, h: &mut H2) -> bool {
 
 /// A logged query: a table, its arguments bound to symbols (compared
 /// exactly), and the argument positions whose values the search reads.
-#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Default)]
 pub struct QueryKey {
     pub table: u32,
     pub syms: Vec<(u16, u32)>,
@@ -137,12 +175,13 @@ pub struct Frame {
 pub struct CountMemo {
     /// per fact table: some operator adds or deletes its facts
     pub dynamic: Vec<bool>,
-    queries: HashMap<QueryKey, u32>,
+    queries: FxMap<QueryKey, u32>,
     keys: Vec<QueryKey>,
     last: Vec<u32>,
     log: Vec<u32>,
     pub frames: Vec<Frame>,
-    fps: HashMap<Box<[u32]>, u32>,
+    fps: FxMap<Box<[u32]>, u32>,
+    scratch: Vec<u32>,
     fp_list: Vec<Box<[u32]>>,
     fp_ids: usize,
     slots: Vec<Slot>,
@@ -193,8 +232,8 @@ impl CountMemo {
     }
 
     /// Logs a query in the innermost frame (and so in every enclosing one).
-    pub fn log_query(&mut self, key: QueryKey) {
-        let q = match self.queries.get(&key) {
+    pub fn log_query(&mut self, key: &QueryKey) {
+        let q = match self.queries.get(key) {
             Some(&q) => q,
             None => {
                 if self.keys.len() >= MAX_QUERIES {
@@ -203,7 +242,7 @@ impl CountMemo {
                 }
                 let q = self.keys.len() as u32;
                 self.queries.insert(key.clone(), q);
-                self.keys.push(key);
+                self.keys.push(key.clone());
                 self.last.push(NONE);
                 q
             }
@@ -232,7 +271,9 @@ impl CountMemo {
     pub fn pop(&mut self) -> (Frame, Option<u32>) {
         let f = self.frames.pop().expect("a memo frame");
         let start = f.log_start as usize;
-        let mut ids: Vec<u32> = self.log[start..].to_vec();
+        let mut ids = std::mem::take(&mut self.scratch);
+        ids.clear();
+        ids.extend_from_slice(&self.log[start..]);
         ids.sort_unstable();
         ids.dedup();
         self.log.truncate(start);
@@ -240,25 +281,30 @@ impl CountMemo {
             self.last[q as usize] = self.log.len() as u32;
             self.log.push(q);
         }
+        let r = self.intern(&f, &ids);
+        self.scratch = ids;
+        (f, r)
+    }
+
+    fn intern(&mut self, f: &Frame, ids: &[u32]) -> Option<u32> {
         if !f.ok {
             if let Some(outer) = self.frames.last_mut() {
                 outer.ok = false;
             }
-            return (f, None);
+            return None;
         }
-        let fp = match self.fps.get(ids.as_slice()) {
+        match self.fps.get(ids) {
             Some(&fp) => Some(fp),
             None if self.fp_ids + ids.len() <= MAX_FOOTPRINT_IDS => {
                 let fp = self.fp_list.len() as u32;
                 self.fp_ids += ids.len();
-                let b: Box<[u32]> = ids.into_boxed_slice();
+                let b: Box<[u32]> = ids.into();
                 self.fps.insert(b.clone(), fp);
                 self.fp_list.push(b);
                 Some(fp)
             }
             None => None,
-        };
-        (f, fp)
+        }
     }
 
     /// Logs the footprint of a reused node into the enclosing frames.

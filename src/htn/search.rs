@@ -132,6 +132,7 @@ pub struct Planner<'d> {
     memo: CountMemo,
     /// count mode: deepest search depth reached in the current memo frame
     deep: usize,
+    query_key: QueryKey,
 }
 
 /// The plan the search has just found, valid during the callback.
@@ -207,6 +208,7 @@ impl<'d> Planner<'d> {
             memo_on: false,
             memo: CountMemo::new(dynamic),
             deep: 0,
+            query_key: QueryKey::default(),
         }
     }
 
@@ -340,7 +342,7 @@ impl<'d> Planner<'d> {
                 self.memo.hits += 1;
                 self.memo.log_footprint(fp);
                 self.deep = self.deep.max(depth + extent as usize);
-                self.stats.plans += count;
+                self.stats.plans = self.stats.plans.saturating_add(count);
                 if self.limits.max_plans.is_some_and(|m| self.stats.plans >= m) {
                     self.stats.plans = self.limits.max_plans.unwrap_or(self.stats.plans);
                     self.stats.stopped = true;
@@ -723,7 +725,10 @@ impl<'d> Planner<'d> {
             self.memo.frames.iter_mut().for_each(|f| f.ok = false);
             return;
         }
-        let mut key = QueryKey { table: a.table, syms: Vec::new(), read: 0 };
+        let mut key = std::mem::take(&mut self.query_key);
+        key.table = a.table;
+        key.syms.clear();
+        key.read = 0;
         for (i, p) in a.args.iter().enumerate() {
             match p {
                 Pat::Sym(s) => key.syms.push((i as u16, *s)),
@@ -735,7 +740,8 @@ impl<'d> Planner<'d> {
                 _ => key.read |= 1 << i,
             }
         }
-        self.memo.log_query(key);
+        self.memo.log_query(&key);
+        self.query_key = key;
     }
 
     fn sat_atom(&mut self, a: &'d super::domain::AtomPat, base: u32, k: &mut dyn FnMut(&mut Self) -> Flow) -> Flow {
