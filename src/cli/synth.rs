@@ -25,7 +25,7 @@ pub struct SynthArgs {
     /// Print {"task", "count", "modalities": [...]}.
     #[arg(long)]
     pub json: bool,
-    /// Only count the modalities (streamed: memory does not grow with the count).
+    /// Only count the modalities (memoized planner count: memory does not grow with the count).
     #[arg(long)]
     pub count: bool,
     /// Save each modality as DIR/<name>.toml, in the handwritten format.
