@@ -4,7 +4,9 @@
 //!    and 10,000 (s, a, s') entries: laser scan + pose → control variables →
 //!    control state → topological route → goal projection → focused, ordered
 //!    value iteration. Repeated decisions on an unchanged Σ share its compiled
-//!    form; "right after a record" recompiles it each time, as at a
+//!    form and warm-start from the last values; "right after a record" first
+//!    records a transition (a known outcome: the compiled form is patched in
+//!    place), as at a
 //!    control-state change. Baseline: the same decision with plain Jacobi
 //!    value iteration over the whole automaton (no focus, no ordering).
 //! 2. `robel mdp solve` on a synthetic Σ of 100,000 states and 5 modalities:
@@ -180,7 +182,7 @@ fn decision_latency() {
         std::hint::black_box(observe_and_decide(&mut rng));
         ordered.push(t.elapsed());
     }
-    // after a record (the supervisor records a transition at each control-state change): Σ recompiled each time
+    // after a record (the supervisor records a transition at each control-state change): Σ's compiled form patched
     let s0_id = sigma.state_id(&first).expect("s0 in Σ");
     let repeat = {
         let action = &sigma.state(s0_id).actions[0];

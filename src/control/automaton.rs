@@ -165,6 +165,13 @@ impl CompiledCache {
     fn clear(&mut self) {
         self.0.get_mut().unwrap_or_else(|e| e.into_inner()).compiled = None;
     }
+
+    /// Applies `f` to the compiled form if there is one and no decision holds
+    /// it; false when there is none, it is shared, or `f` refuses.
+    fn patch(&mut self, f: impl FnOnce(&mut CompiledSigma) -> bool) -> bool {
+        let entries = self.0.get_mut().unwrap_or_else(|e| e.into_inner());
+        entries.compiled.as_mut().and_then(Arc::get_mut).is_some_and(f)
+    }
 }
 
 /// The control automaton.
@@ -361,8 +368,8 @@ impl Automaton {
         if count == 0 {
             return Err(Error::invalid("automaton: a transition count must be at least 1"));
         }
-        self.compiled.clear();
         let actions = &mut self.states[s as usize].actions;
+        let known = actions.iter().any(|x| x.modality == a && x.outcomes.iter().any(|o| o.to == t));
         let action = match actions.iter().position(|x| x.modality == a) {
             Some(i) => &mut actions[i],
             None => {
@@ -380,6 +387,13 @@ impl Automaton {
             None => action.outcomes.push(OutcomeStats { to: t, count, mean_cost }),
         }
         self.transitions += count;
+        // a known outcome changes only numbers: patch the compiled form in place
+        let entry = &self.states[s as usize];
+        if !(known
+            && self.compiled.patch(|c| c.mdp.patch_action(&mut c.preds, s, entry, a, c.failure_cost, c.discount)))
+        {
+            self.compiled.clear();
+        }
         Ok(())
     }
 
@@ -465,5 +479,41 @@ mod tests {
         assert!(Automaton::new(vec![]).is_err());
         assert!(Automaton::new(vec!["M1".into(), "M1".into()]).unwrap_err().to_string().contains("twice"));
         assert!(Automaton::new(vec!["a,b".into()]).is_err());
+    }
+
+    #[test]
+    fn records_of_known_outcomes_patch_the_compiled_form_exactly() {
+        let mut a = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
+        let keys = ["s", "t", "u"];
+        let mut rng = crate::rng::Rng::new(7, 0);
+        let pick = |rng: &mut crate::rng::Rng| match rng.below(5) {
+            0 => Successor::Failure,
+            1 => Successor::Arrival,
+            i => Successor::State(keys[i - 2]),
+        };
+        for _ in 0..40 {
+            let (from, m) = (keys[rng.below(3)], ["M1", "M2"][rng.below(2)]);
+            a.record(from, m, pick(&mut rng), rng.range(0.0, 10.0)).unwrap();
+        }
+        let mut patched = 0;
+        for _ in 0..200 {
+            let before = a.compiled(100.0, 0.9);
+            drop(before);
+            let (from, m) = (keys[rng.below(3)], ["M1", "M2"][rng.below(2)]);
+            a.record(from, m, pick(&mut rng), rng.range(0.0, 10.0)).unwrap();
+            let cached = a.compiled.lock().compiled.clone();
+            if let Some(c) = cached {
+                patched += 1;
+                let all: Vec<StateId> = (0..a.states().len() as StateId).collect();
+                let fresh = Mdp::compile(&a, &all, 100.0, 0.9);
+                assert_eq!(c.mdp, fresh);
+                assert_eq!(c.preds, Predecessors::of(&fresh));
+            }
+        }
+        assert!(patched > 100, "most records hit a known outcome: {patched}");
+        // a decision holding the compiled form keeps it unchanged: the record recompiles instead
+        let held = a.compiled(100.0, 0.9);
+        a.record("s", "M1", Successor::Failure, 1.0).unwrap();
+        assert!(!Arc::ptr_eq(&held, &a.compiled(100.0, 0.9)));
     }
 }

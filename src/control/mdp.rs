@@ -13,13 +13,13 @@
 //! (1 − self_loop) (constant ∞ when the action only loops), so the inner loop
 //! is one multiply-add per successor, without a division.
 
-use super::{Automaton, ModalityId, StateId, Successor};
+use super::{ActionStats, Automaton, ModalityId, Predecessors, StateEntry, StateId, Successor};
 
 /// "Not in the subset" in the global-to-local map.
 const OUTSIDE: u32 = u32::MAX;
 
 /// The compiled MDP over local state indices `0..n`.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Mdp {
     /// Local index → Σ state.
     pub states: Vec<StateId>,
@@ -65,36 +65,21 @@ impl Mdp {
         m.state_exit.reserve(subset.len());
         m.state_actions.push(0);
         m.action_edges.push(0);
+        let mut scratch = Vec::new();
         for (i, &s) in subset.iter().enumerate() {
             let mut exit = f64::INFINITY;
             for action in &sigma.state(s).actions {
-                let n = action.count as f64;
-                let (mut constant, mut self_loop) = (0.0, 0.0);
-                for o in &action.outcomes {
-                    let p = o.count as f64 / n;
-                    constant += p * o.mean_cost;
-                    match o.to.map(|t| local[t as usize]) {
-                        Successor::Arrival => exit = exit.min(o.mean_cost),
-                        Successor::Failure | Successor::State(OUTSIDE) => constant += discount * p * failure_cost,
-                        Successor::State(t) if t == i as u32 => self_loop += discount * p,
-                        Successor::State(t) => {
-                            m.edge_target.push(t);
-                            m.edge_weight.push(discount * p);
-                            m.edge_cost.push(o.mean_cost);
-                        }
-                    }
-                }
-                let first = *m.action_edges.last().expect("starts with 0") as usize;
-                if self_loop < 1.0 {
-                    let scale = 1.0 / (1.0 - self_loop);
-                    constant *= scale;
-                    m.edge_weight[first..].iter_mut().for_each(|w| *w *= scale);
-                } else {
-                    constant = f64::INFINITY;
+                let form =
+                    compile_action(action, i as u32, |t| local[t as usize], failure_cost, discount, &mut scratch);
+                exit = exit.min(form.exit);
+                for &(t, w, c) in &scratch {
+                    m.edge_target.push(t);
+                    m.edge_weight.push(w);
+                    m.edge_cost.push(c);
                 }
                 m.action_modality.push(action.modality);
-                m.action_constant.push(constant);
-                m.action_self_loop.push(self_loop);
+                m.action_constant.push(form.constant);
+                m.action_self_loop.push(form.self_loop);
                 m.action_edges.push(m.edge_target.len() as u32);
             }
             m.state_actions.push(m.action_modality.len() as u32);
@@ -159,6 +144,57 @@ impl Mdp {
         self.action_edges[a] as usize..self.action_edges[a + 1] as usize
     }
 
+    /// Brings the compiled form of Σ's state `s` (`entry`), modality `a`, up to
+    /// date in place after a record that added to an outcome already there, in
+    /// a form compiled over all of Σ in state order (local index = state id),
+    /// with its predecessors. The action's probabilities, costs and the
+    /// state's exit change; its successors do not. Returns false, changing
+    /// nothing, when the action's successors differ (compile again then).
+    pub fn patch_action(
+        &mut self,
+        preds: &mut Predecessors,
+        s: StateId,
+        entry: &StateEntry,
+        a: ModalityId,
+        failure_cost: f64,
+        discount: f64,
+    ) -> bool {
+        let su = s as usize;
+        let (Some(j), Some(action)) =
+            (self.actions(su).find(|&j| self.action_modality[j] == a), entry.actions.iter().find(|x| x.modality == a))
+        else {
+            return false;
+        };
+        let mut scratch = Vec::new();
+        let form = compile_action(action, s, |t| t, failure_cost, discount, &mut scratch);
+        let edges = self.edges(j);
+        if scratch.len() != edges.len() || scratch.iter().zip(&self.edge_target[edges.clone()]).any(|(e, &t)| e.0 != t)
+        {
+            return false;
+        }
+        self.action_constant[j] = form.constant;
+        self.action_self_loop[j] = form.self_loop;
+        let first = self.action_edges[self.state_actions[su] as usize] as usize;
+        for (e, &(t, w, c)) in edges.zip(&scratch) {
+            self.edge_weight[e] = w;
+            self.edge_cost[e] = c;
+            // the k-th arc s → t in s's edge order is the k-th slot of source s among t's predecessors
+            let k = self.edge_target[first..e].iter().filter(|&&x| x == t).count();
+            let slot = preds.range(t as usize).filter(|&p| preds.source[p] == s).nth(k);
+            if let Some(slot) = slot {
+                preds.cost[slot] = c;
+            }
+        }
+        self.state_exit[su] = entry
+            .actions
+            .iter()
+            .flat_map(|x| &x.outcomes)
+            .filter(|o| o.to == Successor::Arrival)
+            .map(|o| o.mean_cost)
+            .fold(f64::INFINITY, f64::min);
+        true
+    }
+
     /// Q(s, a) of action `a` given the values `v`.
     #[inline]
     pub fn q_value(&self, a: usize, v: &[f64]) -> f64 {
@@ -169,4 +205,45 @@ impl Mdp {
         }
         acc
     }
+}
+
+/// One action compiled: see the module doc.
+struct ActionForm {
+    constant: f64,
+    self_loop: f64,
+    /// The cheapest arrival outcome's mean cost (∞ if none).
+    exit: f64,
+}
+
+/// Compiles one action of the state with local index `own`; its successors,
+/// as (local target, weight, cost), replace the contents of `edges`.
+fn compile_action(
+    action: &ActionStats,
+    own: u32,
+    local: impl Fn(StateId) -> u32,
+    failure_cost: f64,
+    discount: f64,
+    edges: &mut Vec<(u32, f64, f64)>,
+) -> ActionForm {
+    edges.clear();
+    let n = action.count as f64;
+    let (mut constant, mut self_loop, mut exit) = (0.0, 0.0, f64::INFINITY);
+    for o in &action.outcomes {
+        let p = o.count as f64 / n;
+        constant += p * o.mean_cost;
+        match o.to.map(&local) {
+            Successor::Arrival => exit = exit.min(o.mean_cost),
+            Successor::Failure | Successor::State(OUTSIDE) => constant += discount * p * failure_cost,
+            Successor::State(t) if t == own => self_loop += discount * p,
+            Successor::State(t) => edges.push((t, discount * p, o.mean_cost)),
+        }
+    }
+    if self_loop < 1.0 {
+        let scale = 1.0 / (1.0 - self_loop);
+        constant *= scale;
+        edges.iter_mut().for_each(|e| e.1 *= scale);
+    } else {
+        constant = f64::INFINITY;
+    }
+    ActionForm { constant, self_loop, exit }
 }

@@ -85,7 +85,7 @@ fn backup_value(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> f64 {
 }
 
 /// The reversed successor graph of an MDP: for each state, its predecessors and the arcs' costs.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Predecessors {
     /// Predecessors of `t`: `start[t]..start[t + 1]`.
     pub start: Vec<u32>,
