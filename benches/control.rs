@@ -6,8 +6,7 @@
 //!    value iteration. Repeated decisions on an unchanged Σ share its compiled
 //!    form and warm-start from the last values; "right after a record" first
 //!    records a transition (a known outcome: the compiled form is patched in
-//!    place), as at a
-//!    control-state change. Baseline: the same decision with plain Jacobi
+//!    place), as at a control-state change. Baseline: the same decision with plain Jacobi
 //!    value iteration over the whole automaton (no focus, no ordering).
 //! 2. `robel mdp solve` on a synthetic Σ of 100,000 states and 5 modalities:
 //!    ordered Gauss–Seidel vs plain Jacobi, plus the file parsing it needs
