@@ -57,6 +57,18 @@ pub enum StrategyKind {
     Normal,
 }
 
+/// Which modalities recovery may retry from the parent state of a failure (paper section 3.3.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RecoveryRule {
+    /// The paper's rule: only modalities never tried in that state of Σ. Once
+    /// every modality was tried there, every failure there is global.
+    Untried,
+    /// Any modality not yet attempted from that state during this task:
+    /// untried ones first, then the one least likely to fail there.
+    Unattempted,
+}
+
 /// The controller's parameters. Defaults are those of [`ControlConfig::default`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -96,6 +108,8 @@ pub struct ControlConfig {
     pub reference_speed_mps: f64,
     /// The learning strategy.
     pub strategy: StrategyKind,
+    /// Under normal control, which modalities recovery retries (initial expansion retries any not yet attempted).
+    pub recovery: RecoveryRule,
     /// Under normal control, a modality with fewer samples than this in the
     /// current state is run to gather statistics (1 = only untried modalities).
     pub min_samples: u64,
@@ -123,6 +137,7 @@ impl Default for ControlConfig {
             control_step_cost_s: 1.0,
             reference_speed_mps: 1.0,
             strategy: StrategyKind::Normal,
+            recovery: RecoveryRule::Unattempted,
             min_samples: 1,
             snapshot_every: 100,
         }

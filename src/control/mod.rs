@@ -55,7 +55,7 @@ mod variables;
 pub use angular::angular_variation;
 pub use automaton::{ActionStats, Automaton, CompiledSigma, ModalityId, OutcomeStats, StateEntry, StateId, Successor};
 pub use clutter::cluttering;
-pub use config::{ControlConfig, StrategyKind, Thresholds};
+pub use config::{ControlConfig, RecoveryRule, StrategyKind, Thresholds};
 pub use cost::{transition_cost, Traversal};
 pub use decision::{decide, Decision, ModalityValue, Reason};
 pub use exchange::{json_error_message, write_atomically, AutomatonFile, TransitionEntry};

@@ -304,7 +304,14 @@ impl ModalityPolicy for LearningController {
         tracing::info!(%parent, %reason, "failure; recovering from the parent state");
         let attempted: Vec<String> = self.attempted.get(&parent).cloned().unwrap_or_default();
         let attempted_refs: Vec<&str> = attempted.iter().map(String::as_str).collect();
-        match recover(self.sigma.automaton(), &parent, &attempted_refs, self.strategy, &mut self.rng) {
+        match recover(
+            self.sigma.automaton(),
+            &parent,
+            &attempted_refs,
+            self.strategy,
+            self.config.recovery,
+            &mut self.rng,
+        ) {
             Recovery::Retry { modality, .. } => {
                 self.attempted.entry(parent.clone()).or_default().push(modality.clone());
                 *self.counts.choices.entry(modality.clone()).or_default() += 1;
