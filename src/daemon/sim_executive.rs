@@ -15,7 +15,7 @@ use serde_json::{json, Value};
 use super::config::{RobotConfig, RobotKind};
 use super::executive::{AutomatonView, Event, ExecResult, Executive, NavTarget, Outcome};
 use super::protocol::{CommandError, ErrorCode};
-use crate::actor::{ActorFault, ActorReport, Catalogue, FaultConfig};
+use crate::actor::{ActorFault, ActorGraph, ActorReport, Catalogue, FaultConfig};
 use crate::clock::RealClock;
 use crate::control::{AutomatonFile, ControlConfig};
 use crate::data::Pose;
@@ -23,8 +23,8 @@ use crate::modality::ModalitySet;
 use crate::rng::Rng;
 use crate::sim::World;
 use crate::supervisor::{
-    ClockMode, FailureReason, LearningController, ModalityPolicy, NavLog, Observation, RobotSetup, SigmaStore,
-    SimRobot, SupervisorConfig,
+    ClockMode, FailureReason, LearningController, ModalityPolicy, NavLog, NavResult, Observation, RobotSetup,
+    SigmaStore, SimRobot, SupervisorConfig,
 };
 
 /// What the robot thread shares with the executive thread.
@@ -41,6 +41,8 @@ struct Shared {
     actors: Vec<ActorReport>,
     events: Vec<Event>,
     navigations: u64,
+    /// How the last navigation ended: `{id, outcome, message}`.
+    last_task: Option<Value>,
     error: Option<String>,
 }
 
@@ -160,7 +162,7 @@ fn robot_thread(
     while let Ok(command) = commands.recv() {
         let Command::Navigate { task, goal } = command else { break };
         cancel.store(false, Ordering::SeqCst);
-        let mut policy = DaemonPolicy { controller: &controller, shared: &shared, task };
+        let mut policy = DaemonPolicy { controller: &controller, shared: &shared, task, actors_ns: None };
         let result = robot.navigate(goal, &mut policy, &mut NavLog::new(), &cancel);
         let mut s = shared.lock().expect("not poisoned");
         s.actors = robot.actor_reports();
@@ -174,7 +176,7 @@ fn robot_thread(
                     (Some(_), true) => Outcome::Cancelled,
                     (Some(_), false) => Outcome::Failed,
                 },
-                message: r.failure.clone().unwrap_or_default(),
+                message: failure_message(&r),
                 duration_s: r.sim_time_s,
                 distance_m: r.distance_m,
             },
@@ -189,6 +191,9 @@ fn robot_thread(
                 }
             }
         };
+        if let Event::TaskEnded { outcome, message, .. } = &event {
+            s.last_task = Some(json!({"id": task, "outcome": outcome, "message": message}));
+        }
         tracing::info!(task, ?target, ?event, "task ended");
         s.events.push(event);
         drop(s);
@@ -198,13 +203,29 @@ fn robot_thread(
     }
 }
 
+/// Why a navigation failed: the final reason and, when the supervisor gave
+/// up after failures (a global failure), the last of them, which names the
+/// cause (an actor, a stale input, a silent device).
+fn failure_message(r: &NavResult) -> String {
+    match (&r.failure, r.failures.last()) {
+        (None, _) => String::new(),
+        (Some(f), Some(last)) if last != f => format!("{f}: {last}"),
+        (Some(f), _) => f.clone(),
+    }
+}
+
 /// The learning controller, with the daemon's forced modality and learning
 /// switch, publishing what it sees to the shared snapshot.
 struct DaemonPolicy<'a> {
     controller: &'a Mutex<LearningController>,
     shared: &'a Mutex<Shared>,
     task: u64,
+    /// When the actor statistics were last copied to the snapshot.
+    actors_ns: Option<u64>,
 }
+
+/// How often the `actors` snapshot is refreshed while a navigation runs.
+const ACTORS_REFRESH_NS: u64 = 500_000_000;
 
 impl DaemonPolicy<'_> {
     fn publish(&self, obs: &Observation<'_>, chosen: &str, reason: &str, state: Option<String>) {
@@ -263,6 +284,15 @@ impl ModalityPolicy for DaemonPolicy<'_> {
         self.controller.lock().expect("not poisoned").end(obs, reached);
     }
 
+    fn observe_actors(&mut self, now_ns: u64, graph: &ActorGraph) {
+        if self.actors_ns.is_some_and(|t| now_ns.saturating_sub(t) < ACTORS_REFRESH_NS) {
+            return;
+        }
+        self.actors_ns = Some(now_ns);
+        let reports = graph.reports();
+        self.shared.lock().expect("not poisoned").actors = reports;
+    }
+
     fn actor_fault(&mut self, fault: &ActorFault) {
         let event = match fault {
             ActorFault::Restarted { actor, restart } => {
@@ -301,6 +331,7 @@ impl Executive for SimExecutive {
                 None => json!({"state": "idle"}),
             },
             "navigations": s.navigations,
+            "last_task": s.last_task,
             "learning": s.learning,
             "robot_time_s": s.robot_time_s,
             "error": s.error,

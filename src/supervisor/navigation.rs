@@ -123,6 +123,7 @@ impl ControlHook for NavigationHook<'_> {
 
     fn control(&mut self, now_ns: u64, graph: &mut ActorGraph) -> Result<LoopEnd> {
         self.ports.refresh()?;
+        self.policy.observe_actors(now_ns, graph);
         self.goal.stamp_ns = now_ns;
         self.ports.goal.publish(&self.goal)?;
         let pose = self.ports.pose.latest().copied();

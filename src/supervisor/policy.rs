@@ -7,7 +7,7 @@ use crate::data::{Goal, LaserScan, PoseEstimate};
 use crate::map::Map;
 
 use super::FailureReason;
-use crate::actor::ActorFault;
+use crate::actor::{ActorFault, ActorGraph};
 
 /// What the robot observes at a control step (its own signals only).
 pub struct Observation<'a> {
@@ -36,6 +36,8 @@ pub trait ModalityPolicy {
     /// The runtime reported an actor fault (a restart, a failure, a stale
     /// input); a failure also reaches [`ModalityPolicy::recover`].
     fn actor_fault(&mut self, _fault: &ActorFault) {}
+    /// Every control step, the running actors (for live statistics).
+    fn observe_actors(&mut self, _now_ns: u64, _graph: &ActorGraph) {}
     /// How the last choice was made (for logs and `explain`).
     fn last_reason(&self) -> String {
         String::new()
