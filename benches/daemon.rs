@@ -345,7 +345,11 @@ fn main() {
     }
     let t_nav = Instant::now();
     std::thread::sleep(Duration::from_secs(1));
+    let before = sim.request(json!({"cmd": "status"}));
     let sim_load = load(&sim, load_s);
+    let after = sim.request(json!({"cmd": "status"}));
+    let moved_m = displacement(&before, &after);
+    let actors = sim.request(json!({"cmd": "actors"}));
     std::thread::sleep(Duration::from_secs(1));
     let nav_dog = sim.watchdog(t_nav, Instant::now());
     stop.store(true, Ordering::SeqCst);
@@ -358,10 +362,10 @@ fn main() {
     println!("robeld benchmark: {CLIENTS} concurrent `status` clients for {load_s:.0} s; idle {} s; watchdog {:.1} s (pings expected every {half:.2} s)", IDLE.as_secs(), WATCHDOG.as_secs_f64());
     println!("load average (1, 5, 15 min): before {load_before}, after {load_after}; {} cores", cores());
     println!();
-    println!("| {:<44} | {:>14} | {:>20} | {:>12} |", "", "no robot", "simulated robot", "target");
-    println!("|{:-<46}|{:->16}|{:->22}|{:->14}|", "", "", "", "");
+    println!("| {:<44} | {:>16} | {:>20} | {:>12} |", "", "no robot", "simulated robot", "target");
+    println!("|{:-<46}|{:->18}|{:->22}|{:->14}|", "", "", "", "");
     let row = |name: &str, a: String, b: String, target: &str| {
-        println!("| {name:<44} | {a:>14} | {b:>20} | {target:>12} |");
+        println!("| {name:<44} | {a:>16} | {b:>20} | {target:>12} |");
     };
     row(
         "status req/s (navigation running for sim)",
@@ -408,9 +412,32 @@ fn main() {
     );
     row("watchdog late (gap > 1 s)", base_dog.late.to_string(), nav_dog.late.to_string(), "0");
     row("watchdog max gap idle (s)", "-".into(), format!("{:.3}", sim_idle_dog.max_gap_s), &format!("~{half:.2}"));
+    let list = actors["actors"].as_array().cloned().unwrap_or_default();
+    let sum = |k: &str| list.iter().filter_map(|a| a[k].as_u64()).sum::<u64>();
+    let max = |k: &str| list.iter().filter_map(|a| a[k].as_f64()).fold(0.0, f64::max);
     println!();
+    println!(
+        "the robot under the load: moved {moved_m:.2} m (status pose before/after the load); its {} actors since \
+         the navigation started: {} ticks, {} overruns, {} errors, worst step p99 {:.0} us, worst start jitter p99 {:.0} us",
+        list.len(),
+        sum("ticks"),
+        sum("overruns"),
+        sum("errors"),
+        max("step_p99_us"),
+        max("start_jitter_p99_us")
+    );
     println!("navigations during the load: {tasks} started; ended: {outcomes:?}");
     println!("robeld exited: no robot {base_exit}; simulated robot {sim_exit}");
+}
+
+/// Straight-line distance between the robot's poses in two `status` answers, m.
+fn displacement(a: &Value, b: &Value) -> f64 {
+    let xy = |s: &Value| {
+        let p = &s["status"]["robot"]["pose"];
+        [p["x_m"].as_f64().unwrap_or(f64::NAN), p["y_m"].as_f64().unwrap_or(f64::NAN)]
+    };
+    let (a, b) = (xy(a), xy(b));
+    (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
 fn cores() -> usize {

@@ -95,7 +95,10 @@ fn run_hil(setup: RobotSetup, goal: [f64; 2], seconds: f64, out: &Path) -> (robe
     let timer = {
         let stop = stop.clone();
         std::thread::spawn(move || {
-            std::thread::sleep(Duration::from_secs_f64(seconds));
+            let until = std::time::Instant::now() + Duration::from_secs_f64(seconds);
+            while !stop.load(Ordering::SeqCst) && std::time::Instant::now() < until {
+                std::thread::sleep(Duration::from_millis(20));
+            }
             stop.store(true, Ordering::SeqCst);
         })
     };
@@ -177,14 +180,26 @@ fn a_driver_that_dies_fails_the_navigation_naming_the_service() {
     let prefix = unique_prefix("dies");
     let _guard = PrefixGuard(prefix.clone());
     let mut driver = Driver::start(&recorded, "dying", &prefix);
+    // The robot waits 0.5 s for the driver's first scan: make sure the driver publishes before
+    // (a loaded machine can take longer than that to start it).
+    let watcher = robel::bus::Bus::open("dying", &prefix).unwrap();
+    robel::external::wait_for_laser_driver(&watcher, Duration::from_secs(30)).unwrap();
     let (setup, goal) = setup("dying", &prefix, external(0.5));
+    // The driver dies once the robot runs on its scans (sick republishes them on laser_scan),
+    // not at a fixed time that, under load, may come before the robot has started.
     let killer = std::thread::spawn(move || {
-        std::thread::sleep(Duration::from_secs(1));
+        let mut scans = watcher.subscriber_on::<LaserScan>("laser_scan").unwrap();
+        let begun = std::time::Instant::now();
+        while !scans.refresh().unwrap() && begun.elapsed() < Duration::from_secs(30) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        std::thread::sleep(Duration::from_millis(500));
         let _ = driver.0.kill();
         let _ = driver.0.wait();
         std::mem::forget(driver);
     });
-    let (result, _) = run_hil(setup, goal, 6.0, &dir.path().join("dying.mcap"));
+    // The navigation ends at the failure; the bound only guards against a hang.
+    let (result, _) = run_hil(setup, goal, 30.0, &dir.path().join("dying.mcap"));
     killer.join().unwrap();
     // The killed driver left its services behind; opening the bus removes a dead node's resources.
     drop(robel::bus::Bus::open("dying", &prefix).unwrap());
