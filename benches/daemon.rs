@@ -36,6 +36,8 @@ use serde_json::{json, Value};
 const CLIENTS: usize = 64;
 const WATCHDOG: Duration = Duration::from_secs(1);
 const IDLE: Duration = Duration::from_secs(10);
+/// How long the navigation runs alone before the status load.
+const NAV_QUIET_S: f64 = 3.0;
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -344,12 +346,20 @@ fn main() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let t_nav = Instant::now();
-    std::thread::sleep(Duration::from_secs(1));
-    let before = sim.request(json!({"cmd": "status"}));
+    // The navigation alone for a while, then under the status load; the robot's
+    // progress and its actors' missed periods in each window.
+    std::thread::sleep(Duration::from_millis(500));
+    let (s0, a0) = (sim.request(json!({"cmd": "status"})), sim.request(json!({"cmd": "actors"})));
+    let quiet = Instant::now();
+    std::thread::sleep(Duration::from_secs_f64(NAV_QUIET_S));
+    let (s1, a1) = (sim.request(json!({"cmd": "status"})), sim.request(json!({"cmd": "actors"})));
+    let quiet_s = quiet.elapsed().as_secs_f64();
     let sim_load = load(&sim, load_s);
-    let after = sim.request(json!({"cmd": "status"}));
-    let moved_m = displacement(&before, &after);
-    let actors = sim.request(json!({"cmd": "actors"}));
+    let (s2, a2) = (sim.request(json!({"cmd": "status"})), sim.request(json!({"cmd": "actors"})));
+    let windows = [
+        Window::between("navigation alone", quiet_s, (&s0, &a0), (&s1, &a1)),
+        Window::between("navigation under the status load", load_s, (&s1, &a1), (&s2, &a2)),
+    ];
     std::thread::sleep(Duration::from_secs(1));
     let nav_dog = sim.watchdog(t_nav, Instant::now());
     stop.store(true, Ordering::SeqCst);
@@ -412,22 +422,65 @@ fn main() {
     );
     row("watchdog late (gap > 1 s)", base_dog.late.to_string(), nav_dog.late.to_string(), "0");
     row("watchdog max gap idle (s)", "-".into(), format!("{:.3}", sim_idle_dog.max_gap_s), &format!("~{half:.2}"));
-    let list = actors["actors"].as_array().cloned().unwrap_or_default();
-    let sum = |k: &str| list.iter().filter_map(|a| a[k].as_u64()).sum::<u64>();
-    let max = |k: &str| list.iter().filter_map(|a| a[k].as_f64()).fold(0.0, f64::max);
     println!();
+    println!("the robot (actor statistics are refreshed every 0.5 s, so windows are approximate):");
+    for w in &windows {
+        println!(
+            "  {:<34} {:>4.1} s: moved {:.2} m, {:>5} actor ticks (rates ask for {:.0}), {:>5} missed periods \
+             (overruns), {} errors",
+            w.name, w.seconds, w.moved_m, w.ticks, w.expected, w.overruns, w.errors
+        );
+    }
+    let list = a2["actors"].as_array().cloned().unwrap_or_default();
+    let worst = |k: &str| {
+        list.iter()
+            .filter_map(|a| Some((a[k].as_f64()?, a["name"].as_str()?.to_string())))
+            .fold((0.0, String::new()), |m, x| if x.0 > m.0 { x } else { m })
+    };
+    let (step, step_by) = worst("step_p99_us");
+    let (jitter, jitter_by) = worst("start_jitter_p99_us");
     println!(
-        "the robot under the load: moved {moved_m:.2} m (status pose before/after the load); its {} actors since \
-         the navigation started: {} ticks, {} overruns, {} errors, worst step p99 {:.0} us, worst start jitter p99 {:.0} us",
-        list.len(),
-        sum("ticks"),
-        sum("overruns"),
-        sum("errors"),
-        max("step_p99_us"),
-        max("start_jitter_p99_us")
+        "  over the whole navigation: worst step p99 {step:.0} us ({step_by}), worst start jitter p99 {:.1} ms ({jitter_by})",
+        jitter / 1e3
     );
     println!("navigations during the load: {tasks} started; ended: {outcomes:?}");
     println!("robeld exited: no robot {base_exit}; simulated robot {sim_exit}");
+}
+
+/// What the robot did between two (`status`, `actors`) answers.
+struct Window {
+    name: &'static str,
+    seconds: f64,
+    moved_m: f64,
+    ticks: u64,
+    /// The ticks the running cyclic actors' rates ask for in the window.
+    expected: f64,
+    overruns: u64,
+    errors: u64,
+}
+
+impl Window {
+    fn between(name: &'static str, seconds: f64, from: (&Value, &Value), to: (&Value, &Value)) -> Window {
+        let sum = |a: &Value, k: &str| {
+            a["actors"].as_array().map(|l| l.iter().filter_map(|x| x[k].as_u64()).sum::<u64>()).unwrap_or(0)
+        };
+        let delta = |k: &str| sum(to.1, k).saturating_sub(sum(from.1, k));
+        Window {
+            name,
+            seconds,
+            moved_m: displacement(from.0, to.0),
+            ticks: delta("ticks"),
+            expected: to.1["actors"]
+                .as_array()
+                .map(|l| {
+                    l.iter().filter(|a| a["running"] == true).filter_map(|a| a["frequency_hz"].as_f64()).sum::<f64>()
+                })
+                .unwrap_or(0.0)
+                * seconds,
+            overruns: delta("overruns"),
+            errors: delta("errors"),
+        }
+    }
 }
 
 /// Straight-line distance between the robot's poses in two `status` answers, m.
