@@ -431,18 +431,23 @@ fn main() {
             w.name, w.seconds, w.moved_m, w.ticks, w.expected, w.overruns, w.errors
         );
     }
-    let list = a2["actors"].as_array().cloned().unwrap_or_default();
-    let worst = |k: &str| {
-        list.iter()
+    let worst = |a: &Value, k: &str| {
+        a["actors"]
+            .as_array()
+            .into_iter()
+            .flatten()
             .filter_map(|a| Some((a[k].as_f64()?, a["name"].as_str()?.to_string())))
             .fold((0.0, String::new()), |m, x| if x.0 > m.0 { x } else { m })
     };
-    let (step, step_by) = worst("step_p99_us");
-    let (jitter, jitter_by) = worst("start_jitter_p99_us");
-    println!(
-        "  over the whole navigation: worst step p99 {step:.0} us ({step_by}), worst start jitter p99 {:.1} ms ({jitter_by})",
-        jitter / 1e3
-    );
+    for (when, a) in [("before the load", &a1), ("after the load", &a2)] {
+        let (step, step_by) = worst(a, "step_p99_us");
+        let (jitter, jitter_by) = worst(a, "start_jitter_p99_us");
+        println!(
+            "  since the navigation started, {when}: worst step p99 {step:.0} us ({step_by}), worst start jitter p99 \
+             {:.1} ms ({jitter_by})",
+            jitter / 1e3
+        );
+    }
     println!("navigations during the load: {tasks} started; ended: {outcomes:?}");
     println!("robeld exited: no robot {base_exit}; simulated robot {sim_exit}");
 }
