@@ -42,9 +42,11 @@ pub struct ExecutiveHost {
 
 impl ExecutiveHost {
     /// Moves the executive onto its own thread.
-    pub fn spawn(executive: Box<dyn Executive>, events: EventBus) -> std::io::Result<ExecutiveHost> {
+    /// The first snapshot is taken before this returns, so no `status`
+    /// is served before the executive has one.
+    pub fn spawn(mut executive: Box<dyn Executive>, events: EventBus) -> std::io::Result<ExecutiveHost> {
         let (jobs, rx) = mpsc::channel::<Job>();
-        let snapshot = Arc::new(RwLock::new(Arc::new(Value::Null)));
+        let snapshot = Arc::new(RwLock::new(Arc::new(executive.status())));
         let (stopped_tx, stopped) = watch::channel(None);
         let snap = snapshot.clone();
         let quit = Arc::new(AtomicBool::new(false));
@@ -140,14 +142,17 @@ fn run(
     events: &EventBus,
     quit: &AtomicBool,
 ) {
+    // The snapshot is taken after the events are collected and stored before
+    // they are published: a `status` asked on an event reflects it.
     let refresh = |executive: &mut dyn Executive| {
-        for e in executive.poll_events() {
-            events.publish(&e);
-        }
+        let new_events = executive.poll_events();
         let s = Arc::new(executive.status());
         match snapshot.write() {
             Ok(mut w) => *w = s,
             Err(p) => *p.into_inner() = s,
+        }
+        for e in new_events {
+            events.publish(&e);
         }
     };
     refresh(executive);
@@ -190,10 +195,16 @@ mod tests {
     use crate::daemon::executive::{AutomatonView, ExecResult, NavTarget};
     use std::time::Duration;
 
-    /// Counts ticks and calls; panics when asked to navigate to "panic".
+    /// Counts ticks and calls; panics when asked to navigate to "panic";
+    /// each tick is an event (learning switched, alternately off and on).
     struct Counter {
         ticks: u64,
         calls: u64,
+        events: Vec<Event>,
+    }
+
+    fn counter() -> Box<Counter> {
+        Box::new(Counter { ticks: 0, calls: 0, events: Vec::new() })
     }
 
     impl Executive for Counter {
@@ -227,13 +238,14 @@ mod tests {
             Value::Null
         }
         fn poll_events(&mut self) -> Vec<Event> {
-            Vec::new()
+            std::mem::take(&mut self.events)
         }
         fn tick_period(&self) -> Option<Duration> {
             Some(Duration::from_millis(5))
         }
         fn tick(&mut self) -> ExecResult<()> {
             self.ticks += 1;
+            self.events.push(Event::LearningChanged { on: self.ticks % 2 == 0 });
             Ok(())
         }
         fn reconfigure(&mut self, _: &RobotConfig) -> ExecResult<()> {
@@ -247,8 +259,8 @@ mod tests {
 
     #[tokio::test]
     async fn calls_run_in_order_and_refresh_the_snapshot() {
-        let host =
-            ExecutiveHost::spawn(Box::new(Counter { ticks: 0, calls: 0 }), EventBus::new(Instant::now())).unwrap();
+        let host = ExecutiveHost::spawn(counter(), EventBus::new(Instant::now())).unwrap();
+        assert_eq!(host.snapshot()["calls"], 0, "a snapshot from the start");
         for want in 1..=3 {
             assert_eq!(host.call(|e| e.navigate(NavTarget::Cell("a".into()))).await.unwrap().unwrap(), want);
         }
@@ -260,9 +272,22 @@ mod tests {
     }
 
     #[tokio::test]
+    async fn the_snapshot_reflects_an_event_by_the_time_it_is_published() {
+        let events = EventBus::new(Instant::now());
+        let mut rx = events.subscribe();
+        let host = ExecutiveHost::spawn(counter(), events).unwrap();
+        for k in 1..=20u64 {
+            let line = rx.recv().await.unwrap();
+            assert!(line.contains("learning_changed"), "{line}");
+            let ticks = host.snapshot()["ticks"].as_u64().unwrap();
+            assert!(ticks >= k, "event {k} published before the snapshot showed it (ticks {ticks})");
+        }
+        host.shutdown().await.unwrap();
+    }
+
+    #[tokio::test]
     async fn a_panicking_executive_fails_later_calls() {
-        let host =
-            ExecutiveHost::spawn(Box::new(Counter { ticks: 0, calls: 0 }), EventBus::new(Instant::now())).unwrap();
+        let host = ExecutiveHost::spawn(counter(), EventBus::new(Instant::now())).unwrap();
         let r = host.call(|e| e.navigate(NavTarget::Cell("panic".into()))).await;
         assert_eq!(r.unwrap_err().code, ErrorCode::ExecutiveFailed);
         assert!(host.stopped().await.contains("asked to panic"));
