@@ -245,7 +245,7 @@ mod tests {
         }
         fn tick(&mut self) -> ExecResult<()> {
             self.ticks += 1;
-            self.events.push(Event::LearningChanged { on: self.ticks % 2 == 0 });
+            self.events.push(Event::LearningChanged { on: self.ticks.is_multiple_of(2) });
             Ok(())
         }
         fn reconfigure(&mut self, _: &RobotConfig) -> ExecResult<()> {
