@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use robel::bus::PrefixGuard;
+use robel::bus::{Bus, PrefixGuard};
 use robel::cli::client::Client;
 use robel::sim::World;
 use serde_json::{json, Value};
@@ -26,7 +26,24 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// A child process, killed and reaped when dropped.
+/// Removes what the instance's processes left in iceoryx2 when dropped
+/// (after them): a killed process's node is dead, and opening a bus of the
+/// prefix removes dead nodes' resources; then the prefix's own segment.
+struct InstanceGuard {
+    instance: String,
+    prefix: String,
+}
+
+impl Drop for InstanceGuard {
+    fn drop(&mut self) {
+        drop(Bus::open(&self.instance, &self.prefix));
+        let _ = robel::bus::remove_unused_prefix(&self.prefix);
+    }
+}
+
+/// A child process, stopped and reaped when dropped: SIGTERM (robeld
+/// removes its socket and bus resources, the driver its ports), SIGKILL if
+/// it is still running after 5 s.
 struct Process {
     child: Child,
     log: PathBuf,
@@ -60,9 +77,19 @@ impl Process {
 
 impl Drop for Process {
     fn drop(&mut self) {
-        if self.exited().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
+        if self.exited().is_some() {
+            return;
+        }
+        // SAFETY: plain syscall on the child's pid, which has not been reaped yet.
+        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
+        let begun = Instant::now();
+        while self.child.try_wait().ok().flatten().is_none() {
+            if begun.elapsed() > Duration::from_secs(5) {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
         }
     }
 }
@@ -126,10 +153,21 @@ fn actor<'a>(actors: &'a Value, name: &str) -> Option<&'a Value> {
     actors["actors"].as_array()?.iter().find(|a| a["name"] == name)
 }
 
-fn shm_segments(prefix: &str) -> usize {
-    std::fs::read_dir("/dev/shm")
-        .map(|d| d.flatten().filter(|e| e.file_name().to_string_lossy().starts_with(prefix)).count())
-        .unwrap_or(0)
+/// Files of the prefix in /dev/shm and iceoryx2's directory (/tmp/iceoryx2, its node directories included).
+fn iceoryx2_files(prefix: &str) -> Vec<PathBuf> {
+    fn walk(dir: &Path, prefix: &str, depth: u32, out: &mut Vec<PathBuf>) {
+        for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            if e.file_name().to_string_lossy().starts_with(prefix) {
+                out.push(e.path());
+            } else if depth > 0 && e.file_type().is_ok_and(|t| t.is_dir()) {
+                walk(&e.path(), prefix, depth - 1, out);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(Path::new("/dev/shm"), prefix, 0, &mut out);
+    walk(Path::new("/tmp/iceoryx2"), prefix, 2, &mut out);
+    out
 }
 
 #[test]
@@ -139,8 +177,8 @@ fn robeld_runs_on_a_driver_process_and_names_the_laser_when_it_dies() {
     let instance = format!("dxl{}", std::process::id());
     let prefix = format!("robel_{instance}_");
     let service = format!("robel/{instance}/device/laser");
-    // Dropped last: after both processes are gone, the prefix's leftovers are removed.
-    let _guard = PrefixGuard(prefix.clone());
+    // Dropped last: after both processes are gone, their leftovers are removed, failed or not.
+    let _guard = InstanceGuard { instance: instance.clone(), prefix: prefix.clone() };
 
     let mut driver = Process::spawn(
         Command::new(DRIVER).arg(&scans).args(["--instance", &instance, "--loops", "0", "--wait-for-robot"]),
@@ -266,7 +304,8 @@ fn robeld_runs_on_a_driver_process_and_names_the_laser_when_it_dies() {
     assert_eq!(exit.code(), Some(0), "{}", robeld.log());
     assert!(!socket.exists(), "the socket file is removed");
     // The killed driver's node is dead: opening the instance's bus removes its resources.
-    drop(robel::bus::Bus::open(&instance, &prefix).unwrap());
+    drop(Bus::open(&instance, &prefix).unwrap());
     let _ = robel::bus::remove_unused_prefix(&prefix);
-    assert_eq!(shm_segments(&prefix), 0, "no iceoryx2 resources of the instance remain");
+    let left = iceoryx2_files(&prefix);
+    assert!(left.is_empty(), "iceoryx2 resources of the instance remain: {left:?}");
 }
