@@ -177,7 +177,7 @@ fn distances_over(
 /// so that the sweeps read memory sequentially.
 pub fn solve(mdp: &Mdp, goals: &[u32], opts: &SolveOptions) -> Solution {
     let n = mdp.len();
-    let (mut layout, placed) = breadth_first(n, &Predecessors::of(mdp), goals, &mdp.state_exit, None);
+    let (mut layout, placed, _) = breadth_first(n, &Predecessors::of(mdp), goals, &mdp.state_exit, None);
     layout.extend((0..n as u32).filter(|&s| !placed[s as usize]));
     let (ordered, new_of_old) = mdp.permuted(&layout);
     let new_goals: Vec<u32> = goals.iter().map(|&g| new_of_old[g as usize]).collect();
@@ -199,8 +199,11 @@ pub fn solve(mdp: &Mdp, goals: &[u32], opts: &SolveOptions) -> Solution {
 ///
 /// Sweep order: states nearest a goal first. When every action has a
 /// positive expected cost that order is a breadth-first search over the
-/// predecessors and the values start at 0 (with positive costs the capped
-/// Bellman operator has a single fixed point, reached from below); otherwise
+/// predecessors and each value starts at min(F, the cost of its path in the
+/// search tree) — with positive costs the capped Bellman operator has a single
+/// fixed point, which value iteration reaches from any start in [0, F] (it is
+/// bracketed by the iterates from 0 and from F), so the start only has to be
+/// close: the tree path is a cheap estimate of the cost to go; otherwise
 /// (some zero-cost action, where zero-cost cycles admit several fixed points)
 /// it is a backward Dijkstra and, for γ = 1, the values start from the lower
 /// bound min(F, d(s)), d the cheapest path cost to a goal. With γ = 1 the
@@ -248,8 +251,11 @@ pub fn solve_from(
     let undiscounted = opts.discount >= 1.0;
     let positive = mdp.action_constant.iter().all(|&c| c > 0.0);
     let mut values = vec![f; n];
+    let mut tree_cost = Vec::new();
     let (order, reached) = if positive {
-        breadth_first(n, preds, goals, &mdp.state_exit, active)
+        let (order, reached, cost) = breadth_first(n, preds, goals, &mdp.state_exit, active);
+        tree_cost = cost;
+        (order, reached)
     } else {
         let (dist, order) = distances_over(n, preds, goals, &mdp.state_exit, active);
         if undiscounted {
@@ -263,7 +269,8 @@ pub fn solve_from(
     if positive || !undiscounted {
         for &s in &order {
             let warm = start.get(s as usize).copied().filter(|v| (0.0..=f).contains(v));
-            values[s as usize] = warm.unwrap_or(0.0);
+            let tree = tree_cost.get(s as usize).map(|c| c.min(f));
+            values[s as usize] = warm.or(tree).unwrap_or(0.0);
         }
     }
     let mut sweep: Vec<u32> = order.into_iter().filter(|&s| !is_goal[s as usize]).collect();
@@ -287,18 +294,21 @@ fn breadth_first(
     goals: &[u32],
     exits: &[f64],
     active: Option<&[bool]>,
-) -> (Vec<u32>, Vec<bool>) {
+) -> (Vec<u32>, Vec<bool>, Vec<f64>) {
     let mut seen = vec![false; n];
+    let mut tree_cost = vec![f64::INFINITY; n];
     let mut order = Vec::with_capacity(n);
     for &g in goals {
         if !seen[g as usize] {
             seen[g as usize] = true;
+            tree_cost[g as usize] = 0.0;
             order.push(g);
         }
     }
-    for (s, exit) in exits.iter().enumerate() {
+    for (s, &exit) in exits.iter().enumerate() {
         if exit.is_finite() && !seen[s] && active.is_none_or(|a| a[s]) {
             seen[s] = true;
+            tree_cost[s] = exit;
             order.push(s as u32);
         }
     }
@@ -306,14 +316,16 @@ fn breadth_first(
     while head < order.len() {
         let u = order[head] as usize;
         head += 1;
-        for &s in &preds.source[preds.range(u)] {
-            if !seen[s as usize] && active.is_none_or(|a| a[s as usize]) {
-                seen[s as usize] = true;
-                order.push(s);
+        for slot in preds.range(u) {
+            let s = preds.source[slot] as usize;
+            if !seen[s] && active.is_none_or(|a| a[s]) {
+                seen[s] = true;
+                tree_cost[s] = tree_cost[u] + preds.cost[slot];
+                order.push(s as u32);
             }
         }
     }
-    (order, seen)
+    (order, seen, tree_cost)
 }
 
 /// Below this many tolerances of largest change, sweeps skip the states none of whose successors moved.
@@ -455,7 +467,7 @@ mod tests {
 
     #[test]
     fn focused_solve_matches_the_whole_solve_on_its_states() {
-        // positive costs (breadth-first order, start at 0); "x" does not reach s0's part of Σ
+        // positive costs (breadth-first order, start at the tree costs); "x" does not reach s0's part of Σ
         let mut s = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
         s.add("s0", "M1", Successor::State("t"), 3, 2.0).unwrap();
         s.add("s0", "M1", Successor::State("s0"), 1, 1.0).unwrap();
