@@ -127,12 +127,9 @@ impl Run {
     }
 }
 
-/// Runs source -> sink for `until_ns` of virtual time with `faults`; the
-/// bus is gone (and the prefix cleaned) when it returns.
-fn run_graph(test: &str, faults: FaultConfig, factory: Factory, until_ns: u64) -> Run {
-    let p = prefix(test);
-    let _cleanup = PrefixGuard(p.clone());
-    let bus = Bus::open("g", &p).unwrap();
+/// The graph of the functions `source` (produces goal) and `sink` (goal -> speed_ref) with
+/// `faults`, and the modality that wires them.
+fn source_sink(faults: FaultConfig) -> (ActorGraph, Modality) {
     let mut catalogue = Catalogue::default();
     for m in [manifest("source", &[], &["goal"]), manifest("sink", &["goal"], &["speed_ref"])] {
         catalogue.functions.insert(m.name.clone(), m);
@@ -146,6 +143,16 @@ fn run_graph(test: &str, faults: FaultConfig, factory: Factory, until_ns: u64) -
         producers: [("goal".to_string(), "source".to_string()), ("speed_ref".to_string(), "sink".to_string())].into(),
         parameters: Default::default(),
     };
+    (graph, modality)
+}
+
+/// Runs source -> sink for `until_ns` of virtual time with `faults`; the
+/// bus is gone (and the prefix cleaned) when it returns.
+fn run_graph(test: &str, faults: FaultConfig, factory: Factory, until_ns: u64) -> Run {
+    let p = prefix(test);
+    let _cleanup = PrefixGuard(p.clone());
+    let bus = Bus::open("g", &p).unwrap();
+    let (mut graph, modality) = source_sink(faults);
     let mut hook = Hook { bus, modality, factory, faults: Vec::new(), started: false };
     let clock = VirtualClock::new();
     let end = run_lockstep(&mut graph, &mut hook, &clock, 10 * MS, until_ns);
@@ -220,19 +227,7 @@ fn an_exhausted_budget_fails_the_actor_and_the_default_hook_ends_the_run() {
         }
     }
     let bus = Bus::open("g", &p).unwrap();
-    let mut catalogue = Catalogue::default();
-    for m in [manifest("source", &[], &["goal"]), manifest("sink", &["goal"], &["speed_ref"])] {
-        catalogue.functions.insert(m.name.clone(), m);
-    }
-    let mut graph = ActorGraph::new(catalogue);
-    graph.set_faults(faults);
-    let modality = Modality {
-        name: "m".into(),
-        task: "t".into(),
-        description: String::new(),
-        producers: [("goal".to_string(), "source".to_string()), ("speed_ref".to_string(), "sink".to_string())].into(),
-        parameters: Default::default(),
-    };
+    let (mut graph, modality) = source_sink(faults);
     let factory = Factory { source_from_ns: 0, broken_sink: true, created: Vec::new() };
     let mut hook = Plain(Hook { bus, modality, factory, faults: Vec::new(), started: false });
     let e = run_lockstep(&mut graph, &mut hook, &VirtualClock::new(), 10 * MS, 2000 * MS).unwrap_err().to_string();

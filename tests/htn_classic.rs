@@ -1,8 +1,10 @@
 //! Classic SHOP domains with known plans, run through the library and the
 //! `robel htn plan` command.
 
+mod common;
+use common::robel;
+
 use std::path::Path;
-use std::process::Command;
 
 use robel::htn::{with_stack, Domain, Limits, Planner};
 
@@ -85,15 +87,6 @@ fn travel_walks_when_near_and_takes_a_taxi_when_far() {
     assert_eq!(plans(TRAVEL, far), vec![want.to_vec()]);
     let poor = "(defproblem p travel ((at me home) (cash me 3) (dist home park 8)) ((travel me home park)))";
     assert!(plans(TRAVEL, poor).is_empty());
-}
-
-fn robel(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_robel")).args(args).output().unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
 }
 
 #[test]

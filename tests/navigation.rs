@@ -3,21 +3,12 @@
 //! same trajectory, bad input is named, and the learning experiment writes
 //! its records and figures.
 
+mod common;
+use common::robel;
+
 use std::path::Path;
-use std::process::Command;
 
 use serde_json::Value;
-
-const ROBEL: &str = env!("CARGO_BIN_EXE_robel");
-
-fn robel(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(ROBEL).args(args).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 fn sim_json(args: &[&str]) -> Value {
     let mut all = vec!["sim", "--json"];

@@ -3,23 +3,14 @@
 //! a recorded run replayed through the bus and recorded again gives the
 //! same message sequence; bad files are refused naming the offset.
 
+mod common;
+use common::robel;
+
 use std::path::Path;
-use std::process::Command;
 
 use robel::bus::{Bus, PrefixGuard};
 use robel::mcap::McapFile;
 use robel::record::{all_topics, Recorder, Recording, Replayer};
-
-const ROBEL: &str = env!("CARGO_BIN_EXE_robel");
-
-fn robel(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(ROBEL).args(args).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 fn record_sim(path: &Path, seed: &str) {
     let (code, out, err) = robel(&["sim", "--seed", seed, "--record", path.to_str().unwrap()]);

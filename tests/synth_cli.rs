@@ -1,23 +1,16 @@
 //! `robel synth` on the shipped catalogues, and its errors.
 
+mod common;
+use common::robel;
+
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::process::Command;
 
 use robel::actor::Catalogue;
 use robel::modality::Modality;
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn robel(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_robel")).current_dir(root()).args(args).output().unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
 }
 
 fn function_sets(v: &serde_json::Value) -> BTreeSet<BTreeSet<String>> {

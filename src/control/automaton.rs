@@ -53,6 +53,15 @@ impl<S> Successor<S> {
         }
     }
 
+    /// [`Successor::map`] with a fallible `f`.
+    pub fn try_map<T, E>(self, f: impl FnOnce(S) -> std::result::Result<T, E>) -> std::result::Result<Successor<T>, E> {
+        Ok(match self {
+            Successor::State(s) => Successor::State(f(s)?),
+            Successor::Failure => Successor::Failure,
+            Successor::Arrival => Successor::Arrival,
+        })
+    }
+
     pub fn as_ref(&self) -> Successor<&S> {
         match self {
             Successor::State(s) => Successor::State(s),
@@ -339,11 +348,7 @@ impl Automaton {
             return Err(Error::invalid("automaton: a transition count must be at least 1"));
         }
         let s = self.ensure_state(from)?;
-        let t = match to {
-            Successor::State(k) => Successor::State(self.ensure_state(k)?),
-            Successor::Failure => Successor::Failure,
-            Successor::Arrival => Successor::Arrival,
-        };
+        let t = to.try_map(|k| self.ensure_state(k))?;
         self.add_ids(s, a, t, count, mean_cost)
     }
 

@@ -173,11 +173,7 @@ fn import<'k>(
         };
         let s = state(from)?;
         let to = Successor::from_parts(to, arrived).map_err(|e| at(format!("transitions[{i}]: {e}")))?;
-        let t = match to {
-            Successor::State(k) => Successor::State(state(k)?),
-            Successor::Failure => Successor::Failure,
-            Successor::Arrival => Successor::Arrival,
-        };
+        let t = to.try_map(state)?;
         let added = match sigma.modality_id(modality) {
             Some(a) => sigma.add_ids(s, a, t, count, cost),
             None => sigma.check(from, modality, to, cost),

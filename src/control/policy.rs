@@ -353,13 +353,7 @@ fn sweep_in_order(
     while sweeps < opts.max_sweeps {
         if !marking {
             sweeps += 1;
-            let mut delta: f64 = 0.0;
-            for &s in sweep {
-                let s = s as usize;
-                let v = backup_value(mdp, s, values, f);
-                delta = delta.max((v - values[s]).abs());
-                values[s] = v;
-            }
+            let delta = full_sweep(mdp, sweep, values, f);
             if delta < tol {
                 converged = true;
                 break;
@@ -393,14 +387,7 @@ fn sweep_in_order(
             continue;
         }
         // verification: a full sweep
-        let mut delta: f64 = 0.0;
-        for &s in sweep {
-            let s = s as usize;
-            let v = backup_value(mdp, s, values, f);
-            delta = delta.max((v - values[s]).abs());
-            values[s] = v;
-        }
-        if delta < tol {
+        if full_sweep(mdp, sweep, values, f) < tol {
             converged = true;
             break;
         }
@@ -409,6 +396,18 @@ fn sweep_in_order(
         sweeps += 1;
     }
     (sweeps, converged)
+}
+
+/// One Gauss–Seidel backup of every state of `sweep`, in that order; the largest change.
+fn full_sweep(mdp: &Mdp, sweep: &[u32], values: &mut [f64], f: f64) -> f64 {
+    let mut delta: f64 = 0.0;
+    for &s in sweep {
+        let s = s as usize;
+        let v = backup_value(mdp, s, values, f);
+        delta = delta.max((v - values[s]).abs());
+        values[s] = v;
+    }
+    delta
 }
 
 /// Plain synchronous (Jacobi) value iteration from V = 0, in index order: the baseline.

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 use super::executive::{AutomatonView, NavTarget};
+use crate::error::json_kind;
 
 /// The protocol version this daemon speaks. A request may carry
 /// `"protocol": N`; any other N is refused with `unsupported_protocol`.
@@ -153,7 +154,7 @@ pub fn parse_request(line: &[u8]) -> Result<(Option<Value>, Request), (Option<Va
     let text = std::str::from_utf8(line).map_err(|e| (None, bad(format!("the line is not UTF-8: {e}"))))?;
     let value: Value = serde_json::from_str(text).map_err(|e| (None, bad(format!("invalid JSON: {e}"))))?;
     let Value::Object(mut object) = value else {
-        return Err((None, bad(format!("expected a JSON object, found {}", kind_of(&value)))));
+        return Err((None, bad(format!("expected a JSON object, found {}", json_kind(&value)))));
     };
     let id = object.remove("id");
     if let Some(v) = object.remove("protocol") {
@@ -178,7 +179,7 @@ pub fn parse_request(line: &[u8]) -> Result<(Option<Value>, Request), (Option<Va
         Some(other) => {
             let e = CommandError::new(
                 ErrorCode::UnknownCommand,
-                format!("key 'cmd': expected a string, found {}", kind_of(other)),
+                format!("key 'cmd': expected a string, found {}", json_kind(other)),
             );
             return Err((id, e));
         }
@@ -210,17 +211,6 @@ fn fields_of(cmd: &str) -> &'static [&'static str] {
         "learning" => &["on"],
         "automaton" => &["export", "file"],
         _ => &[],
-    }
-}
-
-fn kind_of(v: &Value) -> &'static str {
-    match v {
-        Value::Null => "null",
-        Value::Bool(_) => "a boolean",
-        Value::Number(_) => "a number",
-        Value::String(_) => "a string",
-        Value::Array(_) => "an array",
-        Value::Object(_) => "an object",
     }
 }
 

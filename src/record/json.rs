@@ -16,6 +16,7 @@
 use serde_json::{json, Map, Value};
 
 use crate::data::*;
+use crate::error::json_kind;
 
 /// A value with a JSON form and a JSON Schema.
 pub trait JsonField: Sized {
@@ -23,17 +24,6 @@ pub trait JsonField: Sized {
     /// Reads the value back; `path` names the field in errors.
     fn from_json(v: &Value, path: &str) -> Result<Self, String>;
     fn schema() -> Value;
-}
-
-fn kind(v: &Value) -> &'static str {
-    match v {
-        Value::Null => "null",
-        Value::Bool(_) => "a boolean",
-        Value::Number(_) => "a number",
-        Value::String(_) => "a string",
-        Value::Array(_) => "an array",
-        Value::Object(_) => "an object",
-    }
 }
 
 fn name(path: &str) -> &str {
@@ -73,7 +63,7 @@ fn float_from_json(v: &Value, path: &str) -> Result<f64, String> {
         other => Err(format!(
             "{}: expected a number (or \"NaN\", \"Infinity\", \"-Infinity\"), found {}",
             name(path),
-            kind(other)
+            json_kind(other)
         )),
     }
 }
@@ -119,7 +109,7 @@ macro_rules! json_int {
             }
             fn from_json(v: &Value, path: &str) -> Result<Self, String> {
                 let n = v.as_u64().ok_or_else(|| {
-                    format!("{}: expected a non-negative integer, found {}", name(path), if v.is_number() { v.to_string() } else { kind(v).to_string() })
+                    format!("{}: expected a non-negative integer, found {}", name(path), if v.is_number() { v.to_string() } else { json_kind(v).to_string() })
                 })?;
                 <$t>::try_from(n).map_err(|_| format!("{}: {n} is out of range for {}", name(path), stringify!($t)))
             }
@@ -137,7 +127,8 @@ impl<T: JsonField + Copy + Default, const N: usize> JsonField for [T; N] {
         Value::Array(self.iter().map(JsonField::to_json).collect())
     }
     fn from_json(v: &Value, path: &str) -> Result<Self, String> {
-        let a = v.as_array().ok_or_else(|| format!("{}: expected an array of {N}, found {}", name(path), kind(v)))?;
+        let a =
+            v.as_array().ok_or_else(|| format!("{}: expected an array of {N}, found {}", name(path), json_kind(v)))?;
         if a.len() != N {
             return Err(format!("{}: expected {N} elements, found {}", name(path), a.len()));
         }
@@ -165,7 +156,7 @@ macro_rules! json_struct {
                 Value::Object(m)
             }
             fn from_json(v: &Value, path: &str) -> Result<Self, String> {
-                let obj = v.as_object().ok_or_else(|| format!("{}: expected an object, found {}", name(path), kind(v)))?;
+                let obj = v.as_object().ok_or_else(|| format!("{}: expected an object, found {}", name(path), json_kind(v)))?;
                 const FIELDS: &[&str] = &[$(stringify!($field)),*];
                 if let Some(k) = obj.keys().find(|k| !FIELDS.contains(&k.as_str())) {
                     return Err(format!("{}: unknown field '{k}' (fields of {}: {})", name(path), stringify!($ty), FIELDS.join(", ")));
