@@ -130,7 +130,7 @@ impl Default for ControlConfig {
             inaccuracy_m: Thresholds::new(0.15, 0.5),
             confidence: Thresholds::new(0.4, 0.75),
             route_cost_ratio: 1.0,
-            failure_cost: 1000.0,
+            failure_cost: 200.0,
             discount: 1.0,
             tolerance: 1e-9,
             max_sweeps: 100_000,

@@ -21,7 +21,9 @@ use crate::error::{Error, Result};
 use crate::modality::ModalitySet;
 use crate::rng::Rng;
 use crate::sim::World;
-use crate::supervisor::{ClockMode, LearningController, NavLog, RobotSetup, SigmaStore, SimRobot, SupervisorConfig};
+use crate::supervisor::{
+    ClockMode, FailureEvent, LearningController, NavLog, RobotSetup, SigmaStore, SimRobot, SupervisorConfig,
+};
 
 /// One phase: a world and how many navigations.
 #[derive(Debug, Clone)]
@@ -62,6 +64,7 @@ pub struct NavRecord {
     pub policy_choices_high_clutter: BTreeMap<String, u32>,
     pub failures_by_modality: BTreeMap<String, u32>,
     pub failures_high_clutter: BTreeMap<String, u32>,
+    pub failure_events: Vec<FailureEvent>,
     pub sim_time_s: f64,
     pub distance_m: f64,
 }
@@ -159,6 +162,7 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
                 policy_choices_high_clutter: c.policy_choices_high_clutter.clone(),
                 failures_by_modality: c.failures.clone(),
                 failures_high_clutter: c.failures_high_clutter.clone(),
+                failure_events: c.failure_events.clone(),
                 sim_time_s: result.sim_time_s,
                 distance_m: result.distance_m,
             };

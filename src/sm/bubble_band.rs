@@ -358,6 +358,11 @@ impl Band {
         })
     }
 
+    /// Arc length along the centres from the band's start to bubble `i`, m.
+    pub fn arc_length_to(&self, i: usize) -> f64 {
+        self.bubbles.windows(2).take(i).map(|w| dist(w[0].center, w[1].center)).sum()
+    }
+
     /// Length of the band along its centres, m.
     pub fn length_m(&self) -> f64 {
         self.bubbles.windows(2).map(|w| dist(w[0].center, w[1].center)).sum()

@@ -18,7 +18,11 @@
 //!    `iterations` times ([`Band::deform`]: contraction, repulsion, tangential
 //!    component removed, insertion and deletion, endpoints fixed).
 //! 4. If a bubble's clearance stays below `safety_margin_m` (or two bubbles
-//!    stop overlapping) after deformation, the band is *blocked*: v = ω = 0,
+//!    stop overlapping) after deformation, the band is broken there. A break
+//!    farther than `stop_distance_m` along the band only slows the robot (it
+//!    can stop `stop_distance_m` short of it): the free part of the band is
+//!    followed, and the break may still open as the robot comes closer and
+//!    sees more. A break within `stop_distance_m` *blocks* the band: v = ω = 0,
 //!    and once blocked for `replan_after_s` it requests `m2d` again (at most
 //!    once per `replan_period_s`). `m2d` plans on the known map only, so an
 //!    unmapped obstacle across the path gives the same plan and the same
@@ -99,6 +103,9 @@ pub struct ElasticBandParams {
     pub lateral_accel_mps2: f64,
     /// Distance to the plan's last point at which the robot stops, m.
     pub goal_tolerance_m: f64,
+    /// A break of the band nearer than this (arc length from the robot, m)
+    /// stops the robot; a farther one only limits its speed.
+    pub stop_distance_m: f64,
     /// How long the band stays blocked before a new plan is requested, s.
     pub replan_after_s: f64,
     /// Shortest interval between two plan requests, s.
@@ -127,6 +134,7 @@ impl Default for ElasticBandParams {
             clearance_full_speed_m: 0.5,
             lateral_accel_mps2: 0.6,
             goal_tolerance_m: 0.25,
+            stop_distance_m: 1.0,
             replan_after_s: 1.0,
             replan_period_s: 3.0,
         }
@@ -163,6 +171,7 @@ impl ElasticBandParams {
             ("clearance_full_speed_m", self.clearance_full_speed_m),
             ("lateral_accel_mps2", self.lateral_accel_mps2),
             ("goal_tolerance_m", self.goal_tolerance_m),
+            ("stop_distance_m", self.stop_distance_m),
             ("replan_after_s", self.replan_after_s),
             ("replan_period_s", self.replan_period_s),
         ] {
@@ -493,8 +502,9 @@ impl ElasticBand {
         }
     }
 
-    /// The speed reference toward the band's look-ahead point.
-    fn follow(&self, pose: &Pose) -> (f64, f64) {
+    /// The speed reference toward the band's look-ahead point; `break_m`:
+    /// arc length to the band's first break, if any (beyond `stop_distance_m`).
+    fn follow(&self, pose: &Pose, break_m: Option<f64>) -> (f64, f64) {
         let p = &self.cfg.p;
         let Some(target) = self.band.point_at(p.lookahead_m) else { return (0.0, 0.0) };
         let (dx, dy) = (target[0] - pose.x_m, target[1] - pose.y_m);
@@ -515,7 +525,9 @@ impl ElasticBand {
         let v_curve = if kappa > 1e-9 { (p.lateral_accel_mps2 / kappa).sqrt() } else { f64::INFINITY };
         let at_goal = self.plan.as_ref().is_some_and(|pl| pl.end_s_m >= pl.length_m());
         let v_goal = if at_goal { (2.0 * self.cfg.decel_mps2 * self.band.length_m()).sqrt() } else { f64::INFINITY };
-        (v_heading.min(v_clear).min(v_curve).min(v_goal), omega)
+        let v_break =
+            break_m.map_or(f64::INFINITY, |d| (2.0 * self.cfg.decel_mps2 * (d - p.stop_distance_m).max(0.0)).sqrt());
+        (v_heading.min(v_clear).min(v_curve).min(v_goal).min(v_break), omega)
     }
 
     /// One step on the latest inputs: the new state and speed reference.
@@ -554,7 +566,8 @@ impl ElasticBand {
             self.blocked_since_ns = None;
             return (BandState::Arrived, 0.0, 0.0);
         }
-        if self.band.first_blocked(self.cfg.p.safety_margin_m).is_some() {
+        let break_m = self.band.first_blocked(self.cfg.p.safety_margin_m).map(|i| self.band.arc_length_to(i));
+        if break_m.is_some_and(|d| d <= self.cfg.p.stop_distance_m) {
             let since = *self.blocked_since_ns.get_or_insert(now);
             if now.saturating_sub(since) >= (self.cfg.p.replan_after_s * 1e9) as u64 {
                 self.request_plan(io, now);
@@ -562,7 +575,7 @@ impl ElasticBand {
             return (BandState::Blocked, 0.0, 0.0);
         }
         self.blocked_since_ns = None;
-        let (v, w) = self.follow(&pose);
+        let (v, w) = self.follow(&pose, break_m);
         (BandState::Following, v, w)
     }
 }
@@ -706,7 +719,8 @@ mod tests {
         let r = follow(&scene, Pose::new(0.0, 0.0, 0.0), [16.0, 0.0], 40.0);
         assert_eq!(r.states.last(), Some(&BandState::Blocked), "{}", describe(&r));
         let end = r.run.last_pose();
-        assert!(end.x_m > 1.0 && end.x_m < 9.5, "drove, then stopped before the posts: {end:?}");
+        // The break is seen from the start (8 m of band); the robot drives up to it and stops short.
+        assert!(end.x_m > 7.5 && end.x_m < 9.5, "drove up to the posts, then stopped: {end:?}");
         assert!(r.run.min_clearance_m > 0.0, "collision: {}", r.run.min_clearance_m);
         let tail = &r.run.commands[r.run.commands.len() - 50..];
         assert!(tail.iter().all(|c| c.v_mps == 0.0 && c.omega_radps == 0.0));
@@ -729,25 +743,32 @@ mod tests {
     }
 
     #[test]
-    fn unmapped_posts_trap_the_band_more_often_than_nd() {
+    fn drives_towards_a_break_far_ahead_and_passes_when_it_opens() {
+        // Seen from the start, the straight band crosses the posts (broken);
+        // closer, the gaps of 1.2-1.5 m appear and the band deforms through one.
         let (start, goal) = (Pose::new(0.0, 0.3, 0.0), [9.0, 0.0]);
-        let shifts = [0.0, 0.25, 0.5, 0.75, 1.0, 1.25];
-        let mut trapped = 0;
-        for shift in shifts {
+        for shift in [0.0, 0.25, 0.5, 0.75, 1.0, 1.25] {
             let r = follow(&Scene::post_field(shift), start, goal, 60.0);
             assert!(r.run.min_clearance_m > 0.0, "shift {shift}: collision {}", r.run.min_clearance_m);
-            match r.states.last() {
-                Some(BandState::Arrived) => {}
-                Some(BandState::Blocked) => {
-                    trapped += 1;
-                    assert!(r.requests_s.len() >= 10, "replans that give the same blocked band: {:?}", r.requests_s);
-                }
-                other => panic!("shift {shift}: {other:?}\n{}", describe(&r)),
-            }
+            assert_eq!(r.states.last(), Some(&BandState::Arrived), "shift {shift}\n{}", describe(&r));
         }
-        let nd_through = shifts.iter().filter(|&&s| nd_reaches(&Scene::post_field(s), start, goal, 90.0)).count();
-        assert!(trapped >= 2, "the band is trapped in some layouts: {trapped}");
-        assert_eq!(nd_through, shifts.len(), "ND squeezes through every layout");
+    }
+
+    #[test]
+    fn a_row_of_chairs_with_its_gap_off_the_plan_traps_the_band_but_not_nd() {
+        let (start, goal) = (Pose::new(0.0, 0.0, 0.0), [10.0, 0.0]);
+        for gap_y in [2.0, 3.0, -2.5] {
+            let scene = Scene::default().chair_row(5.0, gap_y, 1.5);
+            let r = follow(&scene, start, goal, 60.0);
+            assert!(r.run.min_clearance_m > 0.0, "gap at {gap_y}: collision {}", r.run.min_clearance_m);
+            assert_eq!(r.states.last(), Some(&BandState::Blocked), "gap at {gap_y}\n{}", describe(&r));
+            let end = r.run.last_pose();
+            assert!(end.x_m > 3.0, "gap at {gap_y}: drove up to the row before stopping: {end:?}");
+            assert!(r.requests_s.len() >= 10, "replans that give the same blocked band: {:?}", r.requests_s);
+            assert!(nd_reaches(&scene, start, goal, 90.0), "gap at {gap_y}: ND finds the gap");
+        }
+        let straight = Scene::default().chair_row(5.0, 0.0, 1.5);
+        assert_eq!(follow(&straight, start, goal, 60.0).states.last(), Some(&BandState::Arrived), "a gap on the plan");
     }
 
     #[test]

@@ -36,6 +36,21 @@ impl Scene {
         self.wall([x0, y0], [x1, y0]).wall([x1, y0], [x1, y1]).wall([x1, y1], [x0, y1]).wall([x0, y1], [x0, y0])
     }
 
+    /// A row of 0.5 m chairs across the x axis at `x`, from y = -6 to 6 m,
+    /// 0.1 m apart (too close for the robot), but for one gap of `gap_m`
+    /// centred at y = `gap_y`.
+    pub fn chair_row(mut self, x: f64, gap_y: f64, gap_m: f64) -> Self {
+        let half = 0.25;
+        let mut y = -6.0;
+        while y <= 6.0 {
+            if (y - gap_y).abs() >= 0.5 * gap_m + half {
+                self = self.rect(x - half, y - half, x + half, y + half);
+            }
+            y += 0.6;
+        }
+        self
+    }
+
     /// Three staggered rows of 0.3 m posts across the x axis at x = 2.5,
     /// 4.5, 6.5; centre spacing 1.5, 1.65, 1.8 m leaves gaps of 1.2-1.5 m.
     /// `shift_m` slides the rows along y.

@@ -90,6 +90,22 @@ pub struct ChoiceCounts {
     pub failures: BTreeMap<String, u32>,
     /// Failures of each modality that started from a high-clutter state.
     pub failures_high_clutter: BTreeMap<String, u32>,
+    /// Every failure, in order: where it was charged and what was seen last.
+    pub failure_events: Vec<FailureEvent>,
+}
+
+/// One failure during a navigation.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FailureEvent {
+    /// The modality that was running.
+    pub modality: String,
+    /// The state the failing transition started from: Σ charges the failure there.
+    pub parent: String,
+    /// The last control state observed before the failure.
+    pub last_seen: Option<String>,
+    pub reason: String,
+    /// Seconds since the failing transition began.
+    pub after_s: f64,
 }
 
 /// The learning controller.
@@ -298,6 +314,13 @@ impl ModalityPolicy for LearningController {
             if is_high_clutter(&c.from) {
                 *self.counts.failures_high_clutter.entry(c.modality.clone()).or_default() += 1;
             }
+            self.counts.failure_events.push(FailureEvent {
+                modality: c.modality.clone(),
+                parent: c.from.clone(),
+                last_seen: self.last_state.clone(),
+                reason: reason.to_string(),
+                after_s: obs.now_ns.saturating_sub(c.entered_ns) as f64 * 1e-9,
+            });
         }
         let parent = self.current.as_ref().map(|c| c.from.clone()).or_else(|| self.last_state.clone())?;
         self.close_current(obs, Successor::Failure);

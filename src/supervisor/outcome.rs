@@ -115,12 +115,12 @@ impl OutcomeDetector {
         }
     }
 
-    /// Restarts the progress watch (e.g. after a modality switch), keeping
-    /// the navigation's start time for the timeout.
+    /// Restarts the progress watch (after a modality switch or a recovery),
+    /// keeping the navigation's start time for the timeout and the
+    /// localization watch (both modalities share the localizer).
     pub fn reset_progress(&mut self, now_ns: u64) {
         self.best_distance_m = f64::INFINITY;
         self.best_at_ns = now_ns;
-        self.low_confidence_since_ns = None;
     }
 
     /// One observation; `Some` when the navigation has ended.
@@ -222,6 +222,34 @@ mod tests {
         let mut p = pose_at(1.0, 0.9);
         p.covariance[0] = 1.5 * 1.5;
         assert_eq!(d.observe(S, &goal(), Some(&p), None), Some(Outcome::Failed(FailureReason::LocalizationLost)));
+    }
+
+    #[test]
+    fn a_progress_reset_restarts_the_no_progress_window_but_not_the_localization_watch() {
+        let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
+        for t in 0..10 {
+            assert_eq!(d.observe(t * S, &goal(), Some(&pose_at(5.0, 0.05)), None), None);
+        }
+        d.reset_progress(10 * S);
+        for t in 10..21 {
+            assert_eq!(d.observe(t * S, &goal(), Some(&pose_at(5.0, 0.05)), None), None, "at {t} s");
+        }
+        assert_eq!(
+            d.observe(23 * S, &goal(), Some(&pose_at(5.0, 0.05)), None),
+            Some(Outcome::Failed(FailureReason::NoProgress)),
+            "12 s after the reset"
+        );
+        let cfg = OutcomeConfig { lost_s: 15.0, ..Default::default() };
+        let mut d = OutcomeDetector::new(cfg, 0);
+        for t in 0..10 {
+            assert_eq!(d.observe(t * S, &goal(), Some(&pose_at(t as f64 * 0.5, 0.05)), None), None);
+        }
+        d.reset_progress(10 * S);
+        let mut out = None;
+        for t in 10..17 {
+            out = out.or(d.observe(t * S, &goal(), Some(&pose_at(t as f64 * 0.5, 0.05)), None));
+        }
+        assert_eq!(out, Some(Outcome::Failed(FailureReason::LocalizationLost)), "low confidence since 0 s");
     }
 
     #[test]
