@@ -282,7 +282,9 @@ fn mdp_solve() {
     let (borrowed, _, _) = AutomatonFile::parse_automaton(std::path::Path::new("bench.json"), &json).expect("parse");
     let parse_borrowed = t.elapsed();
     assert!(borrowed == reread, "both parses give the same Σ");
-    let opts = SolveOptions { failure_cost: 1000.0, discount: 1.0, tolerance: 1e-9, max_sweeps: 100_000 };
+    let threads = robel::control::solve_threads(0);
+    let opts = SolveOptions { failure_cost: 1000.0, discount: 1.0, tolerance: 1e-9, max_sweeps: 100_000, threads };
+    let serial_opts = SolveOptions { threads: 1, ..opts };
     let all: Vec<StateId> = (0..sigma.states().len() as StateId).collect();
     let t = Instant::now();
     let mdp = Mdp::compile(&sigma, &all, opts.failure_cost, opts.discount);
@@ -306,6 +308,16 @@ fn mdp_solve() {
         ordered = Some(s);
     }
     let ordered = ordered.expect("ran");
+    let mut best_serial = Duration::MAX;
+    let mut serial = None;
+    for _ in 0..5 {
+        let t = Instant::now();
+        let s = solve(&mdp, &synthetic.goals, &serial_opts);
+        best_serial = best_serial.min(t.elapsed());
+        serial = Some(s);
+    }
+    let serial = serial.expect("ran");
+    let serial_diff = ordered.values.iter().zip(&serial.values).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     let c = cpu_ns();
     let t = Instant::now();
     let jacobi = solve_jacobi(&mdp, &synthetic.goals, &opts);
@@ -321,11 +333,17 @@ fn mdp_solve() {
         compile.as_secs_f64() * 1e3
     );
     println!(
-        "  ordered Gauss–Seidel value iteration   {:>8.1} ms wall, {:>8.1} ms on-CPU  ({} sweeps, converged {})",
+        "  ordered Gauss–Seidel, {threads} thread(s)    {:>8.1} ms wall, {:>8.1} ms on-CPU  ({} sweeps, converged {})",
         best_ordered.as_secs_f64() * 1e3,
         best_ordered_cpu.as_secs_f64() * 1e3,
         ordered.sweeps,
         ordered.converged
+    );
+    println!(
+        "  same, serial (1 thread)                {:>8.1} ms wall                   ({} sweeps, converged {}); max |ΔV| {serial_diff:.1e}",
+        best_serial.as_secs_f64() * 1e3,
+        serial.sweeps,
+        serial.converged
     );
     println!(
         "  baseline: Jacobi value iteration       {:>8.1} ms wall, {:>8.1} ms on-CPU  ({} sweeps, converged {})",

@@ -41,7 +41,7 @@ fn hand_automaton() -> Automaton {
 }
 
 fn options(discount: f64) -> SolveOptions {
-    SolveOptions { failure_cost: 100.0, discount, tolerance: 1e-12, max_sweeps: 10_000 }
+    SolveOptions { failure_cost: 100.0, discount, tolerance: 1e-12, max_sweeps: 10_000, threads: 1 }
 }
 
 #[test]
@@ -89,7 +89,8 @@ fn ordered_gauss_seidel_agrees_with_jacobi_on_random_automata() {
         let all: Vec<StateId> = (0..syn.sigma.states().len() as StateId).collect();
         for discount in [1.0, 0.9] {
             let mdp = Mdp::compile(&syn.sigma, &all, 1000.0, discount);
-            let opts = SolveOptions { failure_cost: 1000.0, discount, tolerance: 1e-10, max_sweeps: 1_000_000 };
+            let opts =
+                SolveOptions { failure_cost: 1000.0, discount, tolerance: 1e-10, max_sweeps: 1_000_000, threads: 1 };
             let (gs, jacobi) = (solve(&mdp, &syn.goals, &opts), solve_jacobi(&mdp, &syn.goals, &opts));
             assert!(gs.converged && jacobi.converged);
             assert!(gs.sweeps < jacobi.sweeps, "ordering pays: {} vs {} sweeps", gs.sweeps, jacobi.sweeps);
@@ -171,4 +172,30 @@ fn decision_explores_then_follows_the_policy() {
     let running = "clutter=low,angular=low,inacc=low,conf=high,colour=open_area,modality=M2";
     let d = decide(&sigma, running, &route, StrategyKind::InitialExpansion, &config, &mut rng);
     assert_eq!((d.modality.as_str(), &d.reason), ("M2", &Reason::InitialExpansion { kept: true }));
+}
+
+#[test]
+fn split_sweeps_reach_the_serial_fixed_point_and_repeat_exactly() {
+    let spec = SyntheticSpec {
+        states: 2 * robel::control::MIN_SPLIT_STATES,
+        modalities: 3,
+        edges: 200_000,
+        colours: vec![OpenArea, LargeDoor, Corridor],
+        failure_rate: 0.2,
+    };
+    let syn = synthetic_automaton(&spec, plain_key, &mut Rng::new(7, 0)).unwrap();
+    let all: Vec<StateId> = (0..syn.sigma.states().len() as StateId).collect();
+    let mdp = Mdp::compile(&syn.sigma, &all, 1000.0, 1.0);
+    let opts =
+        |threads| SolveOptions { failure_cost: 1000.0, discount: 1.0, tolerance: 1e-9, max_sweeps: 100_000, threads };
+    let serial = solve(&mdp, &syn.goals, &opts(1));
+    let split = solve(&mdp, &syn.goals, &opts(3));
+    assert!(serial.converged && split.converged);
+    let worst = serial.values.iter().zip(&split.values).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(worst < 1e-6, "same fixed point: largest difference {worst}");
+    let same = (0..mdp.len()).filter(|&s| serial.policy[s] == split.policy[s]).count();
+    assert!(same as f64 >= 0.999 * mdp.len() as f64, "same policy almost everywhere (ties aside): {same}");
+    assert_ne!(serial.sweeps, split.sweeps, "the split sweep ran (Jacobi between pieces changes the sweep count)");
+    let again = solve(&mdp, &syn.goals, &opts(3));
+    assert_eq!(again, split, "a split solve does not depend on timing");
 }

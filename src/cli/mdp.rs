@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand, ValueEnum};
 
-use crate::control::{solve, solve_jacobi, Automaton, AutomatonFile, Mdp, SolveOptions, StateId};
+use crate::control::{solve, solve_jacobi, solve_threads, Automaton, AutomatonFile, Mdp, SolveOptions, StateId};
 use crate::{Error, Result};
 
 #[derive(Debug, Args)]
@@ -49,6 +49,9 @@ pub struct SolveArgs {
     pub max_sweeps: usize,
     #[arg(long, value_enum, default_value_t = Method::Ordered)]
     pub method: Method,
+    /// Threads for the full sweeps of solves of at least 20,000 states (0: one per core, 1: serial).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
     /// Print `{"values": {..}, "policy": {..}, "iterations": n, "converged": b}`.
     #[arg(long)]
     pub json: bool,
@@ -91,8 +94,13 @@ fn run_solve(args: SolveArgs) -> Result<i32> {
     }
     let (sigma, file_goals, failure_cost) = AutomatonFile::read_automaton(&args.file)?;
     let goals = if args.goals.is_empty() { file_goals } else { parse_goals(&sigma, &args.goals)? };
-    let opts =
-        SolveOptions { failure_cost, discount: args.discount, tolerance: args.tolerance, max_sweeps: args.max_sweeps };
+    let opts = SolveOptions {
+        failure_cost,
+        discount: args.discount,
+        tolerance: args.tolerance,
+        max_sweeps: args.max_sweeps,
+        threads: solve_threads(args.threads),
+    };
     let all: Vec<StateId> = (0..sigma.states().len() as StateId).collect();
     let mdp = Mdp::compile(&sigma, &all, opts.failure_cost, opts.discount);
     let started = std::time::Instant::now();

@@ -101,6 +101,8 @@ pub struct ControlConfig {
     pub tolerance: f64,
     /// Value iteration gives up after this many sweeps (the values are then reported as they are).
     pub max_sweeps: usize,
+    /// Threads for the full sweeps of solves of at least 20,000 states (0 = one per core, 1 = serial).
+    pub solve_threads: usize,
     /// Cost of one control step (a modality switch or retry inside a transition), seconds.
     pub control_step_cost_s: f64,
     /// v_ref: progress towards the goal is credited at this speed in a
@@ -134,6 +136,7 @@ impl Default for ControlConfig {
             discount: 1.0,
             tolerance: 1e-9,
             max_sweeps: 100_000,
+            solve_threads: 0,
             control_step_cost_s: 1.0,
             reference_speed_mps: 1.0,
             strategy: StrategyKind::Normal,

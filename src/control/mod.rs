@@ -47,6 +47,7 @@ mod policy;
 mod projection;
 mod recovery;
 mod route;
+mod split_sweep;
 mod state;
 mod strategy;
 pub mod synthetic;
@@ -70,6 +71,7 @@ pub use policy::{
 pub use projection::{project_route, project_route_compiled, Projection, NO_STATE};
 pub use recovery::{recover, Recovery};
 pub use route::Route;
+pub use split_sweep::{solve_threads, SplitSweep, MIN_SPLIT_STATES};
 pub use state::{key_colour, key_modality, ControlState};
 pub use strategy::{expansion_choice, exploration_choice, Exploration};
 pub use variables::ControlVariables;

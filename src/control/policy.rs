@@ -24,6 +24,7 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+use super::split_sweep::{solve_threads, SplitSweep};
 use super::{Mdp, ModalityId, OrderedCost};
 
 /// Parameters of a solve.
@@ -35,11 +36,19 @@ pub struct SolveOptions {
     pub discount: f64,
     pub tolerance: f64,
     pub max_sweeps: usize,
+    /// Threads for the full sweeps of large solves (see [`SplitSweep`]); 1 = serial.
+    pub threads: usize,
 }
 
 impl SolveOptions {
     pub fn from_config(c: &super::ControlConfig) -> Self {
-        Self { failure_cost: c.failure_cost, discount: c.discount, tolerance: c.tolerance, max_sweeps: c.max_sweeps }
+        Self {
+            failure_cost: c.failure_cost,
+            discount: c.discount,
+            tolerance: c.tolerance,
+            max_sweeps: c.max_sweeps,
+            threads: solve_threads(c.solve_threads),
+        }
     }
 }
 
@@ -350,10 +359,11 @@ fn sweep_in_order(
     let mut dirty = vec![true; sweep.len()];
     let mut pending = vec![0.0f64; sweep.len()];
     let (mut sweeps, mut converged) = (0, false);
+    let mut split = SplitSweep::default();
     while sweeps < opts.max_sweeps {
         if !marking {
             sweeps += 1;
-            let delta = full_sweep(mdp, sweep, values, f);
+            let delta = split.run(mdp, sweep, values, f, opts.threads);
             if delta < tol {
                 converged = true;
                 break;
@@ -399,7 +409,7 @@ fn sweep_in_order(
 }
 
 /// One Gauss–Seidel backup of every state of `sweep`, in that order; the largest change.
-fn full_sweep(mdp: &Mdp, sweep: &[u32], values: &mut [f64], f: f64) -> f64 {
+pub(super) fn full_sweep(mdp: &Mdp, sweep: &[u32], values: &mut [f64], f: f64) -> f64 {
     let mut delta: f64 = 0.0;
     for &s in sweep {
         let s = s as usize;
@@ -444,7 +454,7 @@ mod tests {
     use crate::control::{Automaton, StateId, Successor};
 
     fn opts() -> SolveOptions {
-        SolveOptions { failure_cost: 100.0, discount: 1.0, tolerance: 1e-12, max_sweeps: 10_000 }
+        SolveOptions { failure_cost: 100.0, discount: 1.0, tolerance: 1e-12, max_sweeps: 10_000, threads: 1 }
     }
 
     #[test]

@@ -198,9 +198,7 @@ impl ControlHook for NavigationHook<'_> {
             None => {
                 let next = self.policy.choose(&obs);
                 if current.as_deref() != Some(next.as_str()) {
-                    // The new modality gets its own no-progress window: a stall
-                    // of the one before is not charged to it.
-                    detector.reset_progress(now_ns);
+                    detector.modality_switched(now_ns);
                     self.switch(graph, &next, now_ns, "switch")?;
                 }
                 Ok(LoopEnd::Continue)

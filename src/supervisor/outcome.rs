@@ -60,9 +60,14 @@ pub struct OutcomeConfig {
     /// unless the goal carries its own tolerance.
     pub goal_tolerance_m: f64,
     /// Failure when the best distance to the goal has not improved by
-    /// `progress_m` for `no_progress_s`.
+    /// `progress_m` for `no_progress_s`, and the running modality has had at
+    /// least `min_attempt_s` since it was switched to (a stall of the modality
+    /// before a switch is not charged to the one after it at once). A stall
+    /// of twice `no_progress_s` fails whatever ran, so switching back and
+    /// forth does not hide it.
     pub no_progress_s: f64,
     pub progress_m: f64,
+    pub min_attempt_s: f64,
     /// Failure when the localizer's confidence stays below `min_confidence`
     /// for `lost_s` (occlusion alone lowers the confidence for a while
     /// without losing the pose, hence a long default), or when its position
@@ -80,6 +85,7 @@ impl Default for OutcomeConfig {
             goal_tolerance_m: 0.4,
             no_progress_s: 12.0,
             progress_m: 0.3,
+            min_attempt_s: 6.0,
             min_confidence: 0.1,
             lost_s: 30.0,
             max_inaccuracy_m: 1.0,
@@ -95,6 +101,7 @@ pub struct OutcomeDetector {
     started_ns: u64,
     best_distance_m: f64,
     best_at_ns: u64,
+    attempt_started_ns: u64,
     low_confidence_since_ns: Option<u64>,
     contacts_at_start: Option<u32>,
 }
@@ -110,17 +117,25 @@ impl OutcomeDetector {
             started_ns: now_ns,
             best_distance_m: f64::INFINITY,
             best_at_ns: now_ns,
+            attempt_started_ns: now_ns,
             low_confidence_since_ns: None,
             contacts_at_start: None,
         }
     }
 
-    /// Restarts the progress watch (after a modality switch or a recovery),
-    /// keeping the navigation's start time for the timeout and the
-    /// localization watch (both modalities share the localizer).
+    /// Restarts the progress watch (after a recovery), keeping the
+    /// navigation's start time for the timeout.
     pub fn reset_progress(&mut self, now_ns: u64) {
         self.best_distance_m = f64::INFINITY;
         self.best_at_ns = now_ns;
+        self.attempt_started_ns = now_ns;
+        self.low_confidence_since_ns = None;
+    }
+
+    /// A modality switch: the new modality gets at least `min_attempt_s`
+    /// before a stall fails it; the progress and localization watches go on.
+    pub fn modality_switched(&mut self, now_ns: u64) {
+        self.attempt_started_ns = now_ns;
     }
 
     /// One observation; `Some` when the navigation has ended.
@@ -150,8 +165,12 @@ impl OutcomeDetector {
         if d < self.best_distance_m - c.progress_m || self.best_distance_m.is_infinite() {
             self.best_distance_m = d;
             self.best_at_ns = now_ns;
-        } else if secs(now_ns - self.best_at_ns) > c.no_progress_s {
-            return Some(Outcome::Failed(FailureReason::NoProgress));
+        } else {
+            let stalled_s = secs(now_ns - self.best_at_ns);
+            let attempt_s = secs(now_ns - self.attempt_started_ns);
+            if (stalled_s > c.no_progress_s && attempt_s > c.min_attempt_s) || stalled_s > 2.0 * c.no_progress_s {
+                return Some(Outcome::Failed(FailureReason::NoProgress));
+            }
         }
         if pose.position_sigma_m() > c.max_inaccuracy_m {
             return Some(Outcome::Failed(FailureReason::LocalizationLost));
@@ -225,31 +244,45 @@ mod tests {
     }
 
     #[test]
-    fn a_progress_reset_restarts_the_no_progress_window_but_not_the_localization_watch() {
+    fn a_switched_modality_gets_its_minimum_attempt_before_a_stall_fails_it() {
         let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
         for t in 0..10 {
             assert_eq!(d.observe(t * S, &goal(), Some(&pose_at(5.0, 0.05)), None), None);
         }
-        d.reset_progress(10 * S);
-        for t in 10..21 {
+        d.modality_switched(10 * S);
+        for t in 10..17 {
             assert_eq!(d.observe(t * S, &goal(), Some(&pose_at(5.0, 0.05)), None), None, "at {t} s");
         }
         assert_eq!(
-            d.observe(23 * S, &goal(), Some(&pose_at(5.0, 0.05)), None),
+            d.observe(17 * S, &goal(), Some(&pose_at(5.0, 0.05)), None),
             Some(Outcome::Failed(FailureReason::NoProgress)),
-            "12 s after the reset"
+            "stalled 17 s, the new modality for 7 s"
         );
-        let cfg = OutcomeConfig { lost_s: 15.0, ..Default::default() };
-        let mut d = OutcomeDetector::new(cfg, 0);
-        for t in 0..10 {
-            assert_eq!(d.observe(t * S, &goal(), Some(&pose_at(t as f64 * 0.5, 0.05)), None), None);
+        // Switching every 5 s does not hide a stall for ever.
+        let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
+        let mut failed_at = None;
+        for t in 0..60 {
+            if t % 5 == 0 {
+                d.modality_switched(t * S);
+            }
+            if d.observe(t * S, &goal(), Some(&pose_at(5.0, 1.0)), None).is_some() {
+                failed_at = Some(t);
+                break;
+            }
         }
-        d.reset_progress(10 * S);
-        let mut out = None;
-        for t in 10..17 {
-            out = out.or(d.observe(t * S, &goal(), Some(&pose_at(t as f64 * 0.5, 0.05)), None));
+        assert_eq!(failed_at, Some(25), "never 6 s on one modality, but stalled over 24 s");
+        let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
+        let mut failed_at = None;
+        for t in 0..60 {
+            if t % 8 == 0 {
+                d.modality_switched(t * S);
+            }
+            if d.observe(t * S, &goal(), Some(&pose_at(5.0, 1.0)), None).is_some() {
+                failed_at = Some(t);
+                break;
+            }
         }
-        assert_eq!(out, Some(Outcome::Failed(FailureReason::LocalizationLost)), "low confidence since 0 s");
+        assert_eq!(failed_at, Some(15), "stalled 15 s, 7 s into the second modality");
     }
 
     #[test]
