@@ -13,6 +13,13 @@
 //! obstacle and counts as free (nearness 0). The rear therefore forms a free
 //! region, so a goal behind the robot lies in a free valley and ND turns in
 //! place toward it (its speed law gives v = 0 for a heading error ≥ 90°).
+//! Unseen is not known free, though: unless a valley holds the goal, its
+//! distance to the goal counts only its sectors in the field of view, and
+//! of its rising discontinuities one in view is preferred to one on the edge
+//! of the view (an obstacle seen beside the unseen rear, not a gap). Without
+//! this, a valley reaching round the rear came "nearer" to the goal than a
+//! gap in view as soon as the robot turned toward the gap, and ND turned
+//! back and forth between the two in front of a long row of obstacles.
 //!
 //! ```
 //! use robel::data::LaserScan;
@@ -42,6 +49,8 @@ pub fn wrap_angle(a: f64) -> f64 {
 pub struct NearnessDiagram {
     robot_radius_m: f64,
     range_max_m: f64,
+    /// Bearings of the scan's first and last beams, rad.
+    fov_rad: (f64, f64),
     /// Distance from the robot's centre to the closest return of each sector, m (∞: free).
     distance_m: Vec<f64>,
     /// The closest return of each sector, robot frame (x forward, y left), m.
@@ -107,9 +116,11 @@ impl NearnessDiagram {
                 point_m[k] = p;
             }
         }
+        let fov_rad = (scan.angle_rad(0), scan.angle_rad(LASER_BEAMS - 1));
         let mut nd = NearnessDiagram {
             robot_radius_m,
             range_max_m,
+            fov_rad,
             distance_m,
             point_m,
             returns_m,
@@ -226,6 +237,34 @@ impl NearnessDiagram {
         (a[0] - b[0]).hypot(a[1] - b[1]) > 2.0 * self.robot_radius_m
     }
 
+    /// How far valley `v` is from the goal's sector as the laser sees it:
+    /// 0 when it holds the goal, else the sectors from the goal to its nearest
+    /// sector in the field of view; valleys wholly out of view come last.
+    fn seen_distance(&self, v: &Valley, goal_sector: usize) -> (bool, usize) {
+        if self.contains(v, goal_sector) {
+            return (false, 0);
+        }
+        let n = self.sectors();
+        let (lo, hi) = self.fov();
+        (0..v.len)
+            .map(|i| (v.start + i) % n)
+            .filter(|&k| (lo..=hi).contains(&self.bisector_rad(k)))
+            .map(|k| circular_gap(goal_sector, k, n))
+            .min()
+            .map_or((true, self.sector_distance(v, goal_sector)), |d| (false, d))
+    }
+
+    fn fov(&self) -> (f64, f64) {
+        (self.fov_rad.0.min(self.fov_rad.1), self.fov_rad.0.max(self.fov_rad.1))
+    }
+
+    /// Whether both sectors beside boundary `j` have their centres in the laser's field of view.
+    pub fn boundary_in_view(&self, j: usize) -> bool {
+        let (lo, hi) = self.fov();
+        let n = self.sectors();
+        [(j + n - 1) % n, j % n].iter().all(|&k| (lo..=hi).contains(&self.bisector_rad(k)))
+    }
+
     /// Whether sector `k` lies in valley `v`.
     pub fn contains(&self, v: &Valley, k: usize) -> bool {
         (k + self.sectors() - v.start) % self.sectors() < v.len
@@ -246,15 +285,19 @@ impl NearnessDiagram {
     pub fn choose_valley(&self, goal_bearing_rad: f64) -> Option<ChosenValley> {
         let goal_sector = self.sector_of(goal_bearing_rad);
         let mut valleys = self.valleys();
-        valleys.sort_by_key(|v| self.sector_distance(v, goal_sector));
+        valleys.sort_by_key(|v| self.seen_distance(v, goal_sector));
         let valley = valleys.into_iter().find(|v| self.is_navigable(v))?;
         let start_rad = self.boundary_rad(valley.start);
         let end_rad = self.boundary_rad((valley.start + valley.len) % self.sectors());
         let width_rad = valley.len as f64 * self.sector_width_rad();
+        let end = (valley.start + valley.len) % self.sectors();
         let use_start = match (valley.rising_start, valley.rising_end) {
             (true, false) => true,
             (false, true) => false,
-            // Both rising, or an open circle: the side nearer to the goal.
+            // Both rising: the one in view, if only one is; else the side nearer to the goal (also for an open circle).
+            (true, true) if self.boundary_in_view(valley.start) != self.boundary_in_view(end) => {
+                self.boundary_in_view(valley.start)
+            }
             _ => wrap_angle(start_rad - goal_bearing_rad).abs() <= wrap_angle(end_rad - goal_bearing_rad).abs(),
         };
         let (rd_bearing_rad, into_valley) = if use_start { (start_rad, 1.0) } else { (end_rad, -1.0) };

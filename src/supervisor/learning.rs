@@ -75,6 +75,20 @@ struct Current {
     control_steps: u32,
     /// Estimated distance to the goal when the transition began, metres.
     goal_distance_m: Option<f64>,
+    /// Who chose `modality`.
+    chosen_by: ChosenBy,
+}
+
+/// Who chose the running modality.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChosenBy {
+    /// π, the policy of the value iteration (or its one-step look-ahead).
+    Policy,
+    /// The learning strategy: initial expansion, or an untried or under-sampled modality.
+    Exploration,
+    /// Recovery from a failure in the parent state.
+    Recovery,
 }
 
 /// Choices made during one navigation, per modality.
@@ -106,6 +120,8 @@ pub struct FailureEvent {
     pub reason: String,
     /// Seconds since the failing transition began.
     pub after_s: f64,
+    /// Who chose the failing modality.
+    pub chosen_by: ChosenBy,
 }
 
 /// The learning controller.
@@ -303,6 +319,7 @@ impl ModalityPolicy for LearningController {
             distance_m: 0.0,
             control_steps: switching as u32,
             goal_distance_m: goal_distance(obs),
+            chosen_by: if self.last_was_policy { ChosenBy::Policy } else { ChosenBy::Exploration },
         });
         self.fallback = modality.clone();
         modality
@@ -320,6 +337,7 @@ impl ModalityPolicy for LearningController {
                 last_seen: self.last_state.clone(),
                 reason: reason.to_string(),
                 after_s: obs.now_ns.saturating_sub(c.entered_ns) as f64 * 1e-9,
+                chosen_by: c.chosen_by,
             });
         }
         let parent = self.current.as_ref().map(|c| c.from.clone()).or_else(|| self.last_state.clone())?;
@@ -346,6 +364,7 @@ impl ModalityPolicy for LearningController {
                     distance_m: 0.0,
                     control_steps: 1,
                     goal_distance_m: goal_distance(obs),
+                    chosen_by: ChosenBy::Recovery,
                 });
                 self.fallback = modality.clone();
                 Some(modality)

@@ -14,7 +14,7 @@ mod ports;
 mod robot;
 
 pub use factory::{DeviceSource, RobotFactory};
-pub use learning::{ChoiceCounts, FailureEvent, LearningController, SigmaStore};
+pub use learning::{ChoiceCounts, ChosenBy, FailureEvent, LearningController, SigmaStore};
 pub use log::{NavEvent, NavLog};
 pub use navigation::NavigationHook;
 pub use outcome::{FailureReason, Outcome, OutcomeConfig, OutcomeDetector};
