@@ -350,6 +350,36 @@ mod tests {
     }
 
     #[test]
+    fn a_gap_in_view_is_nearer_than_a_valley_reaching_round_the_unseen_rear() {
+        use crate::data::Pose;
+        use crate::sm::motion_scene::Scene;
+        // Chairs (0.5 m, 0.06 m apart) across the way at x = 8, but for a 1.2 m
+        // gap at y ≈ 19.1; the robot is in front of the row at y = 17.3, turned
+        // 0.4 rad toward the gap; the goal is at bearing ≈ -0.49, behind the row.
+        let mut scene = Scene::default();
+        for (y0, y1, n) in [(10.43, 18.23, 15), (19.93, 26.75, 13)] {
+            for k in 0..n {
+                let y = y0 + (y1 - y0) * k as f64 / (n - 1) as f64;
+                scene = scene.rect(7.75, y - 0.25, 8.25, y + 0.25);
+            }
+        }
+        let pose = Pose::new(7.14, 17.34, 0.40);
+        let nd = NearnessDiagram::from_scan(&scene.scan(&pose, 0), 144, 0.3);
+        let (dx, dy) = (25.0 - pose.x_m, 15.8 - pose.y_m);
+        let goal_bearing = wrap_angle(dy.atan2(dx) - pose.theta_rad);
+        assert!((goal_bearing + 0.49).abs() < 0.02, "{goal_bearing}");
+        // The valley from the row's upper part round the rear to the right edge
+        // of the view touches the view's edge nearer to the goal than the gap does.
+        let rear = nd.valleys().into_iter().find(|v| v.len as f64 * nd.sector_width_rad() > PI).expect("rear valley");
+        assert!(nd.sector_distance(&rear, nd.sector_of(goal_bearing)) < nd.sector_of(0.7) - nd.sector_of(goal_bearing));
+        let chosen = nd.choose_valley(goal_bearing).expect("a valley");
+        assert!(chosen.width_rad < 1.0, "the gap, not the rear: {chosen:?}");
+        let gap_bearing = wrap_angle((19.08 - pose.y_m).atan2(7.75 - pose.x_m) - pose.theta_rad);
+        assert!((chosen.rd_bearing_rad - gap_bearing).abs() < 0.4, "{chosen:?} vs the gap at {gap_bearing}");
+        assert!(chosen.rd_bearing_rad.abs() < std::f64::consts::FRAC_PI_2, "a discontinuity in view: {chosen:?}");
+    }
+
+    #[test]
     fn sectors_cover_the_circle_and_angles_round_trip() {
         let nd = NearnessDiagram::from_scan(&LaserScan::default(), 144, 0.3);
         for k in 0..144 {
