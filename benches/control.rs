@@ -333,7 +333,7 @@ fn mdp_solve() {
         compile.as_secs_f64() * 1e3
     );
     println!(
-        "  ordered Gauss–Seidel, {threads} thread(s)    {:>8.1} ms wall, {:>8.1} ms on-CPU  ({} sweeps, converged {})",
+        "  ordered Gauss–Seidel, {threads} thread(s)    {:>8.1} ms wall, {:>8.1} ms on-CPU (this thread)  ({} sweeps, converged {})",
         best_ordered.as_secs_f64() * 1e3,
         best_ordered_cpu.as_secs_f64() * 1e3,
         ordered.sweeps,
@@ -346,7 +346,7 @@ fn mdp_solve() {
         serial.converged
     );
     println!(
-        "  baseline: Jacobi value iteration       {:>8.1} ms wall, {:>8.1} ms on-CPU  ({} sweeps, converged {})",
+        "  baseline: Jacobi value iteration       {:>8.1} ms wall, {:>8.1} ms on-CPU (this thread)  ({} sweeps, converged {})",
         jacobi_time.as_secs_f64() * 1e3,
         jacobi_cpu.as_secs_f64() * 1e3,
         jacobi.sweeps,
