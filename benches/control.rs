@@ -140,6 +140,7 @@ fn decision_latency() {
                 angular: level(rng),
                 inaccuracy: level(rng),
                 confidence: level(rng),
+                unmapped: None,
                 colour: Some(colour),
                 modality: Some(format!("M{}", 1 + rng.below(5))),
             };

@@ -91,6 +91,14 @@ pub struct ControlConfig {
     pub inaccuracy_m: Thresholds,
     /// Levels of the localizer's confidence, in [0, 1].
     pub confidence: Thresholds,
+    /// Levels of the share of nearby laser returns the map does not explain
+    /// (see `control::unmapped_share`); absent (the default): the variable is
+    /// not part of the control state, as in the paper.
+    pub unmapped: Option<Thresholds>,
+    /// Returns nearer than this count for `unmapped`, metres.
+    pub unmapped_range_m: f64,
+    /// A return is unmapped when the map's range along its bearing is longer by more than this, metres.
+    pub unmapped_margin_m: f64,
     /// K: a path in Σ projects the route only if its cost is at least K · l_r (seconds per metre).
     pub route_cost_ratio: f64,
     /// F: the cost of a failure outcome and the cap of every state's value, seconds.
@@ -131,6 +139,9 @@ impl Default for ControlConfig {
             jump_ratio: 0.2,
             inaccuracy_m: Thresholds::new(0.15, 0.5),
             confidence: Thresholds::new(0.4, 0.75),
+            unmapped: None,
+            unmapped_range_m: 4.0,
+            unmapped_margin_m: 0.4,
             route_cost_ratio: 1.0,
             failure_cost: 200.0,
             discount: 1.0,
@@ -161,9 +172,13 @@ impl ControlConfig {
         self.angular.validate("angular")?;
         self.inaccuracy_m.validate("inaccuracy_m")?;
         self.confidence.validate("confidence")?;
+        if let Some(t) = &self.unmapped {
+            t.validate("unmapped")?;
+        }
         let positive = [
             ("clutter_range_m", self.clutter_range_m),
             ("clutter_axis_width_rad", self.clutter_axis_width_rad),
+            ("unmapped_range_m", self.unmapped_range_m),
             ("failure_cost", self.failure_cost),
             ("tolerance", self.tolerance),
         ];
@@ -178,6 +193,7 @@ impl ControlConfig {
             ("jump_ratio", self.jump_ratio),
             ("route_cost_ratio", self.route_cost_ratio),
             ("control_step_cost_s", self.control_step_cost_s),
+            ("unmapped_margin_m", self.unmapped_margin_m),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -220,6 +236,19 @@ mod tests {
         assert!(e.contains("control.clutter"), "{e}");
         let e = ControlConfig::from_toml(Path::new("c.toml"), "discount = 0.0\n").unwrap_err().to_string();
         assert!(e.contains("discount"), "{e}");
+        let e = ControlConfig::from_toml(Path::new("c.toml"), "unmapped = { medium = 0.5, high = 0.1 }\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("control.unmapped"), "{e}");
+        let e = ControlConfig::from_toml(Path::new("c.toml"), "unmapped_margin_m = -1.0\n").unwrap_err().to_string();
+        assert!(e.contains("unmapped_margin_m"), "{e}");
+    }
+
+    #[test]
+    fn the_unmapped_variable_is_off_unless_configured() {
+        assert_eq!(ControlConfig::default().unmapped, None);
+        let c = ControlConfig::from_toml(Path::new("c.toml"), "unmapped = { medium = 0.1, high = 0.3 }\n").unwrap();
+        assert_eq!(c.unmapped, Some(Thresholds::new(0.1, 0.3)));
     }
 
     #[test]

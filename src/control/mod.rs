@@ -51,6 +51,7 @@ mod split_sweep;
 mod state;
 mod strategy;
 pub mod synthetic;
+mod unmapped;
 mod variables;
 
 pub use angular::angular_variation;
@@ -74,4 +75,5 @@ pub use route::Route;
 pub use split_sweep::{solve_threads, SplitSweep, MIN_SPLIT_STATES};
 pub use state::{key_colour, key_modality, ControlState};
 pub use strategy::{expansion_choice, exploration_choice, Exploration};
+pub use unmapped::unmapped_share;
 pub use variables::ControlVariables;

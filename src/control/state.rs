@@ -3,8 +3,9 @@
 //!
 //! A key is a comma-separated list of `name=value` fields in a fixed order:
 //! `clutter=high,angular=low,inacc=low,conf=high,colour=open_area,modality=M1`.
-//! A pose outside every cell has `colour=none`; before any modality runs,
-//! `modality=none`. Σ itself accepts any key; it reads only its `colour` field.
+//! With the optional unmapped-obstacle variable configured, an
+//! `unmapped=<level>` field follows `conf`. A pose outside every cell has
+//! `colour=none`; before any modality runs, `modality=none`. Σ itself accepts any key; it reads only its `colour` field.
 
 use std::fmt;
 
@@ -19,6 +20,8 @@ pub struct ControlState {
     pub angular: Level,
     pub inaccuracy: Level,
     pub confidence: Level,
+    /// The unmapped-obstacle level, when that variable is configured (not in the paper).
+    pub unmapped: Option<Level>,
     /// The colour of the topological cell containing the estimated pose.
     pub colour: Option<CellColour>,
     /// The modality running when the state was observed.
@@ -33,6 +36,7 @@ impl ControlState {
             angular: config.angular.level(v.angular_variation),
             inaccuracy: config.inaccuracy_m.level(v.inaccuracy_m),
             confidence: config.confidence.level(v.confidence),
+            unmapped: config.unmapped.map(|t| t.level(v.unmapped)),
             colour: v.colour,
             modality: v.modality.clone(),
         }
@@ -46,7 +50,14 @@ impl ControlState {
     /// Parses a key written by [`ControlState::key`].
     pub fn parse_key(key: &str) -> Result<Self> {
         let bad = |what: String| Error::invalid(format!("control state \"{key}\": {what}"));
-        let fields: Vec<&str> = key.split(',').collect();
+        let mut fields: Vec<&str> = key.split(',').collect();
+        let unmapped = match fields.get(4).and_then(|f| f.strip_prefix("unmapped=")) {
+            Some(v) => {
+                fields.remove(4);
+                Some(v.parse::<Level>().map_err(|e| bad(format!("unmapped: {e}")))?)
+            }
+            None => None,
+        };
         let names = ["clutter", "angular", "inacc", "conf", "colour", "modality"];
         if fields.len() != names.len() {
             return Err(bad(format!("expected the {} fields {}", names.len(), names.join(","))));
@@ -64,6 +75,7 @@ impl ControlState {
             angular: level(1)?,
             inaccuracy: level(2)?,
             confidence: level(3)?,
+            unmapped,
             colour: match values[4] {
                 "none" => None,
                 c => Some(c.parse().map_err(|e| bad(format!("colour: {e}")))?),
@@ -81,11 +93,15 @@ impl fmt::Display for ControlState {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "clutter={},angular={},inacc={},conf={},colour={},modality={}",
-            self.clutter,
-            self.angular,
-            self.inaccuracy,
-            self.confidence,
+            "clutter={},angular={},inacc={},conf={}",
+            self.clutter, self.angular, self.inaccuracy, self.confidence
+        )?;
+        if let Some(u) = self.unmapped {
+            write!(f, ",unmapped={u}")?;
+        }
+        write!(
+            f,
+            ",colour={},modality={}",
             self.colour.map_or("none", |c| c.as_str()),
             self.modality.as_deref().unwrap_or("none")
         )
@@ -113,6 +129,7 @@ mod tests {
             angular: Level::Low,
             inaccuracy: Level::Low,
             confidence: Level::High,
+            unmapped: None,
             colour: Some(CellColour::OpenArea),
             modality: Some("M1".into()),
         };
@@ -129,5 +146,12 @@ mod tests {
             .to_string();
         assert!(e.contains("clutter") && e.contains("huge"), "{e}");
         assert!(ControlState::parse_key("clutter=low").is_err());
+        let with_unmapped = ControlState { unmapped: Some(Level::Medium), ..s.clone() };
+        let key = with_unmapped.key();
+        assert_eq!(key, "clutter=high,angular=low,inacc=low,conf=high,unmapped=medium,colour=open_area,modality=M1");
+        assert_eq!(ControlState::parse_key(&key).unwrap(), with_unmapped);
+        assert_eq!((key_colour(&key), key_modality(&key)), (Some(CellColour::OpenArea), Some("M1")));
+        let e = ControlState::parse_key(&key.replace("unmapped=medium", "unmapped=lots")).unwrap_err().to_string();
+        assert!(e.contains("unmapped") && e.contains("lots"), "{e}");
     }
 }

@@ -2,7 +2,7 @@
 //! data: the latest laser scan, the localizer's estimate, the map and the
 //! running modality. [`super::ControlState::from_variables`] discretizes them.
 
-use super::{angular_variation, cluttering, ControlConfig};
+use super::{angular_variation, cluttering, unmapped_share, ControlConfig};
 use crate::data::{LaserScan, PoseEstimate};
 use crate::map::{CellColour, Map};
 use crate::{Error, Result};
@@ -18,6 +18,8 @@ pub struct ControlVariables {
     pub inaccuracy_m: f64,
     /// The localizer's confidence, in [0, 1].
     pub confidence: f64,
+    /// Share of nearby returns the map does not explain (see [`unmapped_share`]).
+    pub unmapped: f64,
     /// The index in `map.topology.cells` of the cell containing the estimated position.
     pub cell: Option<usize>,
     /// That cell's colour.
@@ -64,6 +66,7 @@ impl ControlVariables {
             angular_variation: angular_variation(scan, config),
             inaccuracy_m: pose.position_sigma_m(),
             confidence: pose.confidence,
+            unmapped: unmapped_share(scan, p, map, config),
             cell,
             colour: cell.map(|c| map.topology.cells[c].colour),
             modality: modality.map(str::to_string),

@@ -24,6 +24,19 @@ impl Segment {
         (x - self.a[0] - t * dx).hypot(y - self.a[1] - t * dy)
     }
 
+    /// Distance along the ray from `origin` in unit direction `dir` to the segment, if it hits it.
+    pub fn ray_hit(&self, origin: [f64; 2], dir: [f64; 2]) -> Option<f64> {
+        let (ex, ey) = (self.b[0] - self.a[0], self.b[1] - self.a[1]);
+        let denom = dir[0] * ey - dir[1] * ex;
+        if denom.abs() < 1e-12 {
+            return None;
+        }
+        let (wx, wy) = (self.a[0] - origin[0], self.a[1] - origin[1]);
+        let t = (wx * ey - wy * ex) / denom; // along the ray
+        let u = (wx * dir[1] - wy * dir[0]) / denom; // along the segment
+        (t >= 0.0 && (0.0..=1.0).contains(&u)).then_some(t)
+    }
+
     /// The infinite line through the segment in Hessian normal form
     /// (α, r): x cos α + y sin α = r, with r ≥ 0.
     pub fn line_alpha_r(&self) -> (f64, f64) {
