@@ -228,20 +228,16 @@ mod tests {
 
     #[test]
     fn unknown_key_and_bad_range_are_named() {
-        let e = ControlConfig::from_toml(Path::new("c.toml"), "clutter_rang_m = 3.0\n").unwrap_err().to_string();
-        assert!(e.contains("c.toml") && e.contains("clutter_rang_m"), "{e}");
-        let e = ControlConfig::from_toml(Path::new("c.toml"), "clutter = { medium = 0.5, high = 0.1 }\n")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("control.clutter"), "{e}");
-        let e = ControlConfig::from_toml(Path::new("c.toml"), "discount = 0.0\n").unwrap_err().to_string();
-        assert!(e.contains("discount"), "{e}");
-        let e = ControlConfig::from_toml(Path::new("c.toml"), "unmapped = { medium = 0.5, high = 0.1 }\n")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("control.unmapped"), "{e}");
-        let e = ControlConfig::from_toml(Path::new("c.toml"), "unmapped_margin_m = -1.0\n").unwrap_err().to_string();
-        assert!(e.contains("unmapped_margin_m"), "{e}");
+        for (toml, named) in [
+            ("clutter_rang_m = 3.0\n", "clutter_rang_m"),
+            ("clutter = { medium = 0.5, high = 0.1 }\n", "control.clutter"),
+            ("discount = 0.0\n", "discount"),
+            ("unmapped = { medium = 0.5, high = 0.1 }\n", "control.unmapped"),
+            ("unmapped_margin_m = -1.0\n", "unmapped_margin_m"),
+        ] {
+            let e = ControlConfig::from_toml(Path::new("c.toml"), toml).unwrap_err().to_string();
+            assert!(e.contains("c.toml") && e.contains(named), "{toml}: {e}");
+        }
     }
 
     #[test]
