@@ -51,9 +51,11 @@ impl SplitSweep {
 }
 
 /// The number of threads a solve uses when configured with `threads` (0: one per available core).
+/// The core count is looked up once (it reads cgroup files) and kept: decisions ask at every state change.
 pub fn solve_threads(threads: usize) -> usize {
+    static CORES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
     match threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        0 => *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         n => n,
     }
 }

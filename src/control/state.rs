@@ -36,7 +36,7 @@ impl ControlState {
             angular: config.angular.level(v.angular_variation),
             inaccuracy: config.inaccuracy_m.level(v.inaccuracy_m),
             confidence: config.confidence.level(v.confidence),
-            unmapped: config.unmapped.map(|t| t.level(v.unmapped)),
+            unmapped: config.unmapped.zip(v.unmapped).map(|(t, u)| t.level(u)),
             colour: v.colour,
             modality: v.modality.clone(),
         }

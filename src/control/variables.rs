@@ -18,8 +18,9 @@ pub struct ControlVariables {
     pub inaccuracy_m: f64,
     /// The localizer's confidence, in [0, 1].
     pub confidence: f64,
-    /// Share of nearby returns the map does not explain (see [`unmapped_share`]).
-    pub unmapped: f64,
+    /// Share of nearby returns the map does not explain (see [`unmapped_share`]);
+    /// computed only when the variable is configured.
+    pub unmapped: Option<f64>,
     /// The index in `map.topology.cells` of the cell containing the estimated position.
     pub cell: Option<usize>,
     /// That cell's colour.
@@ -66,7 +67,7 @@ impl ControlVariables {
             angular_variation: angular_variation(scan, config),
             inaccuracy_m: pose.position_sigma_m(),
             confidence: pose.confidence,
-            unmapped: unmapped_share(scan, p, map, config),
+            unmapped: config.unmapped.map(|_| unmapped_share(scan, p, map, config)),
             cell,
             colour: cell.map(|c| map.topology.cells[c].colour),
             modality: modality.map(str::to_string),

@@ -287,10 +287,9 @@ impl NearnessDiagram {
         let mut valleys = self.valleys();
         valleys.sort_by_key(|v| self.seen_distance(v, goal_sector));
         let valley = valleys.into_iter().find(|v| self.is_navigable(v))?;
-        let start_rad = self.boundary_rad(valley.start);
-        let end_rad = self.boundary_rad((valley.start + valley.len) % self.sectors());
-        let width_rad = valley.len as f64 * self.sector_width_rad();
         let end = (valley.start + valley.len) % self.sectors();
+        let (start_rad, end_rad) = (self.boundary_rad(valley.start), self.boundary_rad(end));
+        let width_rad = valley.len as f64 * self.sector_width_rad();
         let use_start = match (valley.rising_start, valley.rising_end) {
             (true, false) => true,
             (false, true) => false,

@@ -100,12 +100,28 @@ pub struct ChoiceCounts {
     pub policy_choices: BTreeMap<String, u32>,
     /// Decisions made by π in states of high clutter.
     pub policy_choices_high_clutter: BTreeMap<String, u32>,
-    /// Failures, by the modality that was running.
-    pub failures: BTreeMap<String, u32>,
-    /// Failures of each modality that started from a high-clutter state.
-    pub failures_high_clutter: BTreeMap<String, u32>,
     /// Every failure, in order: where it was charged and what was seen last.
     pub failure_events: Vec<FailureEvent>,
+}
+
+impl ChoiceCounts {
+    /// Failures, by the modality that was running.
+    pub fn failures(&self) -> BTreeMap<String, u32> {
+        self.failures_where(|_| true)
+    }
+
+    /// Failures of each modality whose transition started from a high-clutter state.
+    pub fn failures_high_clutter(&self) -> BTreeMap<String, u32> {
+        self.failures_where(|e| is_high_clutter(&e.parent))
+    }
+
+    fn failures_where(&self, keep: impl Fn(&FailureEvent) -> bool) -> BTreeMap<String, u32> {
+        let mut by_modality = BTreeMap::new();
+        for e in self.failure_events.iter().filter(|e| keep(e)) {
+            *by_modality.entry(e.modality.clone()).or_default() += 1;
+        }
+        by_modality
+    }
 }
 
 /// One failure during a navigation.
@@ -327,10 +343,6 @@ impl ModalityPolicy for LearningController {
 
     fn recover(&mut self, obs: &Observation<'_>, reason: &FailureReason) -> Option<String> {
         if let Some(c) = &self.current {
-            *self.counts.failures.entry(c.modality.clone()).or_default() += 1;
-            if is_high_clutter(&c.from) {
-                *self.counts.failures_high_clutter.entry(c.modality.clone()).or_default() += 1;
-            }
             self.counts.failure_events.push(FailureEvent {
                 modality: c.modality.clone(),
                 parent: c.from.clone(),

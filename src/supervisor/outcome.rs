@@ -258,31 +258,19 @@ mod tests {
             Some(Outcome::Failed(FailureReason::NoProgress)),
             "stalled 17 s, the new modality for 7 s"
         );
+        // Second at which a robot stalled from 0 s fails when the modality is switched every `period` s.
+        let failed_at = |period: u64| {
+            let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
+            (0..60u64).find(|&t| {
+                if t % period == 0 {
+                    d.modality_switched(t * S);
+                }
+                d.observe(t * S, &goal(), Some(&pose_at(5.0, 1.0)), None).is_some()
+            })
+        };
         // Switching every 5 s does not hide a stall for ever.
-        let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
-        let mut failed_at = None;
-        for t in 0..60 {
-            if t % 5 == 0 {
-                d.modality_switched(t * S);
-            }
-            if d.observe(t * S, &goal(), Some(&pose_at(5.0, 1.0)), None).is_some() {
-                failed_at = Some(t);
-                break;
-            }
-        }
-        assert_eq!(failed_at, Some(25), "never 6 s on one modality, but stalled over 24 s");
-        let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
-        let mut failed_at = None;
-        for t in 0..60 {
-            if t % 8 == 0 {
-                d.modality_switched(t * S);
-            }
-            if d.observe(t * S, &goal(), Some(&pose_at(5.0, 1.0)), None).is_some() {
-                failed_at = Some(t);
-                break;
-            }
-        }
-        assert_eq!(failed_at, Some(15), "stalled 15 s, 7 s into the second modality");
+        assert_eq!(failed_at(5), Some(25), "never 6 s on one modality, but stalled over 24 s");
+        assert_eq!(failed_at(8), Some(15), "stalled 15 s, 7 s into the second modality");
     }
 
     #[test]
