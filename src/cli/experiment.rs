@@ -9,7 +9,7 @@ use clap::{Args, Subcommand};
 use crate::actor::Catalogue;
 use crate::control::ControlConfig;
 use crate::error::{Error, Result};
-use crate::experiment::paper::{self, paper_phases, ExperimentSetup, Phase};
+use crate::experiment::paper::{self, paper_phases, ExperimentSetup, NavPlots, Phase};
 use crate::experiment::{figures, summary};
 use crate::sim::World;
 use crate::supervisor::{load_modalities, world_path, SigmaStore};
@@ -52,6 +52,13 @@ pub enum Which {
         /// Navigations per phase (the paper: 83, until n = 114, 58 more).
         #[arg(long, value_delimiter = ',', default_value = "83,31,58")]
         counts: Vec<usize>,
+        /// Draws these navigations (numbers as `n` in navigations.jsonl) to
+        /// OUT/navigations/nNNN.svg: world, trajectories, switches, failures.
+        #[arg(long, value_delimiter = ',')]
+        plot_navs: Vec<usize>,
+        /// Draws every navigation that had a failure, as --plot-navs.
+        #[arg(long)]
+        plot_failures: bool,
     },
     /// An automaton learned in the open hall, used in the building, against an empty one.
     Portability {
@@ -79,12 +86,14 @@ fn to_json(v: &impl serde::Serialize) -> Result<String> {
 
 pub fn run(args: ExperimentArgs) -> Result<i32> {
     match args.which {
-        Which::Paper { common, counts } => run_paper(common, counts),
+        Which::Paper { common, counts, plot_navs, plot_failures } => {
+            run_paper(common, counts, NavPlots { numbers: plot_navs, with_failures: plot_failures })
+        }
         Which::Portability { common, learn, test } => run_portability(common, learn, test),
     }
 }
 
-fn run_paper(c: Common, counts: Vec<usize>) -> Result<i32> {
+fn run_paper(c: Common, counts: Vec<usize>, plots: NavPlots) -> Result<i32> {
     let [a, b, d] = counts[..] else {
         return Err(Error::invalid(format!("--counts: expected three numbers, found {}", counts.len())));
     };
@@ -106,6 +115,7 @@ fn run_paper(c: Common, counts: Vec<usize>) -> Result<i32> {
             out: Some(out.clone()),
             initial_automaton: None,
             progress: seeds.len() == 1,
+            plots: plots.clone(),
         })?;
         figures::write_all(&out, &records, &format!("seed {seed}"))?;
         Ok(summary::summarize(seed, &records))
@@ -191,6 +201,7 @@ fn run_portability(c: Common, learn: usize, test: usize) -> Result<i32> {
         out: None,
         initial_automaton: initial,
         progress: false,
+        plots: NavPlots::default(),
     };
     let one = |seed: u64| -> Result<Vec<Variant>> {
         let (_, learned) = paper::run(setup(vec![Phase { world: hall.clone(), navigations: learn }], seed, None))?;

@@ -46,6 +46,24 @@ pub struct ExperimentSetup {
     /// Starts from this automaton instead of an empty one (a copy is made in `out`).
     pub initial_automaton: Option<SigmaStore>,
     pub progress: bool,
+    /// Which navigations get a plot (world, trajectories, switches, failures)
+    /// in `out/navigations/`.
+    pub plots: NavPlots,
+}
+
+/// Which navigations of an experiment are drawn.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct NavPlots {
+    /// These navigation numbers (1-based, as `n` in `navigations.jsonl`).
+    pub numbers: Vec<usize>,
+    /// Every navigation with at least one failure.
+    pub with_failures: bool,
+}
+
+impl NavPlots {
+    fn wants(&self, n: usize, failures: usize) -> bool {
+        self.numbers.contains(&n) || (self.with_failures && failures > 0)
+    }
 }
 
 /// One line of `navigations.jsonl`.
@@ -146,7 +164,9 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
                     break g;
                 }
             };
-            let result = robot.navigate(goal, &mut controller, &mut NavLog::new(), &AtomicBool::new(false))?;
+            let start = robot.sim.ground_truth().pose;
+            let mut log = NavLog::new();
+            let result = robot.navigate(goal, &mut controller, &mut log, &AtomicBool::new(false))?;
             let sigma = controller.sigma.automaton();
             let c = &controller.counts;
             let record = NavRecord {
@@ -166,6 +186,9 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
                 sim_time_s: result.sim_time_s,
                 distance_m: result.distance_m,
             };
+            if let (Some(out), true) = (&setup.out, setup.plots.wants(n, record.failures)) {
+                plot_navigation(out, &record, &log, world, start, goal)?;
+            }
             if let Some((f, p)) = jsonl.as_mut() {
                 let line = serde_json::to_string(&record).map_err(|e| Error::invalid(e.to_string()))?;
                 writeln!(f, "{line}").map_err(|e| Error::file(&*p, format!("cannot write: {e}")))?;
@@ -182,6 +205,19 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
     }
     controller.sigma.flush()?;
     Ok((records, controller))
+}
+
+/// Draws one navigation to `out/navigations/nNNN.svg`.
+fn plot_navigation(out: &Path, r: &NavRecord, log: &NavLog, world: &World, start: Pose, goal: [f64; 2]) -> Result<()> {
+    let dir = out.join("navigations");
+    std::fs::create_dir_all(&dir).map_err(|e| Error::file(&dir, format!("cannot create: {e}")))?;
+    let outcome = if r.reached { "reached" } else { "not reached" };
+    let title = format!("navigation {} (phase {}, {}): {outcome}, {} failure(s)", r.n, r.phase, world.name, r.failures);
+    crate::sim::plot::write_svg(
+        world,
+        &crate::cli::plot_data(title, log, start, goal),
+        &dir.join(format!("n{:03}.svg", r.n)),
+    )
 }
 
 fn progress_bar(n: usize, total: usize, r: &NavRecord) {

@@ -16,6 +16,7 @@ pub mod m2d;
 mod motion_scene;
 pub mod nd;
 pub mod nearness_diagram;
+pub mod obstacle_memory;
 pub mod odometry;
 pub mod segment_loc;
 pub mod sick;

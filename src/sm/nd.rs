@@ -7,12 +7,15 @@
 //! decision tree LS1 → LS2 → HSGR → HSWR → HSNR and applies its action and
 //! the speed laws ([`decide`], a pure function of scan and goal).
 //!
-//! The laser sees only the front 180°: the unseen rear is free in the
-//! diagram (see [`super::nearness_diagram`]); a goal behind the robot is
-//! reached by turning in place (v = 0 for a heading error ≥ 90°) until it is
-//! in view. ND has no memory and no global plan: in a U-shaped obstacle
-//! facing the goal it turns back and forth forever (the local minimum the
-//! paper names as its weakness).
+//! The laser sees only the front 180°. Returns it saw in the last
+//! `memory_s` seconds and no longer sees fill the rear of the diagram
+//! ([`super::obstacle_memory`]); the rest of the rear is free, so a goal
+//! behind the robot is reached by turning in place (v = 0 for a heading
+//! error ≥ 90°) until it is in view. Without the memory, a robot beside a
+//! row of obstacles turned toward a goal beyond it, saw the row, turned
+//! away, and the row was free again. ND has no global plan: in a U-shaped
+//! obstacle facing the goal it turns back and forth forever (the local
+//! minimum the paper names as its weakness).
 //!
 //! Situations and actions, with θ_rd the bearing of the chosen valley's
 //! rising discontinuity nearest to the goal, σ = ±1 the side of the valley
@@ -27,7 +30,8 @@
 //! - HSWR (valley width w ≥ w_wide): θ = θ_rd + σ·w_wide/2.
 //! - HSNR: θ = θ_rd + σ·w/2 (the valley's bisector).
 //!
-//! Speeds: v = v_max·max(0, 1 − |θ|/(π/2)), times c_min/D_s in low safety,
+//! Speeds: v = v_max·max(0, 1 − |θ|/(π/2)), times c_min/D_s in low safety
+//! (c_min over the intruders less than 90° from θ: moving away from one is safe),
 //! and at most √(a_max·(d_goal − tolerance)) near the goal (a_max: the robot's
 //! acceleration); ω = ω_max·θ/(π/2), saturated.
 
@@ -36,6 +40,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use serde::Deserialize;
 
 use super::nearness_diagram::{wrap_angle, ChosenValley, NearnessDiagram};
+use super::obstacle_memory::ObstacleMemory;
 use super::{parse_params, FunctionEnv};
 use crate::actor::{SmFunction, StepIo};
 use crate::data::{Goal, LaserScan, PoseEstimate, SpeedRef};
@@ -61,6 +66,11 @@ pub struct NdParams {
     pub wide_valley_deg: f64,
     /// Distance at which the goal counts as reached when the goal gives no tolerance, m.
     pub goal_tolerance_m: f64,
+    /// How long returns the laser no longer sees (behind the robot) are
+    /// remembered, s; 0: none, the diagram is the current scan's alone.
+    pub memory_s: f64,
+    /// Remembered returns farther than this from the robot are forgotten, m.
+    pub memory_radius_m: f64,
 }
 
 impl Default for NdParams {
@@ -72,6 +82,8 @@ impl Default for NdParams {
             security_distance_m: 0.4,
             wide_valley_deg: 90.0,
             goal_tolerance_m: 0.3,
+            memory_s: 4.0,
+            memory_radius_m: 3.0,
         }
     }
 }
@@ -117,6 +129,10 @@ impl NdConfig {
         positive("max_speed_mps", params.max_speed_mps)?;
         positive("security_distance_m", params.security_distance_m)?;
         positive("goal_tolerance_m", params.goal_tolerance_m)?;
+        if !(params.memory_s.is_finite() && params.memory_s >= 0.0) {
+            return Err(bad_param("memory_s", "a number of seconds ≥ 0", params.memory_s));
+        }
+        positive("memory_radius_m", params.memory_radius_m)?;
         if let Some(w) = params.max_omega_radps {
             positive("max_omega_radps", w)?;
         }
@@ -181,9 +197,16 @@ struct Intruder {
     clearance_m: f64,
 }
 
-/// The ND decision for a scan and a goal in the robot frame (x forward, y
-/// left, m) with a goal tolerance in m.
-pub fn decide(cfg: &NdConfig, scan: &LaserScan, goal_m: [f64; 2], tolerance_m: f64) -> NdCommand {
+/// The ND decision for a scan, obstacle points remembered outside its view
+/// (robot frame) and a goal in the robot frame (x forward, y left, m) with a
+/// goal tolerance in m.
+pub fn decide(
+    cfg: &NdConfig,
+    scan: &LaserScan,
+    remembered_m: &[[f64; 2]],
+    goal_m: [f64; 2],
+    tolerance_m: f64,
+) -> NdCommand {
     let d_goal = goal_m[0].hypot(goal_m[1]);
     if !d_goal.is_finite() {
         return NdCommand::stop(Situation::NoInput);
@@ -191,7 +214,7 @@ pub fn decide(cfg: &NdConfig, scan: &LaserScan, goal_m: [f64; 2], tolerance_m: f
     if d_goal <= tolerance_m {
         return NdCommand::stop(Situation::GoalReached);
     }
-    let nd = NearnessDiagram::from_scan(scan, cfg.sectors, cfg.robot_radius_m);
+    let nd = NearnessDiagram::from_scan_and_memory(scan, remembered_m, cfg.sectors, cfg.robot_radius_m);
     let goal_bearing = goal_m[1].atan2(goal_m[0]);
     let Some(valley) = nd.choose_valley(goal_bearing) else {
         return NdCommand::stop(Situation::NoValley);
@@ -204,7 +227,11 @@ pub fn decide(cfg: &NdConfig, scan: &LaserScan, goal_m: [f64; 2], tolerance_m: f
     };
     let heading = wrap_angle(heading);
     let mut v = cfg.max_speed_mps * (1.0 - heading.abs() / FRAC_PI_2).max(0.0);
-    if let Some(c) = [ccw, cw].into_iter().flatten().map(|i| i.clearance_m).reduce(f64::min) {
+    // Low safety slows the robot down as it nears an obstacle ahead of its
+    // motion; one behind it (|bearing − heading| ≥ 90°) is left by moving,
+    // and must not hold a robot that touches it at v = 0 for ever.
+    let ahead = |i: &Intruder| wrap_angle(i.bearing_rad - heading).abs() < FRAC_PI_2;
+    if let Some(c) = [ccw, cw].into_iter().flatten().filter(ahead).map(|i| i.clearance_m).reduce(f64::min) {
         v *= (c / cfg.security_distance_m).clamp(0.0, 1.0);
     }
     v = v.min((cfg.decel_mps2 * (d_goal - tolerance_m).max(0.0) * 2.0).sqrt());
@@ -285,16 +312,22 @@ pub fn goal_in_robot_frame(pose: &PoseEstimate, goal: &Goal) -> [f64; 2] {
     [c * dx + s * dy, -s * dx + c * dy]
 }
 
-/// The `nd` sm function: its configuration and the last decision.
+/// The `nd` sm function: its configuration, its memory of obstacles out of
+/// the laser's view and the last decision.
 #[derive(Debug, Clone)]
 pub struct Nd {
     cfg: NdConfig,
+    memory: ObstacleMemory,
     last: NdCommand,
 }
 
 impl Nd {
     pub fn new(params: &NdParams, robot: &RobotSpec) -> Result<Self> {
-        Ok(Self { cfg: NdConfig::new(params, robot)?, last: NdCommand::stop(Situation::NoInput) })
+        Ok(Self {
+            cfg: NdConfig::new(params, robot)?,
+            memory: ObstacleMemory::new(params.memory_s, params.memory_radius_m),
+            last: NdCommand::stop(Situation::NoInput),
+        })
     }
 
     /// The situation of the last step.
@@ -308,7 +341,13 @@ impl Nd {
     }
 
     /// One decision from the latest inputs (none: stop).
-    fn command(&self, goal: Option<Goal>, scan: Option<LaserScan>, pose: Option<PoseEstimate>) -> NdCommand {
+    fn command(
+        &mut self,
+        now_ns: u64,
+        goal: Option<Goal>,
+        scan: Option<LaserScan>,
+        pose: Option<PoseEstimate>,
+    ) -> NdCommand {
         let (Some(goal), Some(scan), Some(pose)) = (goal, scan, pose) else {
             return NdCommand::stop(Situation::NoInput);
         };
@@ -321,7 +360,8 @@ impl Nd {
         } else {
             self.cfg.goal_tolerance_m
         };
-        decide(&self.cfg, &scan, goal_in_robot_frame(&pose, &goal), tolerance)
+        let remembered = self.memory.update(&scan, &p, now_ns);
+        decide(&self.cfg, &scan, &remembered, goal_in_robot_frame(&pose, &goal), tolerance)
     }
 }
 
@@ -334,11 +374,12 @@ pub fn create(params: &toml::Table, env: &mut FunctionEnv) -> Result<Box<dyn SmF
 impl SmFunction for Nd {
     fn start(&mut self, _now_ns: u64) -> Result<()> {
         self.last = NdCommand::stop(Situation::NoInput);
+        self.memory.clear();
         Ok(())
     }
 
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<()> {
-        let cmd = self.command(io.latest::<Goal>(), io.latest::<LaserScan>(), io.latest::<PoseEstimate>());
+        let cmd = self.command(io.now_ns(), io.latest::<Goal>(), io.latest::<LaserScan>(), io.latest::<PoseEstimate>());
         if cmd.situation != self.last.situation {
             tracing::debug!(function = NAME, situation = ?cmd.situation, heading_rad = cmd.heading_rad,
                 v_mps = cmd.v_mps, omega_radps = cmd.omega_radps, "nd situation");
@@ -384,7 +425,11 @@ mod tests {
 
     /// Drives `nd` toward `g` in `scene` until it reports the goal reached.
     fn navigate(scene: &Scene, start: Pose, g: Goal, seconds: f64) -> (Run, Vec<Situation>) {
-        let mut f = Recorder { nd: nd(), situations: Vec::new() };
+        navigate_with(&NdParams::default(), scene, start, g, seconds)
+    }
+
+    fn navigate_with(params: &NdParams, scene: &Scene, start: Pose, g: Goal, seconds: f64) -> (Run, Vec<Situation>) {
+        let mut f = Recorder { nd: Nd::new(params, &robot()).unwrap(), situations: Vec::new() };
         let mut io = MemoryIo::new();
         io.put(g);
         let mut done = false;
@@ -452,7 +497,7 @@ mod tests {
 
     fn decide_in(scene: &Scene, g: [f64; 2]) -> NdCommand {
         let cfg = NdConfig::new(&NdParams::default(), &robot()).unwrap();
-        decide(&cfg, &scene.scan(&Pose::new(0.0, 0.0, 0.0), 0), g, 0.3)
+        decide(&cfg, &scene.scan(&Pose::new(0.0, 0.0, 0.0), 0), &[], g, 0.3)
     }
 
     #[test]
@@ -542,5 +587,36 @@ mod tests {
         assert_eq!(f.situation(), Situation::NoInput);
         let out = io.published::<SpeedRef>().unwrap();
         assert_eq!((out.v_mps, out.omega_radps), (0.0, 0.0));
+    }
+
+    #[test]
+    fn backs_off_a_row_it_touches_and_reaches_the_goal_behind_it() {
+        // Chairs with faces at x = 0.75 and a 1.4 m gap at y = 3; the robot's
+        // boundary is 2 cm into them (pushed there by another modality), the
+        // row on its right. The low-safety speed law used to hold it at v = 0
+        // for ever: the chair touched is behind the motion that leaves it.
+        let scene = Scene::default().chair_row(1.0, 3.0, 1.4);
+        let (run, sit) = navigate(&scene, Pose::new(0.47, 0.0, 1.2), goal(6.0, 0.0), 60.0);
+        assert!(sit.contains(&Situation::GoalReached), "{}", describe(&run, &sit));
+    }
+
+    #[test]
+    fn remembers_a_row_behind_it_instead_of_turning_back_into_it() {
+        // The robot has just turned away from a row of chairs 0.2 m behind it;
+        // the goal is beyond the row. Its laser sees open space only.
+        let scene = Scene::default().chair_row(1.0, 3.0, 1.4);
+        let (facing_row, turned) = (Pose::new(0.25, 0.0, 0.0), Pose::new(0.25, 0.0, PI));
+        let cfg = NdConfig::new(&NdParams::default(), &robot()).unwrap();
+        let goal_m = goal_in_robot_frame(&PoseEstimate { pose: turned, ..PoseEstimate::default() }, &goal(6.0, 0.0));
+        let now = scene.scan(&turned, 0);
+        let forgetful = decide(&cfg, &now, &[], goal_m, 0.3);
+        assert_eq!(forgetful.situation, Situation::Hsgr, "without memory the rear is free: {forgetful:?}");
+
+        let mut memory = ObstacleMemory::new(4.0, 3.0);
+        memory.update(&scene.scan(&facing_row, 0), &facing_row, 0);
+        let behind = memory.update(&now, &turned, 500_000_000);
+        assert!(behind.len() > 20, "the row is remembered: {} points", behind.len());
+        let mindful = decide(&cfg, &now, &behind, goal_m, 0.3);
+        assert!(matches!(mindful.situation, Situation::Ls1 | Situation::Ls2), "the row is within D_s: {mindful:?}");
     }
 }

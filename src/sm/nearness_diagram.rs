@@ -55,7 +55,7 @@ pub struct NearnessDiagram {
     distance_m: Vec<f64>,
     /// The closest return of each sector, robot frame (x forward, y left), m.
     point_m: Vec<[f64; 2]>,
-    /// Every return of the scan, robot frame, m.
+    /// Every return of the scan and every remembered point, robot frame, m.
     returns_m: Vec<[f64; 2]>,
     /// Boundaries `j` (between sectors `j-1` and `j`) where the PND jumps by more than the robot's diameter.
     discontinuities: Vec<usize>,
@@ -92,12 +92,24 @@ impl NearnessDiagram {
     /// Builds the diagram of `scan` with `sectors` sectors for a robot of radius `robot_radius_m`.
     /// Beams without a valid return (∞, beyond range, `NaN`, ≤ 0) carry no obstacle.
     pub fn from_scan(scan: &LaserScan, sectors: usize, robot_radius_m: f64) -> Self {
+        Self::from_scan_and_memory(scan, &[], sectors, robot_radius_m)
+    }
+
+    /// As [`from_scan`](Self::from_scan), with obstacle points remembered
+    /// from earlier scans (robot frame, m; see [`super::obstacle_memory`]):
+    /// they fill the sectors the laser does not see now.
+    pub fn from_scan_and_memory(
+        scan: &LaserScan,
+        remembered_m: &[[f64; 2]],
+        sectors: usize,
+        robot_radius_m: f64,
+    ) -> Self {
         debug_assert!(sectors >= 8);
         let range_max_m =
             if scan.range_max_m.is_finite() && scan.range_max_m > 0.0 { scan.range_max_m as f64 } else { 8.0 };
         let mut distance_m = vec![f64::INFINITY; sectors];
         let mut point_m = vec![[0.0; 2]; sectors];
-        let mut returns_m = Vec::with_capacity(LASER_BEAMS);
+        let mut returns_m = Vec::with_capacity(LASER_BEAMS + remembered_m.len());
         let step = TAU / sectors as f64;
         for i in 0..LASER_BEAMS {
             if !scan.has_return(i) {
@@ -111,6 +123,14 @@ impl NearnessDiagram {
             let p = [r * bearing.cos(), r * bearing.sin()];
             returns_m.push(p);
             let k = sector_of(bearing, step, sectors);
+            if r < distance_m[k] {
+                distance_m[k] = r;
+                point_m[k] = p;
+            }
+        }
+        for &p in remembered_m.iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
+            returns_m.push(p);
+            let (r, k) = (p[0].hypot(p[1]), sector_of(p[1].atan2(p[0]), step, sectors));
             if r < distance_m[k] {
                 distance_m[k] = r;
                 point_m[k] = p;
@@ -186,7 +206,7 @@ impl NearnessDiagram {
         self.distance_m[k].is_finite().then_some(self.point_m[k])
     }
 
-    /// Every laser return, robot frame.
+    /// Every laser return and remembered point, robot frame.
     pub fn returns_m(&self) -> &[[f64; 2]] {
         &self.returns_m
     }
