@@ -41,6 +41,19 @@ pub struct Common {
     pub modalities_dir: PathBuf,
     #[arg(long)]
     pub json: bool,
+    /// Draws these navigations (numbers as `n` in navigations.jsonl) to
+    /// navigations/nNNN.svg beside it: world, trajectories, switches, failures.
+    #[arg(long, value_delimiter = ',')]
+    pub plot_navs: Vec<usize>,
+    /// Draws every navigation that had a failure, as --plot-navs.
+    #[arg(long)]
+    pub plot_failures: bool,
+}
+
+impl Common {
+    fn plots(&self) -> NavPlots {
+        NavPlots { numbers: self.plot_navs.clone(), with_failures: self.plot_failures }
+    }
 }
 
 #[derive(Debug, Subcommand)]
@@ -52,15 +65,9 @@ pub enum Which {
         /// Navigations per phase (the paper: 83, until n = 114, 58 more).
         #[arg(long, value_delimiter = ',', default_value = "83,31,58")]
         counts: Vec<usize>,
-        /// Draws these navigations (numbers as `n` in navigations.jsonl) to
-        /// OUT/navigations/nNNN.svg: world, trajectories, switches, failures.
-        #[arg(long, value_delimiter = ',')]
-        plot_navs: Vec<usize>,
-        /// Draws every navigation that had a failure, as --plot-navs.
-        #[arg(long)]
-        plot_failures: bool,
     },
-    /// An automaton learned in the open hall, used in the building, against an empty one.
+    /// An automaton learned in the open hall, used in the building, against an empty one;
+    /// each run's `navigations.jsonl` in OUT/seedN/{learn,frozen,adapting,empty}/.
     Portability {
         #[command(flatten)]
         common: Common,
@@ -86,14 +93,12 @@ fn to_json(v: &impl serde::Serialize) -> Result<String> {
 
 pub fn run(args: ExperimentArgs) -> Result<i32> {
     match args.which {
-        Which::Paper { common, counts, plot_navs, plot_failures } => {
-            run_paper(common, counts, NavPlots { numbers: plot_navs, with_failures: plot_failures })
-        }
+        Which::Paper { common, counts } => run_paper(common, counts),
         Which::Portability { common, learn, test } => run_portability(common, learn, test),
     }
 }
 
-fn run_paper(c: Common, counts: Vec<usize>, plots: NavPlots) -> Result<i32> {
+fn run_paper(c: Common, counts: Vec<usize>) -> Result<i32> {
     let [a, b, d] = counts[..] else {
         return Err(Error::invalid(format!("--counts: expected three numbers, found {}", counts.len())));
     };
@@ -115,7 +120,7 @@ fn run_paper(c: Common, counts: Vec<usize>, plots: NavPlots) -> Result<i32> {
             out: Some(out.clone()),
             initial_automaton: None,
             progress: seeds.len() == 1,
-            plots: plots.clone(),
+            plots: c.plots(),
         })?;
         figures::write_all(&out, &records, &format!("seed {seed}"))?;
         Ok(summary::summarize(seed, &records))
@@ -191,33 +196,36 @@ fn run_portability(c: Common, learn: usize, test: usize) -> Result<i32> {
     let modalities = load_modalities(&c.modalities_dir, &["M1".to_string(), "M2".to_string()])?;
     let control = control_config(&c)?;
     let seeds: Vec<u64> = (c.seed..c.seed + c.seeds.max(1)).collect();
-    let setup = |phases: Vec<Phase>, seed: u64, initial: Option<SigmaStore>| ExperimentSetup {
+    let setup = |phases: Vec<Phase>, seed: u64, initial: Option<SigmaStore>, out: PathBuf| ExperimentSetup {
         phases,
         catalogue: catalogue.clone(),
         modalities: modalities.clone(),
         control: control.clone(),
         expansion_navigations: 0,
         seed,
-        out: None,
+        out: Some(out),
         initial_automaton: initial,
         progress: false,
-        plots: NavPlots::default(),
+        plots: c.plots(),
     };
     let one = |seed: u64| -> Result<Vec<Variant>> {
-        let (_, learned) = paper::run(setup(vec![Phase { world: hall.clone(), navigations: learn }], seed, None))?;
+        let dir = c.out.join(format!("seed{seed}"));
+        let learning_phase = vec![Phase { world: hall.clone(), navigations: learn }];
+        let (_, learned) = paper::run(setup(learning_phase, seed, None, dir.join("learn")))?;
         let learned = learned.sigma.automaton().clone();
         let mut out = Vec::new();
-        for (name, initial, learning) in [
-            ("learned in open_hall, frozen", Some(learned.clone()), false),
-            ("learned in open_hall, adapting", Some(learned.clone()), true),
-            ("empty, adapting", None, true),
+        for (name, folder, initial, learning) in [
+            ("learned in open_hall, frozen", "frozen", Some(learned.clone()), false),
+            ("learned in open_hall, adapting", "adapting", Some(learned.clone()), true),
+            ("empty, adapting", "empty", None, true),
         ] {
             let store = match initial {
                 Some(a) => SigmaStore::Memory(a),
                 None => SigmaStore::memory(&modalities.names())?,
             };
             let test_seed = seed + 1000;
-            let mut s = setup(vec![Phase { world: building.clone(), navigations: test }], test_seed, Some(store));
+            let testing_phase = vec![Phase { world: building.clone(), navigations: test }];
+            let mut s = setup(testing_phase, test_seed, Some(store), dir.join(folder));
             s.progress = false;
             let (records, controller) = if learning { paper::run(s)? } else { paper::run_frozen(s)? };
             let ok: Vec<_> = records.iter().filter(|r| r.reached).collect();

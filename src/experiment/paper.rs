@@ -85,6 +85,10 @@ pub struct NavRecord {
     pub failure_events: Vec<FailureEvent>,
     pub sim_time_s: f64,
     pub distance_m: f64,
+    /// Where the robot truly was (x, y m; heading rad) and the goal (x, y m):
+    /// `robel sim --start x,y --goal x,y` replays the navigation with one modality.
+    pub start: [f64; 3],
+    pub goal: [f64; 2],
 }
 
 /// Runs every phase in order with one learning controller and returns one
@@ -185,6 +189,8 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
                 failure_events: c.failure_events.clone(),
                 sim_time_s: result.sim_time_s,
                 distance_m: result.distance_m,
+                start: [start.x_m, start.y_m, start.theta_rad],
+                goal,
             };
             if let (Some(out), true) = (&setup.out, setup.plots.wants(n, record.failures)) {
                 plot_navigation(out, &record, &log, world, start, goal)?;
