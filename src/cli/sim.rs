@@ -31,6 +31,9 @@ pub struct SimArgs {
     /// Start x,y in metres; default: a random free point (from the seed).
     #[arg(long, value_parser = parse_xy)]
     pub start: Option<[f64; 2]>,
+    /// Start heading in radians; default: random (from the seed).
+    #[arg(long, allow_hyphen_values = true)]
+    pub heading: Option<f64>,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Run on the real clock instead of the virtual one.
@@ -116,7 +119,13 @@ pub fn run(args: SimArgs) -> Result<i32> {
         None => FaultConfig::default(),
     };
     let modalities = load_modalities(&args.modalities_dir, std::slice::from_ref(&args.modality))?;
-    let (start, goal) = start_and_goal(&world, args.seed, args.start, args.goal);
+    let (mut start, goal) = start_and_goal(&world, args.seed, args.start, args.goal);
+    if let Some(h) = args.heading {
+        if !h.is_finite() {
+            return Err(Error::invalid(format!("--heading: expected radians, found {h}")));
+        }
+        start.theta_rad = h;
+    }
     let clock = if args.realtime { ClockMode::Real(RealClock::new()) } else { ClockMode::Virtual(VirtualClock::new()) };
     let prefix = match &args.instance {
         Some(name) => super::record::instance_prefix(name),

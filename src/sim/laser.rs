@@ -1,12 +1,12 @@
 //! The SICK-like laser model: 361 beams over 180° at 0.5°, ray-cast from
-//! the robot's true pose against the static scene (parry2d) and the people
-//! (analytic discs), with Gaussian range noise, random drop-outs and a
+//! the robot's true pose against the static scene (parry2d), the people and
+//! the walls' free ends (analytic discs, see [`WALL_END_RADIUS_M`]), with Gaussian range noise, random drop-outs and a
 //! maximum range. A beam with no return reads `range_max_m + NO_RETURN_MARGIN_M`.
 
 use crate::data::{LaserScan, Pose, LASER_BEAMS};
 use crate::rng::Rng;
 
-use super::scene::Scene;
+use super::scene::{Scene, WALL_END_RADIUS_M};
 
 /// How far beyond `range_max_m` a beam without a return reads, metres.
 pub const NO_RETURN_MARGIN_M: f64 = 1.0;
@@ -64,11 +64,13 @@ pub fn scan(
     let origin = [pose.x_m, pose.y_m];
     let no_return = (range_max_m + NO_RETURN_MARGIN_M) as f32;
     let mut valid = 0;
+    let wall_ends: Vec<Disc> =
+        scene.free_ends_near(origin, range_max_m).map(|centre| Disc { centre, radius_m: WALL_END_RADIUS_M }).collect();
     for i in 0..LASER_BEAMS {
         let a = pose.theta_rad + out.angle_rad(i);
         let dir = [a.cos(), a.sin()];
         let mut hit = scene.cast_ray(origin, dir, range_max_m);
-        for d in discs {
+        for d in discs.iter().chain(&wall_ends) {
             if let Some(t) = ray_disc(origin, dir, d).filter(|&t| t <= range_max_m) {
                 hit = Some(hit.map_or(t, |h| h.min(t)));
             }
@@ -98,5 +100,17 @@ mod tests {
         assert!(ray_disc([0.0, 0.0], [-1.0, 0.0], &d).is_none());
         assert!(ray_disc([0.0, 0.0], [0.0, 1.0], &d).is_none());
         assert!((ray_disc([5.0, 0.0], [1.0, 0.0], &d).unwrap() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_wall_seen_edge_on_from_a_doorway_shows_its_end() {
+        use crate::sim::shape::Shape;
+        // A thin wall from (4, 10) eastward; the robot stands in the doorway
+        // west of it, 5 mm below the wall's line, facing along it.
+        let scene = Scene::new(&[Shape::Polyline(vec![[4.0, 10.0], [10.0, 10.0]])]);
+        let spec = LaserSpec { range_sigma_m: 0.0, ..LaserSpec::default() };
+        let s = scan(&scene, &[], &Pose::new(3.7, 9.995, 0.0), 8.0, &spec, &mut Rng::new(1, 0), 0);
+        let nearest = s.returns().map(|(_, r)| r).fold(f64::INFINITY, f64::min);
+        assert!((nearest - (0.3 - WALL_END_RADIUS_M)).abs() < 0.01, "the end 0.3 m ahead reads {nearest}");
     }
 }

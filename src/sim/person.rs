@@ -1,6 +1,8 @@
 //! People walking in the world: unmapped moving obstacles, discs that walk
 //! back and forth along a path of points, pausing at each end, and that wait
-//! while the robot stands in their way (they never walk into it).
+//! while the robot stands in their way (they never walk into it). One who
+//! has waited [`GIVE_WAY_S`] turns back: a person and a robot that both wait
+//! for the other in a narrow passage would otherwise stand there for ever.
 
 /// A person as the world file describes it.
 #[derive(Debug, Clone, PartialEq)]
@@ -18,6 +20,9 @@ pub struct PersonSpec {
 /// Distance a person keeps between its disc and the robot's before waiting, metres.
 pub const YIELD_GAP_M: f64 = 0.2;
 
+/// How long a person waits for the robot before turning back, seconds.
+pub const GIVE_WAY_S: f64 = 4.0;
+
 /// Where a person is on its walk.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Walker {
@@ -27,12 +32,20 @@ pub struct Walker {
     direction: f64,
     pause_left_s: f64,
     length_m: f64,
+    /// How long the person has been waiting for the robot, seconds.
+    waited_s: f64,
 }
 
 impl Walker {
     pub fn new(spec: &PersonSpec) -> Walker {
         let length_m = path_length(&spec.path);
-        Walker { along_m: spec.start_m.clamp(0.0, length_m), direction: 1.0, pause_left_s: 0.0, length_m }
+        Walker {
+            along_m: spec.start_m.clamp(0.0, length_m),
+            direction: 1.0,
+            pause_left_s: 0.0,
+            length_m,
+            waited_s: 0.0,
+        }
     }
 
     /// The person's centre.
@@ -62,8 +75,14 @@ impl Walker {
         let gap_next = (p[0] - robot[0]).hypot(p[1] - robot[1]);
         let gap_now = (now[0] - robot[0]).hypot(now[1] - robot[1]);
         if gap_next < keep && gap_next < gap_now {
+            self.waited_s += dt_s;
+            if self.waited_s >= GIVE_WAY_S {
+                self.direction = -self.direction;
+                self.waited_s = 0.0;
+            }
             return;
         }
+        self.waited_s = 0.0;
         self.along_m = next;
         if turn {
             self.direction = -self.direction;
@@ -123,5 +142,21 @@ mod tests {
         }
         let x = w.position(&s)[0];
         assert!(x < 2.0 - 0.75 + 0.02 && x > 1.0, "{x}");
+    }
+
+    #[test]
+    fn turns_back_after_waiting_for_a_robot_that_does_not_move() {
+        let s = spec();
+        let mut w = Walker::new(&s);
+        let robot = [2.0, 0.0];
+        for _ in 0..125 + (GIVE_WAY_S * 100.0) as usize {
+            w.walk(&s, 0.01, robot, 0.3);
+        }
+        let waiting_at = w.position(&s)[0];
+        for _ in 0..100 {
+            w.walk(&s, 0.01, robot, 0.3);
+        }
+        let x = w.position(&s)[0];
+        assert!(x < waiting_at - 0.9, "walked back 1 s: from {waiting_at} to {x}");
     }
 }

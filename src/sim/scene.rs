@@ -10,10 +10,18 @@ use parry2d::shape::Polyline;
 
 use super::shape::{bounds_of, Shape};
 
+/// Radius of the disc the laser sees at a wall's free end, metres. Walls
+/// are segments without thickness: seen edge-on (from inside a doorway)
+/// their end would be invisible to every beam that misses the exact
+/// endpoint, though the robot collides with it. A real wall has an end face.
+pub const WALL_END_RADIUS_M: f64 = 0.02;
+
 /// The static geometry, built once per world.
 pub struct Scene {
     /// All static segments; `None` when the world has none.
     polyline: Option<Polyline>,
+    /// Segment ends no other segment shares (door posts, the end of a wall).
+    free_ends: Vec<[f64; 2]>,
     /// Solid shapes with their bounds, for inside tests.
     solids: Vec<([f64; 4], Shape)>,
 }
@@ -48,8 +56,14 @@ impl Scene {
                 solids.push((bounds_of(&shape.outline()), shape.clone()));
             }
         }
+        let free_ends = free_ends(&vertices);
         let polyline = (!indices.is_empty()).then(|| Polyline::new(vertices, Some(indices)));
-        Scene { polyline, solids }
+        Scene { polyline, free_ends, solids }
+    }
+
+    /// The free wall ends within `range_m` of `p`.
+    pub fn free_ends_near(&self, p: [f64; 2], range_m: f64) -> impl Iterator<Item = [f64; 2]> + '_ {
+        self.free_ends.iter().copied().filter(move |e| (e[0] - p[0]).hypot(e[1] - p[1]) <= range_m + WALL_END_RADIUS_M)
     }
 
     /// Number of segments in the scene.
@@ -107,4 +121,14 @@ mod tests {
         assert!(s.inside_solid([5.2, 4.8]) && !s.inside_solid([2.0, 2.0]));
         assert_eq!(Scene::new([]).clearance_m([0.0, 0.0]), f64::INFINITY);
     }
+}
+
+/// The vertices (segment endpoints, two per segment in order) that occur once.
+fn free_ends(vertices: &[Vector]) -> Vec<[f64; 2]> {
+    let mut counts: std::collections::BTreeMap<(u32, u32), (usize, [f64; 2])> = Default::default();
+    for v in vertices {
+        let entry = counts.entry((v.x.to_bits(), v.y.to_bits())).or_insert((0, [v.x as f64, v.y as f64]));
+        entry.0 += 1;
+    }
+    counts.into_values().filter(|(n, _)| *n == 1).map(|(_, p)| p).collect()
 }

@@ -30,8 +30,10 @@
 //! - HSWR (valley width w ≥ w_wide): θ = θ_rd + σ·w_wide/2.
 //! - HSNR: θ = θ_rd + σ·w/2 (the valley's bisector).
 //!
-//! Speeds: v = v_max·max(0, 1 − |θ|/(π/2)), times c_min/D_s in low safety
-//! (c_min over the intruders less than 90° from θ: moving away from one is safe),
+//! Speeds: v = v_max·max(0, 1 − |θ|/(π/2)), times c_front/D_s when the
+//! nearest obstacle in front of the robot (bearing within ±90°: forward
+//! motion approaches it) is within D_s; reversing at `backoff_speed_mps` when
+//! that obstacle is within `backoff_clearance_m` and nothing is behind;
 //! and at most √(a_max·(d_goal − tolerance)) near the goal (a_max: the robot's
 //! acceleration); ω = ω_max·θ/(π/2), saturated.
 
@@ -71,6 +73,10 @@ pub struct NdParams {
     pub memory_s: f64,
     /// Remembered returns farther than this from the robot are forgotten, m.
     pub memory_radius_m: f64,
+    /// With an obstacle this close in front (from the robot's boundary, m)
+    /// and none behind, ND reverses at `backoff_speed_mps` (0: never).
+    pub backoff_clearance_m: f64,
+    pub backoff_speed_mps: f64,
 }
 
 impl Default for NdParams {
@@ -84,6 +90,8 @@ impl Default for NdParams {
             goal_tolerance_m: 0.3,
             memory_s: 4.0,
             memory_radius_m: 3.0,
+            backoff_clearance_m: 0.03,
+            backoff_speed_mps: 0.1,
         }
     }
 }
@@ -121,6 +129,8 @@ pub struct NdConfig {
     pub security_distance_m: f64,
     pub wide_valley_rad: f64,
     pub goal_tolerance_m: f64,
+    pub backoff_clearance_m: f64,
+    pub backoff_speed_mps: f64,
 }
 
 impl NdConfig {
@@ -133,6 +143,13 @@ impl NdConfig {
             return Err(bad_param("memory_s", "a number of seconds ≥ 0", params.memory_s));
         }
         positive("memory_radius_m", params.memory_radius_m)?;
+        for (key, value) in
+            [("backoff_clearance_m", params.backoff_clearance_m), ("backoff_speed_mps", params.backoff_speed_mps)]
+        {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(bad_param(key, "a number ≥ 0", value));
+            }
+        }
         if let Some(w) = params.max_omega_radps {
             positive("max_omega_radps", w)?;
         }
@@ -158,6 +175,8 @@ impl NdConfig {
             security_distance_m: params.security_distance_m,
             wide_valley_rad: params.wide_valley_deg.to_radians(),
             goal_tolerance_m: params.goal_tolerance_m,
+            backoff_clearance_m: params.backoff_clearance_m,
+            backoff_speed_mps: params.backoff_speed_mps.min(params.max_speed_mps),
         })
     }
 }
@@ -227,14 +246,20 @@ pub fn decide(
     };
     let heading = wrap_angle(heading);
     let mut v = cfg.max_speed_mps * (1.0 - heading.abs() / FRAC_PI_2).max(0.0);
-    // Low safety slows the robot down as it nears an obstacle ahead of its
-    // motion; one behind it (|bearing − heading| ≥ 90°) is left by moving,
-    // and must not hold a robot that touches it at v = 0 for ever.
-    let ahead = |i: &Intruder| wrap_angle(i.bearing_rad - heading).abs() < FRAC_PI_2;
-    if let Some(c) = [ccw, cw].into_iter().flatten().filter(ahead).map(|i| i.clearance_m).reduce(f64::min) {
-        v *= (c / cfg.security_distance_m).clamp(0.0, 1.0);
+    // Low safety slows the robot down as it nears an obstacle in front of it
+    // (forward motion approaches it); one behind (|bearing| ≥ 90°) is left by
+    // driving on, and must not hold a robot that touches it at v = 0 for ever.
+    let (front, rear) = (nd.clearance_m_where(|b| b.abs() < FRAC_PI_2), nd.clearance_m_where(|b| b.abs() >= FRAC_PI_2));
+    if front < cfg.security_distance_m {
+        v *= (front / cfg.security_distance_m).clamp(0.0, 1.0);
+    }
+    // Touching in front (pushed there, or a noisy range let it creep in):
+    // back off while turning, if nothing is behind.
+    if front < cfg.backoff_clearance_m && rear > cfg.backoff_clearance_m {
+        v = -cfg.backoff_speed_mps;
     }
     v = v.min((cfg.decel_mps2 * (d_goal - tolerance_m).max(0.0) * 2.0).sqrt());
+
     let omega = (cfg.max_omega_radps * heading / FRAC_PI_2).clamp(-cfg.max_omega_radps, cfg.max_omega_radps);
     NdCommand { situation, heading_rad: heading, v_mps: v, omega_radps: omega }
 }
@@ -618,5 +643,20 @@ mod tests {
         assert!(behind.len() > 20, "the row is remembered: {} points", behind.len());
         let mindful = decide(&cfg, &now, &behind, goal_m, 0.3);
         assert!(matches!(mindful.situation, Situation::Ls1 | Situation::Ls2), "the row is within D_s: {mindful:?}");
+    }
+
+    #[test]
+    fn backs_off_an_obstacle_it_touches_in_front_unless_something_is_behind() {
+        // A wall 1 cm in front of the robot's boundary, the goal beyond it.
+        let scene = Scene::default().wall([0.31, -2.0], [0.31, 2.0]);
+        let cfg = NdConfig::new(&NdParams::default(), &robot()).unwrap();
+        let scan = scene.scan(&Pose::new(0.0, 0.0, 0.0), 0);
+        let free_behind = decide(&cfg, &scan, &[], [5.0, 0.5], 0.3);
+        assert!(free_behind.v_mps < 0.0, "{free_behind:?}");
+        let box_behind = [[-0.32, 0.0], [-0.32, 0.1], [-0.32, -0.1]];
+        let boxed_in = decide(&cfg, &scan, &box_behind, [5.0, 0.5], 0.3);
+        assert_eq!(boxed_in.v_mps, 0.0, "{boxed_in:?}");
+        let never = NdConfig::new(&NdParams { backoff_speed_mps: 0.0, ..NdParams::default() }, &robot()).unwrap();
+        assert!(decide(&never, &scan, &[], [5.0, 0.5], 0.3).v_mps.abs() < 1e-9);
     }
 }

@@ -201,6 +201,15 @@ impl NearnessDiagram {
         self.distance_m[k] - self.robot_radius_m
     }
 
+    /// The smallest clearance over the sectors whose centre bearing passes
+    /// `keep`, m (∞: none holds an obstacle).
+    pub fn clearance_m_where(&self, keep: impl Fn(f64) -> bool) -> f64 {
+        (0..self.sectors())
+            .filter(|&k| keep(self.bisector_rad(k)))
+            .map(|k| self.clearance_m(k))
+            .fold(f64::INFINITY, f64::min)
+    }
+
     /// Sector `k`'s closest obstacle point, robot frame, if it has one.
     pub fn point_m(&self, k: usize) -> Option<[f64; 2]> {
         self.distance_m[k].is_finite().then_some(self.point_m[k])
