@@ -172,13 +172,19 @@ fn a_person_in_the_way_is_a_contact_too_and_people_yield() {
     sim.step(10 * SECOND);
     assert_eq!(sim.bumper().contacts, 1);
     assert!(sim.ground_truth().pose.x_m < 10.0 - 0.25 - 0.29);
-    // a walking person waits for a robot standing in its way
+    // a walking person waits for a robot standing in its way, then turns back
     let world = room(&format!("{NOISELESS}[[people]]\npath = [[2, 5], [18, 5]]\n"));
     let sim = Simulation::new(world, Pose::new(10.0, 5.0, 0.0), 1);
-    sim.step(20 * SECOND);
+    let (mut waited_near, mut turned_back) = (false, false);
+    for k in 1..=200 {
+        sim.step(k * SECOND / 10);
+        let x = sim.people_positions()[0][0];
+        assert!(x < 10.0 - 0.55 + 1e-9, "walked into the robot: {x}");
+        waited_near |= x > 9.0;
+        turned_back |= waited_near && x < 8.5;
+    }
     assert_eq!(sim.bumper().contacts, 0);
-    let p = sim.people_positions()[0];
-    assert!(p[0] < 10.0 - 0.55 && p[0] > 9.0, "{p:?}");
+    assert!(waited_near && turned_back, "waited near the robot {waited_near}, turned back {turned_back}");
 }
 
 #[test]

@@ -92,6 +92,16 @@ impl Scene {
     }
 }
 
+/// The vertices (segment endpoints, two per segment in order) that occur once.
+fn free_ends(vertices: &[Vector]) -> Vec<[f64; 2]> {
+    let mut counts: std::collections::BTreeMap<(u32, u32), (usize, [f64; 2])> = Default::default();
+    for v in vertices {
+        let entry = counts.entry((v.x.to_bits(), v.y.to_bits())).or_insert((0, [v.x as f64, v.y as f64]));
+        entry.0 += 1;
+    }
+    counts.into_values().filter(|(n, _)| *n == 1).map(|(_, p)| p).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -121,14 +131,4 @@ mod tests {
         assert!(s.inside_solid([5.2, 4.8]) && !s.inside_solid([2.0, 2.0]));
         assert_eq!(Scene::new([]).clearance_m([0.0, 0.0]), f64::INFINITY);
     }
-}
-
-/// The vertices (segment endpoints, two per segment in order) that occur once.
-fn free_ends(vertices: &[Vector]) -> Vec<[f64; 2]> {
-    let mut counts: std::collections::BTreeMap<(u32, u32), (usize, [f64; 2])> = Default::default();
-    for v in vertices {
-        let entry = counts.entry((v.x.to_bits(), v.y.to_bits())).or_insert((0, [v.x as f64, v.y as f64]));
-        entry.0 += 1;
-    }
-    counts.into_values().filter(|(n, _)| *n == 1).map(|(_, p)| p).collect()
 }
