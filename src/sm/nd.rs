@@ -571,6 +571,11 @@ mod tests {
         assert!(e.contains("sectors"), "{e}");
         let e = err("wide_valley_deg = nan");
         assert!(e.contains("wide_valley_deg"), "{e}");
+        for key in ["memory_s", "memory_radius_m", "backoff_clearance_m", "backoff_speed_mps"] {
+            let e = err(&format!("{key} = -1.0"));
+            assert!(e.contains("\"nd\"") && e.contains(key) && e.contains("-1"), "{e}");
+        }
+        assert!(create(&table("memory_s = 0.0\nbackoff_speed_mps = 0.0"), &mut env()).is_ok());
         assert!(create(&table("max_speed_mps = 0.4\nsectors = 72"), &mut env()).is_ok());
         let capped = Nd::new(&NdParams { max_speed_mps: 3.0, ..NdParams::default() }, &robot()).unwrap();
         assert_eq!(capped.cfg.max_speed_mps, robot().max_v_mps);
