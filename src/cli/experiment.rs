@@ -7,7 +7,7 @@ use std::time::Instant;
 use clap::{Args, Subcommand};
 
 use crate::actor::Catalogue;
-use crate::control::ControlConfig;
+use crate::control::{AutomatonFile, ControlConfig};
 use crate::error::{Error, Result};
 use crate::experiment::paper::{self, paper_phases, ExperimentSetup, NavPlots, Phase};
 use crate::experiment::{figures, summary};
@@ -67,7 +67,8 @@ pub enum Which {
         counts: Vec<usize>,
     },
     /// An automaton learned in the open hall, used in the building, against an empty one;
-    /// each run's `navigations.jsonl` in OUT/seedN/{learn,frozen,adapting,empty}/.
+    /// each run's `navigations.jsonl` (and Σ at the end, `automaton.json`) in
+    /// OUT/seedN/{learn,frozen,adapting,empty}/.
     Portability {
         #[command(flatten)]
         common: Common,
@@ -228,6 +229,9 @@ fn run_portability(c: Common, learn: usize, test: usize) -> Result<i32> {
             let mut s = setup(testing_phase, test_seed, Some(store), dir.join(folder));
             s.progress = false;
             let (records, controller) = if learning { paper::run(s)? } else { paper::run_frozen(s)? };
+            let sigma = controller.sigma.automaton();
+            AutomatonFile::from_automaton(sigma, &[], control.failure_cost)
+                .write(&dir.join(folder).join("automaton.json"))?;
             let ok: Vec<_> = records.iter().filter(|r| r.reached).collect();
             out.push(Variant {
                 variant: name.to_string(),
