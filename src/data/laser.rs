@@ -40,6 +40,12 @@ impl LaserScan {
         self.angle_min_rad as f64 + i as f64 * self.angle_increment_rad as f64
     }
 
+    /// The bearings of the first and last beams, lowest first, rad.
+    pub fn field_of_view_rad(&self) -> (f64, f64) {
+        let (a, b) = (self.angle_rad(0), self.angle_rad(LASER_BEAMS - 1));
+        (a.min(b), a.max(b))
+    }
+
     /// Whether beam `i` saw an obstacle within range.
     pub fn has_return(&self, i: usize) -> bool {
         let r = self.ranges_m[i];

@@ -37,15 +37,13 @@
 //! After [`SmFunction::start`] the plan on the bus is considered stale (it
 //! may be from another place) and a fresh one is requested.
 
-use std::collections::HashMap;
-
 use serde::Deserialize;
 
 use super::bubble_band::{Band, BandConfig, ClearanceGrid};
-use super::nearness_diagram::wrap_angle;
+use super::obstacle_memory::ObstacleMemory;
 use super::{parse_params, FunctionEnv};
 use crate::actor::{SmFunction, StepIo};
-use crate::data::{LaserScan, Pose, PoseEstimate, SpeedRef, Waypoints, LASER_BEAMS};
+use crate::data::{LaserScan, Pose, PoseEstimate, SpeedRef, Waypoints};
 use crate::device::RobotSpec;
 use crate::error::{Error, Result};
 
@@ -56,10 +54,6 @@ pub const PLANNER: &str = "m2d";
 
 /// Side of the cells of the clearance grid, m.
 const GRID_CELL_M: f64 = 0.3;
-/// Side of the cells in which the obstacle memory keeps one point, m.
-const MEMORY_CELL_M: f64 = 0.05;
-/// How far behind its range a remembered point must lie for a beam to see through it, m.
-const SEE_THROUGH_M: f64 = 0.15;
 /// Step by which the band's far end advances along the plan, m.
 const EXTEND_STEP_M: f64 = 0.5;
 
@@ -206,70 +200,6 @@ pub enum BandState {
     Blocked,
     /// At the plan's last point: stopped.
     Arrived,
-}
-
-/// Laser points in the map frame, one per 5 cm cell, forgotten after a while.
-#[derive(Debug, Clone, Default)]
-pub struct ObstacleMemory {
-    cells: HashMap<(i32, i32), ([f64; 2], u64)>,
-}
-
-impl ObstacleMemory {
-    /// Adds `scan` taken at `pose` (map frame): forgets points older than
-    /// `memory_ns` or farther than `keep_m` from the robot, and points in the
-    /// field of view that the scan sees through.
-    pub fn update(&mut self, scan: &LaserScan, pose: &Pose, now_ns: u64, memory_ns: u64, keep_m: f64) {
-        let (s, c) = pose.theta_rad.sin_cos();
-        let inc = scan.angle_increment_rad as f64;
-        let range_max = scan.range_max_m as f64;
-        self.cells.retain(|_, (p, stamp)| {
-            if now_ns.saturating_sub(*stamp) > memory_ns {
-                return false;
-            }
-            let (dx, dy) = (p[0] - pose.x_m, p[1] - pose.y_m);
-            let r = (dx * dx + dy * dy).sqrt();
-            if r > keep_m {
-                return false;
-            }
-            let bearing = wrap_angle((-s * dx + c * dy).atan2(c * dx + s * dy));
-            let i = ((bearing - scan.angle_min_rad as f64) / inc).round();
-            if inc.is_nan() || inc <= 0.0 || i < 0.0 || i >= LASER_BEAMS as f64 {
-                return true;
-            }
-            let beam = scan.ranges_m[i as usize];
-            if beam.is_nan() {
-                return true;
-            }
-            let seen_to = if scan.has_return(i as usize) { beam as f64 } else { range_max };
-            r >= seen_to - SEE_THROUGH_M
-        });
-        for (bearing, r) in scan.returns() {
-            let a = pose.theta_rad + bearing;
-            let p = [pose.x_m + r * a.cos(), pose.y_m + r * a.sin()];
-            if !(p[0].is_finite() && p[1].is_finite()) {
-                continue;
-            }
-            let key = ((p[0] / MEMORY_CELL_M).floor() as i32, (p[1] / MEMORY_CELL_M).floor() as i32);
-            self.cells.insert(key, (p, now_ns));
-        }
-    }
-
-    /// The remembered points, map frame.
-    pub fn points(&self) -> Vec<[f64; 2]> {
-        self.cells.values().map(|(p, _)| *p).collect()
-    }
-
-    pub fn len(&self) -> usize {
-        self.cells.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.cells.is_empty()
-    }
-
-    pub fn clear(&mut self) {
-        self.cells.clear();
-    }
 }
 
 /// The plan the band follows: its path with cumulative lengths, and how far
@@ -769,27 +699,6 @@ mod tests {
         }
         let straight = Scene::default().chair_row(5.0, 0.0, 1.5);
         assert_eq!(follow(&straight, start, goal, 60.0).states.last(), Some(&BandState::Arrived), "a gap on the plan");
-    }
-
-    #[test]
-    fn remembers_obstacles_just_out_of_view_for_a_while() {
-        let scene = Scene::default().disc(2.0, 0.0, 0.2);
-        let mut memory = ObstacleMemory::default();
-        let ahead = Pose::new(0.0, 0.0, 0.0);
-        memory.update(&scene.scan(&ahead, 0), &ahead, 0, 1_500_000_000, 9.0);
-        let seen = memory.len();
-        assert!(seen > 5);
-        // Turned away: the post is behind, out of the field of view, and still remembered.
-        let away = Pose::new(0.0, 0.0, std::f64::consts::PI);
-        memory.update(&scene.scan(&away, 1_000_000_000), &away, 1_000_000_000, 1_500_000_000, 9.0);
-        assert_eq!(memory.len(), seen);
-        memory.update(&scene.scan(&away, 2_000_000_000), &away, 2_000_000_000, 1_500_000_000, 9.0);
-        assert_eq!(memory.len(), 0, "forgotten after memory_s");
-        // In view again, then gone: the beams see through where it was.
-        memory.update(&scene.scan(&ahead, 3_000_000_000), &ahead, 3_000_000_000, 1_500_000_000, 9.0);
-        assert!(memory.len() > 5);
-        memory.update(&Scene::default().scan(&ahead, 3_100_000_000), &ahead, 3_100_000_000, 1_500_000_000, 9.0);
-        assert_eq!(memory.len(), 0, "a point the scan sees through is dropped");
     }
 
     #[test]

@@ -343,6 +343,8 @@ pub fn goal_in_robot_frame(pose: &PoseEstimate, goal: &Goal) -> [f64; 2] {
 pub struct Nd {
     cfg: NdConfig,
     memory: ObstacleMemory,
+    memory_ns: u64,
+    memory_radius_m: f64,
     last: NdCommand,
 }
 
@@ -350,7 +352,9 @@ impl Nd {
     pub fn new(params: &NdParams, robot: &RobotSpec) -> Result<Self> {
         Ok(Self {
             cfg: NdConfig::new(params, robot)?,
-            memory: ObstacleMemory::new(params.memory_s, params.memory_radius_m),
+            memory: ObstacleMemory::default(),
+            memory_ns: (params.memory_s * 1e9) as u64,
+            memory_radius_m: params.memory_radius_m,
             last: NdCommand::stop(Situation::NoInput),
         })
     }
@@ -385,7 +389,11 @@ impl Nd {
         } else {
             self.cfg.goal_tolerance_m
         };
-        let remembered = self.memory.update(&scan, &p, now_ns);
+        let remembered = if self.memory_ns == 0 {
+            Vec::new()
+        } else {
+            self.memory.update_outside_view(&scan, &p, now_ns, self.memory_ns, self.memory_radius_m)
+        };
         decide(&self.cfg, &scan, &remembered, goal_in_robot_frame(&pose, &goal), tolerance)
     }
 }
@@ -450,11 +458,7 @@ mod tests {
 
     /// Drives `nd` toward `g` in `scene` until it reports the goal reached.
     fn navigate(scene: &Scene, start: Pose, g: Goal, seconds: f64) -> (Run, Vec<Situation>) {
-        navigate_with(&NdParams::default(), scene, start, g, seconds)
-    }
-
-    fn navigate_with(params: &NdParams, scene: &Scene, start: Pose, g: Goal, seconds: f64) -> (Run, Vec<Situation>) {
-        let mut f = Recorder { nd: Nd::new(params, &robot()).unwrap(), situations: Vec::new() };
+        let mut f = Recorder { nd: nd(), situations: Vec::new() };
         let mut io = MemoryIo::new();
         io.put(g);
         let mut done = false;
@@ -642,9 +646,9 @@ mod tests {
         let forgetful = decide(&cfg, &now, &[], goal_m, 0.3);
         assert_eq!(forgetful.situation, Situation::Hsgr, "without memory the rear is free: {forgetful:?}");
 
-        let mut memory = ObstacleMemory::new(4.0, 3.0);
-        memory.update(&scene.scan(&facing_row, 0), &facing_row, 0);
-        let behind = memory.update(&now, &turned, 500_000_000);
+        let mut memory = ObstacleMemory::default();
+        memory.update_outside_view(&scene.scan(&facing_row, 0), &facing_row, 0, 4_000_000_000, 3.0);
+        let behind = memory.update_outside_view(&now, &turned, 500_000_000, 4_000_000_000, 3.0);
         assert!(behind.len() > 20, "the row is remembered: {} points", behind.len());
         let mindful = decide(&cfg, &now, &behind, goal_m, 0.3);
         assert!(matches!(mindful.situation, Situation::Ls1 | Situation::Ls2), "the row is within D_s: {mindful:?}");

@@ -49,7 +49,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 pub struct NearnessDiagram {
     robot_radius_m: f64,
     range_max_m: f64,
-    /// Bearings of the scan's first and last beams, rad.
+    /// Bearings of the scan's first and last beams, lowest first, rad.
     fov_rad: (f64, f64),
     /// Distance from the robot's centre to the closest return of each sector, m (∞: free).
     distance_m: Vec<f64>,
@@ -111,16 +111,15 @@ impl NearnessDiagram {
         let mut point_m = vec![[0.0; 2]; sectors];
         let mut returns_m = Vec::with_capacity(LASER_BEAMS + remembered_m.len());
         let step = TAU / sectors as f64;
-        for i in 0..LASER_BEAMS {
-            if !scan.has_return(i) {
-                continue;
-            }
-            let bearing = scan.angle_rad(i);
-            if !bearing.is_finite() {
-                continue;
-            }
-            let r = scan.ranges_m[i] as f64;
-            let p = [r * bearing.cos(), r * bearing.sin()];
+        let seen = (0..LASER_BEAMS).filter(|&i| scan.has_return(i)).filter_map(|i| {
+            let (bearing, r) = (scan.angle_rad(i), scan.ranges_m[i] as f64);
+            bearing.is_finite().then(|| (bearing, r, [r * bearing.cos(), r * bearing.sin()]))
+        });
+        let remembered = remembered_m
+            .iter()
+            .filter(|p| p[0].is_finite() && p[1].is_finite())
+            .map(|&p| (p[1].atan2(p[0]), p[0].hypot(p[1]), p));
+        for (bearing, r, p) in seen.chain(remembered) {
             returns_m.push(p);
             let k = sector_of(bearing, step, sectors);
             if r < distance_m[k] {
@@ -128,15 +127,7 @@ impl NearnessDiagram {
                 point_m[k] = p;
             }
         }
-        for &p in remembered_m.iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
-            returns_m.push(p);
-            let (r, k) = (p[0].hypot(p[1]), sector_of(p[1].atan2(p[0]), step, sectors));
-            if r < distance_m[k] {
-                distance_m[k] = r;
-                point_m[k] = p;
-            }
-        }
-        let fov_rad = (scan.angle_rad(0), scan.angle_rad(LASER_BEAMS - 1));
+        let fov_rad = scan.field_of_view_rad();
         let mut nd = NearnessDiagram {
             robot_radius_m,
             range_max_m,
@@ -274,7 +265,7 @@ impl NearnessDiagram {
             return (false, 0);
         }
         let n = self.sectors();
-        let (lo, hi) = self.fov();
+        let (lo, hi) = self.fov_rad;
         (0..v.len)
             .map(|i| (v.start + i) % n)
             .filter(|&k| (lo..=hi).contains(&self.bisector_rad(k)))
@@ -283,13 +274,9 @@ impl NearnessDiagram {
             .map_or((true, self.sector_distance(v, goal_sector)), |d| (false, d))
     }
 
-    fn fov(&self) -> (f64, f64) {
-        (self.fov_rad.0.min(self.fov_rad.1), self.fov_rad.0.max(self.fov_rad.1))
-    }
-
     /// Whether both sectors beside boundary `j` have their centres in the laser's field of view.
     pub fn boundary_in_view(&self, j: usize) -> bool {
-        let (lo, hi) = self.fov();
+        let (lo, hi) = self.fov_rad;
         let n = self.sectors();
         [(j + n - 1) % n, j % n].iter().all(|&k| (lo..=hi).contains(&self.bisector_rad(k)))
     }

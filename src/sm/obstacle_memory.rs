@@ -1,15 +1,19 @@
-//! A short-term memory of laser returns for a reactive motion generator
-//! whose laser sees only the front half-plane.
+//! A short-term memory of laser returns for the motion generators, whose
+//! laser sees only the front half-plane: whatever the robot turned away from
+//! a moment ago would otherwise be "free".
 //!
-//! Without it, whatever the robot turned away from a moment ago is "free":
-//! a robot beside a row of obstacles turns toward a goal behind it, sees the
-//! row, turns away from it, and the row is free again (ND's back-and-forth in
-//! front of a row). The memory keeps returns in the map frame, one per
-//! `CELL_M` grid cell, for `memory_s` and within `radius_m` of the robot, and
-//! gives back those now outside the laser's field of view, in the robot
-//! frame. Inside the field of view the current scan is authoritative: a
-//! remembered point there is dropped (seen again, it is stored anew), so a
-//! person who walked away is forgotten as soon as the laser looks there.
+//! Returns are kept in the map frame, one per `CELL_M` grid cell, for
+//! `memory_ns` and within `keep_m` of the robot. Two readings:
+//! - [`ObstacleMemory::update`] (the elastic band): every remembered point,
+//!   for a clearance grid; a point in the field of view is dropped only when
+//!   the scan sees through where it was.
+//! - [`ObstacleMemory::update_outside_view`] (ND): the points now outside the
+//!   field of view, robot frame, to fill the rear of the nearness diagram;
+//!   inside the view the current scan is authoritative and every remembered
+//!   point there is dropped (seen again, it is stored anew), so a person who
+//!   walked away is forgotten as soon as the laser looks there. Without it, a
+//!   robot beside a row of obstacles turned toward a goal behind it, saw the
+//!   row, turned away from it, and the row was free again.
 //!
 //! Points are placed with the pose estimate, so they move with its
 //! corrections; over a few seconds that error is small against the security
@@ -22,40 +26,113 @@ use crate::data::{LaserScan, Pose, LASER_BEAMS};
 
 /// Side of a memory cell, m: one remembered point per cell.
 const CELL_M: f64 = 0.05;
+/// How far behind its range a remembered point must lie for a beam to see through it, m.
+const SEE_THROUGH_M: f64 = 0.15;
 
-/// A remembered return: where in the map frame, and when it was last seen.
-#[derive(Debug, Clone, Copy)]
-struct Remembered {
-    point_m: [f64; 2],
-    seen_ns: u64,
+/// Laser points in the map frame, one per cell, forgotten after a while.
+#[derive(Debug, Clone, Default)]
+pub struct ObstacleMemory {
+    /// Cell → (point, map frame; when it was last seen, ns).
+    cells: BTreeMap<(i32, i32), ([f64; 2], u64)>,
 }
 
-/// The memory (see the module docs).
-#[derive(Debug, Clone)]
-pub struct ObstacleMemory {
-    memory_ns: u64,
-    radius_m: f64,
-    cells: BTreeMap<(i64, i64), Remembered>,
+/// A remembered point as the robot sees it now: robot frame, range, bearing.
+struct Seen {
+    robot_m: [f64; 2],
+    range_m: f64,
+    bearing_rad: f64,
 }
 
 impl ObstacleMemory {
-    /// Keeps returns for `memory_s` seconds within `radius_m` of the robot;
-    /// `memory_s = 0` remembers nothing.
-    pub fn new(memory_s: f64, radius_m: f64) -> Self {
-        Self { memory_ns: (memory_s.max(0.0) * 1e9) as u64, radius_m, cells: BTreeMap::new() }
+    /// Adds `scan` taken at `pose` (map frame): forgets points older than
+    /// `memory_ns` or farther than `keep_m` from the robot, and points in the
+    /// field of view that the scan sees through.
+    pub fn update(&mut self, scan: &LaserScan, pose: &Pose, now_ns: u64, memory_ns: u64, keep_m: f64) {
+        let inc = scan.angle_increment_rad as f64;
+        let range_max = scan.range_max_m as f64;
+        self.retain_recent(pose, now_ns, memory_ns, keep_m, |seen| {
+            let i = ((seen.bearing_rad - scan.angle_min_rad as f64) / inc).round();
+            if inc.is_nan() || inc <= 0.0 || i < 0.0 || i >= LASER_BEAMS as f64 {
+                return true;
+            }
+            let beam = scan.ranges_m[i as usize];
+            if beam.is_nan() {
+                return true;
+            }
+            let seen_to = if scan.has_return(i as usize) { beam as f64 } else { range_max };
+            seen.range_m >= seen_to - SEE_THROUGH_M
+        });
+        self.remember(scan, pose, now_ns, f64::INFINITY);
     }
 
-    /// Whether anything is remembered at all.
-    pub fn is_enabled(&self) -> bool {
-        self.memory_ns > 0 && self.radius_m > 0.0
+    /// Adds the returns of `scan` within `keep_m`, forgets points as
+    /// [`update`](Self::update) does but every point in the field of view,
+    /// and returns the remembered points outside it, robot frame.
+    pub fn update_outside_view(
+        &mut self,
+        scan: &LaserScan,
+        pose: &Pose,
+        now_ns: u64,
+        memory_ns: u64,
+        keep_m: f64,
+    ) -> Vec<[f64; 2]> {
+        let (fov_lo, fov_hi) = scan.field_of_view_rad();
+        let range_max = scan.range_max_m as f64;
+        let mut outside = Vec::new();
+        self.retain_recent(pose, now_ns, memory_ns, keep_m, |seen| {
+            let in_view = (fov_lo..=fov_hi).contains(&seen.bearing_rad) && seen.range_m <= range_max;
+            if !in_view {
+                outside.push(seen.robot_m);
+            }
+            !in_view
+        });
+        self.remember(scan, pose, now_ns, keep_m);
+        outside
     }
 
-    /// Forgets everything (a restart of the function).
-    pub fn clear(&mut self) {
-        self.cells.clear();
+    /// Keeps the points seen within `memory_ns`, within `keep_m` of the robot
+    /// and for which `keep` holds.
+    fn retain_recent(
+        &mut self,
+        pose: &Pose,
+        now_ns: u64,
+        memory_ns: u64,
+        keep_m: f64,
+        mut keep: impl FnMut(&Seen) -> bool,
+    ) {
+        let (s, c) = pose.theta_rad.sin_cos();
+        self.cells.retain(|_, (p, stamp)| {
+            if now_ns.saturating_sub(*stamp) > memory_ns {
+                return false;
+            }
+            let (dx, dy) = (p[0] - pose.x_m, p[1] - pose.y_m);
+            let range_m = (dx * dx + dy * dy).sqrt();
+            if range_m > keep_m {
+                return false;
+            }
+            let robot_m = [c * dx + s * dy, -s * dx + c * dy];
+            keep(&Seen { robot_m, range_m, bearing_rad: robot_m[1].atan2(robot_m[0]) })
+        });
     }
 
-    /// Number of remembered points.
+    /// Stores the returns of `scan` taken at `pose` within `max_range_m`, seen at `now_ns`.
+    fn remember(&mut self, scan: &LaserScan, pose: &Pose, now_ns: u64, max_range_m: f64) {
+        for (bearing, r) in scan.returns().filter(|&(_, r)| r <= max_range_m) {
+            let a = pose.theta_rad + bearing;
+            let p = [pose.x_m + r * a.cos(), pose.y_m + r * a.sin()];
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                continue;
+            }
+            let key = ((p[0] / CELL_M).floor() as i32, (p[1] / CELL_M).floor() as i32);
+            self.cells.insert(key, (p, now_ns));
+        }
+    }
+
+    /// The remembered points, map frame.
+    pub fn points(&self) -> Vec<[f64; 2]> {
+        self.cells.values().map(|(p, _)| *p).collect()
+    }
+
     pub fn len(&self) -> usize {
         self.cells.len()
     }
@@ -64,53 +141,18 @@ impl ObstacleMemory {
         self.cells.is_empty()
     }
 
-    /// Takes in `scan` seen from `pose` (map frame) at `now_ns` and returns the
-    /// remembered points outside the scan's field of view, robot frame.
-    pub fn update(&mut self, scan: &LaserScan, pose: &Pose, now_ns: u64) -> Vec<[f64; 2]> {
-        if !self.is_enabled() {
-            return Vec::new();
-        }
-        let (sin, cos) = pose.theta_rad.sin_cos();
-        let to_robot = |p: [f64; 2]| {
-            let (dx, dy) = (p[0] - pose.x_m, p[1] - pose.y_m);
-            [cos * dx + sin * dy, -sin * dx + cos * dy]
-        };
-        let (fov_lo, fov_hi) = field_of_view(scan);
-        let range_max = scan.range_max_m as f64;
-        let (memory_ns, radius_m) = (self.memory_ns, self.radius_m);
-        let mut behind = Vec::new();
-        self.cells.retain(|_, r| {
-            let q = to_robot(r.point_m);
-            let (range, bearing) = (q[0].hypot(q[1]), q[1].atan2(q[0]));
-            let in_view = (fov_lo..=fov_hi).contains(&bearing) && range <= range_max;
-            let keep = now_ns.saturating_sub(r.seen_ns) <= memory_ns && range <= radius_m && !in_view;
-            if keep {
-                behind.push(q);
-            }
-            keep
-        });
-        for (bearing, range) in scan.returns() {
-            if range > radius_m || !bearing.is_finite() {
-                continue;
-            }
-            let (s, c) = (pose.theta_rad + bearing).sin_cos();
-            let p = [pose.x_m + range * c, pose.y_m + range * s];
-            let cell = ((p[0] / CELL_M).floor() as i64, (p[1] / CELL_M).floor() as i64);
-            self.cells.insert(cell, Remembered { point_m: p, seen_ns: now_ns });
-        }
-        behind
+    pub fn clear(&mut self) {
+        self.cells.clear();
     }
-}
-
-/// The bearings of the scan's first and last beams, lowest first.
-fn field_of_view(scan: &LaserScan) -> (f64, f64) {
-    let (a, b) = (scan.angle_rad(0), scan.angle_rad(LASER_BEAMS - 1));
-    (a.min(b), a.max(b))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sm::motion_scene::Scene;
+
+    /// The memory of the tests of ND's reading, 4 s.
+    const MEMORY_NS: u64 = 4_000_000_000;
 
     /// A scan with one return at `bearing` (robot frame) and `range`.
     fn scan_with(bearing: f64, range: f32) -> LaserScan {
@@ -123,11 +165,19 @@ mod tests {
 
     #[test]
     fn a_return_turned_away_from_is_remembered_behind_the_robot() {
-        let mut memory = ObstacleMemory::new(4.0, 3.0);
+        let mut memory = ObstacleMemory::default();
         // An obstacle 1 m ahead of a robot at the origin facing +x.
-        assert!(memory.update(&scan_with(0.0, 1.0), &Pose::new(0.0, 0.0, 0.0), 0).is_empty());
+        assert!(memory
+            .update_outside_view(&scan_with(0.0, 1.0), &Pose::new(0.0, 0.0, 0.0), 0, MEMORY_NS, 3.0)
+            .is_empty());
         // Turned round (facing -x), nothing in view: the obstacle is 1 m behind.
-        let behind = memory.update(&LaserScan::default(), &Pose::new(0.0, 0.0, std::f64::consts::PI), 1_000_000_000);
+        let behind = memory.update_outside_view(
+            &LaserScan::default(),
+            &Pose::new(0.0, 0.0, std::f64::consts::PI),
+            1_000_000_000,
+            MEMORY_NS,
+            3.0,
+        );
         assert_eq!(behind.len(), 1);
         assert!((behind[0][0] + 1.0).abs() < 0.01 && behind[0][1].abs() < 0.01, "{behind:?}");
     }
@@ -135,28 +185,64 @@ mod tests {
     #[test]
     fn old_far_and_in_view_points_are_forgotten() {
         let back = Pose::new(0.0, 0.0, std::f64::consts::PI);
-        let mut memory = ObstacleMemory::new(4.0, 3.0);
-        memory.update(&scan_with(0.0, 1.0), &Pose::new(0.0, 0.0, 0.0), 0);
-        assert!(memory.update(&LaserScan::default(), &back, 5_000_000_000).is_empty(), "older than 4 s");
-
-        memory.update(&scan_with(0.0, 1.0), &Pose::new(0.0, 0.0, 0.0), 0);
+        let mut memory = ObstacleMemory::default();
+        memory.update_outside_view(&scan_with(0.0, 1.0), &Pose::new(0.0, 0.0, 0.0), 0, MEMORY_NS, 3.0);
         assert!(
-            memory.update(&LaserScan::default(), &Pose::new(-2.5, 0.0, std::f64::consts::PI), 1).is_empty(),
+            memory.update_outside_view(&LaserScan::default(), &back, 5_000_000_000, MEMORY_NS, 3.0).is_empty(),
+            "older than 4 s"
+        );
+
+        memory.update_outside_view(&scan_with(0.0, 1.0), &Pose::new(0.0, 0.0, 0.0), 0, MEMORY_NS, 3.0);
+        assert!(
+            memory
+                .update_outside_view(
+                    &LaserScan::default(),
+                    &Pose::new(-2.5, 0.0, std::f64::consts::PI),
+                    1,
+                    MEMORY_NS,
+                    3.0
+                )
+                .is_empty(),
             "3.5 m away"
         );
 
-        memory.update(&scan_with(0.0, 1.0), &Pose::new(0.0, 0.0, 0.0), 0);
+        memory.update_outside_view(&scan_with(0.0, 1.0), &Pose::new(0.0, 0.0, 0.0), 0, MEMORY_NS, 3.0);
         // Facing it again with no return there: the laser sees it is gone.
-        assert!(memory.update(&LaserScan::default(), &Pose::new(0.0, 0.0, 0.0), 1).is_empty());
-        assert!(memory.update(&LaserScan::default(), &back, 2).is_empty());
+        assert!(memory
+            .update_outside_view(&LaserScan::default(), &Pose::new(0.0, 0.0, 0.0), 1, MEMORY_NS, 3.0)
+            .is_empty());
+        assert!(memory.update_outside_view(&LaserScan::default(), &back, 2, MEMORY_NS, 3.0).is_empty());
         assert!(memory.is_empty());
     }
 
     #[test]
     fn a_zero_memory_remembers_nothing() {
-        let mut memory = ObstacleMemory::new(0.0, 3.0);
-        memory.update(&scan_with(0.0, 1.0), &Pose::new(0.0, 0.0, 0.0), 0);
-        assert!(memory.update(&LaserScan::default(), &Pose::new(0.0, 0.0, std::f64::consts::PI), 1).is_empty());
+        let mut memory = ObstacleMemory::default();
+        memory.update_outside_view(&scan_with(0.0, 1.0), &Pose::new(0.0, 0.0, 0.0), 0, 0, 3.0);
+        assert!(memory
+            .update_outside_view(&LaserScan::default(), &Pose::new(0.0, 0.0, std::f64::consts::PI), 1, 0, 3.0)
+            .is_empty());
         assert!(memory.is_empty());
+    }
+
+    #[test]
+    fn remembers_obstacles_just_out_of_view_for_a_while() {
+        let scene = Scene::default().disc(2.0, 0.0, 0.2);
+        let mut memory = ObstacleMemory::default();
+        let ahead = Pose::new(0.0, 0.0, 0.0);
+        memory.update(&scene.scan(&ahead, 0), &ahead, 0, 1_500_000_000, 9.0);
+        let seen = memory.len();
+        assert!(seen > 5);
+        // Turned away: the post is behind, out of the field of view, and still remembered.
+        let away = Pose::new(0.0, 0.0, std::f64::consts::PI);
+        memory.update(&scene.scan(&away, 1_000_000_000), &away, 1_000_000_000, 1_500_000_000, 9.0);
+        assert_eq!(memory.len(), seen);
+        memory.update(&scene.scan(&away, 2_000_000_000), &away, 2_000_000_000, 1_500_000_000, 9.0);
+        assert_eq!(memory.len(), 0, "forgotten after memory_s");
+        // In view again, then gone: the beams see through where it was.
+        memory.update(&scene.scan(&ahead, 3_000_000_000), &ahead, 3_000_000_000, 1_500_000_000, 9.0);
+        assert!(memory.len() > 5);
+        memory.update(&Scene::default().scan(&ahead, 3_100_000_000), &ahead, 3_100_000_000, 1_500_000_000, 9.0);
+        assert_eq!(memory.len(), 0, "a point the scan sees through is dropped");
     }
 }
