@@ -67,6 +67,9 @@ pub enum RecoveryRule {
     /// Any modality not yet attempted from that state during this task:
     /// untried ones first, then the one least likely to fail there.
     Unattempted,
+    /// Any modality that has not yet failed from that state during this
+    /// task, in the same order.
+    Unfailed,
 }
 
 /// The controller's parameters. Defaults are those of [`ControlConfig::default`].
@@ -151,7 +154,7 @@ impl Default for ControlConfig {
             control_step_cost_s: 1.0,
             reference_speed_mps: 1.0,
             strategy: StrategyKind::Normal,
-            recovery: RecoveryRule::Unattempted,
+            recovery: RecoveryRule::Unfailed,
             min_samples: 1,
             snapshot_every: 100,
         }

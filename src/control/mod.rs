@@ -70,7 +70,7 @@ pub use policy::{
     distances_to_goals, solve, solve_from, solve_jacobi, solve_with, Predecessors, Solution, SolveOptions,
 };
 pub use projection::{project_route, project_route_compiled, Projection, NO_STATE};
-pub use recovery::{recover, Recovery};
+pub use recovery::{recover, Recovery, TaskHistory};
 pub use route::Route;
 pub use split_sweep::{solve_threads, SplitSweep, MIN_SPLIT_STATES};
 pub use state::{key_colour, key_modality, ControlState};

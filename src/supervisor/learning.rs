@@ -5,7 +5,8 @@
 //! before the next decision), updates the route and S_g, and asks
 //! [`control::decide`](crate::control::decide) for the modality. On a
 //! failure it records the failure outcome and recovers from the parent state
-//! with a modality not tried there; at the goal it records the last stretch
+//! with a modality the recovery rule allows (by default one that has not
+//! failed from there during this navigation); at the goal it records the last stretch
 //! as an arrival outcome.
 
 use std::collections::BTreeMap;
@@ -16,7 +17,7 @@ use serde::Serialize;
 use super::{FailureReason, ModalityPolicy, Observation};
 use crate::control::{
     decide, recover, transition_cost, Automaton, ControlConfig, ControlState, ControlVariables, Decision,
-    PersistentAutomaton, Reason, Recovery, Route, StrategyKind, Successor, Traversal,
+    PersistentAutomaton, Reason, Recovery, Route, StrategyKind, Successor, TaskHistory, Traversal,
 };
 use crate::error::Result;
 use crate::rng::Rng;
@@ -152,6 +153,8 @@ pub struct LearningController {
     current: Option<Current>,
     /// Modalities attempted from each parent state during this navigation.
     attempted: BTreeMap<String, Vec<String>>,
+    /// Modalities that failed from each parent state during this navigation.
+    failed: BTreeMap<String, Vec<String>>,
     last_state: Option<String>,
     last_decision: Option<Decision>,
     last_was_policy: bool,
@@ -180,6 +183,7 @@ impl LearningController {
             rng: Rng::new(seed, 0xC0_17),
             current: None,
             attempted: BTreeMap::new(),
+            failed: BTreeMap::new(),
             last_state: None,
             last_decision: None,
             last_was_policy: false,
@@ -268,6 +272,11 @@ impl LearningController {
     }
 }
 
+/// The modalities listed for `state` in a per-state history.
+fn modalities_from<'a>(history: &'a BTreeMap<String, Vec<String>>, state: &str) -> Vec<&'a str> {
+    history.get(state).map(|v| v.iter().map(String::as_str).collect()).unwrap_or_default()
+}
+
 /// The estimated distance to the goal, metres.
 fn goal_distance(obs: &Observation<'_>) -> Option<f64> {
     obs.pose.map(|p| (p.pose.x_m - obs.goal.x_m).hypot(p.pose.y_m - obs.goal.y_m))
@@ -291,6 +300,7 @@ impl ModalityPolicy for LearningController {
         self.current = None;
         self.pending = None;
         self.attempted.clear();
+        self.failed.clear();
         self.counts = ChoiceCounts::default();
         self.route = None;
     }
@@ -353,18 +363,14 @@ impl ModalityPolicy for LearningController {
             });
         }
         let parent = self.current.as_ref().map(|c| c.from.clone()).or_else(|| self.last_state.clone())?;
+        if let Some(c) = &self.current {
+            self.failed.entry(parent.clone()).or_default().push(c.modality.clone());
+        }
         self.close_current(obs, Successor::Failure);
         tracing::info!(%parent, %reason, "failure; recovering from the parent state");
-        let attempted: Vec<String> = self.attempted.get(&parent).cloned().unwrap_or_default();
-        let attempted_refs: Vec<&str> = attempted.iter().map(String::as_str).collect();
-        match recover(
-            self.sigma.automaton(),
-            &parent,
-            &attempted_refs,
-            self.strategy,
-            self.config.recovery,
-            &mut self.rng,
-        ) {
+        let (attempted, failed) = (modalities_from(&self.attempted, &parent), modalities_from(&self.failed, &parent));
+        let history = TaskHistory { attempted: &attempted, failed: &failed };
+        match recover(self.sigma.automaton(), &parent, history, self.strategy, self.config.recovery, &mut self.rng) {
             Recovery::Retry { modality, .. } => {
                 self.attempted.entry(parent.clone()).or_default().push(modality.clone());
                 *self.counts.choices.entry(modality.clone()).or_default() += 1;
@@ -408,6 +414,9 @@ impl ModalityPolicy for LearningController {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::RecoveryRule;
+    use crate::data::{Goal, LaserScan, PoseEstimate};
+    use crate::map::Map;
 
     #[test]
     fn the_situation_is_the_key_without_its_modality() {
@@ -416,5 +425,53 @@ mod tests {
         assert_eq!(situation(a), situation(b));
         assert_ne!(situation(a), situation(&a.replace("clutter=low", "clutter=high")));
         assert!(is_high_clutter(&a.replace("clutter=low", "clutter=high")));
+    }
+
+    /// Drives the controller through one state (open, then cluttered) so that
+    /// both modalities are run from the open state; then the one running fails there.
+    fn fail_after_running_both_from_one_state(rule: RecoveryRule) -> (String, Option<String>) {
+        let config = ControlConfig { recovery: rule, ..ControlConfig::default() };
+        let modalities = ["M1".to_string(), "M2".to_string()];
+        let mut c = LearningController::new(SigmaStore::memory(&modalities).unwrap(), config, 7);
+        c.dwell_steps = 1;
+        let map = Map::default();
+        let goal = Goal { x_m: 10.0, y_m: 0.0, tolerance_m: 0.3, ..Default::default() };
+        let pose = PoseEstimate { confidence: 0.9, ..Default::default() };
+        let scan_at = |range_m: f32| {
+            let mut s = LaserScan::default();
+            s.ranges_m.iter_mut().for_each(|r| *r = range_m);
+            s
+        };
+        let (open, cluttered) = (scan_at(8.0), scan_at(0.4));
+        let obs = |scan, now_ns| Observation {
+            now_ns,
+            goal: &goal,
+            pose: Some(&pose),
+            scan: Some(scan),
+            map: &map,
+            modality: Some("M1"),
+            step_distance_m: 0.1,
+        };
+        c.begin(&obs(&open, 0));
+        let mut run_from_open = Vec::new();
+        for (i, scan) in [&open, &cluttered, &open].into_iter().enumerate() {
+            let m = c.choose(&obs(scan, i as u64 * 1_000_000_000));
+            if std::ptr::eq(scan, &open) {
+                run_from_open.push(m);
+            }
+        }
+        run_from_open.sort();
+        assert_eq!(run_from_open, ["M1", "M2"], "each modality untried in turn");
+        let failing = c.current.as_ref().unwrap().modality.clone();
+        (failing, c.recover(&obs(&open, 3_000_000_000), &FailureReason::NoProgress))
+    }
+
+    #[test]
+    fn recovery_retries_a_modality_that_ran_from_the_parent_state_but_did_not_fail_there() {
+        let (failing, retry) = fail_after_running_both_from_one_state(RecoveryRule::Unfailed);
+        let other = if failing == "M1" { "M2" } else { "M1" };
+        assert_eq!(retry.as_deref(), Some(other));
+        let (_, retry) = fail_after_running_both_from_one_state(RecoveryRule::Unattempted);
+        assert_eq!(retry, None, "both were attempted from that state: a global failure");
     }
 }
