@@ -18,7 +18,7 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
-use super::{key_colour, Mdp, Predecessors};
+use super::{key_colour, Arrivals, Folded, Mdp, Predecessors};
 use crate::map::CellColour;
 use crate::{Error, Result};
 
@@ -130,8 +130,7 @@ pub struct StateEntry {
 /// The whole of Σ compiled for value iteration (local index = state id), with its predecessors.
 #[derive(Debug)]
 pub struct CompiledSigma {
-    pub failure_cost: f64,
-    pub discount: f64,
+    pub folded: Folded,
     pub mdp: Mdp,
     pub preds: Predecessors,
 }
@@ -242,18 +241,20 @@ impl Automaton {
         self.index.get(key).copied()
     }
 
-    /// Σ compiled for value iteration with failure cost F and discount γ, with
-    /// its predecessors; kept until Σ changes (or F or γ differ), so repeated
-    /// decisions between two recorded transitions compile once.
-    pub fn compiled(&self, failure_cost: f64, discount: f64) -> Arc<CompiledSigma> {
+    /// Σ compiled for value iteration with failure cost F, discount γ and the
+    /// arrivals read as `arrivals`, with its predecessors; kept until Σ
+    /// changes (or F, γ or `arrivals` differ), so repeated decisions between
+    /// two recorded transitions compile once.
+    pub fn compiled(&self, failure_cost: f64, discount: f64, arrivals: Arrivals) -> Arc<CompiledSigma> {
+        let folded = Folded { failure_cost, discount, arrivals };
         let mut cache = self.compiled.lock();
-        if let Some(c) = cache.compiled.as_ref().filter(|c| c.failure_cost == failure_cost && c.discount == discount) {
+        if let Some(c) = cache.compiled.as_ref().filter(|c| c.folded == folded) {
             return Arc::clone(c);
         }
         let all: Vec<StateId> = (0..self.states.len() as StateId).collect();
-        let mdp = Mdp::compile(self, &all, failure_cost, discount);
+        let mdp = Mdp::compile_with(self, &all, folded);
         let preds = Predecessors::of(&mdp);
-        let c = Arc::new(CompiledSigma { failure_cost, discount, mdp, preds });
+        let c = Arc::new(CompiledSigma { folded, mdp, preds });
         cache.compiled = Some(Arc::clone(&c));
         c
     }
@@ -394,9 +395,7 @@ impl Automaton {
         self.transitions += count;
         // a known outcome changes only numbers: patch the compiled form in place
         let entry = &self.states[s as usize];
-        if !(known
-            && self.compiled.patch(|c| c.mdp.patch_action(&mut c.preds, s, entry, a, c.failure_cost, c.discount)))
-        {
+        if !(known && self.compiled.patch(|c| c.mdp.patch_action(&mut c.preds, s, entry, a, c.folded))) {
             self.compiled.clear();
         }
         Ok(())
@@ -502,7 +501,7 @@ mod tests {
         }
         let mut patched = 0;
         for _ in 0..200 {
-            let before = a.compiled(100.0, 0.9);
+            let before = a.compiled(100.0, 0.9, Arrivals::Goals);
             drop(before);
             let (from, m) = (keys[rng.below(3)], ["M1", "M2"][rng.below(2)]);
             a.record(from, m, pick(&mut rng), rng.range(0.0, 10.0)).unwrap();
@@ -517,8 +516,8 @@ mod tests {
         }
         assert!(patched > 100, "most records hit a known outcome: {patched}");
         // a decision holding the compiled form keeps it unchanged: the record recompiles instead
-        let held = a.compiled(100.0, 0.9);
+        let held = a.compiled(100.0, 0.9, Arrivals::Goals);
         a.record("s", "M1", Successor::Failure, 1.0).unwrap();
-        assert!(!Arc::ptr_eq(&held, &a.compiled(100.0, 0.9)));
+        assert!(!Arc::ptr_eq(&held, &a.compiled(100.0, 0.9, Arrivals::Goals)));
     }
 }
