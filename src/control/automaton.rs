@@ -18,7 +18,7 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
-use super::{key_colour, Arrivals, Folded, Mdp, Predecessors};
+use super::{key_colour, Mdp, Predecessors};
 use crate::map::CellColour;
 use crate::{Error, Result};
 
@@ -130,7 +130,8 @@ pub struct StateEntry {
 /// The whole of Σ compiled for value iteration (local index = state id), with its predecessors.
 #[derive(Debug)]
 pub struct CompiledSigma {
-    pub folded: Folded,
+    pub failure_cost: f64,
+    pub discount: f64,
     pub mdp: Mdp,
     pub preds: Predecessors,
 }
@@ -241,20 +242,18 @@ impl Automaton {
         self.index.get(key).copied()
     }
 
-    /// Σ compiled for value iteration with failure cost F, discount γ and the
-    /// arrivals read as `arrivals`, with its predecessors; kept until Σ
-    /// changes (or F, γ or `arrivals` differ), so repeated decisions between
-    /// two recorded transitions compile once.
-    pub fn compiled(&self, failure_cost: f64, discount: f64, arrivals: Arrivals) -> Arc<CompiledSigma> {
-        let folded = Folded { failure_cost, discount, arrivals };
+    /// Σ compiled for value iteration with failure cost F and discount γ, with
+    /// its predecessors; kept until Σ changes (or F or γ differ), so repeated
+    /// decisions between two recorded transitions compile once.
+    pub fn compiled(&self, failure_cost: f64, discount: f64) -> Arc<CompiledSigma> {
         let mut cache = self.compiled.lock();
-        if let Some(c) = cache.compiled.as_ref().filter(|c| c.folded == folded) {
+        if let Some(c) = cache.compiled.as_ref().filter(|c| c.failure_cost == failure_cost && c.discount == discount) {
             return Arc::clone(c);
         }
         let all: Vec<StateId> = (0..self.states.len() as StateId).collect();
-        let mdp = Mdp::compile_with(self, &all, folded);
+        let mdp = Mdp::compile(self, &all, failure_cost, discount);
         let preds = Predecessors::of(&mdp);
-        let c = Arc::new(CompiledSigma { folded, mdp, preds });
+        let c = Arc::new(CompiledSigma { failure_cost, discount, mdp, preds });
         cache.compiled = Some(Arc::clone(&c));
         c
     }
@@ -395,7 +394,9 @@ impl Automaton {
         self.transitions += count;
         // a known outcome changes only numbers: patch the compiled form in place
         let entry = &self.states[s as usize];
-        if !(known && self.compiled.patch(|c| c.mdp.patch_action(&mut c.preds, s, entry, a, c.folded))) {
+        if !(known
+            && self.compiled.patch(|c| c.mdp.patch_action(&mut c.preds, s, entry, a, c.failure_cost, c.discount)))
+        {
             self.compiled.clear();
         }
         Ok(())
@@ -501,7 +502,7 @@ mod tests {
         }
         let mut patched = 0;
         for _ in 0..200 {
-            let before = a.compiled(100.0, 0.9, Arrivals::Goals);
+            let before = a.compiled(100.0, 0.9);
             drop(before);
             let (from, m) = (keys[rng.below(3)], ["M1", "M2"][rng.below(2)]);
             a.record(from, m, pick(&mut rng), rng.range(0.0, 10.0)).unwrap();
@@ -516,8 +517,8 @@ mod tests {
         }
         assert!(patched > 100, "most records hit a known outcome: {patched}");
         // a decision holding the compiled form keeps it unchanged: the record recompiles instead
-        let held = a.compiled(100.0, 0.9, Arrivals::Goals);
+        let held = a.compiled(100.0, 0.9);
         a.record("s", "M1", Successor::Failure, 1.0).unwrap();
-        assert!(!Arc::ptr_eq(&held, &a.compiled(100.0, 0.9, Arrivals::Goals)));
+        assert!(!Arc::ptr_eq(&held, &a.compiled(100.0, 0.9)));
     }
 }

@@ -6,9 +6,8 @@
 //! under normal control an untried or under-sampled modality in s0 is run
 //! without computing π; otherwise the route is projected into Σ (S_g) and
 //! value iteration over the states Dijkstra explored gives π(s0), towards S_g
-//! and, when the route is one colour run, the arrivals at a goal Σ has seen
-//! from those states (terminal, value 0; on a longer route an arrival counts
-//! as staying in its state). When neither exists (no state projects the route, no arrival known)
+//! and the arrivals at a goal Σ has seen from those states (terminal, value
+//! 0). When neither exists (no state projects the route, no arrival known)
 //! the choice is a one-step look-ahead: Q(a) = Σ P(s'|s0,a)·(C + γ·V(s')) with
 //! V = 0 for states and F for failure, i.e. the cheapest, least failing
 //! modality.
@@ -16,8 +15,8 @@
 use serde::Serialize;
 
 use super::{
-    colour_runs, expansion_choice, exploration_choice, key_modality, project_route_compiled, solve_from, Arrivals,
-    Automaton, ControlConfig, Exploration, ModalityId, Route, SolveOptions, StrategyKind,
+    expansion_choice, exploration_choice, key_modality, project_route_compiled, solve_from, Automaton, ControlConfig,
+    Exploration, ModalityId, Route, SolveOptions, StrategyKind,
 };
 use crate::rng::Rng;
 
@@ -83,8 +82,8 @@ pub fn decide(
         return Decision { state: s0.to_string(), modality: name(e.modality()), reason, goals: Vec::new() };
     }
     let source = sigma.state_id(s0).expect("every modality was tried in s0, so s0 is in Σ");
-    // Σ compiled once per (Σ, F, γ, arrivals): repeated decisions between two records share it
-    let compiled = sigma.compiled(config.failure_cost, config.discount, arrivals_for(route));
+    // Σ compiled once per (Σ, F, γ): repeated decisions between two records share it
+    let compiled = sigma.compiled(config.failure_cost, config.discount);
     let mdp = &compiled.mdp;
     let projection = project_route_compiled(sigma, mdp, source, route, config.route_cost_ratio);
     let goals: Vec<String> = projection.goals.iter().map(|&g| sigma.state(g).key.clone()).collect();
@@ -137,20 +136,6 @@ pub fn decide(
     Decision { state: s0.to_string(), modality, reason, goals }
 }
 
-/// Arrivals are goals when the route is one colour run (the robot is in an
-/// area like the goal's, or no route is known): a state from which a goal was
-/// once reached is then a fair stand-in for this goal. On a route through
-/// other areas first (the building's room, door, corridor, door, room), they
-/// would draw π towards any state where some navigation ended — the start
-/// room's as much as the goal's.
-fn arrivals_for(route: &Route) -> Arrivals {
-    if colour_runs(&route.colours).len() <= 1 {
-        Arrivals::Goals
-    } else {
-        Arrivals::StayInState
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -197,36 +182,6 @@ mod tests {
             Reason::Policy { value, values, .. } => {
                 assert_eq!(value, 5.0, "2 to s1, then 3 to arrive");
                 assert_eq!(values[1].q, 8.0);
-            }
-            r => panic!("{r:?}"),
-        }
-    }
-
-    #[test]
-    fn arrivals_count_only_on_a_route_of_one_colour_run() {
-        // M2 from s0 arrived once (8) and reached s1 once (4); M1 reaches s1 (2), from which
-        // a goal was reached once, slowly (30)
-        let mut sigma = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
-        let (s0, s1) = ("a,colour=open_area", "b,colour=open_area");
-        sigma.record(s0, "M1", Successor::State(s1), 2.0).unwrap();
-        sigma.record(s0, "M2", Successor::Arrival, 8.0).unwrap();
-        sigma.record(s0, "M2", Successor::State(s1), 4.0).unwrap();
-        sigma.record(s1, "M1", Successor::Arrival, 30.0).unwrap();
-        let config = ControlConfig::default();
-        let mut rng = Rng::new(1, 0);
-        // in the goal's area: towards the arrivals, M2 (½·8 + ½·(4 + 30) = 21 against 32)
-        let near =
-            decide(&sigma, s0, &Route::from_colours(vec![OpenArea], 10.0), StrategyKind::Normal, &config, &mut rng);
-        assert_eq!(near.modality, "M2");
-        assert!(matches!(near.reason, Reason::Policy { value, .. } if value == 21.0), "{:?}", near.reason);
-        // a corridor first: the arrivals say nothing of this goal; no state projects the route
-        let far = Route::from_colours(vec![OpenArea, Corridor], 10.0);
-        let d = decide(&sigma, s0, &far, StrategyKind::Normal, &config, &mut rng);
-        assert_eq!(d.modality, "M1");
-        match d.reason {
-            Reason::NoGoal { values, .. } => {
-                assert_eq!(values[0].q, 2.0);
-                assert_eq!(values[1].q, 12.0, "(½·8 + ½·4) / (1 − ½): the arrival stays in s0");
             }
             r => panic!("{r:?}"),
         }

@@ -4,8 +4,7 @@
 //! For each action (state, tried modality) the compiled form keeps
 //!
 //! - `constant` = Σ_{s'} P(s'|s,a)·C(a,s,s') + γ·P(failure|s,a)·F (an
-//!   arrival at the goal is terminal: its cost, and nothing after it; or,
-//!   with [`Arrivals::StayInState`], its cost and a return to s),
+//!   arrival at the goal is terminal: its cost, and nothing after it),
 //! - `self_loop` = γ·P(s|s,a),
 //! - the other successors s' with weight γ·P(s'|s,a),
 //!
@@ -18,28 +17,6 @@ use super::{ActionStats, Automaton, ModalityId, Predecessors, StateEntry, StateI
 
 /// "Not in the subset" in the global-to-local map.
 const OUTSIDE: u32 = u32::MAX;
-
-/// How an arrival outcome (the robot reached the goal of the navigation that
-/// recorded it) enters Q.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Arrivals {
-    /// Terminal, value 0: the state is an exit, as a goal.
-    Goals,
-    /// Like staying in the state: for a decision whose goal is elsewhere,
-    /// that someone once reached a goal from a state like this one says
-    /// nothing about reaching this goal.
-    StayInState,
-}
-
-/// What a compiled form folds in besides Σ's statistics.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Folded {
-    /// F, the value of a failure.
-    pub failure_cost: f64,
-    /// γ.
-    pub discount: f64,
-    pub arrivals: Arrivals,
-}
 
 /// The compiled MDP over local state indices `0..n`.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -70,11 +47,6 @@ impl Mdp {
     /// the subset are treated like failures (value F); a closed subset, such
     /// as the states reachable from s0, has none.
     pub fn compile(sigma: &Automaton, subset: &[StateId], failure_cost: f64, discount: f64) -> Mdp {
-        Self::compile_with(sigma, subset, Folded { failure_cost, discount, arrivals: Arrivals::Goals })
-    }
-
-    /// [`Mdp::compile`], with F, γ and the reading of arrivals given by `folded`.
-    pub fn compile_with(sigma: &Automaton, subset: &[StateId], folded: Folded) -> Mdp {
         let mut local = vec![OUTSIDE; sigma.states().len()];
         for (i, &s) in subset.iter().enumerate() {
             local[s as usize] = i as u32;
@@ -97,7 +69,8 @@ impl Mdp {
         for (i, &s) in subset.iter().enumerate() {
             let mut exit = f64::INFINITY;
             for action in &sigma.state(s).actions {
-                let form = compile_action(action, i as u32, |t| local[t as usize], folded, &mut scratch);
+                let form =
+                    compile_action(action, i as u32, |t| local[t as usize], failure_cost, discount, &mut scratch);
                 exit = exit.min(form.exit);
                 for &(t, w, c) in &scratch {
                     m.edge_target.push(t);
@@ -183,7 +156,8 @@ impl Mdp {
         s: StateId,
         entry: &StateEntry,
         a: ModalityId,
-        folded: Folded,
+        failure_cost: f64,
+        discount: f64,
     ) -> bool {
         let su = s as usize;
         let (Some(j), Some(action)) =
@@ -192,7 +166,7 @@ impl Mdp {
             return false;
         };
         let mut scratch = Vec::new();
-        let form = compile_action(action, s, |t| t, folded, &mut scratch);
+        let form = compile_action(action, s, |t| t, failure_cost, discount, &mut scratch);
         let edges = self.edges(j);
         if scratch.len() != edges.len() || scratch.iter().zip(&self.edge_target[edges.clone()]).any(|(e, &t)| e.0 != t)
         {
@@ -211,16 +185,13 @@ impl Mdp {
                 preds.cost[slot] = c;
             }
         }
-        self.state_exit[su] = match folded.arrivals {
-            Arrivals::Goals => entry
-                .actions
-                .iter()
-                .flat_map(|x| &x.outcomes)
-                .filter(|o| o.to == Successor::Arrival)
-                .map(|o| o.mean_cost)
-                .fold(f64::INFINITY, f64::min),
-            Arrivals::StayInState => f64::INFINITY,
-        };
+        self.state_exit[su] = entry
+            .actions
+            .iter()
+            .flat_map(|x| &x.outcomes)
+            .filter(|o| o.to == Successor::Arrival)
+            .map(|o| o.mean_cost)
+            .fold(f64::INFINITY, f64::min);
         true
     }
 
@@ -250,10 +221,10 @@ fn compile_action(
     action: &ActionStats,
     own: u32,
     local: impl Fn(StateId) -> u32,
-    folded: Folded,
+    failure_cost: f64,
+    discount: f64,
     edges: &mut Vec<(u32, f64, f64)>,
 ) -> ActionForm {
-    let Folded { failure_cost, discount, arrivals } = folded;
     edges.clear();
     let n = action.count as f64;
     let (mut constant, mut self_loop, mut exit) = (0.0, 0.0, f64::INFINITY);
@@ -261,7 +232,6 @@ fn compile_action(
         let p = o.count as f64 / n;
         constant += p * o.mean_cost;
         match o.to.map(&local) {
-            Successor::Arrival if arrivals == Arrivals::StayInState => self_loop += discount * p,
             Successor::Arrival => exit = exit.min(o.mean_cost),
             Successor::Failure | Successor::State(OUTSIDE) => constant += discount * p * failure_cost,
             Successor::State(t) if t == own => self_loop += discount * p,

@@ -64,7 +64,7 @@ pub use exchange::{json_error_message, write_atomically, AutomatonFile, Transiti
 pub use journal::{JournalEntry, PersistentAutomaton, JOURNAL_FILE, SNAPSHOT_FILE};
 pub use level::Level;
 pub use matching::{colour_runs, matches_route, ColourRun, MatchProgress};
-pub use mdp::{Arrivals, Folded, Mdp};
+pub use mdp::Mdp;
 use ordered_cost::OrderedCost;
 pub use policy::{
     distances_to_goals, solve, solve_from, solve_jacobi, solve_with, Predecessors, Solution, SolveOptions,
