@@ -141,6 +141,7 @@ fn decision_latency() {
                 inaccuracy: level(rng),
                 confidence: level(rng),
                 unmapped: None,
+                route_areas: None,
                 colour: Some(colour),
                 modality: Some(format!("M{}", 1 + rng.below(5))),
             };

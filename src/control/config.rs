@@ -98,6 +98,10 @@ pub struct ControlConfig {
     /// (see `control::unmapped_share`); absent (the default): the variable is
     /// not part of the control state, as in the paper.
     pub unmapped: Option<Thresholds>,
+    /// Areas left on the route to the goal (colour runs of σ_r, the current
+    /// one included), counted up to this cap; absent (the default): the
+    /// variable is not part of the control state, as in the paper.
+    pub route_areas: Option<u32>,
     /// Returns nearer than this count for `unmapped`, metres.
     pub unmapped_range_m: f64,
     /// A return is unmapped when the map's range along its bearing is longer by more than this, metres.
@@ -143,6 +147,7 @@ impl Default for ControlConfig {
             inaccuracy_m: Thresholds::new(0.15, 0.5),
             confidence: Thresholds::new(0.4, 0.75),
             unmapped: None,
+            route_areas: None,
             unmapped_range_m: 4.0,
             unmapped_margin_m: 0.4,
             route_cost_ratio: 1.0,
@@ -177,6 +182,9 @@ impl ControlConfig {
         self.confidence.validate("confidence")?;
         if let Some(t) = &self.unmapped {
             t.validate("unmapped")?;
+        }
+        if self.route_areas == Some(0) {
+            return Err(Error::invalid("control.route_areas: expected a cap of at least 1, found 0"));
         }
         let positive = [
             ("clutter_range_m", self.clutter_range_m),
@@ -237,6 +245,7 @@ mod tests {
             ("discount = 0.0\n", "discount"),
             ("unmapped = { medium = 0.5, high = 0.1 }\n", "control.unmapped"),
             ("unmapped_margin_m = -1.0\n", "unmapped_margin_m"),
+            ("route_areas = 0\n", "control.route_areas"),
         ] {
             let e = ControlConfig::from_toml(Path::new("c.toml"), toml).unwrap_err().to_string();
             assert!(e.contains("c.toml") && e.contains(named), "{toml}: {e}");

@@ -4,7 +4,8 @@
 //! A key is a comma-separated list of `name=value` fields in a fixed order:
 //! `clutter=high,angular=low,inacc=low,conf=high,colour=open_area,modality=M1`.
 //! With the optional unmapped-obstacle variable configured, an
-//! `unmapped=<level>` field follows `conf`. A pose outside every cell has
+//! `unmapped=<level>` field follows `conf`; with the optional route-areas
+//! variable, an `areas=<n>` field follows them. A pose outside every cell has
 //! `colour=none`; before any modality runs, `modality=none`. Σ itself accepts any key; it reads only its `colour` field.
 
 use std::fmt;
@@ -22,6 +23,9 @@ pub struct ControlState {
     pub confidence: Level,
     /// The unmapped-obstacle level, when that variable is configured (not in the paper).
     pub unmapped: Option<Level>,
+    /// Areas left on the route, capped at `route_areas` (the cap means "at
+    /// least"), when that variable is configured (not in the paper).
+    pub route_areas: Option<u32>,
     /// The colour of the topological cell containing the estimated pose.
     pub colour: Option<CellColour>,
     /// The modality running when the state was observed.
@@ -37,6 +41,7 @@ impl ControlState {
             inaccuracy: config.inaccuracy_m.level(v.inaccuracy_m),
             confidence: config.confidence.level(v.confidence),
             unmapped: config.unmapped.zip(v.unmapped).map(|(t, u)| t.level(u)),
+            route_areas: config.route_areas.zip(v.route_areas_left).map(|(cap, n)| (n as u32).min(cap)),
             colour: v.colour,
             modality: v.modality.clone(),
         }
@@ -58,6 +63,13 @@ impl ControlState {
             }
             None => None,
         };
+        let route_areas = match fields.get(4).and_then(|f| f.strip_prefix("areas=")) {
+            Some(v) => {
+                fields.remove(4);
+                Some(v.parse::<u32>().map_err(|e| bad(format!("areas: {e}")))?)
+            }
+            None => None,
+        };
         let names = ["clutter", "angular", "inacc", "conf", "colour", "modality"];
         if fields.len() != names.len() {
             return Err(bad(format!("expected the {} fields {}", names.len(), names.join(","))));
@@ -76,6 +88,7 @@ impl ControlState {
             inaccuracy: level(2)?,
             confidence: level(3)?,
             unmapped,
+            route_areas,
             colour: match values[4] {
                 "none" => None,
                 c => Some(c.parse().map_err(|e| bad(format!("colour: {e}")))?),
@@ -98,6 +111,9 @@ impl fmt::Display for ControlState {
         )?;
         if let Some(u) = self.unmapped {
             write!(f, ",unmapped={u}")?;
+        }
+        if let Some(n) = self.route_areas {
+            write!(f, ",areas={n}")?;
         }
         write!(
             f,
@@ -130,6 +146,7 @@ mod tests {
             inaccuracy: Level::Low,
             confidence: Level::High,
             unmapped: None,
+            route_areas: None,
             colour: Some(CellColour::OpenArea),
             modality: Some("M1".into()),
         };
@@ -153,5 +170,37 @@ mod tests {
         assert_eq!((key_colour(&key), key_modality(&key)), (Some(CellColour::OpenArea), Some("M1")));
         let e = ControlState::parse_key(&key.replace("unmapped=medium", "unmapped=lots")).unwrap_err().to_string();
         assert!(e.contains("unmapped") && e.contains("lots"), "{e}");
+        let with_areas = ControlState { route_areas: Some(2), ..with_unmapped.clone() };
+        let key = with_areas.key();
+        assert_eq!(
+            key,
+            "clutter=high,angular=low,inacc=low,conf=high,unmapped=medium,areas=2,colour=open_area,modality=M1"
+        );
+        assert_eq!(ControlState::parse_key(&key).unwrap(), with_areas);
+        let areas_only = ControlState { unmapped: None, ..with_areas };
+        assert_eq!(ControlState::parse_key(&areas_only.key()).unwrap(), areas_only);
+        let e = ControlState::parse_key(&key.replace("areas=2", "areas=two")).unwrap_err().to_string();
+        assert!(e.contains("areas") && e.contains("two"), "{e}");
+    }
+
+    #[test]
+    fn areas_left_are_capped() {
+        let v = ControlVariables {
+            clutter: 0.0,
+            angular_variation: 0.0,
+            inaccuracy_m: 0.0,
+            confidence: 1.0,
+            unmapped: None,
+            route_areas_left: Some(5),
+            cell: None,
+            colour: None,
+            modality: None,
+            invalid_beams: 0,
+        };
+        let config = ControlConfig { route_areas: Some(3), ..ControlConfig::default() };
+        assert_eq!(ControlState::from_variables(&v, &config).route_areas, Some(3), "5 areas left: \"3 or more\"");
+        let one = ControlVariables { route_areas_left: Some(1), ..v.clone() };
+        assert_eq!(ControlState::from_variables(&one, &config).route_areas, Some(1));
+        assert_eq!(ControlState::from_variables(&v, &ControlConfig::default()).route_areas, None, "off by default");
     }
 }

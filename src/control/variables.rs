@@ -21,6 +21,9 @@ pub struct ControlVariables {
     /// Share of nearby returns the map does not explain (see [`unmapped_share`]);
     /// computed only when the variable is configured.
     pub unmapped: Option<f64>,
+    /// Areas left on the route to the goal (see [`ControlConfig::route_areas`]);
+    /// set by the caller, who knows the route.
+    pub route_areas_left: Option<usize>,
     /// The index in `map.topology.cells` of the cell containing the estimated position.
     pub cell: Option<usize>,
     /// That cell's colour.
@@ -68,6 +71,7 @@ impl ControlVariables {
             inaccuracy_m: pose.position_sigma_m(),
             confidence: pose.confidence,
             unmapped: config.unmapped.map(|_| unmapped_share(scan, p, map, config)),
+            route_areas_left: None,
             cell,
             colour: cell.map(|c| map.topology.cells[c].colour),
             modality: modality.map(str::to_string),

@@ -16,7 +16,7 @@ use serde::Serialize;
 
 use super::{FailureReason, ModalityPolicy, Observation};
 use crate::control::{
-    decide, recover, transition_cost, Automaton, ControlConfig, ControlState, ControlVariables, Decision,
+    colour_runs, decide, recover, transition_cost, Automaton, ControlConfig, ControlState, ControlVariables, Decision,
     PersistentAutomaton, Reason, Recovery, Route, StrategyKind, Successor, TaskHistory, Traversal,
 };
 use crate::error::Result;
@@ -210,10 +210,16 @@ impl LearningController {
         self.route.as_ref()
     }
 
-    fn observe_state(&self, obs: &Observation<'_>) -> Option<String> {
+    fn observe_state(&mut self, obs: &Observation<'_>) -> Option<String> {
         let (scan, pose) = (obs.scan?, obs.pose?);
+        if self.config.route_areas.is_some() {
+            self.update_route(obs);
+        }
         match ControlVariables::observe(scan, pose, obs.map, obs.modality, &self.config) {
-            Ok(v) => Some(ControlState::from_variables(&v, &self.config).key()),
+            Ok(mut v) => {
+                v.route_areas_left = self.route.as_ref().map(|r| colour_runs(&r.colours).len());
+                Some(ControlState::from_variables(&v, &self.config).key())
+            }
             Err(e) => {
                 tracing::warn!(error = %e, "control state not observable");
                 None
@@ -249,12 +255,19 @@ impl LearningController {
         }
     }
 
-    fn decide_in(&mut self, state: &str, obs: &Observation<'_>) -> String {
+    /// The route from the estimated pose to the goal.
+    fn update_route(&mut self, obs: &Observation<'_>) {
         if let Some(pose) = obs.pose {
             match Route::between_points(obs.map, (pose.pose.x_m, pose.pose.y_m), (obs.goal.x_m, obs.goal.y_m)) {
                 Ok(r) => self.route = r,
                 Err(e) => tracing::debug!(error = %e, "no topological route"),
             }
+        }
+    }
+
+    fn decide_in(&mut self, state: &str, obs: &Observation<'_>) -> String {
+        if self.config.route_areas.is_none() {
+            self.update_route(obs);
         }
         let route = self.route.clone().unwrap_or_else(|| Route::from_colours(Vec::new(), 0.0));
         let d = decide(self.sigma.automaton(), state, &route, self.strategy, &self.config, &mut self.rng);
@@ -473,5 +486,39 @@ mod tests {
         assert_eq!(retry.as_deref(), Some(other));
         let (_, retry) = fail_after_running_both_from_one_state(RecoveryRule::Unattempted);
         assert_eq!(retry, None, "both were attempted from that state: a global failure");
+    }
+
+    #[test]
+    fn with_route_areas_the_state_says_how_many_areas_are_left() {
+        // the building: offices either side of a corridor (y 10–12), a narrow door each
+        let world = crate::sim::World::load(Path::new("config/worlds/building.toml")).unwrap();
+        let mut config = ControlConfig { route_areas: Some(3), ..ControlConfig::default() };
+        let pose = PoseEstimate { pose: crate::data::Pose::new(5.0, 15.0, 0.0), confidence: 0.9, ..Default::default() };
+        let mut scan = LaserScan::default();
+        scan.ranges_m.iter_mut().for_each(|r| *r = 2.0);
+        let state_towards = |config: &ControlConfig, x_m: f64, y_m: f64| {
+            let modalities = ["M1".to_string(), "M2".to_string()];
+            let mut c = LearningController::new(SigmaStore::memory(&modalities).unwrap(), config.clone(), 1);
+            let goal = Goal { x_m, y_m, tolerance_m: 0.3, ..Default::default() };
+            let obs = Observation {
+                now_ns: 0,
+                goal: &goal,
+                pose: Some(&pose),
+                scan: Some(&scan),
+                map: &world.map,
+                modality: None,
+                step_distance_m: 0.0,
+            };
+            c.begin(&obs);
+            c.choose(&obs);
+            c.last_state().unwrap().to_string()
+        };
+        // from the office at (5, 15): a goal in it, in its door (7.5, 12), in the corridor, in another office
+        assert!(state_towards(&config, 6.0, 16.0).contains(",areas=1,colour=confined_area,"));
+        assert!(state_towards(&config, 7.5, 12.0).contains(",areas=2,"));
+        assert!(state_towards(&config, 25.0, 11.0).contains(",areas=3,"), "office, door, corridor");
+        assert!(state_towards(&config, 25.0, 5.0).contains(",areas=3,"), "five areas, counted as three or more");
+        config.route_areas = None;
+        assert!(!state_towards(&config, 25.0, 5.0).contains("areas="), "off by default: the paper's variables");
     }
 }
