@@ -11,6 +11,10 @@
 //! 2. `robel mdp solve` on a synthetic Σ of 100,000 states and 5 modalities:
 //!    ordered Gauss–Seidel vs plain Jacobi, plus the file parsing it needs
 //!    (borrowing parse vs the owned `AutomatonFile`).
+//! 3. (`route`) the per-control-step cost of the optional `route_areas`
+//!    variable, a topological route from the pose to the goal in the
+//!    building world, beside the control variables observed at every step
+//!    anyway.
 
 use std::collections::HashSet;
 use std::time::{Duration, Instant};
@@ -357,7 +361,30 @@ fn mdp_solve() {
     println!("  max |V_ordered − V_jacobi| = {max_diff:.2e}; same policy in {same_policy} of {} states", mdp.len());
 }
 
-/// `cargo bench --bench control [-- decision|solve]`: both parts, or the one named.
+fn route_per_step() {
+    let world = robel::sim::World::load(std::path::Path::new("config/worlds/building.toml")).expect("building world");
+    let map = &world.map;
+    let config = ControlConfig::default();
+    let pose = PoseEstimate { pose: Pose::new(5.0, 15.0, 0.0), confidence: 0.9, ..Default::default() };
+    let laser = scan(map, &pose.pose);
+    let goal = (25.0, 5.0); // an office across the corridor: five areas
+    let runs = 2000;
+    let mut observe = Vec::with_capacity(runs);
+    let mut route = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        let t = Instant::now();
+        std::hint::black_box(ControlVariables::observe(&laser, &pose, map, Some("M1"), &config).expect("valid"));
+        observe.push(t.elapsed());
+        let t = Instant::now();
+        std::hint::black_box(Route::between_points(map, (5.0, 15.0), goal).expect("valid map"));
+        route.push(t.elapsed());
+    }
+    println!("per control step, building ({} cells), {runs} runs:", map.topology.cells.len());
+    report("control variables (baseline, every step)", observe);
+    report("route to the goal (route_areas on)", route);
+}
+
+/// `cargo bench --bench control [-- decision|solve|route]`: all parts, or those named.
 fn main() {
     let only: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
     let wanted = |name: &str| only.is_empty() || only.iter().any(|o| o == name);
@@ -366,5 +393,8 @@ fn main() {
     }
     if wanted("solve") {
         mdp_solve();
+    }
+    if wanted("route") {
+        route_per_step();
     }
 }
