@@ -56,20 +56,17 @@ impl ControlState {
     pub fn parse_key(key: &str) -> Result<Self> {
         let bad = |what: String| Error::invalid(format!("control state \"{key}\": {what}"));
         let mut fields: Vec<&str> = key.split(',').collect();
-        let unmapped = match fields.get(4).and_then(|f| f.strip_prefix("unmapped=")) {
-            Some(v) => {
+        // the optional fields, in key order, sit after `conf` (index 4) when present
+        let mut optional = |name: &str| {
+            let value = fields.get(4).and_then(|f| f.strip_prefix(name)?.strip_prefix('='));
+            if value.is_some() {
                 fields.remove(4);
-                Some(v.parse::<Level>().map_err(|e| bad(format!("unmapped: {e}")))?)
             }
-            None => None,
+            value
         };
-        let route_areas = match fields.get(4).and_then(|f| f.strip_prefix("areas=")) {
-            Some(v) => {
-                fields.remove(4);
-                Some(v.parse::<u32>().map_err(|e| bad(format!("areas: {e}")))?)
-            }
-            None => None,
-        };
+        let unmapped = optional("unmapped").map(|v| v.parse::<Level>().map_err(|e| bad(format!("unmapped: {e}"))));
+        let route_areas = optional("areas").map(|v| v.parse::<u32>().map_err(|e| bad(format!("areas: {e}"))));
+        let (unmapped, route_areas) = (unmapped.transpose()?, route_areas.transpose()?);
         let names = ["clutter", "angular", "inacc", "conf", "colour", "modality"];
         if fields.len() != names.len() {
             return Err(bad(format!("expected the {} fields {}", names.len(), names.join(","))));
