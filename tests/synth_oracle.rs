@@ -86,6 +86,9 @@ fn manifest(name: String, needs: Vec<String>, produces: Vec<String>, devices: Ve
         sync: Sync::Asynchronous,
         resources: Resources { devices, cpu, memory_mb: None },
         inputs: Default::default(),
+        exec: None,
+        process: None,
+        dir: Default::default(),
     }
 }
 

@@ -135,16 +135,17 @@ impl ActorGraph {
         for a in self.actors.iter_mut().filter(|a| d.stop.contains(a.name())) {
             a.stop(now_ns);
         }
+        // Every new actor is created before any is started, so process
+        // actors boot side by side rather than one after the other.
         for name in &d.start {
             let params = modality.parameters_of(name);
-            let idx = match self.actors.iter().position(|a| a.name() == name) {
+            match self.actors.iter().position(|a| a.name() == name) {
                 Some(i) if self.actors[i].parameters == params => {
                     if self.actors[i].is_faulted() {
                         let manifest = self.actors[i].manifest.clone();
                         let function = self.create_function(factory, &manifest, &params)?;
                         self.actors[i].replace_function(function);
                     }
-                    i
                 }
                 existing => {
                     let manifest = self.catalogue.get(name).expect("validated").clone();
@@ -152,14 +153,16 @@ impl ActorGraph {
                     let mut actor = Actor::new(bus, manifest, params, function)?;
                     actor.set_policy(self.faults.policy_for(name));
                     match existing {
-                        Some(i) => {
-                            self.actors[i] = actor;
-                            i
+                        Some(i) => self.actors[i] = actor,
+                        None => {
+                            self.insert_ranked(actor);
                         }
-                        None => self.insert_ranked(actor),
                     }
                 }
             };
+        }
+        for name in &d.start {
+            let idx = self.actors.iter().position(|a| a.name() == name).expect("created above");
             self.actors[idx].start(now_ns)?;
         }
         self.current = Some(modality.clone());

@@ -8,7 +8,7 @@
 //! [`Catalogue::check_produced`].
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
@@ -60,6 +60,24 @@ pub struct InputSpec {
     pub stale_after_ms: u64,
 }
 
+/// How a process actor is waited for (`[process]`, with `exec`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProcessSettings {
+    /// From the spawn until the process says it is ready, milliseconds.
+    pub ready_timeout_ms: u64,
+    /// For the answer to one command (a silent process fails after it), milliseconds.
+    pub reply_timeout_ms: u64,
+    /// For the process to stop by itself, and again after SIGTERM before SIGKILL, milliseconds.
+    pub stop_grace_ms: u64,
+}
+
+impl Default for ProcessSettings {
+    fn default() -> Self {
+        ProcessSettings { ready_timeout_ms: 10_000, reply_timeout_ms: 2_000, stop_grace_ms: 500 }
+    }
+}
+
 /// One sm function's manifest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -83,20 +101,44 @@ pub struct Manifest {
     /// Per-input settings, keyed by datum (each must be in `needs`).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub inputs: BTreeMap<String, InputSpec>,
+    /// Runs the function as a process of its own: the program (a path
+    /// relative to the manifest's folder, or a name looked up beside the
+    /// running executable, then on `PATH`) and its arguments. The process
+    /// runs in the manifest's folder.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exec: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub process: Option<ProcessSettings>,
+    /// The folder of the manifest file (where `exec` is resolved from).
+    #[serde(skip)]
+    pub dir: PathBuf,
 }
 
 impl Manifest {
     /// Reads and validates one manifest file.
     pub fn load(path: &Path) -> Result<Manifest> {
         let text = read_file(path)?;
-        Self::parse(path, &text)
+        let mut m = Self::parse(path, &text)?;
+        if let Ok(dir) = m.dir.canonicalize() {
+            m.dir = dir;
+        }
+        Ok(m)
+    }
+
+    /// The manifest's file (for error messages).
+    pub fn file(&self) -> PathBuf {
+        self.dir.join(format!("{}.toml", self.name))
     }
 
     /// Parses and validates manifest text; `path` names it in errors and its
     /// stem must equal `name`.
     pub fn parse(path: &Path, text: &str) -> Result<Manifest> {
-        let m: Manifest = parse_toml(path, text)?;
+        let mut m: Manifest = parse_toml(path, text)?;
         m.validate(path)?;
+        m.dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
         Ok(m)
     }
 
@@ -136,6 +178,18 @@ impl Manifest {
         }
         if let Some(d) = self.inputs.keys().find(|d| !self.needs.contains(d)) {
             return bad(&format!("inputs.{d}"), format!("\"{d}\" is not in needs ({})", self.needs.join(", ")));
+        }
+        match &self.exec {
+            Some(exec) if exec.is_empty() || exec[0].trim().is_empty() => {
+                return bad("exec", "expected [\"program\", \"argument\", ...] with a program".into())
+            }
+            None if self.process.is_some() => return bad("process", "only a function with `exec` has one".into()),
+            _ => {}
+        }
+        if let Some(p) = &self.process {
+            if p.ready_timeout_ms == 0 || p.reply_timeout_ms == 0 {
+                return bad("process", "timeouts must be positive milliseconds".into());
+            }
         }
         if !(self.resources.cpu.is_finite() && self.resources.cpu >= 0.0) {
             return bad("resources.cpu", format!("expected a non-negative number, found {}", self.resources.cpu));
@@ -259,6 +313,26 @@ cpu = 0.15
         let text = format!("{GOOD}[inputs.odo_pose]\nstale_ms = 300\n");
         let e = Manifest::parse(Path::new("segment_loc.toml"), &text).unwrap_err().to_string();
         assert!(e.contains("stale_ms"), "{e}");
+    }
+
+    #[test]
+    fn exec_and_process_settings_are_checked() {
+        let with_exec = |exec: &str| {
+            GOOD.replace("sync = \"asynchronous\"\n", &format!("sync = \"asynchronous\"\nexec = {exec}\n"))
+        };
+        let text =
+            format!("{}[process]\nreply_timeout_ms = 500\n", with_exec(r#"["robel", "sm", "run", "segment_loc"]"#));
+        let m = Manifest::parse(Path::new("fns/segment_loc.toml"), &text).unwrap();
+        assert_eq!(m.exec.as_deref().unwrap()[3], "segment_loc");
+        assert_eq!(m.process.unwrap().reply_timeout_ms, 500);
+        assert_eq!(m.process.unwrap().ready_timeout_ms, 10_000);
+        assert_eq!(m.dir, Path::new("fns"));
+        let e = Manifest::parse(Path::new("segment_loc.toml"), &with_exec("[]")).unwrap_err().to_string();
+        assert!(e.contains("key 'exec'"), "{e}");
+        let e = Manifest::parse(Path::new("segment_loc.toml"), &format!("{GOOD}[process]\nstop_grace_ms = 5\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("key 'process'"), "{e}");
     }
 
     #[test]

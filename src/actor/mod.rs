@@ -7,7 +7,9 @@
 //! Two executors run the same [`Actor`]s over the same bus services:
 //! [`run_lockstep`] steps them in data-flow order on a virtual clock
 //! (deterministic by construction), [`run_realtime`] at their deadlines on
-//! the real clock with rate-monotonic priority.
+//! the real clock with rate-monotonic priority. A function whose manifest
+//! has `exec` runs as a process of its own ([`process`]) behind the same
+//! [`SmFunction`] interface.
 
 mod executor;
 mod fault;
@@ -17,6 +19,7 @@ mod graph;
 mod inject;
 mod manifest;
 mod ported;
+pub mod process;
 mod restart;
 mod stale;
 mod stats;
@@ -27,7 +30,7 @@ pub use fault_config::{ActorFaults, FaultConfig, Injection};
 pub use function::{InputSource, MemoryIo, OutputSink, SmFunction, StepIo};
 pub use graph::{data_flow_order, ActorFactory, ActorGraph, StepOrder};
 pub use inject::FaultInjector;
-pub use manifest::{Catalogue, InputSpec, Manifest, Mode, Resources, Sync};
+pub use manifest::{Catalogue, InputSpec, Manifest, Mode, ProcessSettings, Resources, Sync};
 pub use ported::Actor;
 pub use restart::{Restart, RestartPolicy};
 pub use stale::InputWatch;

@@ -17,6 +17,7 @@ pub mod mdp;
 pub mod record;
 pub mod replay;
 pub mod sim;
+pub mod sm;
 pub mod synth;
 
 #[derive(Debug, Parser)]
@@ -34,6 +35,8 @@ pub enum Command {
     Htn(htn::HtnArgs),
     /// Run one navigation of the simulated robot with one modality.
     Sim(sim::SimArgs),
+    /// Sm functions as processes: `robel sm run NAME` (started by the executive).
+    Sm(sm::SmArgs),
     /// Success rate and mean time of modalities in worlds over many seeds.
     Evaluate(evaluate::EvaluateArgs),
     /// The paper's learning experiment, and portability of a learned automaton.
@@ -58,6 +61,7 @@ pub fn run(cli: Cli) -> crate::Result<i32> {
         Command::Synth(args) => synth::run(args),
         Command::Htn(args) => htn::run(args),
         Command::Sim(args) => sim::run(args),
+        Command::Sm(args) => sm::run(args),
         Command::Evaluate(args) => evaluate::run(args),
         Command::Experiment(args) => experiment::run(args),
         Command::Mdp(args) => mdp::run(args),

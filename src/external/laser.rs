@@ -8,7 +8,7 @@ use crate::device::LaserDevice;
 use crate::error::{Error, Result};
 
 /// The topic (service `robel/<instance>/device/laser`) a laser driver publishes `LaserScan`s on.
-pub const DEVICE_LASER: &str = "device/laser";
+pub const DEVICE_LASER: &str = crate::bus::devices::LASER;
 
 /// A laser whose scans a separate process publishes on [`DEVICE_LASER`].
 /// Each read returns the newest scan published since the previous read.

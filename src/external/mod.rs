@@ -11,10 +11,18 @@
 //! laser, so modalities and every consumer stay the same. A driver that
 //! stops publishing makes `sick` fail with an error naming the service.
 //!
+//! [`ExternalEncoders`] and [`ExternalMotors`] do the same for the wheel
+//! encoders (`device/encoders`) and the motors (`device/motors`): a driver
+//! function run as a process actor reads and drives its device through them.
+//!
 //! `robel-laser-replay` (src/bin) is such a driver: it replays the laser
 //! scans of an MCAP recording onto the service. docs/devices.md describes
 //! the service for drivers written in other languages.
 
+mod encoders;
 mod laser;
+mod motors;
 
+pub use encoders::ExternalEncoders;
 pub use laser::{wait_for_laser_driver, ExternalLaser, DEVICE_LASER};
+pub use motors::ExternalMotors;

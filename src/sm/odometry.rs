@@ -20,7 +20,7 @@
 use nalgebra::{Matrix2, Matrix3, Matrix3x2};
 
 use crate::actor::{SmFunction, StepIo};
-use crate::data::{OdoPose, Pose, PoseEstimate, WheelEncoders};
+use crate::data::{OdoPose, Pose, PoseCovariance, PoseEstimate, WheelEncoders};
 use crate::device::EncoderDevice;
 use crate::error::{Error, Result};
 use crate::map::normalize_angle;

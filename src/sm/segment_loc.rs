@@ -39,7 +39,7 @@
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix3, Vector3};
 
 use crate::actor::{SmFunction, StepIo};
-use crate::data::{LaserScan, OdoPose, Pose, PoseEstimate, LASER_BEAMS};
+use crate::data::{LaserScan, OdoPose, Pose, PoseCovariance, PoseEstimate, LASER_BEAMS};
 use crate::error::{Error, Result};
 use crate::map::{normalize_angle, Segment};
 use crate::sm::line_extraction::{self, LineExtractionParams, LineFeature};

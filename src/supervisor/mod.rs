@@ -13,7 +13,7 @@ mod policy;
 mod ports;
 mod robot;
 
-pub use factory::{DeviceSource, RobotFactory};
+pub use factory::{DeviceSource, ProcessContext, RobotFactory};
 pub use learning::{ChoiceCounts, ChosenBy, FailureEvent, LearningController, SigmaStore};
 pub use log::{NavEvent, NavLog};
 pub use navigation::NavigationHook;

@@ -20,8 +20,11 @@ use crate::modality::ModalitySet;
 use crate::record::{recorder_manifest, Recorder, RecorderActor, SharedRecorder};
 use crate::sim::{Simulation, World, WorldActor};
 
+use crate::actor::process::Pacing;
+
 use super::{
-    DeviceSource, ModalityPolicy, NavLog, NavigationHook, Outcome, OutcomeConfig, RobotFactory, SupervisorPorts,
+    DeviceSource, ModalityPolicy, NavLog, NavigationHook, Outcome, OutcomeConfig, ProcessContext, RobotFactory,
+    SupervisorPorts,
 };
 
 /// Everything needed to build a simulated robot.
@@ -203,6 +206,15 @@ impl SimRobot {
             }),
             seed,
             start,
+            processes: ProcessContext {
+                bus: Bus::open(&instance, &prefix)?,
+                prefix: prefix.clone(),
+                world: world.source.canonicalize().unwrap_or_else(|_| world.source.clone()),
+                pacing: match clock {
+                    ClockMode::Virtual(_) => Pacing::Lockstep,
+                    ClockMode::Real(_) => Pacing::Overlapped,
+                },
+            },
         };
         let ports = SupervisorPorts::open(&bus)?;
         Ok(SimRobot {
@@ -370,6 +382,10 @@ struct RobotDevices {
 }
 
 impl DeviceSource for RobotDevices {
+    fn served_externally(&self, device: &str) -> bool {
+        device == "laser" && self.choice.laser == DeviceBinding::External
+    }
+
     fn devices(&self) -> Devices {
         let mut d = self.sim.devices();
         if let (DeviceBinding::External, Some(bus)) = (self.choice.laser, &self.external) {

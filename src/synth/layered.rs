@@ -34,6 +34,9 @@ fn manifest(name: String, needs: Vec<String>, produces: Vec<String>) -> Manifest
         sync: Sync::Asynchronous,
         resources: Resources { devices: Vec::new(), cpu: 0.01, memory_mb: None },
         inputs: Default::default(),
+        exec: None,
+        process: None,
+        dir: Default::default(),
     }
 }
 

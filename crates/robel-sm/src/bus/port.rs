@@ -14,11 +14,19 @@ use super::{Bus, Service};
 use crate::data::Datum;
 use crate::error::{Error, Result};
 
-const HISTORY: usize = 1;
-const BUFFER: usize = 2;
-const MAX_PUBLISHERS: usize = 8;
-const MAX_SUBSCRIBERS: usize = 32;
-const MAX_EVENT_PORTS: usize = 32;
+/// The quality of service of every robel service; a process outside robel
+/// must open the services with exactly these settings.
+pub mod qos {
+    /// Samples a late subscriber receives on connecting.
+    pub const HISTORY: usize = 1;
+    /// Samples a subscriber holds; older ones are overwritten (safe overflow).
+    pub const BUFFER: usize = 2;
+    pub const MAX_PUBLISHERS: usize = 8;
+    pub const MAX_SUBSCRIBERS: usize = 32;
+    /// Notifiers and listeners of each event service.
+    pub const MAX_EVENT_PORTS: usize = 32;
+}
+use qos::*;
 
 fn bus_err(what: &str, datum: &str, e: impl std::fmt::Debug) -> Error {
     Error::Bus(format!("{what} of \"{datum}\": {e:?}"))
@@ -150,6 +158,12 @@ impl<T: Datum> Subscriber<T> {
     /// The event listener that fires when a publisher sends (for wake-ups).
     pub fn listener(&self) -> &Listener<Service> {
         &self.listener
+    }
+
+    /// Waits until a publisher notifies or `timeout` passes; true if
+    /// notified. Consumes the pending notifications (not the samples).
+    pub fn wait(&self, timeout: std::time::Duration) -> bool {
+        self.listener.timed_wait(|_| {}, timeout).is_ok_and(|n| n > 0)
     }
 
     /// Drops pending wake-up notifications without blocking.

@@ -37,20 +37,6 @@ pub struct PoseEstimate {
 }
 
 impl PoseEstimate {
-    /// The covariance as a nalgebra matrix.
-    pub fn covariance_matrix(&self) -> nalgebra::Matrix3<f64> {
-        nalgebra::Matrix3::from_row_slice(&self.covariance)
-    }
-
-    /// Stores a nalgebra covariance (row-major).
-    pub fn set_covariance(&mut self, p: &nalgebra::Matrix3<f64>) {
-        for r in 0..3 {
-            for c in 0..3 {
-                self.covariance[r * 3 + c] = p[(r, c)];
-            }
-        }
-    }
-
     /// Position inaccuracy: the square root of the largest eigenvalue of the
     /// position block of the covariance, in metres (1-σ along the worst axis).
     pub fn position_sigma_m(&self) -> f64 {

@@ -1,0 +1,54 @@
+//! The bus: one iceoryx2 publish-subscribe service per datum, named
+//! `robel/<instance>/<datum>`, paired with an event service of the same name
+//! for wake-ups. Typed ports ([`Publisher`], [`Subscriber`]) and their
+//! type-erased forms, picked by datum name ([`input_port`], [`output_port`]).
+//! Each [`Bus`] has an iceoryx2 prefix of its own so that instances and
+//! tests never collide, and removes the stale resources of dead nodes when
+//! it opens.
+//!
+//! Quality of service, the same for every service (an external process that
+//! opens a service must use the same settings): history 1 (a late
+//! subscriber gets the last sample), subscriber buffer 2 with safe overflow
+//! (a slow reader loses old samples, never blocks the writer), up to 8
+//! publishers and 32 subscribers; event services up to 32 notifiers and 32
+//! listeners. See [`qos`].
+//!
+//! ```no_run
+//! use robel_sm::bus::Bus;
+//! use robel_sm::data::SpeedRef;
+//! let bus = Bus::open("robot1", "robel_").unwrap();
+//! let publisher = bus.publisher::<SpeedRef>().unwrap();
+//! let mut subscriber = bus.subscriber::<SpeedRef>().unwrap();
+//! publisher.publish(&SpeedRef { v_mps: 0.5, ..Default::default() }).unwrap();
+//! assert!(subscriber.refresh().unwrap());
+//! assert_eq!(subscriber.latest().unwrap().v_mps, 0.5);
+//! ```
+
+mod erased;
+mod node;
+mod port;
+
+pub use erased::{input_port, output_port, InputPort, OutputPort};
+pub use node::{remove_unused_prefix, Bus, BusStats, PrefixGuard};
+pub use port::{qos, Publisher, Subscriber};
+
+/// The iceoryx2 service flavour used throughout: ports are `Send + Sync`, so
+/// an actor's ports can be created on one thread and used on another.
+pub type Service = iceoryx2::service::ipc_threadsafe::Service;
+
+/// The iceoryx2 prefix of a robel instance: `robel_<instance>_`.
+pub fn instance_prefix(instance: &str) -> String {
+    format!("robel_{instance}_")
+}
+
+/// The services of a robot's devices, under `robel/<instance>/`: what a
+/// base's drivers (or the simulator) serve and the driver sm functions
+/// (`sick`, `odometry`, `effector`) read and drive.
+pub mod devices {
+    /// Raw scans, [`LaserScan`](crate::data::LaserScan), at the sensor's rate.
+    pub const LASER: &str = "device/laser";
+    /// Cumulative wheel travel, [`WheelEncoders`](crate::data::WheelEncoders).
+    pub const ENCODERS: &str = "device/encoders";
+    /// The wheel command (v, ω) the base must follow, [`SpeedRef`](crate::data::SpeedRef).
+    pub const MOTORS: &str = "device/motors";
+}

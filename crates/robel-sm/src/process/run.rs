@@ -1,0 +1,192 @@
+//! The run loop of a process actor: open the ports the executive named,
+//! say `READY`, then carry out its commands until it says `STOP`, the
+//! process gets SIGTERM, or the executive dies.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use super::protocol::{command, command_service, reply_service, status, write_text, StepCommand, StepReply};
+use super::ProcessEnv;
+use crate::bus::{input_port, output_port, Bus, InputPort, OutputPort, Publisher, Subscriber};
+use crate::error::{Error, Result};
+use crate::function::{InputSource, OutputSink, SmFunction, StepIo};
+
+static TERMINATED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_sigterm(_: libc::c_int) {
+    TERMINATED.store(true, Ordering::SeqCst);
+}
+
+/// How often the loop looks at SIGTERM and at its parent while no command comes.
+const IDLE_CHECK: Duration = Duration::from_millis(100);
+
+/// Runs the sm function `make` builds as a process actor of the executive
+/// that spawned this process (see [`ProcessEnv`] for what it is told);
+/// `make` gets the bus node the process uses, for any ports of its own
+/// (e.g. a driver's device).
+/// Returns when the executive stops it; an error (bad environment, a
+/// function that cannot be built, a bus failure) is also printed on stderr,
+/// where the executive reads it.
+///
+/// ```no_run
+/// use robel_sm::{process, SmFunction, StepIo};
+/// use robel_sm::data::SpeedRef;
+/// struct Halt;
+/// impl SmFunction for Halt {
+///     fn step(&mut self, io: &mut StepIo<'_>) -> robel_sm::Result<()> {
+///         io.publish(SpeedRef { stamp_ns: io.now_ns(), ..Default::default() });
+///         Ok(())
+///     }
+/// }
+/// fn main() {
+///     std::process::exit(match process::run(|_env, _bus| Ok(Halt)) { Ok(()) => 0, Err(_) => 1 });
+/// }
+/// ```
+pub fn run<F: SmFunction>(make: impl FnOnce(&ProcessEnv, &Bus) -> Result<F>) -> Result<()> {
+    let result = ProcessEnv::from_env().and_then(|env| {
+        let bus = Bus::open(&env.instance, &env.prefix)?;
+        let function = make(&env, &bus)?;
+        serve(&env, &bus, function)
+    });
+    if let Err(e) = &result {
+        eprintln!("{e}");
+    }
+    result
+}
+
+/// Serves the executive's commands for `function` on `bus` (see [`run`]).
+pub fn serve(env: &ProcessEnv, bus: &Bus, mut function: impl SmFunction) -> Result<()> {
+    // SAFETY: installs a handler that only stores to an atomic.
+    unsafe { libc::signal(libc::SIGTERM, on_sigterm as *const () as libc::sighandler_t) };
+    let parent = std::os::unix::process::parent_id();
+    let mut ports = Ports::open(bus, env)?;
+    let mut commands: Subscriber<StepCommand> = bus.subscriber_on(&command_service(&env.function))?;
+    let replies: Publisher<StepReply> = bus.publisher_on(&reply_service(&env.function))?;
+    replies.publish(&StepReply { generation: env.generation, status: status::READY, ..Default::default() })?;
+    let mut last_sequence = 0;
+    loop {
+        if TERMINATED.load(Ordering::SeqCst) || std::os::unix::process::parent_id() != parent {
+            return Ok(());
+        }
+        let mut pending = Vec::new();
+        commands.drain(|c| pending.push(*c))?;
+        if pending.is_empty() {
+            commands.wait(IDLE_CHECK);
+            continue;
+        }
+        for c in pending {
+            if c.generation != env.generation || c.sequence <= last_sequence {
+                continue;
+            }
+            last_sequence = c.sequence;
+            let reply = carry_out(&env.function, &mut function, &mut ports, &c);
+            replies.publish(&reply)?;
+            if c.kind == command::STOP {
+                return Ok(());
+            }
+        }
+    }
+}
+
+/// Carries out one command and says how it went.
+fn carry_out(name: &str, function: &mut impl SmFunction, ports: &mut Ports, c: &StepCommand) -> StepReply {
+    let mut reply = StepReply::to(c, status::OK);
+    let outcome = catch_unwind(AssertUnwindSafe(|| match c.kind {
+        command::START => function.start(c.stamp_ns),
+        command::STEP => ports.step(name, function, c.stamp_ns, &mut reply),
+        command::STOP => {
+            function.stop(c.stamp_ns);
+            Ok(())
+        }
+        other => Err(Error::invalid(format!("unknown command kind {other}"))),
+    }));
+    let error = match outcome {
+        Ok(Ok(())) => None,
+        Ok(Err(e)) => Some(e.to_string()),
+        Err(payload) => Some(format!(
+            "panicked: {}",
+            payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a non-string payload".into())
+        )),
+    };
+    if let Some(e) = error {
+        reply.status = status::ERROR;
+        write_text(&e, &mut reply.message);
+    }
+    reply
+}
+
+/// The function's input and output ports, by the datum names it was given.
+struct Ports {
+    inputs: Vec<Box<dyn InputPort>>,
+    fresh: Vec<bool>,
+    outputs: Vec<Box<dyn OutputPort>>,
+}
+
+impl Ports {
+    fn open(bus: &Bus, env: &ProcessEnv) -> Result<Ports> {
+        let inputs = env.needs.iter().map(|d| input_port(bus, d)).collect::<Result<Vec<_>>>()?;
+        let outputs = env.produces.iter().map(|d| output_port(bus, d)).collect::<Result<Vec<_>>>()?;
+        Ok(Ports { fresh: vec![false; inputs.len()], inputs, outputs })
+    }
+
+    fn step(&mut self, name: &str, function: &mut impl SmFunction, now_ns: u64, reply: &mut StepReply) -> Result<()> {
+        for (port, fresh) in self.inputs.iter_mut().zip(self.fresh.iter_mut()) {
+            *fresh = port.refresh()?;
+        }
+        let inputs = Inputs { ports: &self.inputs, fresh: &self.fresh };
+        let mut sink = Sink { actor: name, ports: &self.outputs, requests: Vec::new(), error: None };
+        let result = function.step(&mut StepIo::new(now_ns, &inputs, &mut sink));
+        for r in &sink.requests {
+            if !reply.push_request(r) {
+                return Err(Error::actor(name, "asked for more on-request runs in one step than a reply holds"));
+            }
+        }
+        match sink.error {
+            Some(e) => Err(e),
+            None => result,
+        }
+    }
+}
+
+struct Inputs<'a> {
+    ports: &'a [Box<dyn InputPort>],
+    fresh: &'a [bool],
+}
+
+impl InputSource for Inputs<'_> {
+    fn latest(&self, datum: &str) -> Option<&dyn std::any::Any> {
+        self.ports.iter().find(|p| p.datum() == datum).and_then(|p| p.latest_any())
+    }
+    fn is_fresh(&self, datum: &str) -> bool {
+        self.ports.iter().zip(self.fresh).any(|(p, f)| *f && p.datum() == datum)
+    }
+}
+
+struct Sink<'a> {
+    actor: &'a str,
+    ports: &'a [Box<dyn OutputPort>],
+    requests: Vec<String>,
+    error: Option<Error>,
+}
+
+impl OutputSink for Sink<'_> {
+    fn publish(&mut self, datum: &'static str, value: &dyn std::any::Any) {
+        let result = match self.ports.iter().find(|p| p.datum() == datum) {
+            Some(port) => port.publish_any(value),
+            None => {
+                Err(Error::actor(self.actor, format!("published \"{datum}\", which its manifest does not produce")))
+            }
+        };
+        if let Err(e) = result {
+            self.error.get_or_insert(e);
+        }
+    }
+    fn request(&mut self, function: &str) {
+        self.requests.push(function.to_string());
+    }
+}
