@@ -236,6 +236,16 @@ impl Catalogue {
         self.functions.get(name)
     }
 
+    /// The same catalogue with every function run as a process:
+    /// `exec = [program..., NAME]` (e.g. `[robel, "sm", "run"]`).
+    pub fn as_processes(&self, program: &[String]) -> Catalogue {
+        let mut cat = self.clone();
+        for m in cat.functions.values_mut() {
+            m.exec = Some(program.iter().cloned().chain([m.name.clone()]).collect());
+        }
+        cat
+    }
+
     /// The functions that produce a datum, in name order.
     pub fn producers_of<'a>(&'a self, datum: &'a str) -> impl Iterator<Item = &'a Manifest> + 'a {
         self.functions.values().filter(move |m| m.produces.iter().any(|d| d == datum))

@@ -3,6 +3,7 @@
 //! none asserts a timing.
 
 pub mod bus_hop;
+pub mod process_hop;
 pub mod realtime;
 pub mod synth;
 pub mod virtual_speed;

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 
 use crate::actor::Catalogue;
-use crate::bench::{bus_hop, realtime, synth, virtual_speed};
+use crate::bench::{bus_hop, process_hop, realtime, synth, virtual_speed};
 use crate::error::{Error, Result};
 use crate::sim::World;
 use crate::supervisor::{load_modalities, world_path};
@@ -35,6 +35,20 @@ pub enum Bench {
         modality: String,
         #[arg(long, default_value_t = 5)]
         navigations: u64,
+        /// Also run the navigations with every sm function a process actor.
+        #[arg(long)]
+        processes: bool,
+    },
+    /// The echo process of the cross-process bus hop (started by `robel bench bus`).
+    #[command(hide = true)]
+    BusEcho {
+        #[arg(long)]
+        prefix: String,
+        /// Raw iceoryx2 ports instead of robel's.
+        #[arg(long)]
+        raw: bool,
+        #[arg(long, default_value = "event")]
+        wake: String,
     },
     /// Real-time mode: per-actor start jitter and overruns vs a bare 50 Hz sleeper.
     Realtime {
@@ -65,13 +79,14 @@ pub enum Bench {
     },
 }
 
-fn setup(world: &str, modality: &str, seeds: Vec<u64>) -> Result<virtual_speed::SpeedSetup> {
+fn setup(world: &str, modality: &str, seeds: Vec<u64>, processes: bool) -> Result<virtual_speed::SpeedSetup> {
     Ok(virtual_speed::SpeedSetup {
         world: World::load(&world_path(&PathBuf::from("config"), world))?,
         catalogue: Catalogue::load_dir(&PathBuf::from("sm_functions"))?,
         modalities: load_modalities(&PathBuf::from("modalities/handwritten"), &[modality.to_string()])?,
         modality: modality.to_string(),
         seeds,
+        processes,
     })
 }
 
@@ -95,17 +110,39 @@ pub fn run(args: BenchArgs) -> Result<i32> {
                 );
                 print(args.json, &r, text)?;
             }
+            for mode in [bus_hop::WakeMode::Event, bus_hop::WakeMode::Poll] {
+                let r = process_hop::run(mode, hops)?;
+                let text = format!(
+                    "bus hop between processes ({:?}, {} hops): robel p50 {:.2} us p99 {:.2} us | raw iceoryx2 p50 {:.2} us p99 {:.2} us | ratio p50 {:.2}x p99 {:.2}x",
+                    r.mode, r.hops, r.robel_p50_us, r.robel_p99_us, r.raw_p50_us, r.raw_p99_us, r.ratio_p50, r.ratio_p99
+                );
+                print(args.json, &r, text)?;
+            }
         }
-        Bench::Sim { world, modality, navigations } => {
-            let r = virtual_speed::run(setup(&world, &modality, (1..=navigations).collect())?)?;
-            let text = format!(
+        Bench::BusEcho { prefix, raw, wake } => {
+            let mode = match wake.as_str() {
+                "event" => bus_hop::WakeMode::Event,
+                "poll" => bus_hop::WakeMode::Poll,
+                other => return Err(Error::invalid(format!("--wake: expected event or poll, found \"{other}\""))),
+            };
+            process_hop::echo(&prefix, raw, mode)?;
+        }
+        Bench::Sim { world, modality, navigations, processes } => {
+            let r = virtual_speed::run(setup(&world, &modality, (1..=navigations).collect(), processes)?)?;
+            let mut text = format!(
                 "virtual clock, {} x {} navigations in {world} ({} reached): {:.1} s simulated in {:.2} s wall = {:.0}x real time | simulator alone {:.0}x",
                 r.navigations, r.modality, r.reached, r.sim_time_s, r.wall_time_s, r.speed_x, r.simulator_only_speed_x
             );
+            if let Some(p) = &r.processes {
+                text += &format!(
+                    "\n  every sm function a process actor: {:.2} s wall = {:.0}x real time, same trajectories: {}",
+                    p.wall_time_s, p.speed_x, p.same_trajectories
+                );
+            }
             print(args.json, &r, text)?;
         }
         Bench::Realtime { seconds, world, modality, priority } => {
-            let r = realtime::run(setup(&world, &modality, vec![1])?, seconds, priority)?;
+            let r = realtime::run(setup(&world, &modality, vec![1], false)?, seconds, priority)?;
             let mut text = format!(
                 "real time, {modality} in {world} for {:.0} s ({} navigations), SCHED_FIFO priority {:?}; baseline 50 Hz sleeper start jitter p50 {:.0} us p99 {:.0} us\n",
                 r.seconds, r.navigations, r.realtime_priority, r.baseline_50hz_jitter_p50_us, r.baseline_50hz_jitter_p99_us

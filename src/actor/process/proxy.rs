@@ -121,7 +121,17 @@ impl ProcessFunction {
 
     /// Waits for the reply to `sequence` for at most `timeout`, watching the process.
     fn wait_reply(&mut self, sequence: u64, timeout: Duration, what: &str) -> Result<StepReply> {
-        let started = Instant::now();
+        self.wait_reply_since(Instant::now(), sequence, timeout, what)
+    }
+
+    /// Waits for the reply to `sequence` until `timeout` after `started`, watching the process.
+    fn wait_reply_since(
+        &mut self,
+        started: Instant,
+        sequence: u64,
+        timeout: Duration,
+        what: &str,
+    ) -> Result<StepReply> {
         loop {
             if let Some(r) = self.collect(sequence)? {
                 return Ok(r);
@@ -175,8 +185,9 @@ impl ProcessFunction {
         if self.ready {
             return Ok(());
         }
-        let timeout = self.spec.timeouts.ready.saturating_sub(self.launched.elapsed());
-        let ready = self.wait_reply(0, timeout, "become ready (publish READY on its reply service)")?;
+        let timeout = self.spec.timeouts.ready;
+        let ready =
+            self.wait_reply_since(self.launched, 0, timeout, "become ready (publish READY on its reply service)")?;
         if ready.status != status::READY {
             return Err(self.error(format!("said {} instead of READY", ready.status)));
         }
@@ -184,6 +195,16 @@ impl ProcessFunction {
         let ms = self.launched.elapsed().as_millis() as u64;
         tracing::debug!(actor = %self.spec.env.function, pid = self.pid(), ms, "process actor ready");
         Ok(())
+    }
+
+    fn start_process(&mut self, now_ns: u64) -> Result<()> {
+        if self.process.is_none() {
+            self.launch()?;
+        }
+        self.await_ready()?;
+        let sequence = self.send(command::START, now_ns)?;
+        let reply = self.wait_reply(sequence, self.spec.timeouts.reply, "answer its start")?;
+        self.apply(&reply, None)
     }
 
     /// Overlapped pacing: collects the outstanding step's reply; true if the
@@ -211,13 +232,14 @@ impl ProcessFunction {
 
 impl SmFunction for ProcessFunction {
     fn start(&mut self, now_ns: u64) -> Result<()> {
-        if self.process.is_none() {
-            self.launch()?;
+        let started = self.start_process(now_ns);
+        if started.is_err() {
+            // A process that failed to start is not left behind (it may still be booting, or hung).
+            if let Some(mut p) = self.process.take() {
+                p.kill();
+            }
         }
-        self.await_ready()?;
-        let sequence = self.send(command::START, now_ns)?;
-        let reply = self.wait_reply(sequence, self.spec.timeouts.reply, "answer its start")?;
-        self.apply(&reply, None)
+        started
     }
 
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<()> {

@@ -30,3 +30,28 @@ pub use speed::SpeedRef;
 pub use waypoints::{Waypoints, WAYPOINTS_CAPACITY};
 
 pub use iceoryx2::prelude::ZeroCopySend;
+
+#[cfg(test)]
+mod layout_tests {
+    //! The layouts documented in docs/devices.md ("Wire layout of every
+    //! message"), which C, C++ and Python authors rely on.
+    use super::*;
+    use std::mem::{align_of, offset_of, size_of};
+
+    #[test]
+    fn every_message_has_its_documented_size_alignment_and_offsets() {
+        assert_eq!((size_of::<Pose>(), align_of::<Pose>()), (24, 8));
+        assert_eq!((size_of::<LaserScan>(), align_of::<LaserScan>()), (1472, 8));
+        assert_eq!(offset_of!(LaserScan, ranges_m), 24);
+        assert_eq!((size_of::<WheelEncoders>(), offset_of!(WheelEncoders, right_m)), (24, 16));
+        assert_eq!((size_of::<PoseEstimate>(), offset_of!(PoseEstimate, covariance)), (112, 32));
+        assert_eq!(offset_of!(PoseEstimate, confidence), 104);
+        assert_eq!((size_of::<OdoPose>(), offset_of!(OdoPose, travelled_m)), (128, 120));
+        assert_eq!(size_of::<SpeedRef>(), 24);
+        assert_eq!((size_of::<Waypoints>(), offset_of!(Waypoints, xy_m)), (1048, 24));
+        assert_eq!((size_of::<Goal>(), offset_of!(Goal, x_m)), (40, 16));
+        assert_eq!((size_of::<Bumper>(), offset_of!(Bumper, x_m)), (32, 16));
+        assert_eq!((size_of::<Motion>(), offset_of!(Motion, stale)), (32, 24));
+        assert_eq!((size_of::<GroundTruth>(), offset_of!(GroundTruth, v_mps)), (48, 32));
+    }
+}
