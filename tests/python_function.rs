@@ -185,3 +185,14 @@ fn the_python_helper_has_the_rust_message_layouts() {
     );
     assert_eq!(python, rust, "Python (left) and Rust (right): datum -> (type name, size, alignment)");
 }
+
+/// `robel sim --sm-dir` loads a whole folder, so the example's catalogue
+/// holds copies of the built-ins MPY uses: they must stay the shipped ones.
+#[test]
+fn the_example_catalogue_copies_the_shipped_manifests() {
+    for name in ["sick", "odometry", "segment_loc", "effector"] {
+        let shipped = std::fs::read_to_string(repo().join(format!("sm_functions/{name}.toml"))).unwrap();
+        let copy = std::fs::read_to_string(repo().join(format!("examples/python/sm_functions/{name}.toml"))).unwrap();
+        assert_eq!(copy, shipped, "examples/python/sm_functions/{name}.toml differs from sm_functions/{name}.toml");
+    }
+}
