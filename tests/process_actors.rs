@@ -15,7 +15,10 @@ use robel::actor::Catalogue;
 use robel::bus::PrefixGuard;
 use robel::clock::{RealClock, VirtualClock};
 use robel::sim::World;
-use robel::supervisor::{load_modalities, ClockMode, FixedModality, NavLog, NavResult, RobotSetup, SimRobot};
+use robel::supervisor::{
+    load_modalities, ClockMode, FailureReason, FixedModality, ModalityPolicy, NavLog, NavResult, Observation,
+    RobotSetup, SimRobot,
+};
 
 const ROBEL: &str = env!("CARGO_BIN_EXE_robel");
 
@@ -53,11 +56,23 @@ const ALL: &[&str] = &["sick", "odometry", "segment_loc", "m2d", "elastic_band",
 /// `sm_dir`, while `during` runs beside it. On the real clock the goal is
 /// 4 m ahead on the way to seed 3's goal, so the run takes seconds.
 fn navigate(test: &str, sm_dir: &Path, modality: &str, clock: ClockMode, during: impl FnOnce() + Send) -> NavOutcome {
+    navigate_with(test, sm_dir, &[modality], &mut FixedModality::new(modality), clock, during)
+}
+
+fn navigate_with(
+    test: &str,
+    sm_dir: &Path,
+    modalities: &[&str],
+    policy: &mut dyn ModalityPolicy,
+    clock: ClockMode,
+    during: impl FnOnce() + Send,
+) -> NavOutcome {
     let p = prefix(test);
     let _cleanup = PrefixGuard(p.clone());
     let world = World::load(&repo("config/worlds/open_hall.toml")).unwrap();
     let catalogue = Catalogue::load_dir(sm_dir).unwrap();
-    let set = load_modalities(&repo("modalities/handwritten"), &[modality.to_string()]).unwrap();
+    let names: Vec<String> = modalities.iter().map(|m| m.to_string()).collect();
+    let set = load_modalities(&repo("modalities/handwritten"), &names).unwrap();
     let (start, mut goal) = robel::cli::sim::start_and_goal(&world, 3, None, None);
     if matches!(clock, ClockMode::Real(_)) {
         let (dx, dy) = (goal[0] - start.x_m, goal[1] - start.y_m);
@@ -68,7 +83,7 @@ fn navigate(test: &str, sm_dir: &Path, modality: &str, clock: ClockMode, during:
     let mut robot = SimRobot::new(setup, clock).unwrap();
     let result = std::thread::scope(|s| {
         s.spawn(during);
-        robot.navigate(goal, &mut FixedModality::new(modality), &mut NavLog::new(), &AtomicBool::new(false))
+        robot.navigate(goal, policy, &mut NavLog::new(), &AtomicBool::new(false))
     });
     let reports = robot.actor_reports();
     NavOutcome { result: result.unwrap(), reports }
@@ -143,6 +158,35 @@ fn m1_all_in_processes_gives_the_same_trajectory_as_in_process() {
         process_actors("", std::process::id(), "tpsame_out").is_empty(),
         "every process actor ended with the navigation"
     );
+}
+
+/// M1 and M2 in turn, `period_s` each: a switch stops the planner and the
+/// band and starts ND, and back.
+struct Alternating {
+    period_s: f64,
+}
+
+impl ModalityPolicy for Alternating {
+    fn choose(&mut self, obs: &Observation<'_>) -> String {
+        let turn = (obs.now_ns as f64 * 1e-9 / self.period_s) as u64;
+        if turn % 2 == 0 { "M1" } else { "M2" }.into()
+    }
+    fn recover(&mut self, _: &Observation<'_>, _: &FailureReason) -> Option<String> {
+        None
+    }
+}
+
+#[test]
+fn switching_modalities_gives_the_same_trajectory_in_and_out_of_processes() {
+    let dir = tempfile::tempdir().unwrap();
+    catalogue_dir(dir.path(), ALL, "");
+    let virtual_clock = || ClockMode::Virtual(VirtualClock::new());
+    let mut policy = Alternating { period_s: 3.0 };
+    let inside = navigate_with("switch_in", &repo("sm_functions"), &["M1", "M2"], &mut policy, virtual_clock(), || {});
+    let outside = navigate_with("switch_out", dir.path(), &["M1", "M2"], &mut policy, virtual_clock(), || {});
+    assert!(inside.result.switches >= 3, "{:?}", inside.result);
+    assert_eq!(outside.result.trajectory_hash, inside.result.trajectory_hash, "{:?}", outside.result);
+    assert_eq!(outside.actor("nd").ticks, inside.actor("nd").ticks);
 }
 
 #[test]

@@ -60,7 +60,21 @@ pub struct InputSpec {
     pub stale_after_ms: u64,
 }
 
-/// How a process actor is waited for (`[process]`, with `exec`).
+/// What becomes of a process actor's process when a switch stops the function.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum OnStop {
+    /// It stays, idle (no CPU), and a later start resumes the same
+    /// instance, as an in-process actor's object stays: runs with switches
+    /// are the same in and out of process, and a switch back costs no boot.
+    #[default]
+    Idle,
+    /// It is ended: SIGTERM, then SIGKILL after `stop_grace_ms`; a later
+    /// start spawns a fresh one.
+    Exit,
+}
+
+/// How a process actor is waited for and stopped (`[process]`, with `exec`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ProcessSettings {
@@ -68,13 +82,14 @@ pub struct ProcessSettings {
     pub ready_timeout_ms: u64,
     /// For the answer to one command (a silent process fails after it), milliseconds.
     pub reply_timeout_ms: u64,
-    /// For the process to stop by itself, and again after SIGTERM before SIGKILL, milliseconds.
+    /// For the answer to a stop, and after SIGTERM before SIGKILL, milliseconds.
     pub stop_grace_ms: u64,
+    pub on_stop: OnStop,
 }
 
 impl Default for ProcessSettings {
     fn default() -> Self {
-        ProcessSettings { ready_timeout_ms: 10_000, reply_timeout_ms: 2_000, stop_grace_ms: 500 }
+        ProcessSettings { ready_timeout_ms: 10_000, reply_timeout_ms: 2_000, stop_grace_ms: 500, on_stop: OnStop::Idle }
     }
 }
 

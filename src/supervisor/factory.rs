@@ -116,6 +116,7 @@ impl RobotFactory {
                 stop_grace: Duration::from_millis(settings.stop_grace_ms),
             },
             pacing: ctx.pacing,
+            exit_on_stop: settings.on_stop == crate::actor::OnStop::Exit,
         };
         Ok(Box::new(ProcessFunction::new(&ctx.bus, spec, devices)?))
     }

@@ -2,8 +2,9 @@
 //! language), declared by a manifest's `exec`. The executive spawns the
 //! program when a modality starts the function ([`spawn`]), drives it with
 //! the step protocol of `robel_sm::process` ([`ProcessFunction`]), serves
-//! it the simulator's devices when it is a driver ([`DeviceBridge`]), and
-//! ends it when the modality stops it. Its faults go through the same
+//! it the simulator's devices when it is a driver ([`DeviceBridge`]); a
+//! switch away stops the function and leaves the process idle (or ends it,
+//! `on_stop = "exit"`), and the process ends with the actor. Its faults go through the same
 //! restart policy and staleness watches as an in-process actor's.
 
 mod devices;
@@ -26,7 +27,7 @@ pub struct ProcessTimeouts {
     pub ready: Duration,
     /// For the reply to a command (a hung process fails after this).
     pub reply: Duration,
-    /// For the process to answer its stop and exit, then again after SIGTERM.
+    /// For the answer to a stop, then after SIGTERM before SIGKILL.
     pub stop_grace: Duration,
 }
 
@@ -53,4 +54,6 @@ pub struct ProcessSpec {
     pub env: ProcessEnv,
     pub timeouts: ProcessTimeouts,
     pub pacing: Pacing,
+    /// End the process when the function is stopped (else it stays, idle).
+    pub exit_on_stop: bool,
 }

@@ -4,7 +4,10 @@
 //! commands its stop and ends the process. Its faults — the process died,
 //! never became ready, did not answer in time, or its step failed — are the
 //! step's errors, so the restart policy, staleness and recovery apply to it
-//! exactly as to an in-process actor.
+//! exactly as to an in-process actor. A stopped function's process stays,
+//! idle, and the next `start` resumes it, as an in-process actor's object
+//! stays between a stop and a start; it ends (SIGTERM, then SIGKILL) with
+//! the actor, or at once when the manifest says `on_stop = "exit"`.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -198,7 +201,7 @@ impl ProcessFunction {
     }
 
     fn start_process(&mut self, now_ns: u64) -> Result<()> {
-        if self.process.is_none() {
+        if self.process.as_mut().is_none_or(|p| p.exit_status().is_some()) {
             self.launch()?;
         }
         self.await_ready()?;
@@ -227,6 +230,14 @@ impl ProcessFunction {
             )));
         }
         Ok(false)
+    }
+}
+
+impl Drop for ProcessFunction {
+    fn drop(&mut self) {
+        if let Some(mut p) = self.process.take() {
+            p.end(self.spec.timeouts.stop_grace);
+        }
     }
 }
 
@@ -272,20 +283,26 @@ impl SmFunction for ProcessFunction {
     }
 
     fn stop(&mut self, now_ns: u64) {
-        let Some(mut process) = self.process.take() else { return };
-        if process.exit_status().is_none() {
-            self.process = Some(process);
-            let grace = self.spec.timeouts.stop_grace;
-            let stopped = self.send(command::STOP, now_ns).and_then(|s| self.wait_reply(s, grace, "answer its stop"));
-            if let Err(e) = stopped {
-                tracing::warn!(error = %e, "stopping a process actor");
-            }
-            if let Err(e) = self.devices.after_step(now_ns) {
-                tracing::warn!(error = %e, "the last device commands of a process actor");
-            }
-            process = self.process.take().expect("put back above");
-            process.terminate(grace);
-        }
         self.outstanding = None;
+        if self.died().is_some() {
+            self.process = None;
+            return;
+        }
+        if self.process.is_none() {
+            return;
+        }
+        let grace = self.spec.timeouts.stop_grace;
+        let stopped = self.send(command::STOP, now_ns).and_then(|s| self.wait_reply(s, grace, "answer its stop"));
+        if let Err(e) = self.devices.after_step(now_ns) {
+            tracing::warn!(error = %e, "the last device commands of a process actor");
+        }
+        if let Err(e) = &stopped {
+            tracing::warn!(error = %e, "stopping a process actor: ending its process");
+        }
+        if stopped.is_err() || self.spec.exit_on_stop {
+            if let Some(mut p) = self.process.take() {
+                p.end(grace);
+            }
+        }
     }
 }

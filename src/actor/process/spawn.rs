@@ -124,10 +124,10 @@ impl Spawned {
         format!("process {} {status}; stderr: {}", self.pid(), self.stderr_tail())
     }
 
-    /// Waits up to `grace` for it to exit on its own, then SIGTERM to its
-    /// process group, `grace` again, then SIGKILL. Reaps it.
-    pub fn terminate(&mut self, grace: Duration) {
-        if self.wait_exit(grace) {
+    /// SIGTERM to its process group, then SIGKILL if it has not exited
+    /// after `grace`. Reaps it.
+    pub fn end(&mut self, grace: Duration) {
+        if self.exit_status().is_some() {
             return;
         }
         self.signal_group(libc::SIGTERM);

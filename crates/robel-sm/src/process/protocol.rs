@@ -25,7 +25,8 @@ pub mod command {
     pub const START: u32 = 1;
     /// Read the inputs, call `step` at `now_ns`, publish the outputs.
     pub const STEP: u32 = 2;
-    /// Call the function's `stop` at `now_ns`, reply, exit.
+    /// Call the function's `stop` at `now_ns` and reply; the process stays,
+    /// idle, until a `START` or SIGTERM.
     pub const STOP: u32 = 3;
 }
 

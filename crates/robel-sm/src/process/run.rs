@@ -1,6 +1,7 @@
 //! The run loop of a process actor: open the ports the executive named,
-//! say `READY`, then carry out its commands until it says `STOP`, the
-//! process gets SIGTERM, or the executive dies.
+//! say `READY`, then carry out its commands (`START`, `STEP`, `STOP`; a
+//! stopped function may be started again) until the process gets SIGTERM
+//! or the executive dies.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -82,9 +83,6 @@ pub fn serve(env: &ProcessEnv, bus: &Bus, mut function: impl SmFunction) -> Resu
             last_sequence = c.sequence;
             let reply = carry_out(&env.function, &mut function, &mut ports, &c);
             replies.publish(&reply)?;
-            if c.kind == command::STOP {
-                return Ok(());
-            }
         }
     }
 }
