@@ -38,7 +38,7 @@ pub enum Pacing {
 static GENERATIONS: AtomicU64 = AtomicU64::new(1);
 
 /// How long a reply is first waited for by spinning, before sleeping on its event.
-const SPIN: Duration = Duration::from_micros(60);
+const SPIN: Duration = Duration::from_micros(200);
 /// The longest sleep between two looks at the process while waiting for a reply.
 const WAIT_SLICE: Duration = Duration::from_millis(20);
 

@@ -1,7 +1,7 @@
 //! Spawning a process actor's program: the program resolved from the
 //! manifest's `exec`, its own process group, death with its parent
-//! (`PR_SET_PDEATHSIG`), the environment of [`ProcessEnv`], and the tail of
-//! its stderr kept for error messages.
+//! (`PR_SET_PDEATHSIG`), the environment of [`ProcessEnv`], and its stdout
+//! and stderr read into the log, their last lines kept for error messages.
 
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader};
@@ -38,6 +38,31 @@ fn is_executable(path: &Path) -> bool {
     path.metadata().is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
 }
 
+/// Reads what the program writes on `stream` line by line into the log
+/// (it never reaches the executive's own stdout), keeping the last lines.
+fn read_lines(
+    pipe: impl std::io::Read + Send + 'static,
+    stream: &'static str,
+    function: &str,
+    tail: Arc<Mutex<VecDeque<String>>>,
+) -> Result<()> {
+    let function = function.to_string();
+    std::thread::Builder::new()
+        .name(format!("{function}-{stream}"))
+        .spawn(move || {
+            for line in BufReader::new(pipe).lines().map_while(|l| l.ok()) {
+                tracing::info!(target: "robel::process", actor = %function, stream, "{line}");
+                let mut t = tail.lock().unwrap_or_else(|p| p.into_inner());
+                if t.len() == STDERR_LINES {
+                    t.pop_front();
+                }
+                t.push_back(line);
+            }
+        })
+        .map(|_| ())
+        .map_err(|e| Error::invalid(format!("cannot start the {stream} reader: {e}")))
+}
+
 /// A running process actor's program.
 pub struct Spawned {
     child: Child,
@@ -60,7 +85,13 @@ impl Spawned {
             )
         })?;
         let mut command = Command::new(&program);
-        command.args(&exec[1..]).current_dir(dir).envs(env.to_vars()).stdin(Stdio::null()).stderr(Stdio::piped());
+        command
+            .args(&exec[1..])
+            .current_dir(dir)
+            .envs(env.to_vars())
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
         command.process_group(0);
         // SAFETY: only async-signal-safe calls between fork and exec.
         unsafe {
@@ -75,21 +106,11 @@ impl Spawned {
             .spawn()
             .map_err(|e| Error::file(manifest, format!("key 'exec': cannot start {}: {e}", program.display())))?;
         let stderr = Arc::new(Mutex::new(VecDeque::new()));
+        if let Some(pipe) = child.stdout.take() {
+            read_lines(pipe, "stdout", &env.function, stderr.clone())?;
+        }
         if let Some(pipe) = child.stderr.take() {
-            let (tail, function) = (stderr.clone(), env.function.clone());
-            std::thread::Builder::new()
-                .name(format!("{function}-stderr"))
-                .spawn(move || {
-                    for line in BufReader::new(pipe).lines().map_while(|l| l.ok()) {
-                        tracing::info!(target: "robel::process", actor = %function, "{line}");
-                        let mut t = tail.lock().unwrap_or_else(|p| p.into_inner());
-                        if t.len() == STDERR_LINES {
-                            t.pop_front();
-                        }
-                        t.push_back(line);
-                    }
-                })
-                .map_err(|e| Error::invalid(format!("cannot start the stderr reader: {e}")))?;
+            read_lines(pipe, "stderr", &env.function, stderr.clone())?;
         }
         Ok(Spawned { child, stderr, exited: None })
     }

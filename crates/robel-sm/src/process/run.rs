@@ -188,3 +188,78 @@ impl OutputSink for Sink<'_> {
         self.requests.push(function.to_string());
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bus::PrefixGuard;
+    use crate::data::{PoseEstimate, SpeedRef};
+
+    /// Publishes a pose (declared) and, when `stray`, a speed reference (not declared).
+    struct Localizer {
+        stray: bool,
+    }
+    impl SmFunction for Localizer {
+        fn step(&mut self, io: &mut StepIo<'_>) -> Result<()> {
+            io.publish(PoseEstimate { stamp_ns: io.now_ns(), ..Default::default() });
+            if self.stray {
+                io.publish(SpeedRef::default());
+            }
+            io.request("m2d");
+            Ok(())
+        }
+    }
+
+    fn env(prefix: &str) -> ProcessEnv {
+        ProcessEnv {
+            instance: "runloop".into(),
+            prefix: prefix.into(),
+            function: "loc".into(),
+            generation: 1,
+            needs: vec![],
+            produces: vec!["pose".into()],
+            parameters: String::new(),
+            devices: vec![],
+            world: None,
+            seed: 0,
+        }
+    }
+
+    #[test]
+    fn a_step_publishes_what_is_declared_forwards_requests_and_refuses_a_stray_datum() {
+        let prefix = format!("robel_sdkrun_{}_", std::process::id());
+        let _guard = PrefixGuard(prefix.clone());
+        let env = env(&prefix);
+        let bus = Bus::open(&env.instance, &prefix).unwrap();
+        let mut poses = bus.subscriber::<PoseEstimate>().unwrap();
+        let mut ports = Ports::open(&bus, &env).unwrap();
+        let step = StepCommand { stamp_ns: 7, sequence: 1, generation: 1, kind: command::STEP, _pad: 0 };
+        let reply = carry_out("loc", &mut Localizer { stray: false }, &mut ports, &step);
+        assert_eq!((reply.status, reply.sequence), (status::OK, 1));
+        assert_eq!(reply.requests().collect::<Vec<_>>(), vec!["m2d"]);
+        assert!(poses.refresh().unwrap());
+        assert_eq!(poses.latest().unwrap().stamp_ns, 7);
+        let reply = carry_out("loc", &mut Localizer { stray: true }, &mut ports, &step);
+        assert_eq!(reply.status, status::ERROR);
+        assert!(reply.message().contains("\"speed_ref\", which its manifest does not produce"), "{}", reply.message());
+    }
+
+    #[test]
+    fn a_panicking_step_is_an_error_reply_not_a_dead_process() {
+        struct Panics;
+        impl SmFunction for Panics {
+            fn step(&mut self, _: &mut StepIo<'_>) -> Result<()> {
+                panic!("index out of bounds")
+            }
+        }
+        let prefix = format!("robel_sdkpanic_{}_", std::process::id());
+        let _guard = PrefixGuard(prefix.clone());
+        let env = env(&prefix);
+        let bus = Bus::open(&env.instance, &prefix).unwrap();
+        let mut ports = Ports::open(&bus, &env).unwrap();
+        let step = StepCommand { stamp_ns: 1, sequence: 4, generation: 1, kind: command::STEP, _pad: 0 };
+        let reply = carry_out("loc", &mut Panics, &mut ports, &step);
+        assert_eq!(reply.status, status::ERROR);
+        assert_eq!(reply.message(), "panicked: index out of bounds");
+    }
+}
