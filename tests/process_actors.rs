@@ -169,7 +169,7 @@ struct Alternating {
 impl ModalityPolicy for Alternating {
     fn choose(&mut self, obs: &Observation<'_>) -> String {
         let turn = (obs.now_ns as f64 * 1e-9 / self.period_s) as u64;
-        if turn % 2 == 0 { "M1" } else { "M2" }.into()
+        if turn.is_multiple_of(2) { "M1" } else { "M2" }.into()
     }
     fn recover(&mut self, _: &Observation<'_>, _: &FailureReason) -> Option<String> {
         None
