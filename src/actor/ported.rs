@@ -4,12 +4,10 @@
 //! real-time) run actors through [`Actor::run_step`]; a panic in a step,
 //! start or stop is caught and becomes an error naming the actor.
 
-use std::any::Any;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use super::function::InputSource;
-use super::{ActorFault, ActorStats, InputWatch, Manifest, Mode, OutputSink, RestartPolicy, SmFunction, StepIo, Sync};
-use crate::bus::{input_port, output_port, Bus, InputPort, OutputPort};
+use super::{ActorFault, ActorStats, InputWatch, Manifest, Mode, RestartPolicy, SmFunction, StepIo, Sync};
+use crate::bus::{input_port, output_port, Bus, InputPort, OutputPort, PortInputs, PortSink};
 use crate::error::{Error, Result};
 
 /// One running (or stopped) sm function.
@@ -311,11 +309,11 @@ impl Actor {
         let started = std::time::Instant::now();
         self.refresh_inputs(now_ns)?;
         let inputs = PortInputs { ports: &self.inputs, fresh: &self.fresh };
-        let mut sink = PortSink { actor: &self.manifest.name, ports: &self.outputs, requests, error: None };
+        let mut sink = PortSink::new(&self.manifest.name, &self.outputs, requests);
         let function = &mut self.function;
         let result =
             guarded(&self.manifest.name, "step", || function.step(&mut StepIo::new(now_ns, &inputs, &mut sink)));
-        let publish_error = sink.error.take();
+        let publish_error = sink.finish().err();
         self.fresh.iter_mut().for_each(|f| *f = false);
         self.requested = false;
         let elapsed = started.elapsed().as_nanos() as u64;
@@ -343,43 +341,5 @@ impl Actor {
             Error::Actor { .. } => e,
             other => Error::actor(self.name(), other.to_string()),
         })
-    }
-}
-
-struct PortInputs<'a> {
-    ports: &'a [Box<dyn InputPort>],
-    fresh: &'a [bool],
-}
-
-impl InputSource for PortInputs<'_> {
-    fn latest(&self, datum: &str) -> Option<&dyn Any> {
-        self.ports.iter().find(|p| p.datum() == datum).and_then(|p| p.latest_any())
-    }
-    fn is_fresh(&self, datum: &str) -> bool {
-        self.ports.iter().zip(self.fresh).any(|(p, f)| *f && p.datum() == datum)
-    }
-}
-
-struct PortSink<'a> {
-    actor: &'a str,
-    ports: &'a [Box<dyn OutputPort>],
-    requests: &'a mut Vec<String>,
-    error: Option<Error>,
-}
-
-impl OutputSink for PortSink<'_> {
-    fn publish(&mut self, datum: &'static str, value: &dyn Any) {
-        let result = match self.ports.iter().find(|p| p.datum() == datum) {
-            Some(port) => port.publish_any(value),
-            None => {
-                Err(Error::actor(self.actor, format!("published \"{datum}\", which its manifest does not produce")))
-            }
-        };
-        if let Err(e) = result {
-            self.error.get_or_insert(e);
-        }
-    }
-    fn request(&mut self, function: &str) {
-        self.requests.push(function.to_string());
     }
 }

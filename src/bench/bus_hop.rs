@@ -57,21 +57,28 @@ fn echo_manifest() -> Manifest {
 
 /// Runs both measurements in one process and reports them side by side.
 pub fn run(mode: WakeMode, hops: usize) -> Result<HopReport> {
-    let mut robel = robel_round_trips(mode, hops)?;
-    let mut raw = raw_round_trips(mode, hops)?;
-    robel.iter_mut().chain(raw.iter_mut()).for_each(|rtt| *rtt /= 2);
-    let (rp50, rp99) = percentiles_us(&mut robel);
-    let (wp50, wp99) = percentiles_us(&mut raw);
-    Ok(HopReport {
-        mode,
-        hops,
-        robel_p50_us: rp50,
-        robel_p99_us: rp99,
-        raw_p50_us: wp50,
-        raw_p99_us: wp99,
-        ratio_p50: rp50 / wp50.max(1e-9),
-        ratio_p99: rp99 / wp99.max(1e-9),
-    })
+    let robel = robel_round_trips(mode, hops)?;
+    let raw = raw_round_trips(mode, hops)?;
+    Ok(HopReport::from_round_trips(mode, hops, robel, raw))
+}
+
+impl HopReport {
+    /// The hop (half the round trip) percentiles of both sides, nanosecond round trips in.
+    pub fn from_round_trips(mode: WakeMode, hops: usize, mut robel: Vec<u64>, mut raw: Vec<u64>) -> HopReport {
+        robel.iter_mut().chain(raw.iter_mut()).for_each(|rtt| *rtt /= 2);
+        let (rp50, rp99) = percentiles_us(&mut robel);
+        let (wp50, wp99) = percentiles_us(&mut raw);
+        HopReport {
+            mode,
+            hops,
+            robel_p50_us: rp50,
+            robel_p99_us: rp99,
+            raw_p50_us: wp50,
+            raw_p99_us: wp99,
+            ratio_p50: rp50 / wp50.max(1e-9),
+            ratio_p99: rp99 / wp99.max(1e-9),
+        }
+    }
 }
 
 fn prefix(tag: &str) -> String {

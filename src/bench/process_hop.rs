@@ -9,45 +9,20 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
-use serde::Serialize;
 
-use super::bus_hop::WakeMode;
-use super::percentiles_us;
+use super::bus_hop::{HopReport, WakeMode};
 use crate::bus::{qos, Bus};
 use crate::data::{LaserScan, PoseEstimate};
 use crate::error::{Error, Result};
 
-#[derive(Debug, Clone, Serialize)]
-pub struct ProcessHopReport {
-    pub mode: WakeMode,
-    pub hops: usize,
-    pub robel_p50_us: f64,
-    pub robel_p99_us: f64,
-    pub raw_p50_us: f64,
-    pub raw_p99_us: f64,
-    pub ratio_p50: f64,
-    pub ratio_p99: f64,
-}
-
 /// The last ping: the echo process exits on it.
 const LAST: u64 = u64::MAX;
 
-pub fn run(mode: WakeMode, hops: usize) -> Result<ProcessHopReport> {
-    let mut robel = robel_round_trips(mode, hops)?;
-    let mut raw = raw_round_trips(mode, hops)?;
-    robel.iter_mut().chain(raw.iter_mut()).for_each(|rtt| *rtt /= 2);
-    let (rp50, rp99) = percentiles_us(&mut robel);
-    let (wp50, wp99) = percentiles_us(&mut raw);
-    Ok(ProcessHopReport {
-        mode,
-        hops,
-        robel_p50_us: rp50,
-        robel_p99_us: rp99,
-        raw_p50_us: wp50,
-        raw_p99_us: wp99,
-        ratio_p50: rp50 / wp50.max(1e-9),
-        ratio_p99: rp99 / wp99.max(1e-9),
-    })
+/// Both measurements, side by side (robel's and raw iceoryx2's echo processes).
+pub fn run(mode: WakeMode, hops: usize) -> Result<HopReport> {
+    let robel = robel_round_trips(mode, hops)?;
+    let raw = raw_round_trips(mode, hops)?;
+    Ok(HopReport::from_round_trips(mode, hops, robel, raw))
 }
 
 fn mode_name(mode: WakeMode) -> &'static str {

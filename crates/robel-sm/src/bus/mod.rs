@@ -27,10 +27,12 @@
 mod erased;
 mod node;
 mod port;
+mod step_ports;
 
 pub use erased::{input_port, output_port, InputPort, OutputPort};
 pub use node::{remove_unused_prefix, Bus, BusStats, PrefixGuard};
 pub use port::{qos, Publisher, Subscriber};
+pub use step_ports::{PortInputs, PortSink};
 
 /// The iceoryx2 service flavour used throughout: ports are `Send + Sync`, so
 /// an actor's ports can be created on one thread and used on another.

@@ -9,9 +9,9 @@ use std::time::Duration;
 
 use super::protocol::{command, command_service, reply_service, status, write_text, StepCommand, StepReply};
 use super::ProcessEnv;
-use crate::bus::{input_port, output_port, Bus, InputPort, OutputPort, Publisher, Subscriber};
+use crate::bus::{input_port, output_port, Bus, InputPort, OutputPort, PortInputs, PortSink, Publisher, Subscriber};
 use crate::error::{Error, Result};
-use crate::function::{InputSource, OutputSink, SmFunction, StepIo};
+use crate::function::{SmFunction, StepIo};
 
 static TERMINATED: AtomicBool = AtomicBool::new(false);
 
@@ -136,56 +136,17 @@ impl Ports {
         for (port, fresh) in self.inputs.iter_mut().zip(self.fresh.iter_mut()) {
             *fresh = port.refresh()?;
         }
-        let inputs = Inputs { ports: &self.inputs, fresh: &self.fresh };
-        let mut sink = Sink { actor: name, ports: &self.outputs, requests: Vec::new(), error: None };
+        let inputs = PortInputs { ports: &self.inputs, fresh: &self.fresh };
+        let mut requests = Vec::new();
+        let mut sink = PortSink::new(name, &self.outputs, &mut requests);
         let result = function.step(&mut StepIo::new(now_ns, &inputs, &mut sink));
-        for r in &sink.requests {
+        sink.finish()?;
+        for r in &requests {
             if !reply.push_request(r) {
                 return Err(Error::actor(name, "asked for more on-request runs in one step than a reply holds"));
             }
         }
-        match sink.error {
-            Some(e) => Err(e),
-            None => result,
-        }
-    }
-}
-
-struct Inputs<'a> {
-    ports: &'a [Box<dyn InputPort>],
-    fresh: &'a [bool],
-}
-
-impl InputSource for Inputs<'_> {
-    fn latest(&self, datum: &str) -> Option<&dyn std::any::Any> {
-        self.ports.iter().find(|p| p.datum() == datum).and_then(|p| p.latest_any())
-    }
-    fn is_fresh(&self, datum: &str) -> bool {
-        self.ports.iter().zip(self.fresh).any(|(p, f)| *f && p.datum() == datum)
-    }
-}
-
-struct Sink<'a> {
-    actor: &'a str,
-    ports: &'a [Box<dyn OutputPort>],
-    requests: Vec<String>,
-    error: Option<Error>,
-}
-
-impl OutputSink for Sink<'_> {
-    fn publish(&mut self, datum: &'static str, value: &dyn std::any::Any) {
-        let result = match self.ports.iter().find(|p| p.datum() == datum) {
-            Some(port) => port.publish_any(value),
-            None => {
-                Err(Error::actor(self.actor, format!("published \"{datum}\", which its manifest does not produce")))
-            }
-        };
-        if let Err(e) = result {
-            self.error.get_or_insert(e);
-        }
-    }
-    fn request(&mut self, function: &str) {
-        self.requests.push(function.to_string());
+        result
     }
 }
 
