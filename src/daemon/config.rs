@@ -41,6 +41,9 @@ use crate::error::{parse_toml, read_file, Error, Result};
 /// The default configuration file, relative to the working directory.
 pub const DEFAULT_CONFIG: &str = "config/robeld.toml";
 
+/// The automaton's directory (snapshot and journal) inside the state directory.
+pub const AUTOMATON_DIR: &str = "automaton";
+
 /// The whole configuration file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]

@@ -1,7 +1,6 @@
-//! Who may talk to the daemon and where a request may make it write: the
-//! peer-credential policy (uid/gid from `SO_PEERCRED`), the socket file's
-//! mode and group, and the confinement of request-named paths to the state
-//! directory.
+//! Who may talk to the daemon: the
+//! peer-credential policy (uid/gid from `SO_PEERCRED`) and the socket file's
+//! mode and group. Where a request may write is [`super::exports`].
 //!
 //! ```
 //! use robel::daemon::security::PeerPolicy;
@@ -13,7 +12,7 @@
 //! This module decides; the server applies the decision to each connection.
 
 use std::os::unix::fs::{MetadataExt, PermissionsExt};
-use std::path::{Component, Path, PathBuf};
+use std::path::Path;
 
 use super::protocol::{CommandError, ErrorCode};
 
@@ -89,38 +88,6 @@ pub fn secure_socket_file(path: &Path, group: &str) -> crate::Result<()> {
         .map_err(|e| crate::Error::file(path, format!("cannot set mode {SOCKET_MODE:o}: {e}")))
 }
 
-/// The path a request names, confined to `root`: a relative path made of
-/// plain components only (no `..`, no absolute path), whose parent, once
-/// created and resolved, is still inside `root`, and which is not a
-/// symbolic link.
-pub fn confine(root: &Path, requested: &str) -> Result<PathBuf, CommandError> {
-    let refuse = |why: String| {
-        CommandError::new(
-            ErrorCode::PathNotAllowed,
-            format!("file \"{requested}\": {why}; it must be relative to the state directory"),
-        )
-    };
-    let rel = Path::new(requested);
-    if requested.is_empty() || requested.contains('\0') {
-        return Err(refuse("empty or NUL in path".into()));
-    }
-    if let Some(c) = rel.components().find(|c| !matches!(c, Component::Normal(_))) {
-        return Err(refuse(format!("component {:?} is not allowed", c.as_os_str())));
-    }
-    let path = root.join(rel);
-    let parent = path.parent().unwrap_or(root);
-    std::fs::create_dir_all(parent).map_err(|e| refuse(format!("cannot create {}: {e}", parent.display())))?;
-    let real_root = root.canonicalize().map_err(|e| refuse(format!("state directory {}: {e}", root.display())))?;
-    let real_parent = parent.canonicalize().map_err(|e| refuse(format!("{}: {e}", parent.display())))?;
-    if !real_parent.starts_with(&real_root) {
-        return Err(refuse(format!("resolves to {}, outside {}", real_parent.display(), real_root.display())));
-    }
-    if path.symlink_metadata().is_ok_and(|m| m.file_type().is_symlink()) {
-        return Err(refuse("is a symbolic link".into()));
-    }
-    Ok(path)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -146,19 +113,5 @@ mod tests {
         assert_eq!(resolve_group("123"), Ok(123));
         assert_eq!(resolve_group("root"), Ok(0));
         assert!(resolve_group("no-such-group-robel").unwrap_err().contains("no-such-group-robel"));
-    }
-
-    #[test]
-    fn paths_stay_under_the_root() {
-        let dir = tempfile::tempdir().unwrap();
-        let ok = confine(dir.path(), "exports/sigma.json").unwrap();
-        assert!(ok.starts_with(dir.path()));
-        for bad in ["", "/etc/passwd", "../x", "a/../../x", "./a"] {
-            assert_eq!(confine(dir.path(), bad).unwrap_err().code, ErrorCode::PathNotAllowed, "{bad:?}");
-        }
-        std::os::unix::fs::symlink("/tmp", dir.path().join("out")).unwrap();
-        assert!(confine(dir.path(), "out/x.json").is_err());
-        std::os::unix::fs::symlink("/etc/passwd", dir.path().join("link.json")).unwrap();
-        assert!(confine(dir.path(), "link.json").is_err());
     }
 }

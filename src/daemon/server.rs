@@ -16,12 +16,14 @@ use tokio::net::{UnixListener, UnixStream};
 use tokio::sync::broadcast;
 use tracing::{debug, info, warn};
 
+use super::config::AUTOMATON_DIR;
 use super::events::lagged_line;
+use super::exports::{check_requested, write_export};
 use super::lines::{LineError, LineReader};
 use super::protocol::{
     error_line, ok_line, ok_with, parse_request, CommandError, ErrorCode, Request, COMMANDS, PROTOCOL_VERSION,
 };
-use super::security::{confine, secure_socket_file};
+use super::security::secure_socket_file;
 use super::service::Daemon;
 use crate::error::{Error, Result};
 
@@ -210,29 +212,28 @@ async fn handle(daemon: &Daemon, line: &[u8]) -> (String, After) {
 }
 
 /// `automaton`: the statistics or the export as a reply, or the export
-/// written to a file confined to the state directory.
+/// written to a file in the exports folder (`super::exports`).
 async fn automaton(
     daemon: &Daemon,
     id: &Option<Value>,
     export: bool,
     file: Option<String>,
 ) -> Result<String, CommandError> {
-    let state_dir = daemon.settings().state_dir.clone();
-    let target = match &file {
-        Some(f) => Some(confine(&state_dir, f)?),
-        None => None,
-    };
+    if let Some(f) = &file {
+        check_requested(f)?;
+    }
     let view = Request::automaton_view(export || file.is_some());
     let value = daemon.host.call(move |e| e.automaton(view)).await??;
-    let Some(path) = target else {
+    let Some(requested) = file else {
         return Ok(ok_with(id, "automaton", value));
     };
+    let state_dir = daemon.settings().state_dir.clone();
     let text = serde_json::to_string_pretty(&value).unwrap_or_default();
     let bytes = text.len();
-    let written = path.clone();
-    tokio::task::spawn_blocking(move || std::fs::write(&written, text))
+    let protected = state_dir.join(AUTOMATON_DIR);
+    let shown = requested.clone();
+    let path = tokio::task::spawn_blocking(move || write_export(&state_dir, &protected, &requested, text.as_bytes()))
         .await
-        .map_err(|e| CommandError::new(ErrorCode::ExecutiveFailed, format!("writing {}: {e}", path.display())))?
-        .map_err(|e| CommandError::new(ErrorCode::ExecutiveFailed, format!("writing {}: {e}", path.display())))?;
+        .map_err(|e| CommandError::new(ErrorCode::ExecutiveFailed, format!("writing the export \"{shown}\": {e}")))??;
     Ok(ok_line(id, Map::from_iter([("file".to_string(), json!(path)), ("bytes".to_string(), json!(bytes))])))
 }
