@@ -1,12 +1,15 @@
 //! `robel automaton`: merge automata learned by several robots, export a
-//! persistent automaton, generate a synthetic one.
+//! persistent automaton, check and repair one that will not open, generate
+//! a synthetic one.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
 
 use crate::control::synthetic::{plain_key, synthetic_automaton, SyntheticSpec};
-use crate::control::{AutomatonFile, PersistentAutomaton, SNAPSHOT_FILE};
+use crate::control::{journal_repair, AutomatonFile, PersistentAutomaton, JOURNAL_FILE, SNAPSHOT_FILE};
+use crate::daemon::config::AUTOMATON_DIR;
+use crate::daemon::state_lock::StateLock;
 use crate::map::CellColour;
 use crate::rng::Rng;
 use crate::{Error, Result};
@@ -37,12 +40,20 @@ pub enum AutomatonCommand {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Says what is wrong with a persistent automaton, and where; exit 1 when
+    /// the daemon would refuse to start on it. DIR: the automaton's directory
+    /// or the daemon's state directory.
+    Check { dir: PathBuf },
+    /// Keeps every whole journal entry before the first bad line and moves
+    /// the rest aside into a dated file beside the journal; says how many
+    /// lines were dropped. Refused while a daemon holds the state directory.
+    Repair { dir: PathBuf },
     /// Asks the running robeld for its automaton: statistics, or the full export.
     Show {
         /// The whole automaton rather than its statistics.
         #[arg(long)]
         export: bool,
-        /// Write the export to this file, relative to the daemon's state directory.
+        /// Write the export to this file, relative to the daemon's exports folder (`<state_dir>/exports`).
         #[arg(long)]
         file: Option<String>,
         #[command(flatten)]
@@ -71,6 +82,18 @@ pub struct GenerateArgs {
     pub output: PathBuf,
 }
 
+/// The automaton's directory and the state directory for a DIR argument:
+/// a state directory holds `automaton/`; otherwise DIR is the automaton's
+/// directory and its parent the state directory.
+fn locate(dir: &Path) -> (PathBuf, PathBuf) {
+    let inner = dir.join(AUTOMATON_DIR);
+    if inner.is_dir() && !dir.join(JOURNAL_FILE).exists() && !dir.join(SNAPSHOT_FILE).exists() {
+        return (inner, dir.to_path_buf());
+    }
+    let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    (dir.to_path_buf(), parent.to_path_buf())
+}
+
 pub fn run(args: AutomatonArgs) -> Result<i32> {
     match args.command {
         AutomatonCommand::Show { export, file, opts } => {
@@ -79,6 +102,30 @@ pub fn run(args: AutomatonArgs) -> Result<i32> {
                 request["file"] = serde_json::json!(f);
             }
             super::client::request_and_print(&opts, request)
+        }
+        AutomatonCommand::Check { dir } => {
+            let (automaton, _) = locate(&dir);
+            let d = journal_repair::check(&automaton)?;
+            print!("{}", d.report());
+            Ok(if d.opens() { 0 } else { 1 })
+        }
+        AutomatonCommand::Repair { dir } => {
+            let (automaton, state) = locate(&dir);
+            let _lock = StateLock::acquire_if_used(&state)?;
+            let r = journal_repair::repair(&automaton, std::time::SystemTime::now())?;
+            match &r.moved_to {
+                None => println!("{}: nothing to repair; {} entries", automaton.display(), r.kept),
+                Some(aside) => println!(
+                    "{}: kept {} entries; dropped {} line{} ({} bytes) into {}",
+                    automaton.display(),
+                    r.kept,
+                    r.dropped_lines,
+                    if r.dropped_lines == 1 { "" } else { "s" },
+                    r.dropped_bytes,
+                    aside.display()
+                ),
+            }
+            Ok(0)
         }
         AutomatonCommand::Merge { a, b, output } => {
             let (fa, fb) = (AutomatonFile::read(&a)?, AutomatonFile::read(&b)?);
