@@ -7,15 +7,16 @@
 //! - [`executive`]: the [`executive::Executive`] trait the daemon drives; [`idle`]: the daemon with no robot.
 //! - [`host`]: the executive's own thread; [`events`]: the event stream to subscribers.
 //! - [`server`]: the socket, connections, dispatch; [`lines`]: bounded line reading.
-//! - [`security`]: peer credentials, socket mode, path confinement.
+//! - [`security`]: peer credentials, socket mode; [`exports`]: the exports folder, the only place a request writes.
 //! - [`notify`]: sd_notify and the watchdog interval; [`signals`]: SIGTERM/SIGHUP.
-//! - [`logging`]: tracing output; [`service`]: start, reload, stop.
+//! - [`logging`]: tracing output; [`service`]: start, reload, stop; [`state_lock`]: one daemon per state directory.
 //!
 //! It does not run a robot: the robot comes in through [`executive::attach`].
 
 pub mod config;
 pub mod events;
 pub mod executive;
+pub mod exports;
 pub mod host;
 pub mod idle;
 pub mod lines;
@@ -27,3 +28,4 @@ pub mod server;
 pub mod service;
 pub mod signals;
 pub mod sim_executive;
+pub mod state_lock;

@@ -21,6 +21,7 @@ use super::notify::{watchdog_interval, Notifier};
 use super::protocol::{CommandError, ErrorCode, PROTOCOL_VERSION};
 use super::security::PeerPolicy;
 use super::signals::{DaemonSignal, Signals};
+use super::state_lock::StateLock;
 use super::{logging, server};
 
 /// What robeld was started with.
@@ -198,6 +199,15 @@ async fn serve(options: Options, config: Config) -> i32 {
         notifier.send(&format!("STATUS=state directory {}: {e}", settings.state_dir.display()));
         return 1;
     }
+    // Held until serve returns: the daemon's life.
+    let _lock = match StateLock::acquire(&settings.state_dir) {
+        Ok(l) => l,
+        Err(e) => {
+            error!("{e}");
+            notifier.send(&format!("STATUS=cannot start: {e}"));
+            return 1;
+        }
+    };
     let executive = match attach(&config.robot, &config.faults) {
         Ok(e) => e,
         Err(e) => {
