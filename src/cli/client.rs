@@ -192,7 +192,7 @@ pub fn run(command: DaemonCommand) -> Result<i32> {
     let (opts, request) = match command {
         DaemonCommand::Demo(args) => return demo(args),
         DaemonCommand::Subscribe { count, opts } => return subscribe(&opts, count),
-        DaemonCommand::Status(o) => (o, json!({"cmd": "status"})),
+        DaemonCommand::Status(o) => return status(&o),
         DaemonCommand::Version(o) => (o, json!({"cmd": "version"})),
         DaemonCommand::Navigate { target, opts } => (opts, json!({"cmd": "navigate", "target": target_of(&target)})),
         DaemonCommand::Cancel(o) => (o, json!({"cmd": "cancel"})),
@@ -219,6 +219,32 @@ pub fn request_and_print(opts: &ClientOpts, request: Value) -> Result<i32> {
         print_human(&reply);
     }
     Ok(if reply["ok"] == json!(true) { 0 } else { 1 })
+}
+
+/// The exit code of `robel status` while the daemon's learned data is not
+/// being saved (`status.robot.learning_error` set).
+pub const EXIT_NOT_SAVING: i32 = 3;
+
+/// `robel status`: the reply, and exit code [`EXIT_NOT_SAVING`] (with the
+/// reason on stderr) while learned data is not being saved.
+fn status(opts: &ClientOpts) -> Result<i32> {
+    let mut client = Client::connect(&opts.path())?;
+    let reply = client.request(json!({"cmd": "status"}))?;
+    if opts.json {
+        println!("{reply}");
+    } else {
+        print_human(&reply);
+    }
+    if reply["ok"] != json!(true) {
+        return Ok(1);
+    }
+    match &reply["status"]["robot"]["learning_error"] {
+        Value::Null => Ok(0),
+        why => {
+            eprintln!("robel: learned data is not being saved: {}", scalar(why));
+            Ok(EXIT_NOT_SAVING)
+        }
+    }
 }
 
 fn subscribe(opts: &ClientOpts, count: Option<u64>) -> Result<i32> {

@@ -135,6 +135,12 @@ pub enum Event {
     },
     /// Learning was turned on or off.
     LearningChanged { on: bool },
+    /// Learned data could not be saved (a full disk, an I/O error): what is
+    /// learned is not being made durable. Sent when saving starts failing;
+    /// `status.robot.learning_error` carries the latest message meanwhile.
+    LearningError { message: String },
+    /// Saving learned data works again after a `learning_error`.
+    LearningRecovered,
     /// The daemon reloaded its configuration (`generation` counts reloads).
     ConfigReloaded { generation: u64 },
     /// A configuration reload was rejected; the old configuration is kept.

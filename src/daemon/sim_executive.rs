@@ -44,6 +44,51 @@ struct Shared {
     /// How the last navigation ended: `{id, outcome, message}`.
     last_task: Option<Value>,
     error: Option<String>,
+    /// Why learned data is not being saved; `None` while it is.
+    learning_error: Option<String>,
+    /// The journal's last durable sequence number when saving last failed.
+    failed_at_seq: u64,
+}
+
+impl Shared {
+    /// Notes that saving failed (an event when it was working until now).
+    fn saving_failed(&mut self, message: String, seq: u64) {
+        tracing::error!("learned data not saved: {message}");
+        if self.learning_error.is_none() {
+            self.events.push(Event::LearningError { message: message.clone() });
+        }
+        self.learning_error = Some(message);
+        self.failed_at_seq = seq;
+    }
+
+    /// Notes that saving works (an event when it had failed).
+    fn saving_works(&mut self) {
+        if self.learning_error.take().is_some() {
+            tracing::info!("learned data is saved again");
+            self.events.push(Event::LearningRecovered);
+        }
+    }
+}
+
+/// The last transition made durable (0 for a Σ in memory).
+fn durable_seq(c: &LearningController) -> u64 {
+    match &c.sigma {
+        SigmaStore::Persistent(p) => p.last_seq(),
+        SigmaStore::Memory(_) => 0,
+    }
+}
+
+/// After the controller ran: a record that failed is a learning error; a
+/// transition made durable since the last failure means saving works again.
+fn note_saving(c: &mut LearningController, shared: &Mutex<Shared>) {
+    let seq = durable_seq(c);
+    let failed = c.last_error.take();
+    let mut s = shared.lock().expect("not poisoned");
+    match failed {
+        Some(message) => s.saving_failed(message, seq),
+        None if s.learning_error.is_some() && seq > s.failed_at_seq => s.saving_works(),
+        None => {}
+    }
 }
 
 enum Command {
@@ -76,7 +121,11 @@ impl SimExecutive {
         let catalogue = Catalogue::load_dir(&config.functions_dir)?;
         let modalities = ModalitySet::load(&config.modalities_dir, &config.modalities)?;
         let control = ControlConfig::default();
-        let sigma = SigmaStore::open(&config.resolved_state_dir().join("automaton"), &modalities.names(), &control)?;
+        let sigma = SigmaStore::open(
+            &config.resolved_state_dir().join(super::config::AUTOMATON_DIR),
+            &modalities.names(),
+            &control,
+        )?;
         let controller = Arc::new(Mutex::new(LearningController::new(sigma, control, config.seed)));
         let shared = Arc::new(Mutex::new(Shared { learning: true, ..Default::default() }));
         let mut rng = Rng::new(config.seed, 0x5747);
@@ -197,8 +246,15 @@ fn robot_thread(
         tracing::info!(task, ?target, ?event, "task ended");
         s.events.push(event);
         drop(s);
-        if let Err(e) = controller.lock().expect("not poisoned").sigma.flush() {
-            tracing::error!(error = %e, "cannot write the automaton snapshot");
+        let mut c = controller.lock().expect("not poisoned");
+        note_saving(&mut c, &shared);
+        let flushed = c.sigma.flush();
+        let seq = durable_seq(&c);
+        drop(c);
+        let mut s = shared.lock().expect("not poisoned");
+        match flushed {
+            Ok(()) => s.saving_works(),
+            Err(e) => s.saving_failed(format!("cannot write the automaton snapshot: {e}"), seq),
         }
     }
 }
@@ -250,7 +306,9 @@ impl DaemonPolicy<'_> {
 
 impl ModalityPolicy for DaemonPolicy<'_> {
     fn begin(&mut self, obs: &Observation<'_>) {
-        self.controller.lock().expect("not poisoned").begin(obs);
+        let mut c = self.controller.lock().expect("not poisoned");
+        c.begin(obs);
+        note_saving(&mut c, self.shared);
     }
 
     fn choose(&mut self, obs: &Observation<'_>) -> String {
@@ -261,6 +319,7 @@ impl ModalityPolicy for DaemonPolicy<'_> {
         let mut c = self.controller.lock().expect("not poisoned");
         c.learning = learning;
         let chosen = c.choose(obs);
+        note_saving(&mut c, self.shared);
         let state = c.last_state().map(str::to_string);
         let reason = if c.last_choice_was_policy() { "policy" } else { "exploration" };
         drop(c);
@@ -273,7 +332,12 @@ impl ModalityPolicy for DaemonPolicy<'_> {
     }
 
     fn recover(&mut self, obs: &Observation<'_>, reason: &FailureReason) -> Option<String> {
-        let next = self.controller.lock().expect("not poisoned").recover(obs, reason);
+        let next = {
+            let mut c = self.controller.lock().expect("not poisoned");
+            let next = c.recover(obs, reason);
+            note_saving(&mut c, self.shared);
+            next
+        };
         let mut s = self.shared.lock().expect("not poisoned");
         let modality = s.modality.clone();
         s.events.push(Event::Failure { task: Some(self.task), modality, message: reason.to_string() });
@@ -281,7 +345,9 @@ impl ModalityPolicy for DaemonPolicy<'_> {
     }
 
     fn end(&mut self, obs: &Observation<'_>, reached: bool) {
-        self.controller.lock().expect("not poisoned").end(obs, reached);
+        let mut c = self.controller.lock().expect("not poisoned");
+        c.end(obs, reached);
+        note_saving(&mut c, self.shared);
     }
 
     fn observe_actors(&mut self, now_ns: u64, graph: &ActorGraph) {
@@ -335,6 +401,7 @@ impl Executive for SimExecutive {
             "learning": s.learning,
             "robot_time_s": s.robot_time_s,
             "error": s.error,
+            "learning_error": s.learning_error,
         })
     }
 
@@ -447,7 +514,22 @@ impl Executive for SimExecutive {
     }
 
     fn flush(&mut self) -> ExecResult<()> {
-        self.controller.lock().expect("not poisoned").sigma.flush().map_err(failed)
+        let mut c = self.controller.lock().expect("not poisoned");
+        let flushed = c.sigma.flush();
+        let seq = durable_seq(&c);
+        drop(c);
+        let mut s = self.shared.lock().expect("not poisoned");
+        match flushed {
+            Ok(()) => {
+                s.saving_works();
+                Ok(())
+            }
+            Err(e) => {
+                let message = format!("cannot write the automaton snapshot: {e}");
+                s.saving_failed(message.clone(), seq);
+                Err(failed(message))
+            }
+        }
     }
 
     fn stop_robot(&mut self) {
