@@ -209,6 +209,35 @@ fn malformed_input_gets_errors_and_the_daemon_keeps_serving() {
     assert_eq!(d.client().request(json!({"cmd": "status"})).unwrap()["ok"], true);
 }
 
+/// Sends raw bytes, then reads one reply line as text.
+fn raw_line(stream: &mut UnixStream, bytes: &[u8]) -> String {
+    stream.write_all(bytes).unwrap();
+    let mut line = String::new();
+    BufReader::new(stream.try_clone().unwrap()).read_line(&mut line).unwrap();
+    line
+}
+
+#[test]
+fn duplicated_keys_and_unknown_target_keys_are_refused_and_big_ids_echoed_as_sent() {
+    let d = Robeld::start("");
+    let mut s = UnixStream::connect(&d.socket).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let r = raw_exchange(&mut s, b"{\"cmd\":\"shutdown\",\"cmd\":\"version\",\"id\":1}\n");
+    assert_eq!((code(&r), r["id"].as_u64()), ("bad_request", Some(1)), "{r}");
+    assert!(r["error"]["message"].as_str().unwrap().contains("'cmd'"), "{r}");
+    let r = raw_exchange(&mut s, b"{\"cmd\":\"navigate\",\"target\":{\"x_m\":1,\"y_m\":2,\"z_m\":3}}\n");
+    assert_eq!(code(&r), "bad_request", "{r}");
+    assert!(r["error"]["message"].as_str().unwrap().contains("'z_m'"), "{r}");
+    for id in ["123456789012345678901234567890", "-98765432109876543210", "1e2", "18446744073709551615"] {
+        let line = raw_line(&mut s, format!("{{\"cmd\":\"version\",\"id\":{id}}}\n").as_bytes());
+        assert!(line.contains(&format!("\"id\":{id},")) || line.contains(&format!("\"id\":{id}}}")), "{id}: {line}");
+        let line = raw_line(&mut s, format!("{{\"cmd\":\"fly\",\"id\":{id}}}\n").as_bytes());
+        assert!(line.contains(&format!("\"id\":{id}")), "errors too: {id}: {line}");
+    }
+    let r = raw_exchange(&mut s, b"{\"cmd\":\"status\"}\n");
+    assert_eq!(r["ok"], true, "the daemon keeps serving: {r}");
+}
+
 #[test]
 fn sighup_applies_a_good_config_and_keeps_the_old_one_on_a_bad_one() {
     let d = Robeld::start("");

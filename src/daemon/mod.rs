@@ -3,7 +3,7 @@
 //! socket (JSON lines, `docs/protocol.md`).
 //!
 //! - [`config`]: the configuration file and its checks.
-//! - [`protocol`]: request parsing, reply and error formats.
+//! - [`protocol`]: request parsing, reply and error formats; [`members`]: a request's members as written.
 //! - [`executive`]: the [`executive::Executive`] trait the daemon drives; [`idle`]: the daemon with no robot.
 //! - [`host`]: the executive's own thread; [`events`]: the event stream to subscribers.
 //! - [`server`]: the socket, connections, dispatch; [`lines`]: bounded line reading.
@@ -21,6 +21,7 @@ pub mod host;
 pub mod idle;
 pub mod lines;
 pub mod logging;
+pub mod members;
 pub mod notify;
 pub mod protocol;
 pub mod security;

@@ -7,7 +7,7 @@
 //! use robel::daemon::protocol::{parse_request, Request};
 //! let (id, req) = parse_request(br#"{"cmd": "status", "id": 7}"#).unwrap();
 //! assert_eq!(req, Request::Status);
-//! assert_eq!(id, Some(serde_json::json!(7)));
+//! assert_eq!(id.unwrap().json(), "7");
 //! ```
 //!
 //! This module only parses and formats; it does no I/O and knows nothing of
@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 use super::executive::{AutomatonView, NavTarget};
+use super::members::{members, RequestId};
 use crate::error::json_kind;
 
 /// The protocol version this daemon speaks. A request may carry
@@ -149,14 +150,22 @@ impl From<crate::Error> for CommandError {
 /// Parses one line (without its newline) into the request's `id` and the
 /// request. On failure the `id` is still returned when the line had one, so
 /// the error reply can carry it.
-pub fn parse_request(line: &[u8]) -> Result<(Option<Value>, Request), (Option<Value>, CommandError)> {
+pub fn parse_request(line: &[u8]) -> Result<(Option<RequestId>, Request), (Option<RequestId>, CommandError)> {
     let bad = |m: String| CommandError::new(ErrorCode::BadRequest, m);
     let text = std::str::from_utf8(line).map_err(|e| (None, bad(format!("the line is not UTF-8: {e}"))))?;
     let value: Value = serde_json::from_str(text).map_err(|e| (None, bad(format!("invalid JSON: {e}"))))?;
     let Value::Object(mut object) = value else {
         return Err((None, bad(format!("expected a JSON object, found {}", json_kind(&value)))));
     };
-    let id = object.remove("id");
+    let written = members(text).unwrap_or_default();
+    let id = written.iter().find(|(k, _)| k == "id").map(|(_, v)| RequestId::new(v));
+    object.remove("id");
+    for (i, (key, _)) in written.iter().enumerate() {
+        if written[..i].iter().any(|(k, _)| k == key) {
+            let id = if key == "id" { None } else { id };
+            return Err((id, bad(format!("key '{key}' appears more than once"))));
+        }
+    }
     if let Some(v) = object.remove("protocol") {
         if v.as_u64() != Some(PROTOCOL_VERSION) {
             let e = CommandError::new(
@@ -190,6 +199,11 @@ pub fn parse_request(line: &[u8]) -> Result<(Option<Value>, Request), (Option<Va
         let expected = if allowed.is_empty() { "no arguments".to_string() } else { allowed.join(", ") };
         return Err((id, bad(format!("command \"{cmd}\": unknown key '{extra}' (expected {expected})"))));
     }
+    if let Some(Value::Object(target)) = object.get("target").filter(|_| cmd == "navigate") {
+        if let Some(extra) = target.keys().find(|k| !["x_m", "y_m"].contains(&k.as_str())) {
+            return Err((id, bad(format!("command \"navigate\": target: unknown key '{extra}' (expected x_m, y_m)"))));
+        }
+    }
     match serde_json::from_value::<Request>(Value::Object(object)) {
         Ok(req) => {
             if let Request::Navigate { target } = &req {
@@ -215,34 +229,33 @@ fn fields_of(cmd: &str) -> &'static [&'static str] {
 }
 
 /// A success reply: `{"ok": true, "id": ..., <fields>}` as one line with its newline.
-pub fn ok_line(id: &Option<Value>, fields: Map<String, Value>) -> String {
+pub fn ok_line(id: &Option<RequestId>, fields: Map<String, Value>) -> String {
     let mut m = Map::new();
     m.insert("ok".into(), Value::Bool(true));
-    if let Some(id) = id {
-        m.insert("id".into(), id.clone());
-    }
     m.extend(fields);
-    line_of(Value::Object(m))
+    line_of(id, Value::Object(m))
 }
 
 /// A success reply carrying one named value (`{"ok": true, "status": {...}}`).
-pub fn ok_with(id: &Option<Value>, key: &str, value: Value) -> String {
+pub fn ok_with(id: &Option<RequestId>, key: &str, value: Value) -> String {
     ok_line(id, Map::from_iter([(key.to_string(), value)]))
 }
 
 /// An error reply: `{"ok": false, "id": ..., "error": {"code", "message"}}` as one line.
-pub fn error_line(id: &Option<Value>, error: &CommandError) -> String {
+pub fn error_line(id: &Option<RequestId>, error: &CommandError) -> String {
     let mut m = Map::new();
     m.insert("ok".into(), Value::Bool(false));
-    if let Some(id) = id {
-        m.insert("id".into(), id.clone());
-    }
     m.insert("error".into(), serde_json::to_value(error).unwrap_or(Value::Null));
-    line_of(Value::Object(m))
+    line_of(id, Value::Object(m))
 }
 
-fn line_of(v: Value) -> String {
-    let mut s = v.to_string();
+/// The reply object as one line, with the id's text (as the client sent it) first.
+fn line_of(id: &Option<RequestId>, v: Value) -> String {
+    let body = v.to_string();
+    let mut s = match (id, body.strip_prefix('{')) {
+        (Some(id), Some(rest)) => format!("{{\"id\":{},{rest}", id.json()),
+        _ => body,
+    };
     s.push('\n');
     s
 }
@@ -286,7 +299,7 @@ mod tests {
     #[test]
     fn id_is_returned_even_on_error() {
         let (id, e) = parse_request(br#"{"cmd":"fly","id":"a"}"#).unwrap_err();
-        assert_eq!(id, Some(json!("a")));
+        assert_eq!(id.unwrap().value(), json!("a"));
         assert_eq!(e.code, ErrorCode::UnknownCommand);
         assert!(e.message.contains("\"fly\""), "{}", e.message);
     }
@@ -305,8 +318,24 @@ mod tests {
     }
 
     #[test]
+    fn duplicated_keys_and_unknown_target_keys_are_refused() {
+        let (_, e) = parse_request(br#"{"cmd":"status","cmd":"shutdown"}"#).unwrap_err();
+        assert_eq!((e.code, e.message.contains("'cmd'")), (ErrorCode::BadRequest, true), "{}", e.message);
+        let (_, e) = parse_request(br#"{"cmd":"navigate","target":{"x_m":1,"y_m":2,"z_m":3}}"#).unwrap_err();
+        assert_eq!((e.code, e.message.contains("'z_m'")), (ErrorCode::BadRequest, true), "{}", e.message);
+    }
+
+    #[test]
+    fn ids_beyond_64_bits_are_echoed_as_sent() {
+        let big = "123456789012345678901234567890";
+        let (id, _) = parse_request(format!(r#"{{"cmd":"status","id":{big}}}"#).as_bytes()).unwrap();
+        let line = ok_line(&id, Map::new());
+        assert_eq!(line, format!("{{\"id\":{big},\"ok\":true}}\n"));
+    }
+
+    #[test]
     fn replies_are_single_lines_with_the_id() {
-        let ok = ok_with(&Some(json!(3)), "task", json!(9));
+        let ok = ok_with(&Some(RequestId::new("3")), "task", json!(9));
         assert_eq!(serde_json::from_str::<Value>(&ok).unwrap(), json!({"ok": true, "id": 3, "task": 9}));
         assert!(ok.ends_with("}\n"));
         let err = error_line(&None, &CommandError::new(ErrorCode::NoRobot, "no robot attached"));

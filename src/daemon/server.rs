@@ -10,7 +10,7 @@ use std::path::Path;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
-use serde_json::{json, Map, Value};
+use serde_json::{json, Map};
 use tokio::io::{AsyncWriteExt, BufReader};
 use tokio::net::{UnixListener, UnixStream};
 use tokio::sync::broadcast;
@@ -20,6 +20,7 @@ use super::config::AUTOMATON_DIR;
 use super::events::lagged_line;
 use super::exports::{check_requested, write_export};
 use super::lines::{LineError, LineReader};
+use super::members::RequestId;
 use super::protocol::{
     error_line, ok_line, ok_with, parse_request, CommandError, ErrorCode, Request, COMMANDS, PROTOCOL_VERSION,
 };
@@ -215,7 +216,7 @@ async fn handle(daemon: &Daemon, line: &[u8]) -> (String, After) {
 /// written to a file in the exports folder (`super::exports`).
 async fn automaton(
     daemon: &Daemon,
-    id: &Option<Value>,
+    id: &Option<RequestId>,
     export: bool,
     file: Option<String>,
 ) -> Result<String, CommandError> {
