@@ -38,7 +38,8 @@ impl Robeld {
         Self::start_with(extra, &[])
     }
 
-    fn start_with(extra: &str, env: &[(&str, &str)]) -> Robeld {
+    /// A fresh directory with modalities M1, M2 and a configuration file.
+    fn prepare(extra: &str) -> (tempfile::TempDir, PathBuf) {
         let dir = tempfile::tempdir().unwrap();
         std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
         std::fs::create_dir(dir.path().join("modalities")).unwrap();
@@ -48,6 +49,11 @@ impl Robeld {
         }
         let config = dir.path().join("robeld.toml");
         std::fs::write(&config, config_text(dir.path(), extra)).unwrap();
+        (dir, config)
+    }
+
+    fn start_with(extra: &str, env: &[(&str, &str)]) -> Robeld {
+        let (dir, config) = Self::prepare(extra);
         let mut cmd = Command::new(ROBELD);
         cmd.arg("--config").arg(&config).env_remove("NOTIFY_SOCKET").env_remove("WATCHDOG_USEC").stderr(Stdio::null());
         for (k, v) in env {
@@ -371,6 +377,54 @@ fn another_uid_is_refused_unless_its_group_is_allowed() {
     assert_eq!(rc, 0, "{out}");
     let reply: Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(reply["status"]["robot"]["modalities"], json!(["M1", "M2"]));
+}
+
+/// robeld run with its socket in `sockdir` (set up by `setup`), expected
+/// to refuse to start: its exit code and stderr.
+fn refused_socket_dir(setup: impl FnOnce(&Path)) -> (Option<i32>, String) {
+    let (dir, config) = Robeld::prepare("");
+    let sockdir = dir.path().join("sockdir");
+    std::fs::create_dir(&sockdir).unwrap();
+    setup(&sockdir);
+    let mut child = Command::new(ROBELD)
+        .arg("--config")
+        .arg(&config)
+        .arg("--socket")
+        .arg(sockdir.join("robeld.sock"))
+        .env_remove("NOTIFY_SOCKET")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let begun = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if begun.elapsed() > Duration::from_secs(20) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("robeld did not refuse the socket directory (it listens in {})", sockdir.display());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().unwrap();
+    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+#[test]
+fn a_socket_directory_others_may_write_is_refused() {
+    let (rc, err) =
+        refused_socket_dir(|d| std::fs::set_permissions(d, std::fs::Permissions::from_mode(0o777)).unwrap());
+    assert_eq!(rc, Some(1), "{err}");
+    assert!(err.contains("sockdir") && err.contains("mode 0777"), "{err}");
+}
+
+#[test]
+fn a_socket_directory_owned_by_another_user_is_refused() {
+    if robel::daemon::security::current_uid() != 0 {
+        eprintln!("skipped: needs root to give a directory to another uid");
+        return;
+    }
+    let (rc, err) = refused_socket_dir(|d| std::os::unix::fs::chown(d, Some(65534), Some(65534)).unwrap());
+    assert_eq!(rc, Some(1), "{err}");
+    assert!(err.contains("sockdir") && err.contains("owned by uid 65534"), "{err}");
 }
 
 #[test]

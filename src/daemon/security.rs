@@ -1,6 +1,6 @@
 //! Who may talk to the daemon: the
-//! peer-credential policy (uid/gid from `SO_PEERCRED`) and the socket file's
-//! mode and group. Where a request may write is [`super::exports`].
+//! peer-credential policy (uid/gid from `SO_PEERCRED`), the socket file's
+//! mode and group, and the socket directory's owner and mode. Where a request may write is [`super::exports`].
 //!
 //! ```
 //! use robel::daemon::security::PeerPolicy;
@@ -75,6 +75,36 @@ pub fn resolve_group(group: &str) -> Result<u32, String> {
         })
         .next()
         .ok_or_else(|| format!("no group named \"{group}\" in /etc/group"))
+}
+
+/// Refuses a socket directory another user could use to replace the
+/// socket (as ssh-agent and tmux do): it must be owned by the daemon's uid
+/// or root, and not writable by group or others unless sticky (as /tmp).
+pub fn check_socket_dir(dir: &Path) -> crate::Result<()> {
+    let meta = std::fs::metadata(dir).map_err(|e| crate::Error::file(dir, format!("socket directory: {e}")))?;
+    let me = current_uid();
+    if meta.uid() != me && meta.uid() != 0 {
+        return Err(crate::Error::file(
+            dir,
+            format!(
+                "the socket's directory is owned by uid {}, not by the daemon's uid {me} or root; \
+                 its owner could replace the socket; refusing to use it",
+                meta.uid()
+            ),
+        ));
+    }
+    let mode = meta.mode();
+    if mode & 0o022 != 0 && mode & 0o1000 == 0 {
+        return Err(crate::Error::file(
+            dir,
+            format!(
+                "the socket's directory has mode {:04o}: writable by group or others, who could replace the \
+                 socket; refusing to use it (chmod go-w, or set the sticky bit)",
+                mode & 0o7777
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Gives the socket file its mode (0660) and, if configured, its group.

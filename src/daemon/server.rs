@@ -1,5 +1,5 @@
-//! The command socket: binding it (mode 0660, stale socket removed, a live
-//! one refused), accepting clients within `socket.max_clients`, checking
+//! The command socket: binding it (mode 0660, in a directory only the
+//! daemon's uid or root may write, stale socket removed, a live one refused), accepting clients within `socket.max_clients`, checking
 //! each peer's credentials, and serving JSON-line requests until the client
 //! leaves. A bad request gets an error reply and the connection stays
 //! usable; a line over `socket.max_line_bytes` gets an error reply and the
@@ -24,12 +24,12 @@ use super::members::RequestId;
 use super::protocol::{
     error_line, ok_line, ok_with, parse_request, CommandError, ErrorCode, Request, COMMANDS, PROTOCOL_VERSION,
 };
-use super::security::secure_socket_file;
+use super::security::{check_socket_dir, secure_socket_file};
 use super::service::Daemon;
 use crate::error::{Error, Result};
 
 /// Binds the socket at `path`: creates its directory (0750) if missing,
-/// removes a stale socket, refuses a path where a daemon answers or where a
+/// refuses a directory another user owns or may write, removes a stale socket, refuses a path where a daemon answers or where a
 /// non-socket file stands, then sets mode 0660 and the group.
 pub fn bind(path: &Path, group: &str) -> Result<UnixListener> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty() && !d.exists()) {
@@ -38,6 +38,9 @@ pub fn bind(path: &Path, group: &str) -> Result<UnixListener> {
             .mode(0o750)
             .create(dir)
             .map_err(|e| Error::file(dir, format!("cannot create the socket's directory: {e}")))?;
+    }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        check_socket_dir(dir)?;
     }
     if let Ok(meta) = path.symlink_metadata() {
         if !meta.file_type().is_socket() {
