@@ -427,6 +427,49 @@ fn a_socket_directory_owned_by_another_user_is_refused() {
     assert!(err.contains("sockdir") && err.contains("owned by uid 65534"), "{err}");
 }
 
+/// `robel ARGS --json --socket S` run as uid/gid 65534 with these
+/// supplementary groups: (exit code, the reply).
+fn robel_as_nobody(socket: &Path, groups: &str, args: &[&str]) -> (i32, Value) {
+    let groups = if groups.is_empty() { "--clear-groups".to_string() } else { format!("--groups={groups}") };
+    let out = Command::new("setpriv")
+        .args(["--reuid=65534", "--regid=65534", &groups, ROBEL])
+        .args(args)
+        .args(["--json", "--socket"])
+        .arg(socket)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let reply = serde_json::from_str(text.trim()).unwrap_or_else(|e| {
+        panic!("{args:?}: {e}: {text} {}", String::from_utf8_lossy(&out.stderr));
+    });
+    (out.status.code().unwrap_or(-1), reply)
+}
+
+#[test]
+fn a_read_only_peer_reads_and_a_supplementary_group_grants_control() {
+    if !setpriv_available() {
+        eprintln!("skipped: needs root and setpriv to run a client under another uid");
+        return;
+    }
+    let d = Robeld::start("socket.group = \"4343\"\naccess.read_only_gids = [4343]\naccess.allowed_gids = [4344]");
+    for read in [&["status"][..], &["version"], &["modalities"], &["actors"]] {
+        let (rc, reply) = robel_as_nobody(&d.socket, "4343", read);
+        assert_eq!((rc, &reply["ok"]), (0, &json!(true)), "{read:?}: {reply}");
+    }
+    for control in [&["learning", "off"][..], &["force-modality", "M2"], &["cancel"], &["reload"], &["shutdown"]] {
+        let (rc, reply) = robel_as_nobody(&d.socket, "4343", control);
+        assert_eq!((rc, code(&reply)), (1, "permission_denied"), "{control:?}: {reply}");
+        assert!(reply["error"]["message"].as_str().unwrap().contains("control role"), "{reply}");
+    }
+    let (rc, reply) = robel_as_nobody(&d.socket, "4343", &["automaton", "show", "--export"]);
+    assert_eq!((rc, code(&reply)), (1, "permission_denied"), "an export needs control: {reply}");
+    // 4344 only as a supplementary group: the control role.
+    let (rc, reply) = robel_as_nobody(&d.socket, "4343,4344", &["learning", "off"]);
+    assert_eq!((rc, &reply["ok"]), (0, &json!(true)), "{reply}");
+    let r = d.client().request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(r["status"]["robot"]["learning"], false, "the control peer's request took effect: {r}");
+}
+
 #[test]
 fn the_socket_is_mode_0660() {
     let d = Robeld::start("");
@@ -436,7 +479,7 @@ fn the_socket_is_mode_0660() {
 
 #[test]
 fn clients_beyond_the_bound_are_refused_and_others_keep_working() {
-    let d = Robeld::start("socket.max_clients = 2");
+    let d = Robeld::start("socket.max_clients = 2\nsocket.reserved_clients = 0");
     let mut a = d.client();
     // The start-up probe's connection may still be counted: wait until `a` is the only client.
     let begun = Instant::now();
@@ -459,6 +502,90 @@ fn clients_beyond_the_bound_are_refused_and_others_keep_working() {
         }
         assert!(begun.elapsed() < Duration::from_secs(20), "a freed slot is never reused");
         std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Reads from `s` until a newline or end of stream; the text read.
+fn read_reply(s: &mut UnixStream) -> String {
+    let mut out = Vec::new();
+    let mut byte = [0u8; 1];
+    while let Ok(1) = s.read(&mut byte) {
+        out.push(byte[0]);
+        if byte[0] == b'\n' {
+            break;
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+#[test]
+fn a_slow_line_and_a_silent_connection_time_out_but_a_subscriber_stays() {
+    let d = Robeld::start("socket.read_timeout_s = 1.0\nsocket.idle_timeout_s = 2.0");
+    let mut sub = d.client();
+    assert_eq!(sub.request(json!({"cmd": "subscribe"})).unwrap()["ok"], true);
+
+    // One byte every 100 ms, never a newline.
+    let mut slow = UnixStream::connect(&d.socket).unwrap();
+    slow.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
+    let begun = Instant::now();
+    let mut reply = Vec::new();
+    let mut byte = [0u8; 256];
+    loop {
+        assert!(begun.elapsed() < Duration::from_secs(20), "the slow client is still connected after 20 s");
+        let _ = slow.write_all(if reply.is_empty() { b"{" } else { b" " });
+        match slow.read(&mut byte) {
+            Ok(0) => break,
+            Ok(n) => reply.extend_from_slice(&byte[..n]),
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+            Err(_) => break,
+        }
+    }
+    let reply: Value = serde_json::from_str(String::from_utf8_lossy(&reply).trim()).unwrap();
+    assert_eq!(code(&reply), "timeout", "{reply}");
+    assert!(reply["error"]["message"].as_str().unwrap().contains("read_timeout_s"), "{reply}");
+
+    // Silent: told why, then closed.
+    let mut idle = UnixStream::connect(&d.socket).unwrap();
+    idle.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let reply: Value = serde_json::from_str(read_reply(&mut idle).trim()).unwrap();
+    assert_eq!(code(&reply), "timeout", "{reply}");
+    assert!(reply["error"]["message"].as_str().unwrap().contains("idle_timeout_s"), "{reply}");
+    assert_eq!(read_reply(&mut idle), "", "closed");
+
+    // The subscriber has been silent longer than the idle timeout and is still served.
+    let r = sub.request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(r["ok"], true, "{r}");
+}
+
+#[test]
+fn root_gets_in_from_the_reserve_when_the_clients_are_all_taken() {
+    let d = Robeld::start("socket.max_clients = 2\nsocket.reserved_clients = 1\nsocket.group = \"65534\"");
+    let mut a = d.client();
+    let begun = Instant::now();
+    while a.request(json!({"cmd": "status"})).unwrap()["status"]["daemon"]["clients"] != 1 {
+        assert!(begun.elapsed() < Duration::from_secs(20), "the probe connection is never released");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _b = UnixStream::connect(&d.socket).unwrap();
+    let mut reserve = d.client();
+    let r = reserve.request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(r["ok"], true, "root is served from the reserve: {r}");
+    assert_eq!(r["status"]["daemon"]["clients"], 3, "{r}");
+    let mut beyond = d.client();
+    assert_eq!(code(&beyond.read_line().unwrap().unwrap()), "too_many_clients");
+    if setpriv_available() {
+        drop(beyond);
+        drop(reserve);
+        // Back to max_clients connected: another uid is refused although the reserve is free.
+        let begun = Instant::now();
+        while a.request(json!({"cmd": "status"})).unwrap()["status"]["daemon"]["clients"] != 2 {
+            assert!(begun.elapsed() < Duration::from_secs(20));
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let (rc, out) = status_as_nobody(&d.socket);
+        assert_eq!(rc, 1, "{out}");
+        let reply: Value = serde_json::from_str(out.trim()).unwrap();
+        assert_eq!(code(&reply), "too_many_clients", "{reply}");
     }
 }
 

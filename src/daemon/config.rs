@@ -17,9 +17,14 @@
 //! path = ""                           # "" = $RUNTIME_DIRECTORY/robeld.sock, else $XDG_RUNTIME_DIR/robel/..., else /tmp/robel-$UID/...
 //! max_line_bytes = 65536
 //! max_clients = 128
+//! reserved_clients = 4                # more connections, for root and the daemon's uid only
+//! read_timeout_s = 10.0               # a started request line must end within this
+//! idle_timeout_s = 300.0              # a silent connection is closed (0: never; subscribers exempt)
 //! [access]
-//! allowed_uids = [0, 1000]            # absent: root and the daemon's own uid
-//! allowed_gids = []
+//! allowed_uids = [0, 1000]            # the control role; absent: root and the daemon's own uid
+//! allowed_gids = []                   # primary or supplementary groups with the control role
+//! read_only_uids = []                 # the read-only role (status, events, ...)
+//! read_only_gids = []
 //! [watchdog]
 //! enabled = true                      # ping systemd at half of $WATCHDOG_USEC
 //! [log]
@@ -205,15 +210,41 @@ pub struct SocketConfig {
     pub max_line_bytes: usize,
     /// How many clients may be connected at once.
     pub max_clients: usize,
+    /// Connections beyond `max_clients` accepted only from root and the
+    /// daemon's own uid, so that they can always get in.
+    pub reserved_clients: usize,
+    /// Seconds a request line may take from its first byte to its newline.
+    pub read_timeout_s: f64,
+    /// Seconds a connection may stay without sending a request before it is
+    /// closed; 0: never. Subscribed connections are exempt.
+    pub idle_timeout_s: f64,
 }
 
 impl Default for SocketConfig {
     fn default() -> Self {
-        SocketConfig { path: PathBuf::new(), group: String::new(), max_line_bytes: 64 * 1024, max_clients: 128 }
+        SocketConfig {
+            path: PathBuf::new(),
+            group: String::new(),
+            max_line_bytes: 64 * 1024,
+            max_clients: 128,
+            reserved_clients: 4,
+            read_timeout_s: 10.0,
+            idle_timeout_s: 300.0,
+        }
     }
 }
 
 impl SocketConfig {
+    /// `read_timeout_s` as a duration.
+    pub fn read_timeout(&self) -> std::time::Duration {
+        std::time::Duration::from_secs_f64(self.read_timeout_s)
+    }
+
+    /// `idle_timeout_s` as a duration; `None` for 0 (never).
+    pub fn idle_timeout(&self) -> Option<std::time::Duration> {
+        (self.idle_timeout_s > 0.0).then(|| std::time::Duration::from_secs_f64(self.idle_timeout_s))
+    }
+
     /// The path the daemon listens on.
     pub fn resolved_path(&self) -> PathBuf {
         if self.path.as_os_str().is_empty() {
@@ -224,14 +255,20 @@ impl SocketConfig {
     }
 }
 
-/// Who may use the socket (`[access]`): a peer is accepted when its uid is
-/// in `allowed_uids` or its gid in `allowed_gids`.
+/// Who may use the socket (`[access]`), and for what: a peer whose uid is
+/// in `allowed_uids` or one of whose groups (primary or supplementary) is
+/// in `allowed_gids` has the control role (every command); one listed in
+/// `read_only_uids` / `read_only_gids` the read-only role (status,
+/// version, modalities, explain, actors, automaton statistics, subscribe).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct AccessConfig {
-    /// Absent: root and the daemon's own uid.
+    /// The control role; absent: root and the daemon's own uid.
     pub allowed_uids: Option<Vec<u32>>,
     pub allowed_gids: Vec<u32>,
+    /// The read-only role; empty by default.
+    pub read_only_uids: Vec<u32>,
+    pub read_only_gids: Vec<u32>,
 }
 
 /// The systemd watchdog (`[watchdog]`).
@@ -320,6 +357,21 @@ impl Config {
         if !(1..=4096).contains(&s.max_clients) {
             return Err(format!("key 'socket.max_clients': expected 1 to 4096, found {}", s.max_clients));
         }
+        if s.reserved_clients > 64 {
+            return Err(format!("key 'socket.reserved_clients': expected 0 to 64, found {}", s.reserved_clients));
+        }
+        if !(s.read_timeout_s.is_finite() && (0.1..=3600.0).contains(&s.read_timeout_s)) {
+            return Err(format!(
+                "key 'socket.read_timeout_s': expected 0.1 to 3600 seconds, found {}",
+                s.read_timeout_s
+            ));
+        }
+        let idle = s.idle_timeout_s;
+        if !(idle.is_finite() && (idle == 0.0 || (0.1..=86_400.0).contains(&idle))) {
+            return Err(format!(
+                "key 'socket.idle_timeout_s': expected 0 (never) or 0.1 to 86400 seconds, found {idle}"
+            ));
+        }
         if !s.group.is_empty() {
             super::security::resolve_group(&s.group).map_err(|e| format!("key 'socket.group': {e}"))?;
         }
@@ -406,6 +458,9 @@ mod tests {
             ("[robot]\nkind = \"none\"\nmodalities = [\"../x\"]\n", "robot.modalities"),
             ("[robot]\nkind = \"none\"\n[socket]\nmax_clients = 0\n", "socket.max_clients"),
             ("[robot]\nkind = \"none\"\n[socket]\nmax_line_bytes = 10\n", "socket.max_line_bytes"),
+            ("[robot]\nkind = \"none\"\n[socket]\nread_timeout_s = 0\n", "socket.read_timeout_s"),
+            ("[robot]\nkind = \"none\"\n[socket]\nidle_timeout_s = -1\n", "socket.idle_timeout_s"),
+            ("[robot]\nkind = \"none\"\n[socket]\nreserved_clients = 65\n", "socket.reserved_clients"),
             ("[robot]\nkind = \"simulation\"\nworld = \"/nonexistent/w.toml\"\n", "robot.world"),
             ("[robot]\nkind = \"none\"\n[log]\nlevel = \"=>?\"\n", "log.level"),
             ("[robot]\nkind = \"robotic\"\n", "line 2"),

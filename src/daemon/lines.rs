@@ -1,7 +1,10 @@
 //! Reading request lines with a bound: a line longer than the limit is an
 //! error as soon as the limit is passed, so a client cannot make the daemon
 //! buffer without end. Cancel-safe: a read interrupted by `select!` keeps
-//! what it had and resumes.
+//! what it had and resumes. It notes when the line in progress began, so
+//! the server can time out a line that is started but never ended.
+
+use std::time::Instant;
 
 use tokio::io::{AsyncBufRead, AsyncBufReadExt};
 
@@ -21,11 +24,18 @@ pub struct LineReader<R> {
     inner: R,
     limit: usize,
     partial: Vec<u8>,
+    /// When the first byte of the line in progress arrived.
+    began: Option<Instant>,
 }
 
 impl<R: AsyncBufRead + Unpin> LineReader<R> {
     pub fn new(inner: R, limit: usize) -> Self {
-        LineReader { inner, limit, partial: Vec::new() }
+        LineReader { inner, limit, partial: Vec::new(), began: None }
+    }
+
+    /// When the line in progress began; `None` between lines.
+    pub fn line_began(&self) -> Option<Instant> {
+        self.began
     }
 
     /// The next line without its `\n` (and `\r`); `None` at end of stream. A
@@ -42,11 +52,16 @@ impl<R: AsyncBufRead + Unpin> LineReader<R> {
             };
             if self.partial.len() + take > self.limit {
                 self.partial.clear();
+                self.began = None;
                 return Err(LineError::TooLong { limit: self.limit });
+            }
+            if self.began.is_none() && take > 0 {
+                self.began = Some(Instant::now());
             }
             self.partial.extend_from_slice(&available[..take]);
             self.inner.consume(take + usize::from(complete));
             if complete {
+                self.began = None;
                 let mut line = std::mem::take(&mut self.partial);
                 if line.last() == Some(&b'\r') {
                     line.pop();

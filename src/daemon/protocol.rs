@@ -18,6 +18,7 @@ use serde_json::{Map, Value};
 
 use super::executive::{AutomatonView, NavTarget};
 use super::members::{members, RequestId};
+use super::security::Role;
 use crate::error::json_kind;
 
 /// The protocol version this daemon speaks. A request may carry
@@ -83,6 +84,41 @@ pub enum Request {
 }
 
 impl Request {
+    /// The role a peer needs for this request: reading (status, events, the
+    /// automaton's statistics) or control (anything that acts, or writes or
+    /// hands out the learned automaton).
+    pub fn role(&self) -> Role {
+        match self {
+            Request::Version
+            | Request::Status
+            | Request::Modalities
+            | Request::Explain
+            | Request::Actors
+            | Request::Subscribe
+            | Request::Automaton { export: false, file: None } => Role::ReadOnly,
+            _ => Role::Control,
+        }
+    }
+
+    /// The command's name on the wire.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Request::Version => "version",
+            Request::Status => "status",
+            Request::Navigate { .. } => "navigate",
+            Request::Cancel => "cancel",
+            Request::Modalities => "modalities",
+            Request::ForceModality { .. } => "force_modality",
+            Request::Learning { .. } => "learning",
+            Request::Automaton { .. } => "automaton",
+            Request::Explain => "explain",
+            Request::Actors => "actors",
+            Request::Subscribe => "subscribe",
+            Request::Reload => "reload",
+            Request::Shutdown => "shutdown",
+        }
+    }
+
     /// The automaton view the request asks for.
     pub fn automaton_view(export: bool) -> AutomatonView {
         if export {
@@ -109,6 +145,9 @@ pub enum ErrorCode {
     PermissionDenied,
     /// The daemon already serves its maximum number of clients; the connection is closed.
     TooManyClients,
+    /// A started line did not end within `socket.read_timeout_s`, or the
+    /// connection sent nothing for `socket.idle_timeout_s`; the connection is closed.
+    Timeout,
     /// No robot is attached to the daemon.
     NoRobot,
     /// The navigation target is unknown or unreachable.

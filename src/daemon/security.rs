@@ -2,11 +2,17 @@
 //! peer-credential policy (uid/gid from `SO_PEERCRED`), the socket file's
 //! mode and group, and the socket directory's owner and mode. Where a request may write is [`super::exports`].
 //!
+//! A peer has a role: `control` (every command) when its uid is in
+//! `access.allowed_uids` or one of its groups (primary or supplementary,
+//! from `SO_PEERGROUPS`) in `access.allowed_gids`; else `read_only` when
+//! listed in `access.read_only_uids` / `read_only_gids`; else it is refused.
+//!
 //! ```
-//! use robel::daemon::security::PeerPolicy;
-//! let policy = PeerPolicy::new(Some(vec![1000]), vec![]);
-//! assert!(policy.check(1000, 1000).is_ok());
-//! assert!(policy.check(1001, 1001).is_err());
+//! use robel::daemon::security::{PeerPolicy, Role};
+//! let policy = PeerPolicy::new(Some(vec![1000]), vec![]).with_read_only(vec![], vec![100]);
+//! assert_eq!(policy.check(1000, &[1000]), Ok(Role::Control));
+//! assert_eq!(policy.check(1001, &[1001, 100]), Ok(Role::ReadOnly));
+//! assert!(policy.check(1001, &[1001]).is_err());
 //! ```
 //!
 //! This module decides; the server applies the decision to each connection.
@@ -29,35 +35,95 @@ pub fn current_gid() -> u32 {
     std::fs::metadata("/proc/self").map(|m| m.gid()).unwrap_or(u32::MAX)
 }
 
-/// Which peers are accepted.
+/// What a peer may do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Role {
+    /// status, version, modalities, explain, actors, automaton statistics, subscribe.
+    ReadOnly,
+    /// Everything: also navigate, cancel, force_modality, learning, automaton exports, reload, shutdown.
+    Control,
+}
+
+impl Role {
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::ReadOnly => "read-only",
+            Role::Control => "control",
+        }
+    }
+}
+
+/// Which peers are accepted, and with which role.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PeerPolicy {
+    /// The control role.
     pub uids: Vec<u32>,
     pub gids: Vec<u32>,
+    /// The read-only role.
+    pub read_only_uids: Vec<u32>,
+    pub read_only_gids: Vec<u32>,
 }
 
 impl PeerPolicy {
-    /// `uids` absent: root and the daemon's own uid.
+    /// The control role for `uids` (absent: root and the daemon's own uid)
+    /// and `gids`; no read-only peers.
     pub fn new(uids: Option<Vec<u32>>, gids: Vec<u32>) -> Self {
         let uids = uids.unwrap_or_else(|| {
             let mut v = vec![0, current_uid()];
             v.dedup();
             v
         });
-        PeerPolicy { uids, gids }
+        PeerPolicy { uids, gids, read_only_uids: Vec::new(), read_only_gids: Vec::new() }
     }
 
-    /// Accepts a peer whose uid or (primary) gid is allowed.
-    pub fn check(&self, uid: u32, gid: u32) -> Result<(), CommandError> {
-        if self.uids.contains(&uid) || self.gids.contains(&gid) {
-            Ok(())
+    /// Adds the read-only role for these uids and gids.
+    pub fn with_read_only(mut self, uids: Vec<u32>, gids: Vec<u32>) -> Self {
+        self.read_only_uids = uids;
+        self.read_only_gids = gids;
+        self
+    }
+
+    /// The role of a peer with this uid and these groups (primary and
+    /// supplementary), or a refusal.
+    pub fn check(&self, uid: u32, groups: &[u32]) -> Result<Role, CommandError> {
+        if self.uids.contains(&uid) || groups.iter().any(|g| self.gids.contains(g)) {
+            Ok(Role::Control)
+        } else if self.read_only_uids.contains(&uid) || groups.iter().any(|g| self.read_only_gids.contains(g)) {
+            Ok(Role::ReadOnly)
         } else {
             Err(CommandError::new(
                 ErrorCode::PermissionDenied,
-                format!("uid {uid} (gid {gid}) may not use this socket; see [access] in the daemon's configuration"),
+                format!(
+                    "uid {uid} (groups {groups:?}) may not use this socket; see [access] in the daemon's configuration"
+                ),
             ))
         }
     }
+}
+
+/// `SO_PEERGROUPS` (Linux 4.13): the peer's supplementary groups. Not in
+/// the libc crate; 59 on the generic syscall table (x86, arm, riscv, ...).
+const SO_PEERGROUPS: libc::c_int = 59;
+
+/// The supplementary groups of the peer of a connected Unix socket, as
+/// they were when it connected; empty if the kernel cannot say.
+pub fn peer_groups(fd: std::os::fd::RawFd) -> Vec<u32> {
+    let mut groups = vec![0 as libc::gid_t; 64];
+    for _ in 0..2 {
+        let mut len = (groups.len() * std::mem::size_of::<libc::gid_t>()) as libc::socklen_t;
+        // SAFETY: the buffer holds `len` bytes; the kernel writes at most that and sets `len`.
+        let r = unsafe { libc::getsockopt(fd, libc::SOL_SOCKET, SO_PEERGROUPS, groups.as_mut_ptr().cast(), &mut len) };
+        let n = len as usize / std::mem::size_of::<libc::gid_t>();
+        if r == 0 {
+            groups.truncate(n);
+            return groups;
+        }
+        if std::io::Error::last_os_error().raw_os_error() != Some(libc::ERANGE) || n <= groups.len() {
+            return Vec::new();
+        }
+        groups = vec![0; n];
+    }
+    Vec::new()
 }
 
 /// A group name (looked up in /etc/group) or number, as a gid.
@@ -125,17 +191,21 @@ mod tests {
     #[test]
     fn default_policy_allows_root_and_self() {
         let p = PeerPolicy::new(None, vec![]);
-        assert!(p.check(0, 0).is_ok());
-        assert!(p.check(current_uid(), 12345).is_ok());
-        let e = PeerPolicy::new(Some(vec![]), vec![]).check(0, 0).unwrap_err();
+        assert_eq!(p.check(0, &[0]), Ok(Role::Control));
+        assert_eq!(p.check(current_uid(), &[12345]), Ok(Role::Control));
+        let e = PeerPolicy::new(Some(vec![]), vec![]).check(0, &[0]).unwrap_err();
         assert_eq!(e.code, ErrorCode::PermissionDenied);
     }
 
     #[test]
     fn gids_admit_group_members() {
         let p = PeerPolicy::new(Some(vec![]), vec![65534]);
-        assert!(p.check(4242, 65534).is_ok());
-        assert!(p.check(4242, 4242).is_err());
+        assert!(p.check(4242, &[65534]).is_ok());
+        assert!(p.check(4242, &[4242, 65534]).is_ok(), "a supplementary group counts");
+        assert!(p.check(4242, &[4242]).is_err());
+        let p = p.with_read_only(vec![4242], vec![]);
+        assert_eq!(p.check(4242, &[4242]), Ok(Role::ReadOnly));
+        assert_eq!(p.check(4242, &[65534]), Ok(Role::Control), "the stronger role wins");
     }
 
     #[test]

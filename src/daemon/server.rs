@@ -1,14 +1,20 @@
 //! The command socket: binding it (mode 0660, in a directory only the
 //! daemon's uid or root may write, stale socket removed, a live one refused), accepting clients within `socket.max_clients`, checking
 //! each peer's credentials, and serving JSON-line requests until the client
-//! leaves. A bad request gets an error reply and the connection stays
+//! leaves, or until it times out: a started line must end within
+//! `socket.read_timeout_s`, and a connection that sends nothing for
+//! `socket.idle_timeout_s` is closed (subscribers are exempt); a reserve
+//! beyond `socket.max_clients` is kept for root and the daemon's own uid.
+//! A bad request gets an error reply and the connection stays
 //! usable; a line over `socket.max_line_bytes` gets an error reply and the
 //! connection is closed; neither disturbs other clients.
 
+use std::os::fd::AsRawFd;
 use std::os::unix::fs::{DirBuilderExt, FileTypeExt};
 use std::path::Path;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
+use std::time::Instant;
 
 use serde_json::{json, Map};
 use tokio::io::{AsyncWriteExt, BufReader};
@@ -24,7 +30,7 @@ use super::members::RequestId;
 use super::protocol::{
     error_line, ok_line, ok_with, parse_request, CommandError, ErrorCode, Request, COMMANDS, PROTOCOL_VERSION,
 };
-use super::security::{check_socket_dir, secure_socket_file};
+use super::security::{check_socket_dir, current_uid, peer_groups, secure_socket_file, Role};
 use super::service::Daemon;
 use crate::error::{Error, Result};
 
@@ -56,8 +62,11 @@ pub fn bind(path: &Path, group: &str) -> Result<UnixListener> {
     Ok(listener)
 }
 
-/// Accepts clients until the task is aborted.
+/// Accepts clients until the task is aborted. Beyond `socket.max_clients`,
+/// `socket.reserved_clients` more are accepted from root and the daemon's
+/// own uid only, so that they can always get in.
 pub async fn accept_loop(listener: UnixListener, daemon: Arc<Daemon>) {
+    let own_uid = current_uid();
     loop {
         let stream = match listener.accept().await {
             Ok((s, _)) => s,
@@ -67,10 +76,18 @@ pub async fn accept_loop(listener: UnixListener, daemon: Arc<Daemon>) {
                 continue;
             }
         };
-        let max = daemon.settings().config.socket.max_clients;
-        if daemon.clients.fetch_add(1, Ordering::SeqCst) >= max {
+        let socket = daemon.settings().config.socket.clone();
+        let privileged = stream.peer_cred().is_ok_and(|c| c.uid() == 0 || c.uid() == own_uid);
+        let bound = socket.max_clients + if privileged { socket.reserved_clients } else { 0 };
+        if daemon.clients.fetch_add(1, Ordering::SeqCst) >= bound {
             daemon.clients.fetch_sub(1, Ordering::SeqCst);
-            let e = CommandError::new(ErrorCode::TooManyClients, format!("the daemon serves at most {max} clients"));
+            let e = CommandError::new(
+                ErrorCode::TooManyClients,
+                format!(
+                    "the daemon serves at most {} clients ({} more for root and its own uid)",
+                    socket.max_clients, socket.reserved_clients
+                ),
+            );
             tokio::spawn(refuse(stream, e));
             continue;
         }
@@ -103,20 +120,58 @@ async fn serve(stream: UnixStream, daemon: &Daemon) {
             return;
         }
     };
-    if let Err(e) = settings.policy.check(cred.uid(), cred.gid()) {
-        info!("refused peer uid {} gid {} pid {:?}", cred.uid(), cred.gid(), cred.pid());
-        refuse(stream, e).await;
-        return;
-    }
+    let mut groups = vec![cred.gid()];
+    groups.extend(peer_groups(stream.as_raw_fd()).into_iter().filter(|&g| g != cred.gid()));
+    let role = match settings.policy.check(cred.uid(), &groups) {
+        Ok(role) => role,
+        Err(e) => {
+            info!("refused peer uid {} groups {groups:?} pid {:?}", cred.uid(), cred.pid());
+            refuse(stream, e).await;
+            return;
+        }
+    };
+    let peer = Peer { uid: cred.uid(), role };
     debug!("client uid {} pid {:?} connected", cred.uid(), cred.pid());
     let limit = settings.config.socket.max_line_bytes;
+    let (read_timeout, idle_timeout) = (settings.config.socket.read_timeout(), settings.config.socket.idle_timeout());
     drop(settings);
     let (rd, mut wr) = stream.into_split();
     let mut lines = LineReader::new(BufReader::new(rd), limit);
     let mut events: Option<broadcast::Receiver<Arc<str>>> = None;
+    let mut last_request = Instant::now();
     loop {
+        // Wake at the deadline in force, and at least every read timeout to
+        // notice a line begun meanwhile.
+        let now = Instant::now();
+        let deadline = match (lines.line_began(), idle_timeout) {
+            (Some(began), _) => began + read_timeout,
+            (None, Some(idle)) if events.is_none() => last_request + idle,
+            (None, _) => now + read_timeout,
+        };
         let line = tokio::select! {
             l = lines.next_line() => l,
+            _ = tokio::time::sleep_until(deadline.min(now + read_timeout).into()) => {
+                let now = Instant::now();
+                let expired = match lines.line_began() {
+                    Some(began) if now >= began + read_timeout => Some(format!(
+                        "a request line was begun {:.1} s ago and has not ended (socket.read_timeout_s = {}); closing",
+                        (now - began).as_secs_f64(), read_timeout.as_secs_f64()
+                    )),
+                    None if events.is_none() && idle_timeout.is_some_and(|i| now >= last_request + i) => Some(format!(
+                        "no request for {:.1} s (socket.idle_timeout_s); closing",
+                        (now - last_request).as_secs_f64()
+                    )),
+                    _ => None,
+                };
+                if let Some(message) = expired {
+                    debug!("client uid {}: {message}", cred.uid());
+                    let e = CommandError::new(ErrorCode::Timeout, message);
+                    let _ = wr.write_all(error_line(&None, &e).as_bytes()).await;
+                    let _ = wr.shutdown().await;
+                    return;
+                }
+                continue;
+            }
             ev = next_event(&mut events) => {
                 let text = match ev {
                     Ok(line) => line.to_string(),
@@ -147,7 +202,8 @@ async fn serve(stream: UnixStream, daemon: &Daemon) {
         if line.iter().all(u8::is_ascii_whitespace) {
             continue;
         }
-        let (reply, after) = handle(daemon, &line).await;
+        last_request = Instant::now();
+        let (reply, after) = handle(daemon, &line, &peer).await;
         if wr.write_all(reply.as_bytes()).await.is_err() {
             return;
         }
@@ -172,12 +228,32 @@ async fn next_event(
     }
 }
 
+/// Who is on the other end of a connection.
+struct Peer {
+    uid: u32,
+    role: Role,
+}
+
 /// Answers one request line.
-async fn handle(daemon: &Daemon, line: &[u8]) -> (String, After) {
+async fn handle(daemon: &Daemon, line: &[u8], peer: &Peer) -> (String, After) {
     let (id, request) = match parse_request(line) {
         Ok(r) => r,
         Err((id, e)) => return (error_line(&id, &e), After::Continue),
     };
+    if request.role() > peer.role {
+        let e = CommandError::new(
+            ErrorCode::PermissionDenied,
+            format!(
+                "command \"{}\"{} needs the {} role; uid {} has the {} role (see [access] in the daemon's configuration)",
+                request.name(),
+                if matches!(request, Request::Automaton { .. }) { " with export or file" } else { "" },
+                request.role().name(),
+                peer.uid,
+                peer.role.name()
+            ),
+        );
+        return (error_line(&id, &e), After::Continue);
+    }
     let reply = |r: Result<String, CommandError>| match r {
         Ok(s) => s,
         Err(e) => error_line(&id, &e),

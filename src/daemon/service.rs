@@ -44,7 +44,9 @@ pub struct Settings {
 
 impl Settings {
     fn new(config: Config) -> Settings {
-        let policy = PeerPolicy::new(config.access.allowed_uids.clone(), config.access.allowed_gids.clone());
+        let a = &config.access;
+        let policy = PeerPolicy::new(a.allowed_uids.clone(), a.allowed_gids.clone())
+            .with_read_only(a.read_only_uids.clone(), a.read_only_gids.clone());
         let state_dir = config.robot.resolved_state_dir();
         Settings { config, policy, state_dir }
     }
