@@ -558,6 +558,28 @@ fn a_slow_line_and_a_silent_connection_time_out_but_a_subscriber_stays() {
 }
 
 #[test]
+fn a_client_that_never_reads_its_replies_is_closed() {
+    let d = Robeld::start("socket.read_timeout_s = 1.0");
+    let mut s = UnixStream::connect(&d.socket).unwrap();
+    s.set_write_timeout(Some(Duration::from_millis(500))).unwrap();
+    // Requests until the socket's buffers are full and the daemon's writes block.
+    let line = b"{\"cmd\":\"version\"}\n".repeat(64);
+    let begun = Instant::now();
+    while s.write_all(&line).is_ok() {
+        assert!(begun.elapsed() < Duration::from_secs(20), "the daemon's replies never filled the socket");
+    }
+    std::thread::sleep(Duration::from_secs(3));
+    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let mut rest = Vec::new();
+    // Closed with replies unread: an end of stream, or a reset.
+    let read = s.read_to_end(&mut rest);
+    let closed = read.is_ok() || read.as_ref().is_err_and(|e| e.kind() == std::io::ErrorKind::ConnectionReset);
+    assert!(closed, "the daemon closed the connection (read {} bytes): {read:?}", rest.len());
+    let r = d.client().request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(r["ok"], true, "{r}");
+}
+
+#[test]
 fn root_gets_in_from_the_reserve_when_the_clients_are_all_taken() {
     let d = Robeld::start("socket.max_clients = 2\nsocket.reserved_clients = 1\nsocket.group = \"65534\"");
     let mut a = d.client();

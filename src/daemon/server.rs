@@ -2,7 +2,7 @@
 //! daemon's uid or root may write, stale socket removed, a live one refused), accepting clients within `socket.max_clients`, checking
 //! each peer's credentials, and serving JSON-line requests until the client
 //! leaves, or until it times out: a started line must end within
-//! `socket.read_timeout_s`, and a connection that sends nothing for
+//! `socket.read_timeout_s` (and a reply must be taken within as long), and a connection that sends nothing for
 //! `socket.idle_timeout_s` is closed (subscribers are exempt); a reserve
 //! beyond `socket.max_clients` is kept for root and the daemon's own uid.
 //! A bad request gets an error reply and the connection stays
@@ -178,7 +178,7 @@ async fn serve(stream: UnixStream, daemon: &Daemon) {
                     Err(broadcast::error::RecvError::Lagged(n)) => lagged_line(n),
                     Err(broadcast::error::RecvError::Closed) => { events = None; continue; }
                 };
-                if wr.write_all(text.as_bytes()).await.is_err() { return; }
+                if !send(&mut wr, text.as_bytes(), read_timeout).await { return; }
                 continue;
             }
         };
@@ -204,7 +204,7 @@ async fn serve(stream: UnixStream, daemon: &Daemon) {
         }
         last_request = Instant::now();
         let (reply, after) = handle(daemon, &line, &peer).await;
-        if wr.write_all(reply.as_bytes()).await.is_err() {
+        if !send(&mut wr, reply.as_bytes(), read_timeout).await {
             return;
         }
         match after {
@@ -215,6 +215,19 @@ async fn serve(stream: UnixStream, daemon: &Daemon) {
                 }
             }
             After::Shutdown => daemon.shutdown.notify_one(),
+        }
+    }
+}
+
+/// Writes a line; false when the client is gone or has not taken it within
+/// `limit` (a client that stops reading must not hold its slot for ever).
+async fn send(wr: &mut tokio::net::unix::OwnedWriteHalf, bytes: &[u8], limit: std::time::Duration) -> bool {
+    match tokio::time::timeout(limit, wr.write_all(bytes)).await {
+        Ok(Ok(())) => true,
+        Ok(Err(_)) => false,
+        Err(_) => {
+            debug!("a client has not read its replies for {limit:?}; closing");
+            false
         }
     }
 }

@@ -258,15 +258,16 @@ async fn serve(options: Options, config: Config) -> i32 {
         reload: Mutex::new(ReloadRecord::default()),
         reload_lock: tokio::sync::Mutex::new(()),
     });
-    if let Some(interval) = watchdog {
-        tokio::spawn(keep_watchdog(daemon.clone(), interval));
-    }
     let accept = tokio::spawn(server::accept_loop(listener, daemon.clone()));
     daemon.notifier.send(&format!(
         "READY=1\nSTATUS=serving on {}\nMAINPID={}",
         socket_path.display(),
         std::process::id()
     ));
+    // After READY=1: the watchdog's first ping is immediate and must not come first.
+    if let Some(interval) = watchdog {
+        tokio::spawn(keep_watchdog(daemon.clone(), interval));
+    }
     info!("robeld {} ready on {} (protocol {PROTOCOL_VERSION})", env!("CARGO_PKG_VERSION"), socket_path.display());
 
     let mut code = 0;
