@@ -38,7 +38,8 @@ impl Robeld {
         Self::start_with(extra, &[])
     }
 
-    fn start_with(extra: &str, env: &[(&str, &str)]) -> Robeld {
+    /// A fresh directory with modalities M1, M2 and a configuration file.
+    fn prepare(extra: &str) -> (tempfile::TempDir, PathBuf) {
         let dir = tempfile::tempdir().unwrap();
         std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
         std::fs::create_dir(dir.path().join("modalities")).unwrap();
@@ -48,6 +49,11 @@ impl Robeld {
         }
         let config = dir.path().join("robeld.toml");
         std::fs::write(&config, config_text(dir.path(), extra)).unwrap();
+        (dir, config)
+    }
+
+    fn start_with(extra: &str, env: &[(&str, &str)]) -> Robeld {
+        let (dir, config) = Self::prepare(extra);
         let mut cmd = Command::new(ROBELD);
         cmd.arg("--config").arg(&config).env_remove("NOTIFY_SOCKET").env_remove("WATCHDOG_USEC").stderr(Stdio::null());
         for (k, v) in env {
@@ -209,6 +215,35 @@ fn malformed_input_gets_errors_and_the_daemon_keeps_serving() {
     assert_eq!(d.client().request(json!({"cmd": "status"})).unwrap()["ok"], true);
 }
 
+/// Sends raw bytes, then reads one reply line as text.
+fn raw_line(stream: &mut UnixStream, bytes: &[u8]) -> String {
+    stream.write_all(bytes).unwrap();
+    let mut line = String::new();
+    BufReader::new(stream.try_clone().unwrap()).read_line(&mut line).unwrap();
+    line
+}
+
+#[test]
+fn duplicated_keys_and_unknown_target_keys_are_refused_and_big_ids_echoed_as_sent() {
+    let d = Robeld::start("");
+    let mut s = UnixStream::connect(&d.socket).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let r = raw_exchange(&mut s, b"{\"cmd\":\"shutdown\",\"cmd\":\"version\",\"id\":1}\n");
+    assert_eq!((code(&r), r["id"].as_u64()), ("bad_request", Some(1)), "{r}");
+    assert!(r["error"]["message"].as_str().unwrap().contains("'cmd'"), "{r}");
+    let r = raw_exchange(&mut s, b"{\"cmd\":\"navigate\",\"target\":{\"x_m\":1,\"y_m\":2,\"z_m\":3}}\n");
+    assert_eq!(code(&r), "bad_request", "{r}");
+    assert!(r["error"]["message"].as_str().unwrap().contains("'z_m'"), "{r}");
+    for id in ["123456789012345678901234567890", "-98765432109876543210", "1e2", "18446744073709551615"] {
+        let line = raw_line(&mut s, format!("{{\"cmd\":\"version\",\"id\":{id}}}\n").as_bytes());
+        assert!(line.contains(&format!("\"id\":{id},")) || line.contains(&format!("\"id\":{id}}}")), "{id}: {line}");
+        let line = raw_line(&mut s, format!("{{\"cmd\":\"fly\",\"id\":{id}}}\n").as_bytes());
+        assert!(line.contains(&format!("\"id\":{id}")), "errors too: {id}: {line}");
+    }
+    let r = raw_exchange(&mut s, b"{\"cmd\":\"status\"}\n");
+    assert_eq!(r["ok"], true, "the daemon keeps serving: {r}");
+}
+
 #[test]
 fn sighup_applies_a_good_config_and_keeps_the_old_one_on_a_bad_one() {
     let d = Robeld::start("");
@@ -344,6 +379,97 @@ fn another_uid_is_refused_unless_its_group_is_allowed() {
     assert_eq!(reply["status"]["robot"]["modalities"], json!(["M1", "M2"]));
 }
 
+/// robeld run with its socket in `sockdir` (set up by `setup`), expected
+/// to refuse to start: its exit code and stderr.
+fn refused_socket_dir(setup: impl FnOnce(&Path)) -> (Option<i32>, String) {
+    let (dir, config) = Robeld::prepare("");
+    let sockdir = dir.path().join("sockdir");
+    std::fs::create_dir(&sockdir).unwrap();
+    setup(&sockdir);
+    let mut child = Command::new(ROBELD)
+        .arg("--config")
+        .arg(&config)
+        .arg("--socket")
+        .arg(sockdir.join("robeld.sock"))
+        .env_remove("NOTIFY_SOCKET")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let begun = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if begun.elapsed() > Duration::from_secs(20) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("robeld did not refuse the socket directory (it listens in {})", sockdir.display());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().unwrap();
+    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+#[test]
+fn a_socket_directory_others_may_write_is_refused() {
+    let (rc, err) =
+        refused_socket_dir(|d| std::fs::set_permissions(d, std::fs::Permissions::from_mode(0o777)).unwrap());
+    assert_eq!(rc, Some(1), "{err}");
+    assert!(err.contains("sockdir") && err.contains("mode 0777"), "{err}");
+}
+
+#[test]
+fn a_socket_directory_owned_by_another_user_is_refused() {
+    if robel::daemon::security::current_uid() != 0 {
+        eprintln!("skipped: needs root to give a directory to another uid");
+        return;
+    }
+    let (rc, err) = refused_socket_dir(|d| std::os::unix::fs::chown(d, Some(65534), Some(65534)).unwrap());
+    assert_eq!(rc, Some(1), "{err}");
+    assert!(err.contains("sockdir") && err.contains("owned by uid 65534"), "{err}");
+}
+
+/// `robel ARGS --json --socket S` run as uid/gid 65534 with these
+/// supplementary groups: (exit code, the reply).
+fn robel_as_nobody(socket: &Path, groups: &str, args: &[&str]) -> (i32, Value) {
+    let groups = if groups.is_empty() { "--clear-groups".to_string() } else { format!("--groups={groups}") };
+    let out = Command::new("setpriv")
+        .args(["--reuid=65534", "--regid=65534", &groups, ROBEL])
+        .args(args)
+        .args(["--json", "--socket"])
+        .arg(socket)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let reply = serde_json::from_str(text.trim()).unwrap_or_else(|e| {
+        panic!("{args:?}: {e}: {text} {}", String::from_utf8_lossy(&out.stderr));
+    });
+    (out.status.code().unwrap_or(-1), reply)
+}
+
+#[test]
+fn a_read_only_peer_reads_and_a_supplementary_group_grants_control() {
+    if !setpriv_available() {
+        eprintln!("skipped: needs root and setpriv to run a client under another uid");
+        return;
+    }
+    let d = Robeld::start("socket.group = \"4343\"\naccess.read_only_gids = [4343]\naccess.allowed_gids = [4344]");
+    for read in [&["status"][..], &["version"], &["modalities"], &["actors"]] {
+        let (rc, reply) = robel_as_nobody(&d.socket, "4343", read);
+        assert_eq!((rc, &reply["ok"]), (0, &json!(true)), "{read:?}: {reply}");
+    }
+    for control in [&["learning", "off"][..], &["force-modality", "M2"], &["cancel"], &["reload"], &["shutdown"]] {
+        let (rc, reply) = robel_as_nobody(&d.socket, "4343", control);
+        assert_eq!((rc, code(&reply)), (1, "permission_denied"), "{control:?}: {reply}");
+        assert!(reply["error"]["message"].as_str().unwrap().contains("control role"), "{reply}");
+    }
+    let (rc, reply) = robel_as_nobody(&d.socket, "4343", &["automaton", "show", "--export"]);
+    assert_eq!((rc, code(&reply)), (1, "permission_denied"), "an export needs control: {reply}");
+    // 4344 only as a supplementary group: the control role.
+    let (rc, reply) = robel_as_nobody(&d.socket, "4343,4344", &["learning", "off"]);
+    assert_eq!((rc, &reply["ok"]), (0, &json!(true)), "{reply}");
+    let r = d.client().request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(r["status"]["robot"]["learning"], false, "the control peer's request took effect: {r}");
+}
+
 #[test]
 fn the_socket_is_mode_0660() {
     let d = Robeld::start("");
@@ -353,7 +479,7 @@ fn the_socket_is_mode_0660() {
 
 #[test]
 fn clients_beyond_the_bound_are_refused_and_others_keep_working() {
-    let d = Robeld::start("socket.max_clients = 2");
+    let d = Robeld::start("socket.max_clients = 2\nsocket.reserved_clients = 0");
     let mut a = d.client();
     // The start-up probe's connection may still be counted: wait until `a` is the only client.
     let begun = Instant::now();
@@ -376,6 +502,112 @@ fn clients_beyond_the_bound_are_refused_and_others_keep_working() {
         }
         assert!(begun.elapsed() < Duration::from_secs(20), "a freed slot is never reused");
         std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Reads from `s` until a newline or end of stream; the text read.
+fn read_reply(s: &mut UnixStream) -> String {
+    let mut out = Vec::new();
+    let mut byte = [0u8; 1];
+    while let Ok(1) = s.read(&mut byte) {
+        out.push(byte[0]);
+        if byte[0] == b'\n' {
+            break;
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+#[test]
+fn a_slow_line_and_a_silent_connection_time_out_but_a_subscriber_stays() {
+    let d = Robeld::start("socket.read_timeout_s = 1.0\nsocket.idle_timeout_s = 2.0");
+    let mut sub = d.client();
+    assert_eq!(sub.request(json!({"cmd": "subscribe"})).unwrap()["ok"], true);
+
+    // One byte every 100 ms, never a newline.
+    let mut slow = UnixStream::connect(&d.socket).unwrap();
+    slow.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
+    let begun = Instant::now();
+    let mut reply = Vec::new();
+    let mut byte = [0u8; 256];
+    loop {
+        assert!(begun.elapsed() < Duration::from_secs(20), "the slow client is still connected after 20 s");
+        let _ = slow.write_all(if reply.is_empty() { b"{" } else { b" " });
+        match slow.read(&mut byte) {
+            Ok(0) => break,
+            Ok(n) => reply.extend_from_slice(&byte[..n]),
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+            Err(_) => break,
+        }
+    }
+    let reply: Value = serde_json::from_str(String::from_utf8_lossy(&reply).trim()).unwrap();
+    assert_eq!(code(&reply), "timeout", "{reply}");
+    assert!(reply["error"]["message"].as_str().unwrap().contains("read_timeout_s"), "{reply}");
+
+    // Silent: told why, then closed.
+    let mut idle = UnixStream::connect(&d.socket).unwrap();
+    idle.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let reply: Value = serde_json::from_str(read_reply(&mut idle).trim()).unwrap();
+    assert_eq!(code(&reply), "timeout", "{reply}");
+    assert!(reply["error"]["message"].as_str().unwrap().contains("idle_timeout_s"), "{reply}");
+    assert_eq!(read_reply(&mut idle), "", "closed");
+
+    // The subscriber has been silent longer than the idle timeout and is still served.
+    let r = sub.request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(r["ok"], true, "{r}");
+}
+
+#[test]
+fn a_client_that_never_reads_its_replies_is_closed() {
+    let d = Robeld::start("socket.read_timeout_s = 1.0");
+    let mut s = UnixStream::connect(&d.socket).unwrap();
+    s.set_write_timeout(Some(Duration::from_millis(500))).unwrap();
+    // Requests until the socket's buffers are full and the daemon's writes block.
+    let line = b"{\"cmd\":\"version\"}\n".repeat(64);
+    let begun = Instant::now();
+    while s.write_all(&line).is_ok() {
+        assert!(begun.elapsed() < Duration::from_secs(20), "the daemon's replies never filled the socket");
+    }
+    std::thread::sleep(Duration::from_secs(3));
+    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let mut rest = Vec::new();
+    // Closed with replies unread: an end of stream, or a reset.
+    let read = s.read_to_end(&mut rest);
+    let closed = read.is_ok() || read.as_ref().is_err_and(|e| e.kind() == std::io::ErrorKind::ConnectionReset);
+    assert!(closed, "the daemon closed the connection (read {} bytes): {read:?}", rest.len());
+    let r = d.client().request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(r["ok"], true, "{r}");
+}
+
+#[test]
+fn root_gets_in_from_the_reserve_when_the_clients_are_all_taken() {
+    let d = Robeld::start("socket.max_clients = 2\nsocket.reserved_clients = 1\nsocket.group = \"65534\"");
+    let mut a = d.client();
+    let begun = Instant::now();
+    while a.request(json!({"cmd": "status"})).unwrap()["status"]["daemon"]["clients"] != 1 {
+        assert!(begun.elapsed() < Duration::from_secs(20), "the probe connection is never released");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _b = UnixStream::connect(&d.socket).unwrap();
+    let mut reserve = d.client();
+    let r = reserve.request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(r["ok"], true, "root is served from the reserve: {r}");
+    assert_eq!(r["status"]["daemon"]["clients"], 3, "{r}");
+    let mut beyond = d.client();
+    assert_eq!(code(&beyond.read_line().unwrap().unwrap()), "too_many_clients");
+    if setpriv_available() {
+        drop(beyond);
+        drop(reserve);
+        // Back to max_clients connected: another uid is refused although the reserve is free.
+        let begun = Instant::now();
+        while a.request(json!({"cmd": "status"})).unwrap()["status"]["daemon"]["clients"] != 2 {
+            assert!(begun.elapsed() < Duration::from_secs(20));
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let (rc, out) = status_as_nobody(&d.socket);
+        assert_eq!(rc, 1, "{out}");
+        let reply: Value = serde_json::from_str(out.trim()).unwrap();
+        assert_eq!(code(&reply), "too_many_clients", "{reply}");
     }
 }
 

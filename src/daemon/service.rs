@@ -21,6 +21,7 @@ use super::notify::{watchdog_interval, Notifier};
 use super::protocol::{CommandError, ErrorCode, PROTOCOL_VERSION};
 use super::security::PeerPolicy;
 use super::signals::{DaemonSignal, Signals};
+use super::state_lock::StateLock;
 use super::{logging, server};
 
 /// What robeld was started with.
@@ -43,7 +44,9 @@ pub struct Settings {
 
 impl Settings {
     fn new(config: Config) -> Settings {
-        let policy = PeerPolicy::new(config.access.allowed_uids.clone(), config.access.allowed_gids.clone());
+        let a = &config.access;
+        let policy = PeerPolicy::new(a.allowed_uids.clone(), a.allowed_gids.clone())
+            .with_read_only(a.read_only_uids.clone(), a.read_only_gids.clone());
         let state_dir = config.robot.resolved_state_dir();
         Settings { config, policy, state_dir }
     }
@@ -198,6 +201,15 @@ async fn serve(options: Options, config: Config) -> i32 {
         notifier.send(&format!("STATUS=state directory {}: {e}", settings.state_dir.display()));
         return 1;
     }
+    // Held until serve returns: the daemon's life.
+    let _lock = match StateLock::acquire(&settings.state_dir) {
+        Ok(l) => l,
+        Err(e) => {
+            error!("{e}");
+            notifier.send(&format!("STATUS=cannot start: {e}"));
+            return 1;
+        }
+    };
     let executive = match attach(&config.robot, &config.faults) {
         Ok(e) => e,
         Err(e) => {
@@ -246,15 +258,16 @@ async fn serve(options: Options, config: Config) -> i32 {
         reload: Mutex::new(ReloadRecord::default()),
         reload_lock: tokio::sync::Mutex::new(()),
     });
-    if let Some(interval) = watchdog {
-        tokio::spawn(keep_watchdog(daemon.clone(), interval));
-    }
     let accept = tokio::spawn(server::accept_loop(listener, daemon.clone()));
     daemon.notifier.send(&format!(
         "READY=1\nSTATUS=serving on {}\nMAINPID={}",
         socket_path.display(),
         std::process::id()
     ));
+    // After READY=1: the watchdog's first ping is immediate and must not come first.
+    if let Some(interval) = watchdog {
+        tokio::spawn(keep_watchdog(daemon.clone(), interval));
+    }
     info!("robeld {} ready on {} (protocol {PROTOCOL_VERSION})", env!("CARGO_PKG_VERSION"), socket_path.display());
 
     let mut code = 0;
