@@ -143,21 +143,26 @@ fn robel_round_trips(mode: WakeMode, hops: usize) -> Result<Vec<u64>> {
     Ok(samples)
 }
 
-type RawService = crate::bus::Service;
+pub(super) type RawService = crate::bus::Service;
 
-fn raw_err(e: impl std::fmt::Debug) -> Error {
+pub(super) fn raw_err(e: impl std::fmt::Debug) -> Error {
     Error::Bus(format!("{e:?}"))
+}
+
+/// A raw iceoryx2 node under `prefix`, with iceoryx2's signal handling off.
+pub(super) fn raw_node(prefix: &str) -> Result<Node<RawService>> {
+    let mut config = iceoryx2::config::Config::default();
+    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(raw_err)?;
+    NodeBuilder::new()
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<RawService>()
+        .map_err(raw_err)
 }
 
 fn raw_round_trips(mode: WakeMode, hops: usize) -> Result<Vec<u64>> {
     let p = prefix("raw");
-    let mut config = iceoryx2::config::Config::default();
-    config.global.prefix = FileName::new(p.as_bytes()).map_err(raw_err)?;
-    let node = NodeBuilder::new()
-        .config(&config)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<RawService>()
-        .map_err(raw_err)?;
+    let node = raw_node(&p)?;
     let name = |s: &str| ServiceName::new(s).map_err(raw_err);
     let ping_svc =
         node.service_builder(&name("raw/ping")?).publish_subscribe::<LaserScan>().open_or_create().map_err(raw_err)?;

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 
-use super::bus_hop::{HopReport, WakeMode};
+use super::bus_hop::{raw_err, raw_node, HopReport, RawService, WakeMode};
 use crate::bus::{qos, Bus};
 use crate::data::{LaserScan, PoseEstimate};
 use crate::error::{Error, Result};
@@ -101,12 +101,6 @@ fn measure(hops: usize, mut round_trip: impl FnMut(u64) -> Result<bool>) -> Resu
     Ok(samples)
 }
 
-fn raw_err(e: impl std::fmt::Debug) -> Error {
-    Error::Bus(format!("{e:?}"))
-}
-
-type RawService = crate::bus::Service;
-
 /// Raw iceoryx2 ports of one side: publisher + notifier on `out`, subscriber + listener on `inp`.
 struct RawSide<O: ZeroCopySend + std::fmt::Debug + 'static, I: ZeroCopySend + std::fmt::Debug + Copy + 'static> {
     publisher: iceoryx2::port::publisher::Publisher<RawService, O, ()>,
@@ -118,13 +112,7 @@ struct RawSide<O: ZeroCopySend + std::fmt::Debug + 'static, I: ZeroCopySend + st
 
 impl<O: ZeroCopySend + std::fmt::Debug + 'static, I: ZeroCopySend + std::fmt::Debug + Copy + 'static> RawSide<O, I> {
     fn open(prefix: &str, out: &str, inp: &str) -> Result<Self> {
-        let mut config = iceoryx2::config::Config::default();
-        config.global.prefix = FileName::new(prefix.as_bytes()).map_err(raw_err)?;
-        let node = NodeBuilder::new()
-            .config(&config)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<RawService>()
-            .map_err(raw_err)?;
+        let node = raw_node(prefix)?;
         let name = |s: &str| ServiceName::new(s).map_err(raw_err);
         let out_svc = node
             .service_builder(&name(out)?)
