@@ -21,6 +21,12 @@ pub trait LaserDevice: Send {
 pub trait EncoderDevice: Send {
     /// The cumulative wheel travel at `now_ns`.
     fn read(&mut self, now_ns: u64) -> WheelEncoders;
+
+    /// Why the readings are not current, when the device is faulty (e.g. an
+    /// external driver that stopped publishing); `None` while it works.
+    fn fault(&self) -> Option<String> {
+        None
+    }
 }
 
 /// The motor controller of a differential-drive base.
@@ -48,13 +54,19 @@ pub enum DeviceBinding {
     External,
 }
 
-/// Which of a simulated robot's devices are external. Only the laser can
-/// be: the simulated encoders and motors are the simulated base itself
-/// (the motors move the robot whose pose the encoders integrate), so an
-/// external one would drive or report a robot the simulator does not move.
+/// Where each of the robot's devices comes from. Either the simulator runs
+/// in the executive and only the laser may be external (a replayed or real
+/// laser on a simulated base: the simulated encoders and motors *are* the
+/// simulated base, so an external one would report or move a robot the
+/// simulator does not move), or every device is external and no simulator
+/// runs at all: a base's drivers (a real robot, or `robel sim serve`) serve
+/// them on their device services.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DeviceChoice {
     pub laser: DeviceBinding,
+    pub encoders: DeviceBinding,
+    pub motors: DeviceBinding,
+    pub bumper: DeviceBinding,
     /// How long an external device may stay silent (and how long the robot
     /// waits for its first message at start) before it counts as missing.
     pub external_timeout_s: f64,
@@ -62,14 +74,58 @@ pub struct DeviceChoice {
 
 impl Default for DeviceChoice {
     fn default() -> Self {
-        DeviceChoice { laser: DeviceBinding::Sim, external_timeout_s: 2.0 }
+        DeviceChoice {
+            laser: DeviceBinding::Sim,
+            encoders: DeviceBinding::Sim,
+            motors: DeviceBinding::Sim,
+            bumper: DeviceBinding::Sim,
+            external_timeout_s: 2.0,
+        }
     }
 }
 
 impl DeviceChoice {
+    /// Every device external: the robot outside the executive (a hardware base).
+    pub fn hardware(external_timeout_s: f64) -> DeviceChoice {
+        let e = DeviceBinding::External;
+        DeviceChoice { laser: e, encoders: e, motors: e, bumper: e, external_timeout_s }
+    }
+
     /// Whether any device is external.
     pub fn any_external(&self) -> bool {
-        self.laser == DeviceBinding::External
+        self.bindings().iter().any(|(_, b)| *b == DeviceBinding::External)
+    }
+
+    /// Whether every device is external, so no simulator runs.
+    pub fn all_external(&self) -> bool {
+        self.bindings().iter().all(|(_, b)| *b == DeviceBinding::External)
+    }
+
+    /// Each device's name (as in `[robot.devices]`) and binding.
+    pub fn bindings(&self) -> [(&'static str, DeviceBinding); 4] {
+        [("laser", self.laser), ("encoders", self.encoders), ("motors", self.motors), ("bumper", self.bumper)]
+    }
+
+    /// Checks that the choice can be built: with a simulator only the laser
+    /// may be external; the error names the device.
+    pub fn check(&self) -> Result<(), String> {
+        let t = self.external_timeout_s;
+        if !(t.is_finite() && t > 0.0 && t <= 3600.0) {
+            return Err(format!("external device timeout: expected 0 < seconds <= 3600, found {t}"));
+        }
+        if self.all_external() {
+            return Ok(());
+        }
+        for (name, binding) in &self.bindings()[1..] {
+            if *binding == DeviceBinding::External {
+                return Err(format!(
+                    "device \"{name}\" is external but others are simulated: the simulated encoders, motors and \
+                     bumper are the simulated base itself, so either only the laser is external or every device \
+                     is (a base served by its drivers, e.g. `robel sim serve`)"
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -87,6 +143,13 @@ pub struct RobotSpec {
     pub max_angular_accel_radps2: f64,
     /// Laser maximum range, metres.
     pub laser_range_max_m: f64,
+}
+
+impl RobotSpec {
+    /// The fastest a wheel can move, m/s: full speed while turning at full rate.
+    pub fn max_wheel_speed_mps(&self) -> f64 {
+        self.max_v_mps + self.max_omega_radps * self.wheel_base_m / 2.0
+    }
 }
 
 impl Default for RobotSpec {

@@ -17,6 +17,7 @@ pub mod mdp;
 pub mod record;
 pub mod replay;
 pub mod sim;
+pub mod sim_serve;
 pub mod sm;
 pub mod synth;
 

@@ -18,7 +18,10 @@ use crate::supervisor::{
 };
 
 #[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct SimArgs {
+    #[command(subcommand)]
+    pub serve: Option<SimCommand>,
     /// World file, or the name of one in config/worlds/.
     #[arg(long, default_value = "open_hall")]
     pub world: String,
@@ -70,6 +73,13 @@ pub struct SimArgs {
     pub faults: Option<PathBuf>,
 }
 
+#[derive(Debug, clap::Subcommand)]
+pub enum SimCommand {
+    /// Run the simulator as a robot base: serve its device services on the real clock
+    /// for a robeld with robot.kind = "hardware" (docs/devices.md).
+    Serve(super::sim_serve::ServeArgs),
+}
+
 pub fn parse_xy(s: &str) -> std::result::Result<[f64; 2], String> {
     let parts: Vec<&str> = s.split(',').collect();
     match parts.as_slice() {
@@ -112,6 +122,9 @@ pub fn unique_prefix(tag: &str) -> String {
 }
 
 pub fn run(args: SimArgs) -> Result<i32> {
+    if let Some(SimCommand::Serve(serve)) = args.serve {
+        return super::sim_serve::run(serve);
+    }
     let world = World::load(&world_path(&args.config_dir, &args.world))?;
     let catalogue = Catalogue::load_dir(&args.sm_dir)?;
     let faults = match &args.faults {

@@ -16,6 +16,7 @@ use crate::actor::{Manifest, SmFunction};
 use crate::bus::Bus;
 use crate::device::{Devices, RobotSpec};
 use crate::error::{Error, Result};
+use crate::external::seam::SeamStats;
 use crate::external::{ExternalEncoders, ExternalLaser, ExternalMotors};
 use crate::map::Map;
 use crate::sim::World;
@@ -36,8 +37,8 @@ pub enum SmCommand {
     },
 }
 
-/// How long a process driver's laser may stay silent before `sick` fails.
-const LASER_TIMEOUT: Duration = Duration::from_secs(2);
+/// How long a process driver's device may stay silent before its function fails.
+const DEVICE_TIMEOUT: Duration = Duration::from_secs(2);
 
 pub fn run(args: SmArgs) -> Result<i32> {
     let SmCommand::Run { name } = args.command;
@@ -69,10 +70,12 @@ fn build(env: &ProcessEnv, bus: &Bus) -> Result<Box<dyn SmFunction>> {
     let claims = |d: &str| env.devices.iter().any(|c| c == d);
     let mut devices = Devices::default();
     if claims("laser") {
-        devices.laser = Some(Box::new(ExternalLaser::open(bus, LASER_TIMEOUT)?));
+        devices.laser = Some(Box::new(ExternalLaser::open(bus, DEVICE_TIMEOUT, SeamStats::shared())?));
     }
     if claims("wheel_encoders") {
-        devices.encoders = Some(Box::new(ExternalEncoders::open(bus)?));
+        let top_speed_mps = robot.max_wheel_speed_mps();
+        devices.encoders =
+            Some(Box::new(ExternalEncoders::open(bus, DEVICE_TIMEOUT, top_speed_mps, SeamStats::shared())?));
     }
     if claims("motors") {
         devices.motors = Some(Box::new(ExternalMotors::open(bus)?));

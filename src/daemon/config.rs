@@ -4,14 +4,18 @@
 //!
 //! ```toml
 //! [robot]
-//! kind = "simulation"                 # "simulation" | "none" (the daemon with no robot)
+//! kind = "simulation"                 # "simulation" | "hardware" (every device served by a base) | "none"
 //! world = "config/worlds/open_hall.toml"
 //! modalities_dir = "modalities/handwritten"
 //! modalities = ["M1", "M2"]
 //! instance = "robel"                  # iceoryx2 prefix: services robel/<instance>/...
 //! state_dir = ""                      # learned data; "" = $STATE_DIRECTORY, else XDG state dir
-//! [robot.devices]
-//! laser = "sim"                       # "sim" | "external": scans from a driver on robel/<instance>/device/laser
+//! start_pose = [2.0, 3.0, 0.0]        # where the robot starts (x m, y m, θ rad); absent: drawn from the seed
+//! [robot.devices]                     # "sim" | "external"; absent: "sim", or "external" for kind = "hardware"
+//! laser = "sim"                       # "external": scans from a driver on robel/<instance>/device/laser
+//! encoders = "sim"                    # encoders, motors, bumper: "external" only with every device external
+//! motors = "sim"
+//! bumper = "sim"
 //! external_timeout_s = 2.0            # an external device silent this long counts as missing
 //! [socket]
 //! path = ""                           # "" = $RUNTIME_DIRECTORY/robeld.sock, else $XDG_RUNTIME_DIR/robel/..., else /tmp/robel-$UID/...
@@ -75,6 +79,9 @@ pub enum RobotKind {
     /// The simulated robot in `world`.
     #[default]
     Simulation,
+    /// A base whose drivers serve every device (a real robot, or `robel sim
+    /// serve`); no simulator runs, `world` gives the map and the geometry.
+    Hardware,
     /// No robot: the daemon serves status and modalities, and refuses tasks.
     None,
 }
@@ -98,6 +105,9 @@ pub struct RobotConfig {
     pub state_dir: PathBuf,
     /// Seed of every random choice the robot makes.
     pub seed: u64,
+    /// Where the robot starts, `[x_m, y_m, theta_rad]` in the map frame;
+    /// `None`: a free point drawn from `seed` (as `robel sim serve` draws it).
+    pub start_pose: Option<[f64; 3]>,
     /// Which devices are simulated and which external (`[robot.devices]`).
     pub devices: DevicesConfig,
 }
@@ -113,6 +123,7 @@ impl Default for RobotConfig {
             instance: "robel".into(),
             state_dir: PathBuf::new(),
             seed: 1,
+            start_pose: None,
             devices: DevicesConfig::default(),
         }
     }
@@ -147,17 +158,17 @@ impl RobotConfig {
 }
 
 /// Where the robot's devices' data come from (`[robot.devices]`,
-/// docs/devices.md). Only the laser may be `external`: the simulated
-/// encoders and motors are the simulated base itself.
+/// docs/devices.md). Absent: `sim`, or `external` when the robot is
+/// `hardware`. With a simulator only the laser may be external; a
+/// `hardware` robot has every device external.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DevicesConfig {
-    /// `sim`, or `external`: a driver process publishes scans on `robel/<instance>/device/laser`.
-    pub laser: DeviceBinding,
-    /// Only `sim`.
-    pub encoders: DeviceBinding,
-    /// Only `sim`.
-    pub motors: DeviceBinding,
+    /// `external`: a driver process publishes scans on `robel/<instance>/device/laser`.
+    pub laser: Option<DeviceBinding>,
+    pub encoders: Option<DeviceBinding>,
+    pub motors: Option<DeviceBinding>,
+    pub bumper: Option<DeviceBinding>,
     /// How long an external device may be silent, and how long the robot
     /// waits for its first message at start, seconds.
     pub external_timeout_s: f64,
@@ -166,35 +177,51 @@ pub struct DevicesConfig {
 impl Default for DevicesConfig {
     fn default() -> Self {
         DevicesConfig {
-            laser: DeviceBinding::Sim,
-            encoders: DeviceBinding::Sim,
-            motors: DeviceBinding::Sim,
+            laser: None,
+            encoders: None,
+            motors: None,
+            bumper: None,
             external_timeout_s: DeviceChoice::default().external_timeout_s,
         }
     }
 }
 
 impl DevicesConfig {
-    /// Checks what serde cannot; the error names the key.
-    pub fn check(&self) -> std::result::Result<(), String> {
-        for (key, binding) in [("encoders", self.encoders), ("motors", self.motors)] {
-            if binding == DeviceBinding::External {
-                return Err(format!(
-                    "key 'robot.devices.{key}': \"external\" is not supported: the simulated encoders and motors \
-                     are the simulated base itself (only the laser can be external)"
-                ));
-            }
-        }
+    /// Checks what serde cannot for a robot of `kind`; the error names the key.
+    pub fn check(&self, kind: RobotKind) -> std::result::Result<(), String> {
         let t = self.external_timeout_s;
         if !(t.is_finite() && t > 0.0 && t <= 3600.0) {
             return Err(format!("key 'robot.devices.external_timeout_s': expected 0 < seconds <= 3600, found {t}"));
         }
+        let choice = self.choice(kind);
+        for (key, binding) in choice.bindings() {
+            if kind == RobotKind::Hardware && binding == DeviceBinding::Sim {
+                return Err(format!(
+                    "key 'robot.devices.{key}': \"sim\" with robot.kind = \"hardware\": a hardware robot runs no \
+                     simulator, every device is served by the base's drivers"
+                ));
+            }
+            if kind != RobotKind::Hardware && key != "laser" && binding == DeviceBinding::External {
+                return Err(format!(
+                    "key 'robot.devices.{key}': \"external\" is not supported in a simulation: the simulated \
+                     encoders, motors and bumper are the simulated base itself (only the laser can be external; \
+                     for a base served from outside, e.g. by `robel sim serve`, set robot.kind = \"hardware\")"
+                ));
+            }
+        }
         Ok(())
     }
 
-    /// The choice handed to the robot.
-    pub fn choice(&self) -> DeviceChoice {
-        DeviceChoice { laser: self.laser, external_timeout_s: self.external_timeout_s }
+    /// The choice handed to a robot of `kind`.
+    pub fn choice(&self, kind: RobotKind) -> DeviceChoice {
+        let absent = if kind == RobotKind::Hardware { DeviceBinding::External } else { DeviceBinding::Sim };
+        DeviceChoice {
+            laser: self.laser.unwrap_or(absent),
+            encoders: self.encoders.unwrap_or(absent),
+            motors: self.motors.unwrap_or(absent),
+            bumper: self.bumper.unwrap_or(absent),
+            external_timeout_s: self.external_timeout_s,
+        }
     }
 }
 
@@ -346,8 +373,13 @@ impl Config {
         if let Some(bad) = r.modalities.iter().find(|m| m.is_empty() || m.contains(['/', '\\']) || m.starts_with('.')) {
             return Err(format!("key 'robot.modalities': \"{bad}\" is not a modality name"));
         }
-        r.devices.check()?;
-        if r.kind == RobotKind::Simulation && !r.world.is_file() {
+        r.devices.check(r.kind)?;
+        if let Some(p) = r.start_pose {
+            if !p.iter().all(|v| v.is_finite()) {
+                return Err(format!("key 'robot.start_pose': expected three finite numbers, found {p:?}"));
+            }
+        }
+        if r.kind != RobotKind::None && !r.world.is_file() {
             return Err(format!("key 'robot.world': no world file at {}", r.world.display()));
         }
         let s = &self.socket;
@@ -469,6 +501,8 @@ mod tests {
             ("[robot]\nkind = \"none\"\n[robot.devices]\nmotors = \"external\"\n", "robot.devices.motors"),
             ("[robot]\nkind = \"none\"\n[robot.devices]\nexternal_timeout_s = 0\n", "robot.devices.external_timeout_s"),
             ("[robot]\nkind = \"none\"\n[robot.devices]\nlaser = \"usb\"\n", "line 4"),
+            ("[robot]\nkind = \"hardware\"\n[robot.devices]\nlaser = \"sim\"\n", "robot.devices.laser"),
+            ("[robot]\nkind = \"none\"\nstart_pose = [1, 2]\n", "line 3"),
         ];
         for (text, key) in cases {
             let e = parse(text).unwrap_err().to_string();
@@ -480,8 +514,24 @@ mod tests {
     fn an_external_laser_is_configured_in_its_own_table() {
         let c = parse("[robot]\nkind = \"none\"\n[robot.devices]\nlaser = \"external\"\nexternal_timeout_s = 0.5\n")
             .unwrap();
-        assert_eq!(c.robot.devices.choice(), DeviceChoice { laser: DeviceBinding::External, external_timeout_s: 0.5 });
+        let choice = c.robot.devices.choice(c.robot.kind);
+        assert_eq!(
+            choice,
+            DeviceChoice { laser: DeviceBinding::External, external_timeout_s: 0.5, ..Default::default() }
+        );
+        assert!(choice.any_external() && !choice.all_external());
         assert_eq!(parse("[robot]\nkind = \"none\"\n").unwrap().robot.devices, DevicesConfig::default());
+    }
+
+    #[test]
+    fn a_hardware_robot_has_every_device_external() {
+        let dir = tempfile::tempdir().unwrap();
+        let world = dir.path().join("w.toml");
+        std::fs::write(&world, "").unwrap();
+        let text = format!("[robot]\nkind = \"hardware\"\nworld = {:?}\nstart_pose = [1.0, 2.0, 0.5]\n", world);
+        let c = parse(&text).unwrap();
+        assert!(c.robot.devices.choice(c.robot.kind).all_external());
+        assert_eq!(c.robot.start_pose, Some([1.0, 2.0, 0.5]));
     }
 
     #[test]

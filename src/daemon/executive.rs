@@ -133,6 +133,11 @@ pub enum Event {
         datum: String,
         age_ms: u64,
     },
+    /// An external device stopped publishing for longer than
+    /// `robot.devices.external_timeout_s` (a base's driver died or hangs).
+    DeviceMissing { device: String, message: String },
+    /// A missing external device publishes again.
+    DeviceBack { device: String, message: String },
     /// Learning was turned on or off.
     LearningChanged { on: bool },
     /// Learned data could not be saved (a full disk, an I/O error): what is
@@ -216,7 +221,9 @@ pub trait Executive: Send {
 pub fn attach(robot: &RobotConfig, faults: &crate::actor::FaultConfig) -> crate::Result<Box<dyn Executive>> {
     match robot.kind {
         RobotKind::None => Ok(Box::new(IdleExecutive::new(robot)?)),
-        RobotKind::Simulation => Ok(Box::new(super::sim_executive::SimExecutive::new(robot, faults)?)),
+        RobotKind::Simulation | RobotKind::Hardware => {
+            Ok(Box::new(super::sim_executive::SimExecutive::new(robot, faults)?))
+        }
     }
 }
 

@@ -1,8 +1,12 @@
-//! The simulated robot behind the daemon (`robot.kind = "simulation"`): a
-//! [`SimRobot`] on the real clock, on a thread of its own, navigating with
-//! the learning controller (Σ persisted in the state directory). The
-//! daemon's executive thread talks to it through a command channel and a
-//! shared snapshot, so no request ever waits for a navigation.
+//! The robot behind the daemon (`robot.kind = "simulation"` or
+//! `"hardware"`): a [`SimRobot`] on the real clock, on a thread of its own,
+//! navigating with the learning controller (Σ persisted in the state
+//! directory). The daemon's executive thread talks to it through a command
+//! channel and a shared snapshot, so no request ever waits for a
+//! navigation. With external devices, the robot thread also watches their
+//! services ([`DeviceMonitor`]), idle or not: `status.devices` says which
+//! are present, and `device_missing` / `device_back` events say when that
+//! changes.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{channel, Receiver, Sender};
@@ -12,15 +16,15 @@ use std::time::Duration;
 
 use serde_json::{json, Value};
 
-use super::config::{RobotConfig, RobotKind};
+use super::config::RobotConfig;
 use super::executive::{AutomatonView, Event, ExecResult, Executive, NavTarget, Outcome};
 use super::protocol::{CommandError, ErrorCode};
 use crate::actor::{ActorFault, ActorGraph, ActorReport, Catalogue, FaultConfig};
 use crate::clock::RealClock;
 use crate::control::{AutomatonFile, ControlConfig};
 use crate::data::Pose;
+use crate::external::DeviceMonitor;
 use crate::modality::ModalitySet;
-use crate::rng::Rng;
 use crate::sim::World;
 use crate::supervisor::{
     ClockMode, FailureReason, LearningController, ModalityPolicy, NavLog, NavResult, Observation, RobotSetup,
@@ -48,6 +52,8 @@ struct Shared {
     learning_error: Option<String>,
     /// The journal's last durable sequence number when saving last failed.
     failed_at_seq: u64,
+    /// The external devices' presence and seam counts (None: all simulated).
+    devices: Option<Value>,
 }
 
 impl Shared {
@@ -128,20 +134,22 @@ impl SimExecutive {
         )?;
         let controller = Arc::new(Mutex::new(LearningController::new(sigma, control, config.seed)));
         let shared = Arc::new(Mutex::new(Shared { learning: true, ..Default::default() }));
-        let mut rng = Rng::new(config.seed, 0x5747);
-        let s = world.random_free_point(&mut rng, world.robot.radius_m + 0.5);
+        let start = match config.start_pose {
+            Some([x, y, theta]) => Pose::new(x, y, theta),
+            None => world.seeded_start(config.seed),
+        };
         let setup = RobotSetup {
             world: world.clone(),
             catalogue,
             modalities: modalities.clone(),
             available: vec!["goal".into()],
-            start: Pose::new(s[0], s[1], 0.0),
+            start,
             seed: config.seed,
             instance: config.instance.clone(),
             prefix: config.bus_prefix(),
             supervisor: SupervisorConfig::default(),
             faults: faults.clone(),
-            devices: config.devices.choice(),
+            devices: config.devices.choice(config.kind),
         };
         let (commands, receiver) = channel();
         let cancel = Arc::new(AtomicBool::new(false));
@@ -195,11 +203,16 @@ fn robot_thread(
     cancel: Arc<AtomicBool>,
     ready: Sender<crate::Result<()>>,
 ) {
-    let mut robot = match SimRobot::new(setup, ClockMode::Real(RealClock::new())) {
+    let (start, choice) = (setup.start, setup.devices);
+    let started = SimRobot::new(setup, ClockMode::Real(RealClock::new())).and_then(|mut r| {
+        let monitor = if choice.any_external() { Some(DeviceMonitor::open(r.bus(), &choice)?) } else { None };
+        // The pose is known before the daemon serves its first status.
+        let t = r.scoring_pose().unwrap_or(start);
+        shared.lock().expect("not poisoned").pose = Some([t.x_m, t.y_m, t.theta_rad]);
+        Ok((r, monitor))
+    });
+    let (mut robot, mut monitor) = match started {
         Ok(r) => {
-            // The pose is known before the daemon serves its first status.
-            let t = r.sim.ground_truth().pose;
-            shared.lock().expect("not poisoned").pose = Some([t.x_m, t.y_m, t.theta_rad]);
             let _ = ready.send(Ok(()));
             r
         }
@@ -208,10 +221,25 @@ fn robot_thread(
             return;
         }
     };
-    while let Ok(command) = commands.recv() {
+    loop {
+        let command = match commands.recv_timeout(IDLE_POLL) {
+            Ok(c) => c,
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                watch_devices(monitor.as_mut(), &robot.device_seams(), &shared);
+                continue;
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+        };
         let Command::Navigate { task, goal } = command else { break };
         cancel.store(false, Ordering::SeqCst);
-        let mut policy = DaemonPolicy { controller: &controller, shared: &shared, task, actors_ns: None };
+        let mut policy = DaemonPolicy {
+            controller: &controller,
+            shared: &shared,
+            task,
+            actors_ns: None,
+            monitor: monitor.as_mut(),
+            seams: robot.device_seams(),
+        };
         let result = robot.navigate(goal, &mut policy, &mut NavLog::new(), &cancel);
         let mut s = shared.lock().expect("not poisoned");
         s.actors = robot.actor_reports();
@@ -259,6 +287,43 @@ fn robot_thread(
     }
 }
 
+/// How often an idle robot thread looks at its devices.
+const IDLE_POLL: Duration = Duration::from_millis(200);
+
+/// Polls the external devices: presence changes become events, and the
+/// snapshot gets each device's presence and seam counts.
+fn watch_devices(
+    monitor: Option<&mut DeviceMonitor>,
+    seams: &crate::external::seam::DeviceSeams,
+    shared: &Mutex<Shared>,
+) {
+    let Some(monitor) = monitor else { return };
+    let changes = monitor.poll();
+    let counts = seams.report();
+    let report: serde_json::Map<String, Value> = monitor
+        .report()
+        .into_iter()
+        .map(|(name, status)| {
+            let mut v = serde_json::to_value(&status).unwrap_or(Value::Null);
+            if let (Value::Object(m), Some(c)) = (&mut v, counts.get(name)) {
+                m.insert("seam".into(), serde_json::to_value(c).unwrap_or(Value::Null));
+            }
+            (name.to_string(), v)
+        })
+        .collect();
+    let mut s = shared.lock().expect("not poisoned");
+    s.devices = Some(Value::Object(report));
+    for c in changes {
+        if c.present {
+            tracing::info!(device = c.device, "{}", c.message);
+            s.events.push(Event::DeviceBack { device: c.device.into(), message: c.message });
+        } else {
+            tracing::warn!(device = c.device, "device missing: {}", c.message);
+            s.events.push(Event::DeviceMissing { device: c.device.into(), message: c.message });
+        }
+    }
+}
+
 /// Why a navigation failed: the final reason and, when the supervisor gave
 /// up after failures (a global failure), the last of them, which names the
 /// cause (an actor, a stale input, a silent device).
@@ -278,6 +343,8 @@ struct DaemonPolicy<'a> {
     task: u64,
     /// When the actor statistics were last copied to the snapshot.
     actors_ns: Option<u64>,
+    monitor: Option<&'a mut DeviceMonitor>,
+    seams: crate::external::seam::DeviceSeams,
 }
 
 /// How often the `actors` snapshot is refreshed while a navigation runs.
@@ -351,6 +418,7 @@ impl ModalityPolicy for DaemonPolicy<'_> {
     }
 
     fn observe_actors(&mut self, now_ns: u64, graph: &ActorGraph) {
+        watch_devices(self.monitor.as_deref_mut(), &self.seams, self.shared);
         if self.actors_ns.is_some_and(|t| now_ns.saturating_sub(t) < ACTORS_REFRESH_NS) {
             return;
         }
@@ -382,7 +450,8 @@ impl Executive for SimExecutive {
         let s = self.shared.lock().expect("not poisoned");
         json!({
             "attached": true,
-            "kind": "simulation",
+            "kind": self.config.kind,
+            "devices": s.devices,
             "instance": self.config.instance,
             "world": self.world.name,
             "cells": self.world.map.topology.cells.iter().map(|c| c.name.clone()).collect::<Vec<_>>(),
@@ -495,13 +564,14 @@ impl Executive for SimExecutive {
 
     fn reconfigure(&mut self, robot: &RobotConfig) -> ExecResult<()> {
         let rejected = |m: String| CommandError::new(ErrorCode::ConfigRejected, m);
-        if robot.kind != RobotKind::Simulation
+        if robot.kind != self.config.kind
+            || robot.start_pose != self.config.start_pose
             || robot.world != self.config.world
             || robot.instance != self.config.instance
             || robot.devices != self.config.devices
         {
             return Err(rejected(
-                "keys 'robot.kind', 'robot.world', 'robot.instance', 'robot.devices': changing the robot needs a restart"
+                "keys 'robot.kind', 'robot.world', 'robot.instance', 'robot.start_pose', 'robot.devices': changing the robot needs a restart"
                     .into(),
             ));
         }

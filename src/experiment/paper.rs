@@ -161,14 +161,14 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
             let n = records.len() + 1;
             controller.strategy =
                 if n <= setup.expansion_navigations { StrategyKind::InitialExpansion } else { setup.control.strategy };
-            let here = robot.sim.ground_truth().pose;
+            let here = robot.scoring_pose().expect("a simulated robot has a ground truth");
             let goal = loop {
                 let g = world.random_free_point(&mut rng, clearance);
                 if (g[0] - here.x_m).hypot(g[1] - here.y_m) >= 8.0 {
                     break g;
                 }
             };
-            let start = robot.sim.ground_truth().pose;
+            let start = robot.scoring_pose().expect("a simulated robot has a ground truth");
             let mut log = NavLog::new();
             let result = robot.navigate(goal, &mut controller, &mut log, &AtomicBool::new(false))?;
             let sigma = controller.sigma.automaton();
@@ -204,7 +204,7 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
             }
             records.push(record);
         }
-        pose = Some(robot.sim.ground_truth().pose);
+        pose = Some(robot.scoring_pose().expect("a simulated robot has a ground truth"));
     }
     if setup.progress {
         eprintln!();

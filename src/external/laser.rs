@@ -1,5 +1,6 @@
 //! The external laser: scans a driver process publishes on `device/laser`.
 
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::bus::{Bus, Subscriber};
@@ -7,30 +8,36 @@ use crate::data::LaserScan;
 use crate::device::LaserDevice;
 use crate::error::{Error, Result};
 
+use super::seam::{check_stamp, SeamStats, SilenceWatch};
+
 /// The topic (service `robel/<instance>/device/laser`) a laser driver publishes `LaserScan`s on.
 pub const DEVICE_LASER: &str = crate::bus::devices::LASER;
 
 /// A laser whose scans a separate process publishes on [`DEVICE_LASER`].
-/// Each read returns the newest scan published since the previous read.
-/// When none has arrived for longer than the timeout (counted on the
-/// caller's clock from the first read or the last scan), reads return
-/// nothing and [`LaserDevice::fault`] says which service is silent.
+/// Each read returns the newest scan published since the previous read,
+/// once it passed the seam: a scan whose stamp is not after the previous
+/// one's or whose angle and range fields do not describe the fan (see
+/// [`LaserScan::geometry_error`]) is refused, counted and never forwarded
+/// (per-beam problems, NaN or out-of-range ranges, are `sick`'s to turn
+/// into "no return"). When no scan has arrived for longer than the timeout
+/// (counted on the caller's clock from the first read or the last scan),
+/// reads return nothing and [`LaserDevice::fault`] says which service is silent.
 pub struct ExternalLaser {
     port: Subscriber<LaserScan>,
-    timeout_ns: u64,
-    last_scan_ns: Option<u64>,
-    first_read_ns: Option<u64>,
+    watch: SilenceWatch,
+    stats: Arc<SeamStats>,
+    last_stamp_ns: Option<u64>,
     fault: Option<String>,
 }
 
 impl ExternalLaser {
-    /// Subscribes to the driver's service on `bus`.
-    pub fn open(bus: &Bus, timeout: Duration) -> Result<ExternalLaser> {
+    /// Subscribes to the driver's service on `bus`; `stats` counts what the seam takes and refuses.
+    pub fn open(bus: &Bus, timeout: Duration, stats: Arc<SeamStats>) -> Result<ExternalLaser> {
         Ok(ExternalLaser {
             port: bus.subscriber_on::<LaserScan>(DEVICE_LASER)?,
-            timeout_ns: timeout.as_nanos() as u64,
-            last_scan_ns: None,
-            first_read_ns: None,
+            watch: SilenceWatch::new(timeout),
+            stats,
+            last_stamp_ns: None,
             fault: None,
         })
     }
@@ -39,32 +46,43 @@ impl ExternalLaser {
     pub fn service_name(&self) -> &str {
         self.port.service_name()
     }
+
+    /// The newest scan published since the last read that passes the seam.
+    fn newest_valid(&mut self) -> Result<Option<LaserScan>> {
+        let mut scans = Vec::new();
+        self.port.drain(|s| scans.push(*s))?;
+        let mut newest = None;
+        for scan in scans {
+            let verdict =
+                check_stamp(self.last_stamp_ns, scan.stamp_ns).and_then(|()| scan.geometry_error().map_or(Ok(()), Err));
+            match verdict {
+                Ok(()) => {
+                    self.last_stamp_ns = Some(scan.stamp_ns);
+                    self.stats.take();
+                    newest = Some(scan);
+                }
+                Err(why) => self.stats.refuse(self.port.service_name(), why),
+            }
+        }
+        Ok(newest)
+    }
 }
 
 impl LaserDevice for ExternalLaser {
     fn read_scan(&mut self, now_ns: u64) -> Option<LaserScan> {
-        self.first_read_ns.get_or_insert(now_ns);
-        match self.port.refresh() {
+        match self.newest_valid() {
             Err(e) => {
                 self.fault = Some(format!("cannot read \"{}\": {e}", self.port.service_name()));
                 None
             }
-            Ok(true) => {
-                self.last_scan_ns = Some(now_ns);
+            Ok(Some(scan)) => {
+                self.watch.heard(now_ns);
                 self.fault = None;
-                self.port.latest().copied()
+                Some(scan)
             }
-            Ok(false) => {
-                let since = self.last_scan_ns.or(self.first_read_ns).unwrap_or(now_ns);
-                let silent_ns = now_ns.saturating_sub(since);
-                if silent_ns > self.timeout_ns {
-                    self.fault = Some(format!(
-                        "no scan on \"{}\" for {:.2} s (timeout {:.2} s){}: is the laser driver running?",
-                        self.port.service_name(),
-                        silent_ns as f64 * 1e-9,
-                        self.timeout_ns as f64 * 1e-9,
-                        if self.last_scan_ns.is_none() { ", none since it was opened" } else { "" }
-                    ));
+            Ok(None) => {
+                if let Some(why) = self.watch.quiet(now_ns, self.port.service_name(), "scan") {
+                    self.fault = Some(why);
                 }
                 None
             }
@@ -112,7 +130,8 @@ mod tests {
     fn reads_the_newest_scan_then_reports_a_silent_driver() {
         let (_guard, bus) = bus("newest");
         let driver = bus.publisher_on::<LaserScan>(DEVICE_LASER).unwrap();
-        let mut laser = ExternalLaser::open(&bus, Duration::from_millis(500)).unwrap();
+        let stats = SeamStats::shared();
+        let mut laser = ExternalLaser::open(&bus, Duration::from_millis(500), stats.clone()).unwrap();
         assert!(laser.read_scan(0).is_none() && laser.fault().is_none());
         for k in 1..=2u64 {
             driver.publish(&LaserScan { stamp_ns: k, ..Default::default() }).unwrap();
@@ -125,6 +144,26 @@ mod tests {
         driver.publish(&LaserScan { stamp_ns: 3, ..Default::default() }).unwrap();
         assert_eq!(laser.read_scan(800_000_000).unwrap().stamp_ns, 3);
         assert!(laser.fault().is_none());
+        assert_eq!(stats.report().taken, 3);
+    }
+
+    #[test]
+    fn scans_going_back_in_time_or_with_a_bad_fan_are_refused_and_counted() {
+        let (_guard, bus) = bus("garbage");
+        let driver = bus.publisher_on::<LaserScan>(DEVICE_LASER).unwrap();
+        let stats = SeamStats::shared();
+        let mut laser = ExternalLaser::open(&bus, Duration::from_millis(500), stats.clone()).unwrap();
+        driver.publish(&LaserScan { stamp_ns: 10, ..Default::default() }).unwrap();
+        assert_eq!(laser.read_scan(1).unwrap().stamp_ns, 10);
+        driver.publish(&LaserScan { stamp_ns: 9, ..Default::default() }).unwrap();
+        assert!(laser.read_scan(2).is_none());
+        driver.publish(&LaserScan { stamp_ns: 11, angle_increment_rad: f32::NAN, ..Default::default() }).unwrap();
+        assert!(laser.read_scan(3).is_none());
+        let r = stats.report();
+        assert_eq!((r.taken, r.refused), (1, 2));
+        assert!(r.last_refusal.unwrap().contains("angle_increment_rad"));
+        driver.publish(&LaserScan { stamp_ns: 12, ..Default::default() }).unwrap();
+        assert_eq!(laser.read_scan(4).unwrap().stamp_ns, 12);
     }
 
     #[test]

@@ -12,17 +12,27 @@
 //! stops publishing makes `sick` fail with an error naming the service.
 //!
 //! [`ExternalEncoders`] and [`ExternalMotors`] do the same for the wheel
-//! encoders (`device/encoders`) and the motors (`device/motors`): a driver
-//! function run as a process actor reads and drives its device through them.
+//! encoders (`device/encoders`) and the motors (`device/motors`), and
+//! [`ExternalBumper`] is the always-running bumper driver of a base served
+//! from outside (`device/bumper`). Every seam refuses, counts and never
+//! forwards garbage (time going backwards, non-finite values, a fan of beams
+//! that is not one), and reports a driver silent for longer than its
+//! timeout ([`seam`]). A robot whose devices are all external runs no
+//! simulator: `robel sim serve` or a real base serves them.
 //!
 //! `robel-laser-replay` (src/bin) is such a driver: it replays the laser
 //! scans of an MCAP recording onto the service. docs/devices.md describes
 //! the service for drivers written in other languages.
 
+mod bumper;
 mod encoders;
 mod laser;
+mod monitor;
 mod motors;
+pub mod seam;
 
+pub use bumper::ExternalBumper;
 pub use encoders::ExternalEncoders;
 pub use laser::{wait_for_laser_driver, ExternalLaser, DEVICE_LASER};
+pub use monitor::{DeviceMonitor, DeviceStatus, Presence, PresenceChange};
 pub use motors::ExternalMotors;

@@ -6,7 +6,8 @@
 //! contain. A [`Simulation`] moves one robot in it on the caller's clock
 //! (fixed 10 ms sub-steps) and offers the devices the driver sm functions
 //! use ([`Simulation::devices`]); [`WorldActor`] publishes the bumper and
-//! the ground truth. [`plot`] draws a world and a run as SVG.
+//! the ground truth. [`plot`] draws a world and a run as SVG; [`base`] runs
+//! a simulation as a robot base serving device services (`robel sim serve`).
 //!
 //! ```
 //! use robel::data::Pose;
@@ -24,6 +25,7 @@
 //! This module does not decide anything for the robot: no sm function reads
 //! the ground truth or the unmapped obstacles.
 
+pub mod base;
 mod devices;
 mod encoders;
 mod kinematics;

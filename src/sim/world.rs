@@ -102,6 +102,14 @@ impl World {
             && self.scene.clearance_m(p) >= clearance_m
     }
 
+    /// The start pose a robot daemon and `robel sim serve` draw from `seed`
+    /// when none is given (the same rule, so both agree without being told):
+    /// a free point with half a metre of clearance, heading 0.
+    pub fn seeded_start(&self, seed: u64) -> crate::data::Pose {
+        let p = self.random_free_point(&mut Rng::new(seed, 0x5747), self.robot.radius_m + 0.5);
+        crate::data::Pose::new(p[0], p[1], 0.0)
+    }
+
     /// A point drawn uniformly over the cells' area that is free with
     /// `clearance_m` (walls and unmapped obstacles; people ignored). If none of
     /// [`FREE_POINT_ATTEMPTS`] candidates qualifies, the candidate inside a cell

@@ -193,6 +193,9 @@ impl SmFunction for Odometry {
     fn step(&mut self, io: &mut StepIo<'_>) -> Result<()> {
         let now = io.now_ns();
         let reading = self.encoders.read(now);
+        if let Some(why) = self.encoders.fault() {
+            return Err(Error::actor(NAME, format!("wheel_encoders device: {why}")));
+        }
         self.state.update(&reading);
         io.publish(self.state.odo_pose(now));
         Ok(())

@@ -20,7 +20,7 @@
 //! `laser_range_max_m` or to the `range_max_m` parameter when those are smaller.
 
 use crate::actor::{SmFunction, StepIo};
-use crate::data::{LaserScan, LASER_BEAMS};
+use crate::data::LaserScan;
 use crate::device::LaserDevice;
 use crate::error::{Error, Result};
 use crate::sm::{parse_params, FunctionEnv};
@@ -55,20 +55,8 @@ pub fn validate_scan(
     range_min_m: f64,
     range_limit_m: f64,
 ) -> std::result::Result<LaserScan, String> {
-    use std::f32::consts::PI;
-    let field = |name: &str, what: &str, v: f32| Err(format!("field '{name}': {what}, found {v}"));
-    if !(scan.angle_min_rad.is_finite() && (-PI - 1e-4..=PI + 1e-4).contains(&scan.angle_min_rad)) {
-        return field("angle_min_rad", "expected a finite angle in [-pi, pi]", scan.angle_min_rad);
-    }
-    if !(scan.angle_increment_rad.is_finite() && scan.angle_increment_rad > 0.0) {
-        return field("angle_increment_rad", "expected a finite positive step", scan.angle_increment_rad);
-    }
-    let span = scan.angle_increment_rad as f64 * (LASER_BEAMS - 1) as f64;
-    if span > 2.0 * std::f64::consts::PI + 1e-4 {
-        return field("angle_increment_rad", "the fan of 361 beams is wider than one turn", scan.angle_increment_rad);
-    }
-    if !(scan.range_max_m.is_finite() && scan.range_max_m > 0.0) {
-        return field("range_max_m", "expected a finite positive range", scan.range_max_m);
+    if let Some(why) = scan.geometry_error() {
+        return Err(why);
     }
     let limit = (scan.range_max_m as f64).min(range_limit_m) as f32;
     scan.range_max_m = limit;
@@ -154,6 +142,7 @@ impl SmFunction for Sick {
 mod tests {
     use super::*;
     use crate::actor::MemoryIo;
+    use crate::data::LASER_BEAMS;
     use crate::device::{Devices, RobotSpec};
     use crate::map::Map;
     use std::collections::VecDeque;

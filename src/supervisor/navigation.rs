@@ -39,6 +39,9 @@ pub struct NavigationHook<'a> {
     pub failures: Vec<FailureReason>,
     pub modalities_used: Vec<String>,
     pub switches: u32,
+    /// Log the pose estimate as the trajectory (a robot without a
+    /// simulator has no ground truth).
+    pub score_with_estimate: bool,
 }
 
 impl<'a> NavigationHook<'a> {
@@ -76,6 +79,7 @@ impl<'a> NavigationHook<'a> {
             failures: Vec::new(),
             modalities_used: Vec::new(),
             switches: 0,
+            score_with_estimate: false,
         }
     }
 
@@ -132,8 +136,12 @@ impl ControlHook for NavigationHook<'_> {
             (Some(a), Some(b)) => (a[0] - b[0]).hypot(a[1] - b[1]),
             _ => 0.0,
         };
-        if let Some(t) = self.ports.truth.latest() {
-            self.log.record([t.pose.x_m, t.pose.y_m, t.pose.theta_rad], estimate);
+        let scored = match self.score_with_estimate {
+            false => self.ports.truth.latest().map(|t| t.pose),
+            true => pose.map(|p| p.pose),
+        };
+        if let Some(t) = scored {
+            self.log.record([t.x_m, t.y_m, t.theta_rad], estimate);
         }
         if estimate.is_some() {
             self.last_estimate = estimate;

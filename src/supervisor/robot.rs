@@ -1,6 +1,10 @@
-//! A simulated robot: a world, the simulator, the bus, the actor graph and
-//! the supervisor's ports, ready to run navigations one after another on
-//! the virtual clock (deterministic) or on the real clock.
+//! A robot: a world, the simulator, the bus, the actor graph and the
+//! supervisor's ports, ready to run navigations one after another on the
+//! virtual clock (deterministic) or on the real clock. When every device is
+//! external ([`DeviceChoice::all_external`]) no simulator runs: a base's
+//! drivers (a real robot, or `robel sim serve`) serve the devices, the
+//! world file gives only the map and the robot's geometry, and scoring uses
+//! the robot's own pose estimate, since there is no ground truth.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -15,7 +19,8 @@ use crate::clock::{Clock, RealClock, VirtualClock};
 use crate::data::{Goal, Pose};
 use crate::device::{DeviceBinding, DeviceChoice, Devices};
 use crate::error::{Error, Result};
-use crate::external::{wait_for_laser_driver, ExternalLaser};
+use crate::external::seam::DeviceSeams;
+use crate::external::{wait_for_laser_driver, ExternalBumper, ExternalEncoders, ExternalLaser, ExternalMotors};
 use crate::modality::ModalitySet;
 use crate::record::{recorder_manifest, Recorder, RecorderActor, SharedRecorder};
 use crate::sim::{Simulation, World, WorldActor};
@@ -133,10 +138,12 @@ pub struct NavResult {
     pub trajectory_hash: String,
 }
 
-/// A simulated robot.
+/// A robot, simulated or with its devices served from outside.
 pub struct SimRobot {
     pub world: World,
-    pub sim: Simulation,
+    /// The simulator, unless every device is external.
+    sim: Option<Simulation>,
+    seams: DeviceSeams,
     bus: Bus,
     graph: ActorGraph,
     factory: RobotFactory,
@@ -176,7 +183,8 @@ impl SimRobot {
         }
         faults.check(Some(&catalogue)).map_err(Error::invalid)?;
         let bus = Bus::open(&instance, &prefix)?;
-        let timeout = external_timeout(&devices)?;
+        devices.check().map_err(Error::invalid)?;
+        let timeout = std::time::Duration::from_secs_f64(devices.external_timeout_s);
         if devices.any_external() {
             if matches!(clock, ClockMode::Virtual(_)) {
                 return Err(Error::invalid(
@@ -187,14 +195,17 @@ impl SimRobot {
                 wait_for_laser_driver(&bus, timeout)?;
             }
         }
-        let sim = Simulation::new(world.clone(), start, seed);
+        let seams = DeviceSeams::default();
+        let sim = (!devices.all_external()).then(|| Simulation::new(world.clone(), start, seed));
         let mut graph = ActorGraph::new(catalogue);
         graph.set_faults(faults);
         let now = clock.now_ns();
-        graph.add_fixed(
-            Actor::new(&bus, world_manifest(), Default::default(), Box::new(WorldActor::new(sim.clone())))?,
-            now,
-        )?;
+        let fixed: Box<dyn crate::actor::SmFunction> = match &sim {
+            Some(sim) => Box::new(WorldActor::new(sim.clone())),
+            None => Box::new(ExternalBumper::open(&bus, timeout, seams.bumper.clone())?),
+        };
+        let manifest = if sim.is_some() { world_manifest() } else { ExternalBumper::manifest() };
+        graph.add_fixed(Actor::new(&bus, manifest, Default::default(), fixed)?, now)?;
         let factory = RobotFactory {
             map: Arc::new(world.map.clone()),
             robot: world.robot,
@@ -203,6 +214,8 @@ impl SimRobot {
                 external: if devices.any_external() { Some(Bus::open(&instance, &prefix)?) } else { None },
                 choice: devices,
                 timeout,
+                max_speed_mps: world.robot.max_wheel_speed_mps(),
+                seams: seams.clone(),
             }),
             seed,
             start,
@@ -220,6 +233,7 @@ impl SimRobot {
         Ok(SimRobot {
             world,
             sim,
+            seams,
             bus,
             graph,
             factory,
@@ -235,6 +249,29 @@ impl SimRobot {
 
     pub fn modalities(&self) -> &ModalitySet {
         &self.modalities
+    }
+
+    /// The simulator, unless every device is external.
+    pub fn simulation(&self) -> Option<&Simulation> {
+        self.sim.as_ref()
+    }
+
+    /// The pose navigations are scored with: the simulator's ground truth,
+    /// or without a simulator the robot's newest pose estimate (None before
+    /// its localization published one).
+    pub fn scoring_pose(&mut self) -> Option<Pose> {
+        match &self.sim {
+            Some(sim) => Some(sim.ground_truth().pose),
+            None => {
+                let _ = self.ports.pose.refresh();
+                self.ports.pose.latest().map(|p| p.pose)
+            }
+        }
+    }
+
+    /// The counts of the external devices' seams (what each took and refused).
+    pub fn device_seams(&self) -> DeviceSeams {
+        self.seams.clone()
     }
 
     pub fn graph(&self) -> &ActorGraph {
@@ -269,7 +306,7 @@ impl SimRobot {
             y_m: goal_xy[1],
             tolerance_m: self.config.outcome.goal_tolerance_m,
         };
-        let start_truth = self.sim.ground_truth().pose;
+        let start_truth = self.scoring_pose().unwrap_or(Pose::new(f64::NAN, f64::NAN, f64::NAN));
         let period_ns = (1e9 / self.config.control_hz).round() as u64;
         let started_sim = self.clock.now_ns();
         let started_wall = Instant::now();
@@ -287,6 +324,7 @@ impl SimRobot {
             period_ns,
             self.config.outcome.clone(),
         );
+        hook.score_with_estimate = self.sim.is_none();
         match &self.clock {
             ClockMode::Virtual(clock) => {
                 let tick_ns = (self.config.tick_s * 1e9).round().max(1.0) as u64;
@@ -308,7 +346,7 @@ impl SimRobot {
             (hook.failures.clone(), hook.modalities_used.clone(), hook.switches);
         drop(hook);
         self.graph.stop_all(self.clock.now_ns());
-        let truth = self.sim.ground_truth().pose;
+        let truth = self.scoring_pose().unwrap_or(Pose::new(f64::NAN, f64::NAN, f64::NAN));
         Ok(NavResult {
             reached: outcome == Outcome::Reached,
             failure: match &outcome {
@@ -363,39 +401,53 @@ impl Drop for SimRobot {
     }
 }
 
-fn external_timeout(choice: &DeviceChoice) -> Result<std::time::Duration> {
-    let t = choice.external_timeout_s;
-    if !(t.is_finite() && t > 0.0 && t <= 3600.0) {
-        return Err(Error::invalid(format!("external device timeout: expected 0 < seconds <= 3600, found {t}")));
-    }
-    Ok(std::time::Duration::from_secs_f64(t))
-}
-
 /// The robot's devices: the simulator's, with the external ones read from
-/// their services instead.
+/// their services instead (all of them when there is no simulator).
 struct RobotDevices {
-    sim: Simulation,
+    sim: Option<Simulation>,
     /// A bus node of the robot's instance for the external devices' ports.
     external: Option<Bus>,
     choice: DeviceChoice,
     timeout: std::time::Duration,
+    /// The base's top wheel speed, m/s (the encoder seam's plausibility bound).
+    max_speed_mps: f64,
+    seams: DeviceSeams,
+}
+
+impl RobotDevices {
+    fn open_external(&self, bus: &Bus, d: &mut Devices) -> Result<()> {
+        let c = &self.choice;
+        if c.laser == DeviceBinding::External {
+            d.laser = Some(Box::new(ExternalLaser::open(bus, self.timeout, self.seams.laser.clone())?));
+        }
+        if c.encoders == DeviceBinding::External {
+            let stats = self.seams.encoders.clone();
+            d.encoders = Some(Box::new(ExternalEncoders::open(bus, self.timeout, self.max_speed_mps, stats)?));
+        }
+        if c.motors == DeviceBinding::External {
+            d.motors = Some(Box::new(ExternalMotors::open(bus)?));
+        }
+        Ok(())
+    }
 }
 
 impl DeviceSource for RobotDevices {
     fn served_externally(&self, device: &str) -> bool {
-        device == "laser" && self.choice.laser == DeviceBinding::External
+        let binding = match device {
+            "laser" => self.choice.laser,
+            "wheel_encoders" => self.choice.encoders,
+            "motors" => self.choice.motors,
+            _ => DeviceBinding::Sim,
+        };
+        binding == DeviceBinding::External
     }
 
     fn devices(&self) -> Devices {
-        let mut d = self.sim.devices();
-        if let (DeviceBinding::External, Some(bus)) = (self.choice.laser, &self.external) {
-            d.laser = match ExternalLaser::open(bus, self.timeout) {
-                Ok(l) => Some(Box::new(l)),
-                Err(e) => {
-                    tracing::error!(error = %e, "cannot open the external laser");
-                    None
-                }
-            };
+        let mut d = self.sim.as_ref().map(Simulation::devices).unwrap_or_default();
+        if let Some(bus) = &self.external {
+            if let Err(e) = self.open_external(bus, &mut d) {
+                tracing::error!(error = %e, "cannot open the external devices");
+            }
         }
         d
     }

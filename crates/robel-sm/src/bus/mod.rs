@@ -45,7 +45,9 @@ pub fn instance_prefix(instance: &str) -> String {
 
 /// The services of a robot's devices, under `robel/<instance>/`: what a
 /// base's drivers (or the simulator) serve and the driver sm functions
-/// (`sick`, `odometry`, `effector`) read and drive.
+/// (`sick`, `odometry`, `effector`) read and drive. A base's drivers stamp
+/// what they publish with `CLOCK_MONOTONIC` in nanoseconds
+/// ([`monotonic_ns`]); docs/devices.md gives every layout and rate.
 pub mod devices {
     /// Raw scans, [`LaserScan`](crate::data::LaserScan), at the sensor's rate.
     pub const LASER: &str = "device/laser";
@@ -53,4 +55,15 @@ pub mod devices {
     pub const ENCODERS: &str = "device/encoders";
     /// The wheel command (v, ω) the base must follow, [`SpeedRef`](crate::data::SpeedRef).
     pub const MOTORS: &str = "device/motors";
+    /// The bumper's contact state, [`Bumper`](crate::data::Bumper).
+    pub const BUMPER: &str = "device/bumper";
+
+    /// `CLOCK_MONOTONIC` now, in nanoseconds: the clock of device stamps,
+    /// shared by every process of the machine.
+    pub fn monotonic_ns() -> u64 {
+        let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+        // SAFETY: clock_gettime writes the timespec it is given and nothing else.
+        unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut t) };
+        t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
+    }
 }

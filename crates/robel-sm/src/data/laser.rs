@@ -35,6 +35,34 @@ impl Default for LaserScan {
 }
 
 impl LaserScan {
+    /// Why the angle and range fields do not describe a fan of
+    /// [`LASER_BEAMS`] beams within one turn, naming the field; `None` when
+    /// they do: `angle_min_rad` finite in [−π, π], `angle_increment_rad`
+    /// finite and positive with the whole fan at most 2π wide, `range_max_m`
+    /// finite and positive.
+    pub fn geometry_error(&self) -> Option<String> {
+        use std::f32::consts::PI;
+        let field = |name: &str, what: &str, v: f32| Some(format!("field '{name}': {what}, found {v}"));
+        if !(self.angle_min_rad.is_finite() && (-PI - 1e-4..=PI + 1e-4).contains(&self.angle_min_rad)) {
+            return field("angle_min_rad", "expected a finite angle in [-pi, pi]", self.angle_min_rad);
+        }
+        if !(self.angle_increment_rad.is_finite() && self.angle_increment_rad > 0.0) {
+            return field("angle_increment_rad", "expected a finite positive step", self.angle_increment_rad);
+        }
+        let span = self.angle_increment_rad as f64 * (LASER_BEAMS - 1) as f64;
+        if span > 2.0 * std::f64::consts::PI + 1e-4 {
+            return field(
+                "angle_increment_rad",
+                "the fan of 361 beams is wider than one turn",
+                self.angle_increment_rad,
+            );
+        }
+        if !(self.range_max_m.is_finite() && self.range_max_m > 0.0) {
+            return field("range_max_m", "expected a finite positive range", self.range_max_m);
+        }
+        None
+    }
+
     /// The bearing of beam `i` in the robot frame, in radians.
     pub fn angle_rad(&self, i: usize) -> f64 {
         self.angle_min_rad as f64 + i as f64 * self.angle_increment_rad as f64
