@@ -212,9 +212,11 @@ fn robot_thread(
         Ok((r, monitor))
     });
     let (mut robot, mut monitor) = match started {
-        Ok(r) => {
+        Ok((robot, mut monitor)) => {
+            // The devices' presence is known before the first status too.
+            watch_devices(monitor.as_mut(), &robot.device_seams(), &shared);
             let _ = ready.send(Ok(()));
-            r
+            (robot, monitor)
         }
         Err(e) => {
             let _ = ready.send(Err(e));

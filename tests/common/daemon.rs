@@ -1,0 +1,135 @@
+//! Helpers for the integration tests that run robeld and other long-lived
+//! processes: children that are always stopped and reaped, an instance's
+//! iceoryx2 leftovers removed after them, robeld started on a private
+//! socket, and a client with a deadline on every reply.
+#![allow(dead_code)]
+
+use std::fs::File;
+use std::os::unix::net::UnixStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use robel::bus::Bus;
+use robel::cli::client::Client;
+use serde_json::Value;
+
+pub const ROBEL: &str = env!("CARGO_BIN_EXE_robel");
+pub const ROBELD: &str = env!("CARGO_BIN_EXE_robeld");
+
+pub fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Removes what the instance's processes left in iceoryx2 when dropped
+/// (after them): a killed process's node is dead, and opening a bus of the
+/// prefix removes dead nodes' resources; then the prefix's own segment.
+pub struct InstanceGuard {
+    pub instance: String,
+    pub prefix: String,
+}
+
+impl InstanceGuard {
+    pub fn new(instance: &str) -> InstanceGuard {
+        InstanceGuard { instance: instance.to_string(), prefix: format!("robel_{instance}_") }
+    }
+}
+
+impl Drop for InstanceGuard {
+    fn drop(&mut self) {
+        drop(Bus::open(&self.instance, &self.prefix));
+        let _ = robel::bus::remove_unused_prefix(&self.prefix);
+    }
+}
+
+/// A child process with its stderr in a log file, stopped and reaped when
+/// dropped: SIGTERM, then SIGKILL if it still runs after 5 s.
+pub struct Process {
+    pub child: Child,
+    pub log: PathBuf,
+}
+
+impl Process {
+    pub fn spawn(command: &mut Command, log: PathBuf) -> Process {
+        let child = command.stderr(Stdio::from(File::create(&log).unwrap())).spawn().unwrap();
+        Process { child, log }
+    }
+
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    pub fn exited(&mut self) -> Option<std::process::ExitStatus> {
+        self.child.try_wait().unwrap()
+    }
+
+    /// SIGKILL, and reaped.
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Process {
+    fn drop(&mut self) {
+        if self.exited().is_some() {
+            return;
+        }
+        // SAFETY: plain syscall on the child's pid, which has not been reaped yet.
+        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
+        let begun = Instant::now();
+        while self.child.try_wait().ok().flatten().is_none() {
+            if begun.elapsed() > Duration::from_secs(5) {
+                self.kill();
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+/// Starts robeld on `config` (whose socket is `socket`) and waits until it listens.
+pub fn start_robeld(config: &Path, socket: &Path, log: PathBuf) -> Process {
+    let mut robeld = Process::spawn(
+        Command::new(ROBELD)
+            .arg("--config")
+            .arg(config)
+            .env_remove("NOTIFY_SOCKET")
+            .env_remove("WATCHDOG_USEC")
+            .env_remove("RUST_LOG")
+            .stdout(Stdio::null()),
+        log,
+    );
+    let begun = Instant::now();
+    while UnixStream::connect(socket).is_err() {
+        if let Some(s) = robeld.exited() {
+            panic!("robeld exited ({s}) before listening:\n{}", robeld.log());
+        }
+        assert!(begun.elapsed() < Duration::from_secs(60), "robeld did not listen:\n{}", robeld.log());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    robeld
+}
+
+/// A client of `socket` whose replies must come within 30 s.
+pub fn client(socket: &Path) -> Client {
+    let c = Client::connect(socket).unwrap();
+    c.set_timeout(Some(Duration::from_secs(30))).unwrap();
+    c
+}
+
+/// Reads events until one satisfies `wanted` (returned), failing after `within`.
+pub fn wait_event(events: &mut Client, within: Duration, wanted: impl Fn(&Value) -> bool) -> Value {
+    events.set_timeout(Some(Duration::from_millis(500))).unwrap();
+    let begun = Instant::now();
+    let mut seen = Vec::new();
+    while begun.elapsed() < within {
+        match events.read_line() {
+            Ok(Some(e)) if wanted(&e) => return e,
+            Ok(Some(e)) => seen.push(e),
+            Ok(None) => panic!("the event stream closed; seen: {seen:?}"),
+            Err(_) => {}
+        }
+    }
+    panic!("no such event within {within:?}; seen: {seen:?}")
+}
