@@ -122,6 +122,7 @@ pub fn run_realtime(
         .map_err(|e| Error::invalid(format!("cannot start the real-time executor's runtime: {e}")))?;
     runtime.block_on(async {
         let mut next_control = clock.now_ns();
+        graph.resume_fixed(next_control);
         let mut wake_fds: Vec<RawFd> = Vec::new();
         let mut wakeup: Option<Wakeup> = None;
         while !stop.load(Ordering::Relaxed) {

@@ -15,7 +15,8 @@ use std::sync::Arc;
 
 use super::{Actor, ActorFault, ActorReport, Catalogue, FaultConfig, FaultInjector, Manifest, Mode, SmFunction};
 use crate::bus::Bus;
-use crate::error::Result;
+use crate::clock::{Clock, RealClock};
+use crate::error::{Error, Result};
 use crate::modality::{diff, Modality, ModalityDiff};
 
 /// The order in which due actors step within one pass.
@@ -50,6 +51,9 @@ pub struct ActorGraph {
     fault_events: Vec<ActorFault>,
     /// Steps of each function with injected faults, over its instances.
     injected_steps: BTreeMap<String, Arc<AtomicU64>>,
+    /// On the real clock: on-request actors step on worker threads of
+    /// their own, and actors start at the clock's time after their creation.
+    real_clock: Option<RealClock>,
 }
 
 impl ActorGraph {
@@ -65,7 +69,59 @@ impl ActorGraph {
             faults: FaultConfig::default(),
             fault_events: Vec::new(),
             injected_steps: BTreeMap::new(),
+            real_clock: None,
         }
+    }
+
+    /// Runs the graph on the real `clock`: on-request actors created from
+    /// now on step on worker threads of their own, their results taken back
+    /// at the next pass (a long plan then delays no cyclic actor), and a
+    /// switch starts its actors at the clock's time once they are created
+    /// (not at the time the switch began). Not on the virtual clock, where
+    /// every step must happen in its place for determinism.
+    pub fn set_real_time(&mut self, clock: RealClock) {
+        self.real_clock = Some(clock);
+    }
+
+    /// Creates, stopped, the actors of every modality in `modalities` that
+    /// do not exist yet, so that switching to them later only starts them:
+    /// on the real clock, creating functions (building grids from the map,
+    /// spawning processes) would otherwise delay the running actors. Each
+    /// function is created with its parameters in the first modality that
+    /// uses it; a modality with other parameters re-creates it when it runs.
+    pub fn prepare(&mut self, bus: &Bus, modalities: &[Modality], factory: &mut dyn ActorFactory) -> Result<()> {
+        for modality in modalities {
+            for name in modality.functions() {
+                if self.actors.iter().any(|a| a.name() == name) {
+                    continue;
+                }
+                let params = modality.parameters_of(name);
+                let actor = self.new_actor(bus, name, params, factory)?;
+                self.insert_ranked(actor);
+            }
+        }
+        Ok(())
+    }
+
+    fn new_actor(
+        &mut self,
+        bus: &Bus,
+        name: &str,
+        params: toml::Table,
+        factory: &mut dyn ActorFactory,
+    ) -> Result<Actor> {
+        let manifest = self
+            .catalogue
+            .get(name)
+            .ok_or_else(|| Error::invalid(format!("no manifest for sm function \"{name}\"")))?
+            .clone();
+        let function = self.create_function(factory, &manifest, &params)?;
+        let mut actor = Actor::new(bus, manifest, params, function)?;
+        actor.set_policy(self.faults.policy_for(name));
+        if self.real_clock.is_some() {
+            actor.offload()?;
+        }
+        Ok(actor)
     }
 
     /// Sets the restart policies, staleness timeouts and injected faults
@@ -113,6 +169,15 @@ impl ActorGraph {
         Ok(())
     }
 
+    /// Puts the always-running actors' deadlines at `now_ns` when the
+    /// executor resumes after a pause (between navigations nothing runs,
+    /// and those periods were not missed by anyone).
+    pub fn resume_fixed(&mut self, now_ns: u64) {
+        for a in &mut self.fixed {
+            a.resume(now_ns);
+        }
+    }
+
     pub fn current(&self) -> Option<&Modality> {
         self.current.as_ref()
     }
@@ -148,10 +213,7 @@ impl ActorGraph {
                     }
                 }
                 existing => {
-                    let manifest = self.catalogue.get(name).expect("validated").clone();
-                    let function = self.create_function(factory, &manifest, &params)?;
-                    let mut actor = Actor::new(bus, manifest, params, function)?;
-                    actor.set_policy(self.faults.policy_for(name));
+                    let actor = self.new_actor(bus, name, params, factory)?;
                     match existing {
                         Some(i) => self.actors[i] = actor,
                         None => {
@@ -161,6 +223,8 @@ impl ActorGraph {
                 }
             };
         }
+        // Creating took real time: the actors start now, not when the switch began.
+        let now_ns = self.real_clock.as_ref().map_or(now_ns, |c| c.now_ns().max(now_ns));
         for name in &d.start {
             let idx = self.actors.iter().position(|a| a.name() == name).expect("created above");
             self.actors[idx].start(now_ns)?;
@@ -289,6 +353,11 @@ impl ActorGraph {
                 let fault = a.fail(now_ns, e);
                 tracing::warn!(%fault, "actor fault");
                 self.fault_events.push(fault);
+            }
+        }
+        for i in 0..self.actors.len() {
+            if let Some(Err(e)) = self.actors[i].collect(std::time::Duration::ZERO, &mut requests) {
+                self.fail_actor(i, now_ns, e);
             }
         }
         let mut sequence: Vec<usize> = (0..self.actors.len()).collect();

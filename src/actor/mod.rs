@@ -9,7 +9,9 @@
 //! (deterministic by construction), [`run_realtime`] at their deadlines on
 //! the real clock with rate-monotonic priority. A function whose manifest
 //! has `exec` runs as a process of its own ([`process`]) behind the same
-//! [`SmFunction`] interface.
+//! [`SmFunction`] interface. On the real clock, on-request actors step on
+//! worker threads of their own ([`ActorGraph::set_offload_on_request`]), so
+//! a long computation delays no cyclic actor.
 
 mod executor;
 mod fault;
@@ -23,6 +25,7 @@ pub mod process;
 mod restart;
 mod stale;
 mod stats;
+mod worker;
 
 pub use executor::{run_lockstep, run_realtime, set_realtime_priority, ControlHook, LoopEnd};
 pub use fault::ActorFault;

@@ -2,10 +2,14 @@
 //! its statistics and its fault state (restart policy, restarts used,
 //! staleness watches of its inputs). Both executors (lock-step and
 //! real-time) run actors through [`Actor::run_step`]; a panic in a step,
-//! start or stop is caught and becomes an error naming the actor.
+//! start or stop is caught and becomes an error naming the actor. An
+//! offloaded actor ([`Actor::offload`]) runs its steps on a worker thread
+//! and hands back their results through [`Actor::collect`].
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::time::Duration;
 
+use super::worker::{Lent, StepJob, Worker};
 use super::{ActorFault, ActorStats, InputWatch, Manifest, Mode, RestartPolicy, SmFunction, StepIo, Sync};
 use crate::bus::{input_port, output_port, Bus, InputPort, OutputPort, PortInputs, PortSink};
 use crate::error::{Error, Result};
@@ -37,10 +41,18 @@ pub struct Actor {
     watches: Vec<InputWatch>,
     /// Stale inputs found since the last [`Actor::take_stale`]: (input, age ns).
     stale: Vec<(usize, u64)>,
+    /// The worker thread of an offloaded actor.
+    worker: Option<Worker>,
+    /// A step handed to the worker and not taken back yet: its deadline.
+    in_flight: Option<u64>,
 }
 
+/// How long stopping, starting or replacing an offloaded actor waits for
+/// the step still running on its worker.
+const SETTLE_TIMEOUT: Duration = Duration::from_secs(10);
+
 /// Runs `f`, turning a panic into an error naming the actor.
-fn guarded<R>(actor: &str, what: &str, f: impl FnOnce() -> Result<R>) -> Result<R> {
+pub(super) fn guarded<R>(actor: &str, what: &str, f: impl FnOnce() -> Result<R>) -> Result<R> {
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(r) => r,
         Err(payload) => {
@@ -78,6 +90,8 @@ impl Actor {
             faulted: false,
             watches,
             stale: Vec::new(),
+            worker: None,
+            in_flight: None,
         })
     }
 
@@ -106,6 +120,7 @@ impl Actor {
 
     /// Replaces the function instance (after a failure); keeps ports and statistics.
     pub fn replace_function(&mut self, function: Box<dyn SmFunction>) {
+        self.settle();
         self.function = function;
         self.faulted = false;
     }
@@ -188,6 +203,7 @@ impl Actor {
     }
 
     fn start_function(&mut self, now_ns: u64) -> Result<()> {
+        self.settle();
         let name = self.manifest.name.clone();
         let function = &mut self.function;
         guarded(&name, "start", || function.start(now_ns)).map_err(|e| match e {
@@ -201,6 +217,7 @@ impl Actor {
     }
 
     fn stop_function(&mut self, now_ns: u64) {
+        self.settle();
         if self.running {
             let function = &mut self.function;
             if let Err(e) = guarded(&self.manifest.name, "stop", || {
@@ -266,7 +283,7 @@ impl Actor {
 
     /// Whether the actor should step at `now_ns`; refreshes its inputs.
     pub fn is_due(&mut self, now_ns: u64) -> Result<bool> {
-        if !self.running {
+        if !self.running || self.in_flight.is_some() {
             return Ok(false);
         }
         match (self.manifest.mode, self.manifest.sync) {
@@ -306,6 +323,9 @@ impl Actor {
     /// `requests`. An error from the function, or its panic, is returned
     /// naming the actor.
     pub fn run_step(&mut self, deadline_ns: u64, now_ns: u64, requests: &mut Vec<String>) -> Result<()> {
+        if self.worker.is_some() && self.manifest.mode == Mode::OnRequest {
+            return self.hand_over(deadline_ns, now_ns, requests);
+        }
         let started = std::time::Instant::now();
         self.refresh_inputs(now_ns)?;
         let inputs = PortInputs { ports: &self.inputs, fresh: &self.fresh };
@@ -341,5 +361,104 @@ impl Actor {
             Error::Actor { .. } => e,
             other => Error::actor(self.name(), other.to_string()),
         })
+    }
+
+    /// Moves a deadline left behind by a pause of the executor to `now_ns`.
+    pub fn resume(&mut self, now_ns: u64) {
+        self.next_due_ns = self.next_due_ns.max(now_ns);
+    }
+
+    /// Runs this actor's on-request steps on a worker thread of its own
+    /// from now on (the real-time executor, so that they delay no cyclic actor).
+    pub fn offload(&mut self) -> Result<()> {
+        if self.worker.is_none() && self.manifest.mode == Mode::OnRequest {
+            self.worker = Some(Worker::spawn(&self.manifest.name)?);
+        }
+        Ok(())
+    }
+
+    /// Whether a step runs on the worker now.
+    pub fn is_in_flight(&self) -> bool {
+        self.in_flight.is_some()
+    }
+
+    /// Lends the function and ports to the worker for a step at `now_ns`.
+    fn hand_over(&mut self, deadline_ns: u64, now_ns: u64, requests: &mut Vec<String>) -> Result<()> {
+        let job = StepJob {
+            name: self.manifest.name.clone(),
+            function: std::mem::replace(&mut self.function, Box::new(Lent)),
+            inputs: std::mem::take(&mut self.inputs),
+            fresh: std::mem::take(&mut self.fresh),
+            outputs: std::mem::take(&mut self.outputs),
+            now_ns,
+        };
+        let Some(worker) = &self.worker else { unreachable!("hand_over is only called with a worker") };
+        if let Err(job) = worker.send(job) {
+            // The worker is gone: take the parts back and step here.
+            tracing::warn!(actor = %self.manifest.name, "its worker thread has ended: stepping on the executor");
+            self.take_back(job);
+            self.worker = None;
+            return self.run_step(deadline_ns, now_ns, requests);
+        }
+        self.in_flight = Some(deadline_ns);
+        self.requested = false;
+        if let Some(period) = self.period_ns() {
+            self.next_due_ns = deadline_ns.max(self.next_due_ns) + period;
+        }
+        Ok(())
+    }
+
+    fn take_back(&mut self, job: StepJob) {
+        self.function = job.function;
+        self.inputs = job.inputs;
+        self.fresh = job.fresh;
+        self.outputs = job.outputs;
+    }
+
+    /// Takes back the step running on the worker if it is done (waiting at
+    /// most `wait`): its statistics are recorded, the runs it asked for
+    /// appended to `requests`, and its result returned. `None` while it
+    /// still runs, or when none does.
+    pub fn collect(&mut self, wait: Duration, requests: &mut Vec<String>) -> Option<Result<()>> {
+        self.in_flight?;
+        let done = self.worker.as_ref()?.collect(wait)?;
+        self.in_flight = None;
+        let now_ns = done.job.now_ns;
+        self.take_back(done.job);
+        for (i, updated) in done.updated.iter().enumerate() {
+            if let Some(age) = self.watches.get_mut(i).and_then(|w| w.observe(now_ns, *updated)) {
+                self.stats.stale_inputs += 1;
+                self.stale.push((i, age));
+            }
+        }
+        self.stats.ticks += 1;
+        self.stats.step_ns.record(done.elapsed_ns);
+        if self.period_ns().is_some_and(|p| done.elapsed_ns > p) {
+            self.stats.overruns += 1;
+        }
+        requests.extend(done.requests);
+        Some(done.result.map_err(|e| match e {
+            Error::Actor { .. } => e,
+            other => Error::actor(self.name(), other.to_string()),
+        }))
+    }
+
+    /// Waits for the step running on the worker before the function is
+    /// stopped, started or replaced; its result is only logged (the caller
+    /// is ending or renewing the function anyway).
+    fn settle(&mut self) {
+        if self.in_flight.is_none() {
+            return;
+        }
+        match self.collect(SETTLE_TIMEOUT, &mut Vec::new()) {
+            Some(Ok(())) => {}
+            Some(Err(e)) => tracing::warn!(error = %e, "the last step of an actor being stopped"),
+            None => {
+                tracing::error!(actor = %self.manifest.name, "its step did not come back from its worker: re-created");
+                self.in_flight = None;
+                self.worker = None;
+                self.faulted = true;
+            }
+        }
     }
 }

@@ -199,6 +199,9 @@ impl SimRobot {
         let sim = (!devices.all_external()).then(|| Simulation::new(world.clone(), start, seed));
         let mut graph = ActorGraph::new(catalogue);
         graph.set_faults(faults);
+        if let ClockMode::Real(c) = &clock {
+            graph.set_real_time(c.clone());
+        }
         let now = clock.now_ns();
         let fixed: Box<dyn crate::actor::SmFunction> = match &sim {
             Some(sim) => Box::new(WorldActor::new(sim.clone())),
@@ -206,7 +209,7 @@ impl SimRobot {
         };
         let manifest = if sim.is_some() { world_manifest() } else { ExternalBumper::manifest() };
         graph.add_fixed(Actor::new(&bus, manifest, Default::default(), fixed)?, now)?;
-        let factory = RobotFactory {
+        let mut factory = RobotFactory {
             map: Arc::new(world.map.clone()),
             robot: world.robot,
             devices: Box::new(RobotDevices {
@@ -229,6 +232,10 @@ impl SimRobot {
                 },
             },
         };
+        if matches!(clock, ClockMode::Real(_)) {
+            // Every function is created now, so no switch creates one while actors run.
+            graph.prepare(&bus, &modalities.modalities, &mut factory)?;
+        }
         let ports = SupervisorPorts::open(&bus)?;
         Ok(SimRobot {
             world,
