@@ -43,7 +43,7 @@ fn setup(instance: &str, prefix: &str, devices: DeviceChoice) -> (RobotSetup, [f
 }
 
 fn external(timeout_s: f64) -> DeviceChoice {
-    DeviceChoice { laser: DeviceBinding::External, external_timeout_s: timeout_s }
+    DeviceChoice { laser: DeviceBinding::External, external_timeout_s: timeout_s, ..Default::default() }
 }
 
 /// Records the laser scans of a simulated navigation (virtual clock).

@@ -7,7 +7,7 @@
 //! when the executor is SCHED_FIFO: a long plan must not preempt the
 //! control loop it is meant to spare.
 
-use std::sync::mpsc::{channel, Receiver, RecvTimeoutError, Sender};
+use std::sync::mpsc::{channel, Receiver, Sender};
 use std::time::{Duration, Instant};
 
 use super::SmFunction;
@@ -73,10 +73,7 @@ impl Worker {
         if wait.is_zero() {
             return self.done.try_recv().ok();
         }
-        match self.done.recv_timeout(wait) {
-            Ok(d) => Some(d),
-            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => None,
-        }
+        self.done.recv_timeout(wait).ok()
     }
 }
 

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 
 use crate::actor::Catalogue;
-use crate::bench::{bus_hop, process_hop, realtime, synth, virtual_speed};
+use crate::bench::{bus_hop, device_latency, process_hop, realtime, synth, virtual_speed};
 use crate::error::{Error, Result};
 use crate::sim::World;
 use crate::supervisor::{load_modalities, world_path};
@@ -61,6 +61,16 @@ pub enum Bench {
         /// SCHED_FIFO priority for the executor (and the baseline); needs root or CAP_SYS_NICE.
         #[arg(long)]
         priority: Option<i32>,
+    },
+    /// The robot outside the executive: a `robel sim serve` base, device stamp to `sick`'s
+    /// `laser_scan`, beside the bare hop of a raw scan.
+    Devices {
+        #[arg(long, default_value_t = 30.0)]
+        seconds: f64,
+        #[arg(long, default_value = "open_hall")]
+        world: String,
+        #[arg(long, default_value = "M1")]
+        modality: String,
     },
     /// Modality synthesis `--count` (memoized planner count) vs exhaustive count and collect-all.
     Synth {
@@ -159,6 +169,17 @@ pub fn run(args: BenchArgs) -> Result<i32> {
                     a.start_jitter_p99_us
                 );
             }
+            print(args.json, &r, text)?;
+        }
+        Bench::Devices { seconds, world, modality } => {
+            let r = device_latency::run(setup(&world, &modality, vec![1], false)?, seconds)?;
+            let text = format!(
+                "robel sim serve base + {modality} in {world}, {:.0} s ({} navigations): {} raw scans, {} laser_scan matched, {} unmatched\n  \
+                 base stamp -> raw scan received (bare hop):    p50 {:>8.1} us  p99 {:>8.1} us\n  \
+                 base stamp -> laser_scan from sick received:   p50 {:>8.1} us  p99 {:>8.1} us",
+                r.seconds, r.navigations, r.base_scans, r.matched, r.unmatched, r.hop_p50_us, r.hop_p99_us,
+                r.device_to_actor_p50_us, r.device_to_actor_p99_us
+            );
             print(args.json, &r, text)?;
         }
         Bench::Synth { only, outdoor_repeat, exhaustive_max, large } => {

@@ -77,7 +77,7 @@ pub struct SimArgs {
 pub enum SimCommand {
     /// Run the simulator as a robot base: serve its device services on the real clock
     /// for a robeld with robot.kind = "hardware" (docs/devices.md).
-    Serve(super::sim_serve::ServeArgs),
+    Serve(Box<super::sim_serve::ServeArgs>),
 }
 
 pub fn parse_xy(s: &str) -> std::result::Result<[f64; 2], String> {
@@ -123,7 +123,7 @@ pub fn unique_prefix(tag: &str) -> String {
 
 pub fn run(args: SimArgs) -> Result<i32> {
     if let Some(SimCommand::Serve(serve)) = args.serve {
-        return super::sim_serve::run(serve);
+        return super::sim_serve::run(*serve);
     }
     let world = World::load(&world_path(&args.config_dir, &args.world))?;
     let catalogue = Catalogue::load_dir(&args.sm_dir)?;

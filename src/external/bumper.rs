@@ -102,7 +102,7 @@ mod tests {
         driver.publish(&Bumper { stamp_ns: 5, contact: 1, contacts: 1, x_m: 1.0, y_m: 2.0 }).unwrap();
         io.step(&mut bumper, 10).unwrap();
         assert_eq!(
-            *io.published::<Bumper>().unwrap(),
+            io.published::<Bumper>().unwrap(),
             Bumper { stamp_ns: 10, contact: 1, contacts: 1, x_m: 1.0, y_m: 2.0 }
         );
         driver.publish(&Bumper { stamp_ns: 6, contact: 7, ..Default::default() }).unwrap();

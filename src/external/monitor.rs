@@ -42,7 +42,7 @@ pub struct PresenceChange {
 }
 
 enum Port {
-    Laser(Subscriber<LaserScan>),
+    Laser(Box<Subscriber<LaserScan>>),
     Encoders(Subscriber<WheelEncoders>),
     Bumper(Subscriber<Bumper>),
 }
@@ -86,7 +86,7 @@ impl DeviceMonitor {
         let mut watch =
             |device, port| watched.push(Watched { device, port, last_seen: None, state: Presence::NeverSeen });
         if choice.laser == DeviceBinding::External {
-            watch("laser", Port::Laser(bus.subscriber_on(devices::LASER)?));
+            watch("laser", Port::Laser(Box::new(bus.subscriber_on(devices::LASER)?)));
         }
         if choice.encoders == DeviceBinding::External {
             watch("encoders", Port::Encoders(bus.subscriber_on(devices::ENCODERS)?));

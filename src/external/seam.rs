@@ -41,7 +41,7 @@ impl SeamStats {
     /// hundredth after it are logged, so a babbling driver cannot flood the log.
     pub fn refuse(&self, service: &str, why: String) {
         let n = self.refused.fetch_add(1, Ordering::Relaxed);
-        if n % 100 == 0 {
+        if n.is_multiple_of(100) {
             tracing::warn!(service, refused = n + 1, "refused a device sample: {why}");
         }
         *self.last_refusal.lock().unwrap_or_else(|p| p.into_inner()) = Some(why);
