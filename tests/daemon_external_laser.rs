@@ -266,7 +266,7 @@ fn robeld_runs_on_a_driver_process_and_names_the_laser_when_it_dies() {
                 continue;
             }
         };
-        if named.is_none() && e.to_string().contains(&service) {
+        if named.is_none() && e.to_string().contains(&service) && e["event"] != "device_missing" {
             named = Some((e.clone(), killed.elapsed()));
         }
         seen.push(e.clone());
@@ -276,6 +276,10 @@ fn robeld_runs_on_a_driver_process_and_names_the_laser_when_it_dies() {
         assert!(killed.elapsed() < Duration::from_secs(90), "no task_ended within 90 s; events: {seen:?}");
     };
     let (first, after) = named.unwrap_or_else(|| panic!("no event names {service}: {seen:?}"));
+    assert!(
+        seen.iter().any(|e| e["event"] == "device_missing" && e["device"] == "laser"),
+        "the silent laser is reported as a missing device: {seen:?}"
+    );
     assert!(
         ["failure", "actor_fault"].contains(&first["event"].as_str().unwrap_or_default()),
         "the laser is named by a failure: {first}"
