@@ -5,7 +5,9 @@
 //! came from is found on `device/laser` by its ranges; the latency is from
 //! the base's stamp (`CLOCK_MONOTONIC`) to the listener's receipt of the
 //! `laser_scan`. Beside it, the same run measures the bare hop: the base's
-//! stamp to the listener's receipt of the raw scan. The difference is the
+//! stamp to the listener's receipt of the raw scan (the stamp is the scan's
+//! time in the simulation, so the hop includes the base's ray casting, as a
+//! real driver's includes reading the sensor out). The difference is the
 //! wait for `sick`'s next step (it takes the newest scan at its rate) and
 //! the step itself.
 
@@ -44,21 +46,19 @@ pub struct DeviceLatencyReport {
     pub device_to_actor_p99_us: f64,
 }
 
-/// A raw scan seen by the listener: its stamp and a few ranges to recognize it by.
+/// A raw scan seen by the listener: its stamp and ranges, to recognize it by.
 struct Seen {
     stamp_ns: u64,
-    ranges: [f32; 8],
+    ranges: [f32; LASER_BEAMS],
 }
 
-fn fingerprint(scan: &LaserScan) -> [f32; 8] {
-    std::array::from_fn(|k| scan.ranges_m[k * (LASER_BEAMS / 8) + 3])
-}
-
-/// Whether `laser_scan` (validated by `sick`: beams without return changed) came from `seen`.
+/// Whether `published` (validated by `sick`: beams without a return are
+/// rewritten) came from `seen`: every beam with a return is the same, and
+/// there is at least one.
 fn same_scan(seen: &Seen, published: &LaserScan) -> bool {
-    let mine = fingerprint(published);
-    seen.ranges.iter().zip(mine).all(|(a, b)| !a.is_finite() || *a < 0.1 || *a > published.range_max_m || *a == b)
-        && seen.ranges.iter().any(|a| a.is_finite() && *a <= published.range_max_m)
+    let has_return = |r: f32| r.is_finite() && r >= 0.1 && r <= published.range_max_m;
+    seen.ranges.iter().zip(&published.ranges_m).all(|(a, b)| !has_return(*a) || a == b)
+        && seen.ranges.iter().any(|a| has_return(*a))
 }
 
 /// The listener: both ends, until `stop`.
@@ -72,7 +72,7 @@ fn listen(bus: &Bus, stop: &AtomicBool) -> Result<(Vec<u64>, Vec<u64>, usize, us
         let now = devices::monotonic_ns();
         raw.drain(|s| {
             hops.push(now.saturating_sub(s.stamp_ns));
-            recent.push_back(Seen { stamp_ns: s.stamp_ns, ranges: fingerprint(s) });
+            recent.push_back(Seen { stamp_ns: s.stamp_ns, ranges: s.ranges_m });
         })?;
         base_scans = hops.len();
         while recent.len() > 16 {

@@ -50,8 +50,9 @@ pub enum Bench {
         #[arg(long, default_value = "event")]
         wake: String,
     },
-    /// Real-time mode: per-actor start jitter and overruns vs a bare 50 Hz sleeper.
+    /// Real-time mode: per-actor start jitter and overruns, with and without step workers, vs a bare 50 Hz sleeper.
     Realtime {
+        /// Seconds of each half (with step workers, then without).
         #[arg(long, default_value_t = 60.0)]
         seconds: f64,
         #[arg(long, default_value = "open_hall")]
@@ -153,21 +154,30 @@ pub fn run(args: BenchArgs) -> Result<i32> {
         }
         Bench::Realtime { seconds, world, modality, priority } => {
             let r = realtime::run(setup(&world, &modality, vec![1], false)?, seconds, priority)?;
-            let mut text = format!(
-                "real time, {modality} in {world} for {:.0} s ({} navigations), SCHED_FIFO priority {:?}; baseline 50 Hz sleeper start jitter p50 {:.0} us p99 {:.0} us\n",
-                r.seconds, r.navigations, r.realtime_priority, r.baseline_50hz_jitter_p50_us, r.baseline_50hz_jitter_p99_us
-            );
-            for a in &r.actors {
+            let mut text = String::new();
+            for p in &r.phases {
                 text += &format!(
-                    "  {:<14} {:>6.1} Hz  ticks {:>6}  overruns {:>3}  step p50 {:>8.1} us p99 {:>8.1} us  start jitter p99 {:>7.1} us\n",
-                    a.name,
-                    a.frequency_hz.unwrap_or(0.0),
-                    a.ticks,
-                    a.overruns,
-                    a.step_p50_us,
-                    a.step_p99_us,
-                    a.start_jitter_p99_us
+                    "real time, {modality} in {world} for {:.0} s ({} navigations), step workers {}, SCHED_FIFO priority {:?}; \
+                     baseline 50 Hz sleeper start jitter p50 {:.0} us p99 {:.0} us\n",
+                    p.seconds,
+                    p.navigations,
+                    if p.step_workers { "on" } else { "off (all on the executor thread)" },
+                    r.realtime_priority,
+                    p.baseline_50hz_jitter_p50_us,
+                    p.baseline_50hz_jitter_p99_us
                 );
+                for a in &p.actors {
+                    text += &format!(
+                        "  {:<14} {:>6.1} Hz  ticks {:>6}  overruns {:>3}  step p50 {:>8.1} us p99 {:>8.1} us  start jitter p99 {:>7.1} us\n",
+                        a.name,
+                        a.frequency_hz.unwrap_or(0.0),
+                        a.ticks,
+                        a.overruns,
+                        a.step_p50_us,
+                        a.step_p99_us,
+                        a.start_jitter_p99_us
+                    );
+                }
             }
             print(args.json, &r, text)?;
         }

@@ -92,11 +92,22 @@ pub struct SupervisorConfig {
     /// On the real clock, run the executor thread with SCHED_FIFO at this
     /// priority (1–99); None keeps the normal scheduling class.
     pub realtime_priority: Option<i32>,
+    /// On the real clock, step on-request functions on worker threads and
+    /// create every modality's functions before the first navigation
+    /// (docs/runtime.md, "Meeting deadlines"); false runs everything on the
+    /// executor thread and creates functions at their first switch.
+    pub step_workers: bool,
 }
 
 impl Default for SupervisorConfig {
     fn default() -> Self {
-        Self { control_hz: 10.0, tick_s: 0.01, outcome: OutcomeConfig::default(), realtime_priority: None }
+        Self {
+            control_hz: 10.0,
+            tick_s: 0.01,
+            outcome: OutcomeConfig::default(),
+            realtime_priority: None,
+            step_workers: true,
+        }
     }
 }
 
@@ -199,7 +210,8 @@ impl SimRobot {
         let sim = (!devices.all_external()).then(|| Simulation::new(world.clone(), start, seed));
         let mut graph = ActorGraph::new(catalogue);
         graph.set_faults(faults);
-        if let ClockMode::Real(c) = &clock {
+        let step_workers = matches!(clock, ClockMode::Real(_)) && supervisor.step_workers;
+        if let (ClockMode::Real(c), true) = (&clock, step_workers) {
             graph.set_real_time(c.clone());
         }
         let now = clock.now_ns();
@@ -232,7 +244,7 @@ impl SimRobot {
                 },
             },
         };
-        if matches!(clock, ClockMode::Real(_)) {
+        if step_workers {
             // Every function is created now, so no switch creates one while actors run.
             graph.prepare(&bus, &modalities.modalities, &mut factory)?;
         }
