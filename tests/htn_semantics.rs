@@ -218,15 +218,137 @@ fn run_time_errors_are_reported_not_panicked() {
 fn bad_input_is_named_with_line_and_column() {
     let e = Domain::parse(Path::new("x.shop"), "(defdomain d (\n (:method (m) () ((!a)))\n").unwrap_err().to_string();
     assert!(e.contains("x.shop") && e.contains("line 1, column 14"), "{e}");
-    let e = Domain::parse(Path::new("x.shop"), "(defdomain d (\n  (:method (m) () ((!a)))))").unwrap_err().to_string();
-    assert!(e.contains("undefined operator !a") && e.contains("line 2"), "{e}");
+    // as in SHOP3, an undefined operator is a warning when loading and an error when reached
+    let d = Domain::parse(Path::new("x.shop"), "(defdomain d (\n  (:method (m) () ((!a)))))").unwrap();
+    assert!(d.warnings[0].contains("undefined operator !a") && d.warnings[0].contains("line 2"), "{:?}", d.warnings);
+    let p = d.problem(Path::new("p.shop"), "(defproblem p d () ((m)))").unwrap();
+    let e = Planner::new(&d, &p).first_plan().unwrap_err().to_string();
+    assert!(e.contains("undefined operator !a"), "{e}");
     let e = Domain::parse(Path::new("x.shop"), "(defdomain d ((:operator (!a) () () ())))").unwrap();
     let e = e.problem(Path::new("p.shop"), "(defproblem p d ()\n ((go)))").unwrap_err().to_string();
     assert!(e.contains("p.shop") && e.contains("undefined task go") && e.contains("line 2, column 3"), "{e}");
     let d = Domain::parse(Path::new("x.shop"), "(defdomain d ((:operator (!a) (sort-of) () ())))");
     assert!(d.is_ok());
-    let e = Domain::parse(Path::new("x.shop"), "(defdomain d ((:method (m) (:sort-by ?x (p ?x)) ())))")
+    let e = Domain::parse(Path::new("x.shop"), "(defdomain d ((:method (m) (enforce (p ?x)) ())))")
         .unwrap_err()
         .to_string();
-    assert!(e.contains(":sort-by"), "{e}");
+    assert!(e.contains("enforce") && e.contains("column 29"), "{e}");
+    let e = Domain::parse(Path::new("x.shop"), "(defdomain d ((:method (m) ((eval (format t \"hi\"))) ())))")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("format") && e.contains("arbitrary Lisp"), "{e}");
+}
+
+const ORDER: &str = "(defdomain order (
+    (:operator (!a) () () ())
+    (:operator (!b) () () ())
+    (:operator (!c) () () ())
+    (:method (both) () (:unordered (!a) (!b)))
+    (:method (seq) () ((:task !a) (:task !b)))))";
+
+#[test]
+fn unordered_tasks_are_tried_in_every_order() {
+    assert_eq!(plans(ORDER, "(defproblem p order () ((both)))"), vec!["(!a) (!b)", "(!b) (!a)"]);
+    let got = plans(ORDER, "(defproblem p order () (:unordered (!a) (!b) (!c)))");
+    assert_eq!(
+        got,
+        vec![
+            "(!a) (!b) (!c)",
+            "(!a) (!c) (!b)",
+            "(!b) (!a) (!c)",
+            "(!b) (!c) (!a)",
+            "(!c) (!a) (!b)",
+            "(!c) (!b) (!a)"
+        ]
+    );
+    // :task marks a task; the list stays ordered
+    assert_eq!(plans(ORDER, "(defproblem p order () ((seq)))"), vec!["(!a) (!b)"]);
+}
+
+#[test]
+fn an_immediate_task_goes_first_and_a_reduction_is_continued_first() {
+    let got = plans(ORDER, "(defproblem p order () (:unordered (!a) (:immediate !b)))");
+    assert_eq!(got, vec!["(!b) (!a)"]);
+    let got = plans(ORDER, "(defproblem p order () (:unordered (:task :immediate !c) (!a)))");
+    assert_eq!(got, vec!["(!c) (!a)"]);
+    // after (seq) is reduced, its first task (!a) is reduced next; then the
+    // older top task (!c) comes before the newly exposed (!b)
+    let got = plans(ORDER, "(defproblem p order () (:unordered (seq) (!c)))");
+    assert_eq!(got, vec!["(!a) (!c) (!b)", "(!a) (!b) (!c)", "(!c) (!a) (!b)"]);
+}
+
+#[test]
+fn a_protected_atom_cannot_be_deleted_until_unprotected() {
+    let d = "(defdomain prot (
+        (:operator (!protect ?g) () ((:protection ?g)) 0)
+        (:operator (!unprotect ?g) ((:protection ?g)) () 0)
+        (:operator (!move) ((at home)) ((at work)))
+        (:method (go) () ((!protect (at home)) (!move)))
+        (:method (go-later) () ((!protect (at home)) (!unprotect (at home)) (!move)))
+        (:method (twice) () ((!protect (at home)) (!protect (at home)) (!unprotect (at home)) (!move)))))";
+    assert!(plans(d, "(defproblem p prot ((at home)) ((go)))").is_empty());
+    assert_eq!(plans(d, "(defproblem p prot ((at home)) ((go-later)))").len(), 1);
+    // protections are counted
+    assert!(plans(d, "(defproblem p prot ((at home)) ((twice)))").is_empty());
+    // protecting what does not hold is an error
+    let dom = Domain::parse(Path::new("d"), d).unwrap();
+    let p = dom.problem(Path::new("p"), "(defproblem p prot () ((go)))").unwrap();
+    let e = Planner::new(&dom, &p).first_plan().unwrap_err().to_string();
+    assert!(e.contains("protects (at home)"), "{e}");
+}
+
+#[test]
+fn forall_effects_and_variable_effect_lists() {
+    let d = "(defdomain eff (
+        (:operator (!clear-all) () ((forall (?x) (on ?x) ((on ?x)))) ((cleared)))
+        (:operator (!check-empty) ((cleared) (not (on ?y))) () ())
+        (:operator (!!assert ?g) () ?g 0)
+        (:op (!!retract ?g) :delete ?g :cost 0)
+        (:operator (!has ?x) ((p ?x)) () ())
+        (:method (go) () ((!clear-all) (!check-empty)))
+        (:method (roundtrip) () ((!!assert ((p a) (p b))) (!has b) (!!retract ((p b))) (!has ?z)))))";
+    assert_eq!(plans(d, "(defproblem p eff ((on a) (on b)) ((go)))"), vec!["(!clear-all) (!check-empty)"]);
+    assert_eq!(
+        plans(d, "(defproblem p eff () ((roundtrip)))"),
+        vec!["(!!assert ((p a) (p b))) (!has b) (!!retract ((p b))) (!has a)"]
+    );
+}
+
+#[test]
+fn setof_bagof_sort_by_exists_and_goal_variables() {
+    let d = "(defdomain coll (
+        (:operator (!got ?x) () () ())
+        (:method (kinds) ((setof ?k (item ?x ?k) ?ks)) ((!got ?ks)))
+        (:method (all-kinds) ((bagof ?k (item ?x ?k) ?ks)) ((!got ?ks)))
+        (:method (none) ((setof ?k (nothing ?k) ?ks)) ((!got ?ks)))
+        (:method (heaviest) (:sort-by ?w #'> ((weight ?x ?w))) ((!got ?x)))
+        (:method (lightest) (:sort-by ?w ((weight ?x ?w))) ((!got ?x)))
+        (:method (any) ((exists (?x) (item ?x ?k))) ((!got yes)))
+        (:method (goals ?gs) ((all-true ?gs)) ((!got ok)))
+        (:- (all-true nil) ())
+        (:- (all-true (?g . ?rest)) (and ?g (all-true ?rest)))))";
+    let facts = "((item a red) (item b red) (item c blue) (weight a 1) (weight b 3) (weight c 2))";
+    let run = |task: &str| plans(d, &format!("(defproblem p coll {facts} (({task})))"));
+    assert_eq!(run("kinds"), vec!["(!got (red blue))"]);
+    assert_eq!(run("all-kinds"), vec!["(!got (red red blue))"]);
+    assert!(run("none").is_empty(), "setof fails when nothing satisfies");
+    assert_eq!(run("heaviest"), vec!["(!got b)", "(!got c)", "(!got a)"]);
+    assert_eq!(run("lightest"), vec!["(!got a)", "(!got c)", "(!got b)"]);
+    assert_eq!(run("any"), vec!["(!got yes)"]);
+    assert_eq!(run("goals ((item a red) (weight c 2))"), vec!["(!got ok)"]);
+    assert!(run("goals ((item a blue))").is_empty());
+}
+
+#[test]
+fn files_read_as_the_lisp_reader_reads_them() {
+    // upper case symbols, SHOP1 operators, #'f function references, Lisp numbers
+    let d = "(defdomain (Case :redefine-ok t) (
+        (:OPERATOR (!Drive ?X ?Y ?Z) ((AT ?X ?Y)) ((at ?x ?z)))
+        (:operator (!note ?x) () () () 0.01L0)
+        (:method (go ?t ?to) ((at ?t ?from) (call #'< 1 2)) ((!drive ?t ?from ?to) (!NOTE 1/2)))))";
+    let dom = Domain::parse(Path::new("d"), d).unwrap();
+    let p = dom.problem(Path::new("p"), "(defproblem P CASE ((at TRUCK home)) ((GO truck work)))").unwrap();
+    let plan = Planner::new(&dom, &p).first_plan().unwrap().unwrap();
+    assert_eq!(steps(&plan), "(!drive truck home work) (!note 0.5)");
+    assert!((plan.cost - 1.01).abs() < 1e-9, "{}", plan.cost);
 }

@@ -26,8 +26,12 @@ pub enum HtnCommand {
 pub struct PlanArgs {
     /// The domain file, `(defdomain NAME (...))`.
     pub domain: PathBuf,
-    /// The problem file, `(defproblem NAME DOMAIN (facts) (tasks))`.
+    /// The problem file: `(defproblem NAME DOMAIN (facts) (tasks))` or
+    /// `(make-problem ...)` forms, one or more.
     pub problem: PathBuf,
+    /// Which problem of the file, by name (default: the first).
+    #[arg(long = "problem", value_name = "NAME")]
+    pub problem_name: Option<String>,
     /// Every plan (streamed as found), not only the first.
     #[arg(long)]
     pub all: bool,
@@ -54,7 +58,10 @@ pub fn run(args: HtnArgs) -> Result<i32> {
 
 fn plan(a: PlanArgs) -> Result<i32> {
     let domain = Domain::load(&a.domain)?;
-    let problem = domain.load_problem(&a.problem)?;
+    for w in &domain.warnings {
+        eprintln!("{}: warning: {w}", a.domain.display());
+    }
+    let problem = domain.load_problem_named(&a.problem, a.problem_name.as_deref())?;
     let max_plans = if a.all { a.max_plans } else { Some(1) };
     let limits = Limits { max_depth: a.max_depth, max_plans };
     with_stack(512 << 20, || {

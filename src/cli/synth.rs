@@ -42,13 +42,18 @@ pub struct SynthArgs {
     pub select: Option<usize>,
 }
 
+/// The synthesis domain; every task it uses must be defined.
 fn load_domain(path: Option<&Path>) -> Result<Domain> {
-    match path {
-        Some(p) => Domain::load(p),
-        None if Path::new("modalities/synthesis.shop").is_file() => {
-            Domain::load(Path::new("modalities/synthesis.shop"))
-        }
-        None => builtin_domain(),
+    let default = Path::new("modalities/synthesis.shop");
+    let file = path.or(default.is_file().then_some(default));
+    let domain = match file {
+        Some(p) => Domain::load(p)?,
+        None => builtin_domain()?,
+    };
+    match (domain.warnings.first(), file) {
+        (Some(w), Some(p)) => Err(Error::file(p, w.clone())),
+        (Some(w), None) => Err(Error::invalid(format!("built-in synthesis domain: {w}"))),
+        (None, _) => Ok(domain),
     }
 }
 

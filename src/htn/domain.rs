@@ -1,12 +1,17 @@
-//! SHOP domains and problems: `(defdomain NAME (items))` with `:operator`,
-//! `:op`, `:method` and `:-` (axiom) items, and `(defproblem NAME DOMAIN
-//! (facts) (tasks))`, compiled from s-expressions into patterns whose
-//! variables are frame slots and whose predicates are fact-table ids.
+//! SHOP domains and problems as SHOP2 and SHOP3 write them: `(defdomain
+//! NAME (items))` (NAME may carry options, `(name :redefine-ok t)`; the form
+//! may sit inside Lisp wrappers such as `(defun f () (let (..) (defdomain
+//! ..)))`) with `:operator` (SHOP2 and SHOP1 forms), `:op`, `:method` and
+//! `:-` (axiom) items, and `(defproblem NAME DOMAIN (facts) (tasks))` or
+//! `(make-problem 'NAME 'DOMAIN '(facts) '(tasks))` forms, several to a
+//! file. They are compiled from s-expressions into patterns whose variables
+//! are frame slots and whose predicates are fact-table ids; task lists into
+//! networks of `:ordered` and `:unordered` parts.
 //!
-//! What is not supported is refused with its position: `:unordered` and
-//! `:immediate` task lists, `:sort-by`, `setof`/`bagof`/`enforce`,
-//! `forall` in effects, protections. Every task used in a method or in the
-//! problem must have an operator (`!name`, same arity) or a method.
+//! What is not supported is refused with its position and the construct's
+//! name (`enforce`, `assign*`, arbitrary Lisp in `eval`, Lisp templates).
+//! Every task used in a method or in the problem must have an operator
+//! (`!name`, same arity) or a method.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -34,7 +39,61 @@ pub struct TaskPat {
     pub name: Sym,
     pub args: Vec<Pat>,
     pub primitive: bool,
+    /// `(:immediate ...)` / `(:task :immediate ...)`: chosen before the
+    /// other tasks without a predecessor.
+    pub immediate: bool,
     pub pos: Pos,
+}
+
+/// A task network: tasks in order, with unordered parts nested.
+#[derive(Debug, Clone)]
+pub enum Net {
+    Task(TaskPat),
+    Ordered(Vec<Net>),
+    Unordered(Vec<Net>),
+}
+
+impl Net {
+    /// Every task, in the order written.
+    pub fn tasks(&self) -> Vec<TaskPat> {
+        let mut out = Vec::new();
+        self.collect(&mut out);
+        out
+    }
+
+    fn collect(&self, out: &mut Vec<TaskPat>) {
+        match self {
+            Net::Task(t) => out.push(t.clone()),
+            Net::Ordered(ns) | Net::Unordered(ns) => ns.iter().for_each(|n| n.collect(out)),
+        }
+    }
+
+    /// True if some part is unordered (more than one task in it).
+    pub fn is_partial(&self) -> bool {
+        match self {
+            Net::Task(_) => false,
+            Net::Ordered(ns) => ns.iter().any(Net::is_partial),
+            Net::Unordered(ns) => {
+                ns.iter().filter(|n| !n.tasks().is_empty()).count() > 1 || ns.iter().any(Net::is_partial)
+            }
+        }
+    }
+}
+
+/// An add or delete list item.
+#[derive(Debug, Clone)]
+pub enum Effect {
+    Atom(AtomPat),
+    /// `(:protection a)`: in an add list, protects `a` (no later operator
+    /// may make it false) until a delete list's `(:protection a)` removes it.
+    Protect(AtomPat),
+    /// `(forall (?v..) cond (effects))`: the effects for every satisfier of
+    /// `cond` in the state before the operator.
+    Forall(Cond, Vec<Effect>),
+    /// A variable bound to a whole list of atoms.
+    Var(u16, Pos),
+    /// `(:protection ?g)`: a variable bound to the atom to protect.
+    ProtectVar(u16, Pos),
 }
 
 /// A built-in function of `call`, `eval` and `assign` expressions.
@@ -61,6 +120,8 @@ pub enum Func {
     Rest,
     Member,
     Length,
+    Inc,
+    Dec,
 }
 
 impl Func {
@@ -87,6 +148,8 @@ impl Func {
             "cdr" | "rest" => Func::Rest,
             "member" => Func::Member,
             "length" => Func::Length,
+            "1+" => Func::Inc,
+            "1-" => Func::Dec,
             _ => return None,
         })
     }
@@ -118,6 +181,27 @@ pub enum Cond {
     Call(Expr),
     /// `(:first c..)`: only the first satisfier.
     First(Box<Cond>),
+    /// A variable standing for a whole goal atom, bound at run time.
+    Goal(u16, Pos),
+    /// `(setof ?t c ?out)` / `(bagof ..)`: `?out` is the list of `?t` over
+    /// the satisfiers of `c` (duplicates removed for `setof`); fails when
+    /// there is none.
+    Collect {
+        template: Pat,
+        cond: Box<Cond>,
+        out: u16,
+        distinct: bool,
+    },
+    /// `(:sort-by ?key [#'<|#'>] c..)`: the satisfiers of `c` in order of
+    /// the key's value (stable).
+    SortBy {
+        key: Expr,
+        descending: bool,
+        cond: Box<Cond>,
+        pos: Pos,
+    },
+    /// `(exists (?v..) c)`: true when `c` has a satisfier; binds nothing.
+    Exists(Box<Cond>),
 }
 
 #[derive(Debug, Clone)]
@@ -127,8 +211,8 @@ pub struct Operator {
     pub nvars: u16,
     pub var_names: Vec<String>,
     pub pre: Cond,
-    pub delete: Vec<AtomPat>,
-    pub add: Vec<AtomPat>,
+    pub delete: Vec<Effect>,
+    pub add: Vec<Effect>,
     pub cost: Expr,
     pub pos: Pos,
 }
@@ -137,7 +221,9 @@ pub struct Operator {
 pub struct Branch {
     pub name: String,
     pub pre: Cond,
+    /// every task of the network, in the order written
     pub tasks: Vec<TaskPat>,
+    pub net: Net,
 }
 
 #[derive(Debug, Clone)]
@@ -172,6 +258,11 @@ pub struct Domain {
     pub methods_of: HashMap<Sym, Vec<usize>>,
     /// axiom indices by fact table
     pub axioms_of: HashMap<u32, Vec<usize>>,
+    /// some method's task network has an unordered part
+    pub partial: bool,
+    /// what is suspicious but not wrong: tasks used with no method or
+    /// operator (an error only if the search reaches them), with positions
+    pub warnings: Vec<String>,
 }
 
 /// A compiled problem; its symbol table extends the domain's.
@@ -183,6 +274,7 @@ pub struct Problem {
     /// Initial facts: table and ground arguments.
     pub facts: Vec<(u32, Vec<Pat>)>,
     pub tasks: Vec<TaskPat>,
+    pub net: Net,
 }
 
 type CResult<T> = std::result::Result<T, (Pos, String)>;
@@ -224,32 +316,70 @@ impl Domain {
         Domain::parse(path, &text)
     }
 
-    /// Compiles domain text; `path` names it in errors.
+    /// Compiles domain text; `path` names it in errors. The first
+    /// `defdomain` form is read, wherever it is nested.
     pub fn parse(path: &Path, text: &str) -> Result<Domain> {
         let forms = parse_file(path, text)?;
-        let form = forms.iter().find(|f| f.items().and_then(|i| i.first()).is_some_and(|h| h.is_sym("defdomain")));
-        let Some(form) = form else {
+        let mut found = Vec::new();
+        find_forms(&forms, &["defdomain"], &mut found);
+        let Some(form) = found.first() else {
             let pos = forms.first().map_or(Pos { line: 1, col: 1 }, |f| f.pos);
             return Err(Error::file(path, format!("{pos}: expected a (defdomain NAME (...)) form")));
         };
         with_file(path, compile_domain(form))
     }
 
-    /// Compiles a problem against this domain.
+    /// Compiles the first problem of `text` against this domain.
     pub fn problem(&self, path: &Path, text: &str) -> Result<Problem> {
+        self.problem_named(path, text, None)
+    }
+
+    /// Compiles the problem called `name` (the first if `None`) of a text
+    /// holding one or more `defproblem` / `make-problem` forms.
+    pub fn problem_named(&self, path: &Path, text: &str, name: Option<&str>) -> Result<Problem> {
         let forms = parse_file(path, text)?;
-        let form = forms.iter().find(|f| f.items().and_then(|i| i.first()).is_some_and(|h| h.is_sym("defproblem")));
-        let Some(form) = form else {
+        let mut found = Vec::new();
+        find_forms(&forms, &["defproblem", "make-problem"], &mut found);
+        let Some(first) = found.first() else {
             let pos = forms.first().map_or(Pos { line: 1, col: 1 }, |f| f.pos);
             return Err(Error::file(path, format!("{pos}: expected a (defproblem NAME DOMAIN (facts) (tasks)) form")));
+        };
+        let form = match name {
+            None => first,
+            Some(want) => {
+                let want = want.to_ascii_lowercase();
+                let names: Vec<String> = found.iter().filter_map(|f| problem_name(f)).collect();
+                match found.iter().find(|f| problem_name(f).is_some_and(|n| n == want)) {
+                    Some(f) => f,
+                    None => {
+                        return Err(Error::file(
+                            path,
+                            format!("no problem named {want}; the file has: {}", names.join(", ")),
+                        ))
+                    }
+                }
+            }
         };
         with_file(path, self.compile_problem(form))
     }
 
-    /// Reads and compiles a problem file against this domain.
+    /// The names of the problems in a text, in file order.
+    pub fn problem_names(path: &Path, text: &str) -> Result<Vec<String>> {
+        let forms = parse_file(path, text)?;
+        let mut found = Vec::new();
+        find_forms(&forms, &["defproblem", "make-problem"], &mut found);
+        Ok(found.iter().filter_map(|f| problem_name(f)).collect())
+    }
+
+    /// Reads and compiles the first problem of a file against this domain.
     pub fn load_problem(&self, path: &Path) -> Result<Problem> {
+        self.load_problem_named(path, None)
+    }
+
+    /// Reads and compiles the problem `name` (the first if `None`) of a file.
+    pub fn load_problem_named(&self, path: &Path, name: Option<&str>) -> Result<Problem> {
         let text = crate::error::read_file(path)?;
-        self.problem(path, &text)
+        self.problem_named(path, &text, name)
     }
 
     /// A problem built from owned facts and tasks (tasks are atoms whose
@@ -267,24 +397,34 @@ impl Domain {
         for t in tasks {
             let name = symbols.intern(&t.pred);
             let args = t.args.iter().map(|t| term_pat(t, &mut symbols)).collect::<Result<Vec<_>>>()?;
-            let task = TaskPat { name, args, primitive: t.pred.starts_with('!'), pos: Pos::default() };
+            let task =
+                TaskPat { name, args, primitive: t.pred.starts_with('!'), immediate: false, pos: Pos::default() };
             self.check_task(&task, &symbols).map_err(|(_, m)| Error::invalid(format!("problem \"{name}\": {m}")))?;
             out_tasks.push(task);
         }
-        Ok(Problem { name: name.to_string(), domain: self.name.clone(), symbols, facts: out_facts, tasks: out_tasks })
+        let net = Net::Ordered(out_tasks.iter().cloned().map(Net::Task).collect());
+        Ok(Problem {
+            name: name.to_string(),
+            domain: self.name.clone(),
+            symbols,
+            facts: out_facts,
+            tasks: out_tasks,
+            net,
+        })
     }
 
     fn compile_problem(&self, form: &Node) -> CResult<Problem> {
         let items = form.items().unwrap_or(&[]);
+        let items: Vec<&Node> = items.iter().map(unquote).collect();
         let (name, dom, facts, tasks) = match items.len() {
-            5 => (&items[1], Some(&items[2]), &items[3], &items[4]),
-            4 => (&items[1], None, &items[2], &items[3]),
+            5 => (items[1], Some(items[2]), items[3], items[4]),
+            4 => (items[1], None, items[2], items[3]),
             _ => return fail(form.pos, "expected (defproblem NAME DOMAIN (facts) (tasks))"),
         };
-        let name = name.sym().ok_or((name.pos, "expected the problem name".to_string()))?.to_string();
+        let name = name_of(name).ok_or((name.pos, "expected the problem name".to_string()))?.to_string();
         let domain = match dom {
             Some(d) => {
-                let d_name = d.sym().ok_or((d.pos, "expected the domain name".to_string()))?;
+                let d_name = name_of(d).ok_or((d.pos, "expected the domain name".to_string()))?;
                 if !d_name.eq_ignore_ascii_case(&self.name) {
                     return fail(d.pos, format!("problem is for domain \"{d_name}\", not \"{}\"", self.name));
                 }
@@ -302,14 +442,15 @@ impl Domain {
             }
             out_facts.push((a.table, a.args));
         }
-        let tasks = task_list(tasks, &mut scope, &mut symbols)?;
+        let net = task_list(tasks, &mut scope, &mut symbols)?;
+        let tasks = net.tasks();
         for t in &tasks {
             if t.args.iter().any(|p| !p.is_ground()) {
                 return fail(t.pos, "a problem task must be ground");
             }
             self.check_task(t, &symbols)?;
         }
-        Ok(Problem { name, domain, symbols, facts: out_facts, tasks })
+        Ok(Problem { name, domain, symbols, facts: out_facts, tasks, net })
     }
 
     fn check_task(&self, t: &TaskPat, symbols: &Symbols) -> CResult<()> {
@@ -360,12 +501,42 @@ fn term_pat(t: &Term, symbols: &mut Symbols) -> Result<Pat> {
     })
 }
 
+/// Collects the forms headed by one of `heads`, wherever they are nested
+/// (SHOP3 files wrap `defdomain` in `defun`, `let`, `eval-when`).
+fn find_forms<'a>(forms: &'a [Node], heads: &[&str], out: &mut Vec<&'a Node>) {
+    for f in forms {
+        let Some(items) = f.items() else { continue };
+        if items.first().is_some_and(|h| heads.iter().any(|k| h.is_sym(k))) {
+            out.push(f);
+        } else {
+            find_forms(items, heads, out);
+        }
+    }
+}
+
+/// `'x` read as `(quote x)` is `x`.
+fn unquote(n: &Node) -> &Node {
+    match n.items() {
+        Some([q, x]) if q.is_sym("quote") => x,
+        _ => n,
+    }
+}
+
+/// A name, or the name of `(name :option value ..)`.
+fn name_of(n: &Node) -> Option<&str> {
+    n.sym().or_else(|| n.items().and_then(|i| i.first()).and_then(Node::sym))
+}
+
+fn problem_name(form: &Node) -> Option<String> {
+    form.items().and_then(|i| i.get(1)).map(unquote).and_then(name_of).map(str::to_string)
+}
+
 fn compile_domain(form: &Node) -> CResult<Domain> {
     let items = form.items().unwrap_or(&[]);
     if items.len() != 3 {
         return fail(form.pos, "expected (defdomain NAME (items...))");
     }
-    let name = items[1].sym().ok_or((items[1].pos, "expected the domain name".to_string()))?.to_string();
+    let name = name_of(&items[1]).ok_or((items[1].pos, "expected the domain name".to_string()))?.to_string();
     let body = items[2].items().ok_or((items[2].pos, "expected a list of domain items".to_string()))?;
     let mut symbols = Symbols::default();
     symbols.intern("nil");
@@ -379,6 +550,8 @@ fn compile_domain(form: &Node) -> CResult<Domain> {
         operator_of: HashMap::new(),
         methods_of: HashMap::new(),
         axioms_of: HashMap::new(),
+        partial: false,
+        warnings: Vec::new(),
     };
     for item in body {
         let head = item.items().and_then(|i| i.first());
@@ -398,8 +571,9 @@ fn compile_domain(form: &Node) -> CResult<Domain> {
                 }
                 d.operators.push(op);
             }
-            ":method" => {
+            ":method" | ":pddl-method" => {
                 let mut m = method(item, &mut symbols)?;
+                d.partial |= m.branches.iter().any(|b| b.net.is_partial());
                 unused::method(&mut m);
                 d.methods_of.entry(m.task).or_default().push(d.methods.len());
                 d.methods.push(m);
@@ -410,13 +584,22 @@ fn compile_domain(form: &Node) -> CResult<Domain> {
                 d.axioms_of.entry(a.head.table).or_default().push(d.axioms.len());
                 d.axioms.push(a);
             }
+            ":requirements" | ":predicates" | ":static" | ":constants" => {}
             other => return fail(item.pos, format!("unsupported domain item '{other}'")),
         }
     }
+    // As in SHOP3, a task without a method or operator is an error only
+    // when the search reaches it (UM-Translog names a `!!do-nothing` it
+    // never defines); the domain keeps a warning for each.
     for m in &d.methods {
         for b in &m.branches {
             for t in &b.tasks {
-                check_task(t, &symbols, &d.operator_of, &d.operators, &d.methods_of)?;
+                if let Err((pos, msg)) = check_task(t, &symbols, &d.operator_of, &d.operators, &d.methods_of) {
+                    if !msg.starts_with("undefined") {
+                        return fail(pos, msg);
+                    }
+                    d.warnings.push(format!("{pos}: {msg}"));
+                }
             }
         }
     }
@@ -469,31 +652,59 @@ fn head(n: &Node, scope: &mut Scope, symbols: &mut Symbols, primitive: bool) -> 
     Ok((s, args))
 }
 
-fn atom_list(n: &Node, scope: &mut Scope, symbols: &mut Symbols, what: &str) -> CResult<Vec<AtomPat>> {
+/// A delete or add list: atoms, `(:protection a)`, `(forall (?v..) cond
+/// (effects))`, or a variable standing for the whole list.
+fn effects(n: &Node, scope: &mut Scope, symbols: &mut Symbols, what: &str) -> CResult<Vec<Effect>> {
+    if let Sx::Var(v) = &n.sx {
+        return Ok(vec![Effect::Var(scope.slot(v), n.pos)]);
+    }
     let items = n.items().ok_or((n.pos, format!("expected a {what} list of atoms, found {n}")))?;
     let mut out = Vec::new();
     for a in items {
-        if let Some(h) = a.items().and_then(|i| i.first()) {
-            if h.is_sym("forall") || h.is_sym(":protection") {
-                return fail(a.pos, format!("unsupported in a {what} list: {}", h.sym().unwrap_or("")));
-            }
+        if let Sx::Var(v) = &a.sx {
+            out.push(Effect::Var(scope.slot(v), a.pos));
+            continue;
         }
-        out.push(atom(a, scope, symbols)?);
+        let head = a.items().and_then(|i| i.first());
+        if head.is_some_and(|h| h.is_sym("forall")) {
+            let parts = a.items().unwrap_or(&[]);
+            if parts.len() != 4 || parts[1].items().is_none() {
+                return fail(a.pos, format!("expected (forall (?v ...) condition ({what} atoms)) in a {what} list"));
+            }
+            let c = cond(&parts[2], scope, symbols)?;
+            out.push(Effect::Forall(c, effects(&parts[3], scope, symbols, what)?));
+        } else if head.is_some_and(|h| h.is_sym(":protection")) {
+            let parts = a.items().unwrap_or(&[]);
+            if parts.len() != 2 {
+                return fail(a.pos, "expected (:protection atom)");
+            }
+            if let Sx::Var(v) = &parts[1].sx {
+                out.push(Effect::ProtectVar(scope.slot(v), parts[1].pos));
+            } else {
+                out.push(Effect::Protect(atom(&parts[1], scope, symbols)?));
+            }
+        } else {
+            out.push(Effect::Atom(atom(a, scope, symbols)?));
+        }
     }
     Ok(out)
 }
 
+/// `(:operator head pre delete add [cost])`, or SHOP1's `(:operator head
+/// delete add [number])` (no precondition), as SHOP2 and SHOP3 read them.
 fn operator(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
     let items = n.items().unwrap_or(&[]);
-    if !(5..=6).contains(&items.len()) {
+    let shop1 = items.len() == 4 || (items.len() == 5 && matches!(items[4].sx, Sx::Num(_)));
+    if !(4..=6).contains(&items.len()) {
         return fail(n.pos, "expected (:operator (!name ?args) precondition delete add [cost])");
     }
     let mut scope = Scope::default();
     let (name, params) = head(&items[1], &mut scope, symbols, true)?;
-    let pre = cond(&items[2], &mut scope, symbols)?;
-    let delete = atom_list(&items[3], &mut scope, symbols, "delete")?;
-    let add = atom_list(&items[4], &mut scope, symbols, "add")?;
-    let cost = match items.get(5) {
+    let (pre, rest) =
+        if shop1 { (Cond::True, &items[2..]) } else { (cond(&items[2], &mut scope, symbols)?, &items[3..]) };
+    let delete = effects(&rest[0], &mut scope, symbols, "delete")?;
+    let add = effects(&rest[1], &mut scope, symbols, "add")?;
+    let cost = match rest.get(2) {
         Some(c) => expr(c, &mut scope, symbols)?,
         None => Expr::Term(Pat::Num(1.0)),
     };
@@ -526,8 +737,8 @@ fn op_form(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
         };
         match key.as_deref() {
             Some(":precond") => pre = cond(val, &mut scope, symbols)?,
-            Some(":delete") => delete = atom_list(val, &mut scope, symbols, "delete")?,
-            Some(":add") => add = atom_list(val, &mut scope, symbols, "add")?,
+            Some(":delete") => delete = effects(val, &mut scope, symbols, "delete")?,
+            Some(":add") => add = effects(val, &mut scope, symbols, "add")?,
             Some(":cost") => cost = expr(val, &mut scope, symbols)?,
             _ => return fail(items[i].pos, format!("unsupported :op keyword {}", items[i])),
         }
@@ -584,8 +795,8 @@ fn method(n: &Node, symbols: &mut Symbols) -> CResult<Method> {
     let mut out = Vec::new();
     for (name, parts) in branches(&items[2..], true, "branch", n.pos)? {
         let pre = cond(parts[0], &mut scope, symbols)?;
-        let tasks = task_list(parts[1], &mut scope, symbols)?;
-        out.push(Branch { name, pre, tasks });
+        let net = task_list(parts[1], &mut scope, symbols)?;
+        out.push(Branch { name, pre, tasks: net.tasks(), net });
     }
     Ok(Method { task, params, nvars: scope.names.len() as u16, var_names: scope.names, branches: out, pos: n.pos })
 }
@@ -608,53 +819,63 @@ fn axiom(n: &Node, symbols: &mut Symbols) -> CResult<Axiom> {
     Ok(Axiom { head: h, nvars: scope.names.len() as u16, branches: out, pos: n.pos })
 }
 
-fn task_list(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Vec<TaskPat>> {
+/// A task list: `()`, one task, a list of task lists, or `(:ordered ..)` /
+/// `(:unordered ..)` of task lists; a task is `(name args..)`, `(:task
+/// name args..)`, `(:immediate name args..)` or `(:task :immediate name
+/// args..)`. The result is always `Net::Ordered` at the root.
+fn task_list(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Net> {
+    Ok(match task_net(n, scope, symbols)? {
+        t @ Net::Task(_) => Net::Ordered(vec![t]),
+        u @ Net::Unordered(_) => Net::Ordered(vec![u]),
+        o => o,
+    })
+}
+
+fn task_net(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Net> {
     let items = n.items().ok_or((n.pos, format!("expected a task list, found {n}")))?;
-    let mut out = Vec::new();
-    match items.first() {
-        None => {}
-        Some(h) if h.is_sym(":ordered") => {
-            for t in &items[1..] {
-                out.extend(task_list_item(t, scope, symbols)?);
-            }
+    let Some(h) = items.first() else { return Ok(Net::Ordered(Vec::new())) };
+    let parts = |scope: &mut Scope, symbols: &mut Symbols| {
+        items[1..].iter().map(|t| task_net(t, scope, symbols)).collect::<CResult<Vec<_>>>()
+    };
+    match h.sym() {
+        Some(k) if k.eq_ignore_ascii_case(":ordered") => Ok(Net::Ordered(parts(scope, symbols)?)),
+        Some(k) if k.eq_ignore_ascii_case(":unordered") => Ok(Net::Unordered(parts(scope, symbols)?)),
+        Some(k) if k.eq_ignore_ascii_case(":task") || k.eq_ignore_ascii_case(":immediate") => {
+            let immediate =
+                k.eq_ignore_ascii_case(":immediate") || items.get(1).is_some_and(|i| i.is_sym(":immediate"));
+            let skip = if k.eq_ignore_ascii_case(":task") && immediate { 2 } else { 1 };
+            Ok(Net::Task(task(n, &items[skip..], immediate, scope, symbols)?))
         }
-        Some(h) if h.is_sym(":unordered") || h.is_sym(":immediate") || h.is_sym(":task") => {
-            return fail(h.pos, format!("unsupported task list keyword {h}: this planner is total-order"));
+        Some(k) if k.starts_with(':') => {
+            fail(h.pos, format!("unknown task list keyword {k} (expected :ordered, :unordered, :task or :immediate)"))
         }
-        Some(h) if h.sym().is_some() => out.push(task(n, scope, symbols)?),
-        Some(_) => {
-            for t in items {
-                out.extend(task_list_item(t, scope, symbols)?);
-            }
-        }
-    }
-    Ok(out)
-}
-
-fn task_list_item(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Vec<TaskPat>> {
-    match n.items().and_then(|i| i.first()) {
-        Some(h) if h.sym().is_some_and(|s| s.starts_with(':')) => task_list(n, scope, symbols),
-        Some(h) if h.items().is_some() => task_list(n, scope, symbols),
-        _ => Ok(vec![task(n, scope, symbols)?]),
+        Some(_) => Ok(Net::Task(task(n, items, false, scope, symbols)?)),
+        None => Ok(Net::Ordered(items.iter().map(|t| task_net(t, scope, symbols)).collect::<CResult<Vec<_>>>()?)),
     }
 }
 
-fn task(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<TaskPat> {
-    let items =
-        n.items().filter(|i| !i.is_empty()).ok_or((n.pos, format!("expected a task (name args...), found {n}")))?;
-    let name = items[0].sym().ok_or((items[0].pos, format!("expected a task name, found {}", items[0])))?;
+fn task(n: &Node, items: &[Node], immediate: bool, scope: &mut Scope, symbols: &mut Symbols) -> CResult<TaskPat> {
+    let Some(first) = items.first() else { return fail(n.pos, format!("expected a task (name args...), found {n}")) };
+    let name = first.sym().ok_or((first.pos, format!("expected a task name, found {first}")))?;
     let primitive = name.starts_with('!');
     let name = symbols.intern(name);
     let args = items[1..].iter().map(|a| pat(a, scope, symbols)).collect::<CResult<Vec<_>>>()?;
-    Ok(TaskPat { name, args, primitive, pos: n.pos })
+    Ok(TaskPat { name, args, primitive, immediate, pos: n.pos })
+}
+
+fn conj(ns: &[Node], scope: &mut Scope, symbols: &mut Symbols) -> CResult<Cond> {
+    Ok(Cond::And(ns.iter().map(|c| cond(c, scope, symbols)).collect::<CResult<_>>()?))
 }
 
 fn cond(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Cond> {
+    if let Sx::Var(v) = &n.sx {
+        return Ok(Cond::Goal(scope.slot(v), n.pos));
+    }
     let Some(items) = n.items() else {
         return fail(n.pos, format!("expected a precondition (a list), found {n}"));
     };
     let Some(first) = items.first() else { return Ok(Cond::True) };
-    if first.items().is_some() {
+    if first.items().is_some() || matches!(first.sx, Sx::Var(_)) {
         // an implicit conjunction: ((a) (b) ...)
         return Ok(Cond::And(items.iter().map(|c| cond(c, scope, symbols)).collect::<CResult<_>>()?));
     }
@@ -686,6 +907,36 @@ fn cond(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Cond> {
             }
             Cond::Forall(Box::new(cond(&args[1], scope, symbols)?), Box::new(cond(&args[2], scope, symbols)?))
         }
+        "exists" => {
+            if !(2..=3).contains(&args.len()) || args[0].items().is_none() {
+                return fail(n.pos, "expected (exists (?v ...) condition) or (exists (?v ...) bounds condition)");
+            }
+            Cond::Exists(Box::new(conj(&args[1..], scope, symbols)?))
+        }
+        "setof" | "bagof" => {
+            arity(3)?;
+            let Sx::Var(out) = &args[2].sx else { return fail(args[2].pos, format!("{kw} expects a variable last")) };
+            let template = pat(&args[0], scope, symbols)?;
+            let c = cond(&args[1], scope, symbols)?;
+            let out = scope.slot(out);
+            Cond::Collect { template, cond: Box::new(c), out, distinct: kw.eq_ignore_ascii_case("setof") }
+        }
+        ":sort-by" => {
+            if !(2..=3).contains(&args.len()) {
+                return fail(n.pos, "expected (:sort-by ?key [#'< or #'>] (conditions))");
+            }
+            let key = expr(&args[0], scope, symbols)?;
+            let descending = match args.len() {
+                3 => match unquote(&args[1]).sym() {
+                    Some("<" | "<=") => false,
+                    Some(">" | ">=") => true,
+                    _ => return fail(args[1].pos, format!(":sort-by orders by #'< or #'>, found {}", args[1])),
+                },
+                _ => false,
+            };
+            let c = cond(&args[args.len() - 1], scope, symbols)?;
+            Cond::SortBy { key, descending, cond: Box::new(c), pos: n.pos }
+        }
         "assign" => {
             arity(2)?;
             let Sx::Var(v) = &args[0].sx else { return fail(args[0].pos, "assign expects a variable first") };
@@ -705,16 +956,24 @@ fn cond(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Cond> {
         ":first" => {
             Cond::First(Box::new(Cond::And(args.iter().map(|c| cond(c, scope, symbols)).collect::<CResult<_>>()?)))
         }
-        k @ (":sort-by" | "setof" | "bagof" | "enforce" | "exists") => {
-            return fail(first.pos, format!("unsupported precondition construct '{k}'"))
+        k @ ("enforce" | "assign*" | ":random" | "external") => {
+            return fail(first.pos, format!("unsupported precondition construct '{k}' (SHOP3-only)"))
         }
         _ => Cond::Atom(atom(n, scope, symbols)?),
     })
 }
 
 fn call(args: &[Node], pos: Pos, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Expr> {
-    let fname = args[0].sym().ok_or((args[0].pos, "expected a function name".to_string()))?;
-    let f = Func::from_name(fname).ok_or((args[0].pos, format!("unknown function '{fname}'")))?;
+    let fname = args[0].sym().ok_or((
+        args[0].pos,
+        format!("expected a function name, found {}: arbitrary Lisp functions are not supported", args[0]),
+    ))?;
+    let f = Func::from_name(fname).ok_or((
+        args[0].pos,
+        format!(
+            "unknown function '{fname}': arbitrary Lisp is not supported, only the built-in functions (docs/htn.md)"
+        ),
+    ))?;
     let xs = args[1..].iter().map(|a| arg_expr(a, scope, symbols)).collect::<CResult<Vec<_>>>()?;
     Ok(Expr::App(f, xs, pos))
 }
@@ -767,18 +1026,50 @@ mod tests {
     }
 
     #[test]
-    fn an_undefined_task_or_operator_is_named_with_its_position() {
-        let e = dom("(defdomain d ((:method (m) () ((!zap)))))").unwrap_err().to_string();
-        assert!(e.contains("!zap") && e.contains("line 1"), "{e}");
-        let e = dom("(defdomain d ((:method (m) () ((other 1)))))").unwrap_err().to_string();
-        assert!(e.contains("undefined task other"), "{e}");
+    fn an_undefined_task_or_operator_is_a_warning_with_its_position() {
+        let d = dom("(defdomain d ((:method (m) () ((!zap)))))").unwrap();
+        assert!(d.warnings[0].contains("!zap") && d.warnings[0].contains("line 1"), "{:?}", d.warnings);
+        let d = dom("(defdomain d ((:method (m) () ((other 1)))))").unwrap();
+        assert!(d.warnings[0].contains("undefined task other"), "{:?}", d.warnings);
+        let e = dom("(defdomain d ((:operator (!a ?x) () () ()) (:method (m) () ((!a)))))").unwrap_err().to_string();
+        assert!(e.contains("takes 1 arguments"), "{e}");
     }
 
     #[test]
-    fn unordered_is_refused() {
-        let e = dom("(defdomain d ((:operator (!a) () () ()) (:method (m) () (:unordered (!a) (!a)))))")
+    fn task_networks_nest_ordered_and_unordered_parts() {
+        let d = dom("(defdomain d ((:operator (!a) () () ()) (:method (m) () (:unordered (!a) (:ordered (:task !a) (:immediate !a))))))")
+            .unwrap();
+        assert!(d.partial);
+        let b = &d.methods[0].branches[0];
+        assert_eq!(b.tasks.len(), 3);
+        assert!(b.tasks[2].immediate && !b.tasks[1].immediate);
+        let e = dom("(defdomain d ((:operator (!a) () () ()) (:method (m) () (:sometimes (!a)))))")
             .unwrap_err()
             .to_string();
-        assert!(e.contains(":unordered") && e.contains("column"), "{e}");
+        assert!(e.contains(":sometimes") && e.contains("column"), "{e}");
+    }
+
+    #[test]
+    fn shop1_operators_and_variable_effect_lists() {
+        let d = dom("(defdomain d ((:operator (!drive ?x ?y ?z) ((at ?x ?y)) ((at ?x ?z)))
+             (:operator (!!assert ?g) () ?g 0)
+             (:op (!!retract ?g) :delete ?g)))")
+        .unwrap();
+        assert!(matches!(d.operators[0].pre, Cond::True));
+        assert!(matches!(d.operators[1].add[..], [Effect::Var(0, _)]));
+        assert!(matches!(d.operators[1].cost, Expr::Term(Pat::Num(c)) if c == 0.0));
+        assert!(matches!(d.operators[2].delete[..], [Effect::Var(0, _)]));
+    }
+
+    #[test]
+    fn the_domain_is_found_inside_lisp_wrappers_and_problems_by_name() {
+        let d = dom("(in-package :shop-user) (defun f () (let ((x 1)) (defdomain (D :redefine-ok t) ((:operator (!A) () () ())))))").unwrap();
+        assert_eq!(d.name, "d");
+        let text = "(defproblem p1 D () ((!a))) (make-problem 'P2 'd '((x)) '((!A)))";
+        let p = d.problem_named(Path::new("p"), text, Some("P2")).unwrap();
+        assert_eq!((p.name.as_str(), p.facts.len()), ("p2", 1));
+        assert_eq!(d.problem(Path::new("p"), text).unwrap().name, "p1");
+        let e = d.problem_named(Path::new("p"), text, Some("p3")).unwrap_err().to_string();
+        assert!(e.contains("p1, p2"), "{e}");
     }
 }

@@ -23,6 +23,7 @@
 
 mod domain;
 mod memo;
+mod network;
 mod plan;
 mod search;
 mod sexpr;
@@ -34,5 +35,5 @@ mod unused;
 pub use domain::{Domain, Problem};
 pub use plan::{Plan, TreeNode};
 pub use search::{with_stack, Flow, Limits, PlanView, Planner, SearchStats};
-pub use sexpr::{parse as parse_sexpr, Node as SxNode, Pos, SyntaxError};
+pub use sexpr::{parse as parse_sexpr, Node as SxNode, Pos, Sx, SyntaxError};
 pub use term::{Atom, Sym, Symbols, Term, Val};

@@ -1,6 +1,10 @@
-//! Depth-first total-order HTN search with SHOP2 semantics.
+//! Depth-first HTN search with SHOP2 semantics.
 //!
-//! - The task at the front of the network is reduced. A primitive task
+//! - A task with no predecessor is reduced: in a totally ordered network,
+//!   the first; in a partially ordered one (`:unordered` parts), every top
+//!   task in turn is an alternative, except that an `:immediate` one is
+//!   chosen first, and after a method's reduction one of its own top tasks
+//!   is reduced next (SHOP2's rule). A primitive task
 //!   `(!op ...)` unifies with its operator's head; the operator's
 //!   precondition is satisfied by its first binding (as SHOP2 does), then its
 //!   delete list and its add list are applied and its cost added.
@@ -11,14 +15,18 @@
 //!   alternative, except under `(:first ...)`.
 //! - Atoms in preconditions match state facts and axiom heads; axioms'
 //!   branches are if-then-else too. `not`, `imply`, `forall` bind nothing.
+//! - Effects are computed in the state before the operator (`forall`
+//!   effects, variables standing for atom lists), deletions applied, then
+//!   additions; the operator fails if a protected atom no longer holds.
 //!
 //! Plans are streamed to a callback, each once, while the search runs: the
 //! search keeps only the current path (state changes, bindings, plan prefix
 //! and decomposition tree on trails undone on backtracking), so its memory is
 //! bounded by the depth of the search, not by the number of plans.
 
-use super::domain::{Axiom, Branch, Cond, Domain, Expr, Func, Method, Operator, Problem};
+use super::domain::{AtomPat, Axiom, Branch, Cond, Domain, Effect, Expr, Func, Method, Net, Operator, Problem};
 use super::memo::{hash_val, CountMemo, Lookup, QueryKey, H2};
+use super::network::{NetMark, Network, END};
 use super::plan::{Plan, TreeNode};
 use super::state::State;
 use super::store::{Store, StoreMark};
@@ -76,6 +84,47 @@ struct Entry {
     /// count mode: hash of the task list from the bottom up to this entry
     /// (`None` when some task is not ground)
     hash: Option<H2>,
+    /// partial order: the task's id in the network (else `NONE`)
+    id: u32,
+    /// partial order: chosen before the other top tasks
+    immediate: bool,
+}
+
+/// The arguments of a query: patterns in a frame, or values.
+#[derive(Clone, Copy)]
+enum Args<'a> {
+    Pat(&'a [Pat], u32),
+    Val(&'a [Val]),
+}
+
+impl Args<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Args::Pat(ps, _) => ps.len(),
+            Args::Val(vs) => vs.len(),
+        }
+    }
+}
+
+/// An effect computed before it is applied: table, arguments exported
+/// (`Store::export`) at `start..start + len` of the effect buffer.
+#[derive(Debug, Clone, Copy)]
+struct PendingEffect {
+    table: u32,
+    start: u32,
+    len: u32,
+    add: bool,
+    protect: bool,
+}
+
+/// A protected atom: table, arguments in the value arena, how many times
+/// protected.
+#[derive(Debug, Clone, Copy)]
+struct Protection {
+    table: u32,
+    args: u32,
+    argc: u16,
+    count: u32,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -104,6 +153,12 @@ struct Mark {
     plan: usize,
     tree: usize,
     cost: f64,
+    net: NetMark,
+    ptasks: usize,
+    topv: usize,
+    root: u32,
+    top: (u32, u32),
+    prot: usize,
 }
 
 /// A planner for one problem of one domain.
@@ -133,6 +188,23 @@ pub struct Planner<'d> {
     /// count mode: deepest search depth reached in the current memo frame
     deep: usize,
     query_key: QueryKey,
+    /// The network has unordered parts: tasks are chosen among its top tasks.
+    po: bool,
+    net: Network,
+    /// partial order: task entries by id
+    ptasks: Vec<Entry>,
+    /// partial order: the remaining network and its top tasks (a range of
+    /// `topv`), in SHOP2's order: those left from before, then new ones
+    root: u32,
+    top: (u32, u32),
+    topv: Vec<u32>,
+    scratch_tops: Vec<u32>,
+    /// protected atoms and the trail of their counts (index, former count;
+    /// `u32::MAX`: pushed)
+    prot: Vec<Protection>,
+    prot_trail: Vec<(u32, u32)>,
+    effect_buf: Vec<PendingEffect>,
+    effect_vals: Vec<Val>,
 }
 
 /// The plan the search has just found, valid during the callback.
@@ -178,15 +250,16 @@ impl<'d> Planner<'d> {
                 primitive: t.primitive,
                 parent: NONE,
                 hash: task_hash(&store, below, t.name, &tasks[start as usize..]),
+                id: NONE,
+                immediate: false,
             });
         }
         let mut dynamic = vec![false; syms.table_count()];
         for op in &dom.operators {
-            for a in op.add.iter().chain(&op.delete) {
-                dynamic[a.table as usize] = true;
-            }
+            mark_dynamic(op.add.iter().chain(&op.delete), &mut dynamic);
         }
-        Planner {
+        let po = dom.partial || problem.net.is_partial();
+        let mut p = Planner {
             dom,
             syms,
             methods_of,
@@ -209,7 +282,27 @@ impl<'d> Planner<'d> {
             memo: CountMemo::new(dynamic),
             deep: 0,
             query_key: QueryKey::default(),
+            po,
+            net: Network::default(),
+            ptasks: Vec::new(),
+            root: END,
+            top: (0, 0),
+            topv: Vec::new(),
+            scratch_tops: Vec::new(),
+            prot: Vec::new(),
+            prot_trail: Vec::new(),
+            effect_buf: Vec::new(),
+            effect_vals: Vec::new(),
+        };
+        if po {
+            p.agenda.clear();
+            p.root = p.build(&problem.net, 0, NONE, END);
+            let mut tops = Vec::new();
+            p.net.tops(p.root, &mut tops);
+            p.top = (0, tops.len() as u32);
+            p.topv = tops;
         }
+        p
     }
 
     /// Runs the search, handing every plan to `on_plan` as it is found.
@@ -254,7 +347,7 @@ impl<'d> Planner<'d> {
         self.stats = SearchStats::default();
         self.error = None;
         self.counting = counting;
-        self.memo_on = counting && memo;
+        self.memo_on = counting && memo && !self.po;
         self.deep = 0;
         self.seek(0, on_plan);
         self.stats.memo_hits = if self.memo_on { self.memo.hits } else { 0 };
@@ -301,6 +394,12 @@ impl<'d> Planner<'d> {
             plan: self.plan.len(),
             tree: self.tree.len(),
             cost: self.cost,
+            net: self.net.mark(),
+            ptasks: self.ptasks.len(),
+            topv: self.topv.len(),
+            root: self.root,
+            top: self.top,
+            prot: self.prot_trail.len(),
         }
     }
 
@@ -313,6 +412,21 @@ impl<'d> Planner<'d> {
         self.plan.truncate(m.plan);
         self.tree.truncate(m.tree);
         self.cost = m.cost;
+        if self.po {
+            self.net.undo(m.net);
+            self.ptasks.truncate(m.ptasks);
+            self.topv.truncate(m.topv);
+            self.root = m.root;
+            self.top = m.top;
+        }
+        while self.prot_trail.len() > m.prot {
+            let (i, old) = self.prot_trail.pop().expect("trail longer than mark");
+            if old == u32::MAX {
+                self.prot.truncate(i as usize);
+            } else {
+                self.prot[i as usize].count = old;
+            }
+        }
     }
 
     fn fail(&mut self, msg: String) -> Flow {
@@ -368,6 +482,9 @@ impl<'d> Planner<'d> {
     }
 
     fn seek_node(&mut self, depth: usize, out: &mut dyn FnMut(&PlanView) -> Flow) -> Flow {
+        if self.po {
+            return self.seek_top(depth, out);
+        }
         let Some(e) = self.agenda.pop() else { return self.found(out) };
         let r = if depth >= self.limits.max_depth {
             self.stats.depth_cut = true;
@@ -379,6 +496,104 @@ impl<'d> Planner<'d> {
         };
         self.agenda.push(e);
         r
+    }
+
+    /// Partial order: reduces the first `:immediate` top task, or else every
+    /// top task in turn.
+    fn seek_top(&mut self, depth: usize, out: &mut dyn FnMut(&PlanView) -> Flow) -> Flow {
+        let (start, len) = self.top;
+        if len == 0 {
+            return self.found(out);
+        }
+        if depth >= self.limits.max_depth {
+            self.stats.depth_cut = true;
+            return Flow::Continue;
+        }
+        let range = start as usize..(start + len) as usize;
+        if let Some(t) = self.topv[range.clone()].iter().copied().find(|&t| self.ptasks[t as usize].immediate) {
+            return self.reduce_top(t, depth, out);
+        }
+        for i in range {
+            let t = self.topv[i];
+            if self.reduce_top(t, depth, out) == Flow::Stop {
+                return Flow::Stop;
+            }
+        }
+        Flow::Continue
+    }
+
+    fn reduce_top(&mut self, t: u32, depth: usize, out: &mut dyn FnMut(&PlanView) -> Flow) -> Flow {
+        let e = self.ptasks[t as usize];
+        if !e.primitive {
+            return self.reduce_method(e, depth, out);
+        }
+        let m = self.mark();
+        self.advance(t, END);
+        let r = self.reduce_operator(e, depth, out);
+        self.undo(&m);
+        r
+    }
+
+    /// Replaces top task `t` by the sequence `repl` and sets the top tasks:
+    /// those still on top in their former order, then the new ones in the
+    /// order written (as SHOP2 appends them).
+    fn advance(&mut self, t: u32, repl: u32) {
+        let root = self.net.replace(self.root, t, repl).expect("a top task is in the network");
+        let mut now = std::mem::take(&mut self.scratch_tops);
+        now.clear();
+        self.net.tops(root, &mut now);
+        let (start, len) = (self.top.0 as usize, self.top.1 as usize);
+        let new_start = self.topv.len();
+        for i in start..start + len {
+            let x = self.topv[i];
+            if x != t && now.contains(&x) {
+                self.topv.push(x);
+            }
+        }
+        for &x in &now {
+            if !self.topv[start..start + len].contains(&x) {
+                self.topv.push(x);
+            }
+        }
+        self.top = (new_start as u32, (self.topv.len() - new_start) as u32);
+        self.root = root;
+        self.scratch_tops = now;
+    }
+
+    /// Builds the network `n` (arguments in frame `base`) in front of `tail`.
+    fn build(&mut self, n: &'d Net, base: u32, parent: u32, tail: u32) -> u32 {
+        match n {
+            Net::Task(t) => {
+                let start = self.tasks.len() as u32;
+                for a in &t.args {
+                    let v = self.store.inst(a, base);
+                    self.tasks.push(v);
+                }
+                let id = self.ptasks.len() as u32;
+                self.ptasks.push(Entry {
+                    name: t.name,
+                    args: start,
+                    argc: t.args.len() as u16,
+                    primitive: t.primitive,
+                    parent,
+                    hash: None,
+                    id,
+                    immediate: t.immediate,
+                });
+                self.net.task(id, tail)
+            }
+            Net::Ordered(items) => {
+                let mut seq = tail;
+                for it in items.iter().rev() {
+                    seq = self.build(it, base, parent, seq);
+                }
+                seq
+            }
+            Net::Unordered(kids) => {
+                let seqs: Vec<u32> = kids.iter().map(|k| self.build(k, base, parent, END)).collect();
+                self.net.group(&seqs, tail)
+            }
+        }
     }
 
     fn found(&mut self, out: &mut dyn FnMut(&PlanView) -> Flow) -> Flow {
@@ -394,7 +609,8 @@ impl<'d> Planner<'d> {
     fn reduce_operator(&mut self, e: Entry, depth: usize, out: &mut dyn FnMut(&PlanView) -> Flow) -> Flow {
         let oi = self.operator_of[e.name as usize];
         if oi == NONE {
-            return self.fail(format!("undefined operator {}", self.syms.name(e.name)));
+            return self
+                .fail(format!("undefined operator {}: no (:operator ...) in the domain", self.syms.name(e.name)));
         }
         let op: &'d Operator = &self.dom.operators[oi as usize];
         if op.params.len() != e.argc as usize {
@@ -464,15 +680,10 @@ impl<'d> Planner<'d> {
             },
             Err(msg) => return self.fail(msg),
         };
-        for a in &op.delete {
-            if let Err(msg) = self.effect(op, a, base, false) {
-                return self.fail(msg);
-            }
-        }
-        for a in &op.add {
-            if let Err(msg) = self.effect(op, a, base, true) {
-                return self.fail(msg);
-            }
+        match self.apply_effects(op, base) {
+            Err(msg) => return self.fail(msg),
+            Ok(false) => return Flow::Continue,
+            Ok(true) => {}
         }
         if !self.counting {
             let start = self.tasks.len() as u32;
@@ -489,38 +700,263 @@ impl<'d> Planner<'d> {
         self.seek(depth + 1, out)
     }
 
-    fn effect(
+    /// Computes the operator's effects in the current state, then deletes,
+    /// adds and updates protections; `Ok(false)` if a protected atom no
+    /// longer holds (the caller undoes the changes).
+    fn apply_effects(&mut self, op: &'d Operator, base: u32) -> std::result::Result<bool, String> {
+        let mut buf = std::mem::take(&mut self.effect_buf);
+        let mut vals = std::mem::take(&mut self.effect_vals);
+        buf.clear();
+        vals.clear();
+        let r = self
+            .pending(op, &op.delete, base, false, &mut buf, &mut vals)
+            .and_then(|_| self.pending(op, &op.add, base, true, &mut buf, &mut vals))
+            .and_then(|_| self.error.clone().map_or(Ok(()), Err));
+        let r = r.and_then(|_| self.commit(op, &buf, &vals));
+        self.effect_buf = buf;
+        self.effect_vals = vals;
+        r
+    }
+
+    fn commit(&mut self, op: &Operator, buf: &[PendingEffect], vals: &[Val]) -> std::result::Result<bool, String> {
+        let mut args = std::mem::take(&mut self.scratch);
+        for pass in [false, true] {
+            for e in buf.iter().filter(|e| e.add == pass && !(pass && e.protect)) {
+                args.clear();
+                let mut i = e.start as usize;
+                while i < (e.start + e.len) as usize {
+                    let v = self.store.import(vals, &mut i);
+                    args.push(v);
+                }
+                if e.protect {
+                    self.unprotect(e.table, &args);
+                    continue;
+                }
+                let store = &self.store;
+                if e.add {
+                    self.state.add(e.table, &args, |x, y| store.equal(x, y));
+                } else {
+                    self.state.delete(e.table, &args, |x, y| store.equal(x, y));
+                }
+            }
+        }
+        let mut ok = self.protections_hold();
+        for e in buf.iter().filter(|e| e.add && e.protect) {
+            if !ok {
+                break;
+            }
+            args.clear();
+            let mut i = e.start as usize;
+            while i < (e.start + e.len) as usize {
+                let v = self.store.import(vals, &mut i);
+                args.push(v);
+            }
+            if !self.holds_vals(e.table, &args) {
+                let atom = self.atom_text(e.table, &args);
+                self.scratch = args;
+                return Err(format!("operator {} protects {atom}, which does not hold", self.syms.name(op.name)));
+            }
+            self.protect(e.table, &args);
+        }
+        ok &= self.error.is_none();
+        self.scratch = args;
+        Ok(ok)
+    }
+
+    fn atom_text(&self, table: u32, args: &[Val]) -> String {
+        let pred = self.syms.name(self.syms.table_key(table).0).to_string();
+        Atom::new(pred, args.iter().map(|v| self.store.to_term(*v, self.syms)).collect()).to_string()
+    }
+
+    /// Appends the effects `effs` of `op` to `buf` (arguments exported to `vals`).
+    #[allow(clippy::too_many_arguments)]
+    fn pending(
         &mut self,
-        op: &Operator,
-        a: &super::domain::AtomPat,
+        op: &'d Operator,
+        effs: &'d [Effect],
         base: u32,
         add: bool,
+        buf: &mut Vec<PendingEffect>,
+        vals: &mut Vec<Val>,
     ) -> std::result::Result<(), String> {
-        let mut vals = std::mem::take(&mut self.scratch);
-        vals.clear();
-        for p in &a.args {
-            let v = self.store.inst(p, base);
-            let v = self.store.resolve(v);
-            if !self.store.is_ground(v) {
-                self.scratch = vals;
+        let verb = if add { "adds" } else { "deletes" };
+        for eff in effs {
+            match eff {
+                Effect::Atom(a) | Effect::Protect(a) => {
+                    let start = vals.len() as u32;
+                    for p in &a.args {
+                        let v = self.store.inst(p, base);
+                        if !self.store.export(v, vals) {
+                            return Err(format!(
+                                "{}: operator {} {verb} a non-ground atom of {} (an unbound variable)",
+                                a.pos,
+                                self.syms.name(op.name),
+                                self.syms.name(a.pred)
+                            ));
+                        }
+                    }
+                    let protect = matches!(eff, Effect::Protect(_));
+                    let len = vals.len() as u32 - start;
+                    buf.push(PendingEffect { table: a.table, start, len, add, protect });
+                }
+                Effect::Forall(c, inner) => {
+                    let mut err = None;
+                    self.sat(c, base, &mut |p| match p.pending(op, inner, base, add, buf, vals) {
+                        Ok(()) => Flow::Continue,
+                        Err(m) => {
+                            err = Some(m);
+                            Flow::Stop
+                        }
+                    });
+                    if let Some(m) = err {
+                        return Err(m);
+                    }
+                }
+                Effect::ProtectVar(slot, pos) => {
+                    let atom = self.store.deref(Val::Var(base + *slot as u32));
+                    self.pending_value(op, atom, *pos, add, true, buf, vals)?;
+                }
+                Effect::Var(slot, pos) => {
+                    let list = self.store.deref(Val::Var(base + *slot as u32));
+                    let mut cur = list;
+                    while let Val::Cons(c) = cur {
+                        let (atom, rest) = self.store.cell(c);
+                        self.pending_value(op, atom, *pos, add, false, buf, vals)?;
+                        cur = self.store.deref(rest);
+                    }
+                    if cur != Val::Nil {
+                        let t = self.store.to_term(list, self.syms);
+                        return Err(format!(
+                            "{pos}: operator {} {verb} {t}, which is not a list of atoms",
+                            self.syms.name(op.name)
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// One atom of a variable effect list: `(pred args..)` or `(:protection (pred args..))`.
+    #[allow(clippy::too_many_arguments)]
+    fn pending_value(
+        &mut self,
+        op: &Operator,
+        atom: Val,
+        pos: super::sexpr::Pos,
+        add: bool,
+        mut protect: bool,
+        buf: &mut Vec<PendingEffect>,
+        vals: &mut Vec<Val>,
+    ) -> std::result::Result<(), String> {
+        let (mut pred, mut args) = self.value_atom(atom).ok_or_else(|| {
+            let t = self.store.to_term(atom, self.syms);
+            format!("{pos}: operator {}: {t} is not an atom", self.syms.name(op.name))
+        })?;
+        if !protect && self.syms.name(pred) == ":protection" && args.len() == 1 {
+            (pred, args) = self.value_atom(args[0]).ok_or_else(|| format!("{pos}: (:protection x) needs an atom"))?;
+            protect = true;
+        }
+        let Some(table) = self.syms.find_table(pred, args.len()) else {
+            if add {
                 return Err(format!(
-                    "{}: operator {} {} a non-ground atom of {} (an unbound variable)",
-                    a.pos,
+                    "{pos}: operator {} adds an atom of {}/{}, a predicate the domain and problem never mention",
                     self.syms.name(op.name),
-                    if add { "adds" } else { "deletes" },
-                    self.syms.name(a.pred)
+                    self.syms.name(pred),
+                    args.len()
                 ));
             }
-            vals.push(v);
+            return Ok(());
+        };
+        let start = vals.len() as u32;
+        for a in &args {
+            if !self.store.export(*a, vals) {
+                return Err(format!(
+                    "{pos}: operator {}: a non-ground atom (an unbound variable)",
+                    self.syms.name(op.name)
+                ));
+            }
         }
-        let store = &self.store;
-        if add {
-            self.state.add(a.table, &vals, |x, y| store.equal(x, y));
-        } else {
-            self.state.delete(a.table, &vals, |x, y| store.equal(x, y));
-        }
-        self.scratch = vals;
+        let len = vals.len() as u32 - start;
+        buf.push(PendingEffect { table, start, len, add, protect });
         Ok(())
+    }
+
+    /// A value `(pred args..)` as its predicate and arguments.
+    fn value_atom(&self, v: Val) -> Option<(Sym, Vec<Val>)> {
+        let Val::Cons(c) = self.store.deref(v) else { return None };
+        let (h, mut cur) = self.store.cell(c);
+        let pred = self.store.as_sym(h)?;
+        let mut args = Vec::new();
+        while let Val::Cons(c) = self.store.deref(cur) {
+            let (a, rest) = self.store.cell(c);
+            args.push(a);
+            cur = rest;
+        }
+        (self.store.deref(cur) == Val::Nil).then_some((pred, args))
+    }
+
+    fn find_protection(&self, table: u32, args: &[Val]) -> Option<usize> {
+        self.prot.iter().position(|p| {
+            p.count > 0
+                && p.table == table
+                && self.tasks[p.args as usize..p.args as usize + p.argc as usize]
+                    .iter()
+                    .zip(args)
+                    .all(|(a, b)| self.store.equal(*a, *b))
+        })
+    }
+
+    fn protect(&mut self, table: u32, args: &[Val]) {
+        if let Some(i) = self.find_protection(table, args) {
+            self.prot_trail.push((i as u32, self.prot[i].count));
+            self.prot[i].count += 1;
+            return;
+        }
+        let start = self.tasks.len() as u32;
+        self.tasks.extend_from_slice(args);
+        self.prot_trail.push((self.prot.len() as u32, u32::MAX));
+        self.prot.push(Protection { table, args: start, argc: args.len() as u16, count: 1 });
+    }
+
+    fn unprotect(&mut self, table: u32, args: &[Val]) {
+        if let Some(i) = self.find_protection(table, args) {
+            self.prot_trail.push((i as u32, self.prot[i].count));
+            self.prot[i].count -= 1;
+        }
+    }
+
+    /// True if every protected atom holds.
+    fn protections_hold(&mut self) -> bool {
+        if self.prot.is_empty() {
+            return true;
+        }
+        if self.memo_on {
+            self.memo.frames.iter_mut().for_each(|f| f.ok = false);
+        }
+        for i in 0..self.prot.len() {
+            let p = self.prot[i];
+            if p.count == 0 {
+                continue;
+            }
+            let args: Vec<Val> = self.tasks[p.args as usize..p.args as usize + p.argc as usize].to_vec();
+            if !self.holds_vals(p.table, &args) {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// True if the atom of `table` with arguments `args` holds (facts or axioms).
+    fn holds_vals(&mut self, table: u32, args: &[Val]) -> bool {
+        let m = self.store.mark();
+        let mut found = false;
+        self.sat_table(table, Args::Val(args), &mut |_| {
+            found = true;
+            Flow::Stop
+        });
+        self.store.undo(m);
+        found
     }
 
     fn reduce_method(&mut self, e: Entry, depth: usize, out: &mut dyn FnMut(&PlanView) -> Flow) -> Flow {
@@ -596,6 +1032,30 @@ impl<'d> Planner<'d> {
             });
             self.tree.len() as u32 - 1
         };
+        if self.po {
+            let r = self.build(&br.net, base, node, END);
+            let mut rtops = Vec::new();
+            self.net.tops(r, &mut rtops);
+            self.advance(e.id, r);
+            self.stats.reductions += 1;
+            // SHOP2 reduces one of the reduction's own top tasks next
+            let forced = !rtops.is_empty() && !rtops.iter().any(|&x| self.ptasks[x as usize].immediate);
+            let mut res = Flow::Continue;
+            if forced {
+                for &f in &rtops {
+                    self.ptasks[f as usize].immediate = true;
+                    res = self.seek(depth + 1, out);
+                    self.ptasks[f as usize].immediate = false;
+                    if res == Flow::Stop {
+                        break;
+                    }
+                }
+            } else {
+                res = self.seek(depth + 1, out);
+            }
+            self.undo(&m);
+            return res;
+        }
         for t in br.tasks.iter().rev() {
             let start = self.tasks.len() as u32;
             for a in &t.args {
@@ -615,6 +1075,8 @@ impl<'d> Planner<'d> {
                 primitive: t.primitive,
                 parent: node,
                 hash,
+                id: NONE,
+                immediate: false,
             });
         }
         self.stats.reductions += 1;
@@ -698,7 +1160,141 @@ impl<'d> Planner<'d> {
                 }
                 res.unwrap_or(Flow::Continue)
             }
+            Cond::Exists(c) => {
+                let found = self.holds(c, base);
+                if self.error.is_some() {
+                    return Flow::Stop;
+                }
+                if found {
+                    k(self)
+                } else {
+                    Flow::Continue
+                }
+            }
+            Cond::Goal(slot, pos) => {
+                let v = self.store.deref(Val::Var(base + *slot as u32));
+                if v == Val::Nil {
+                    return k(self);
+                }
+                let Some((pred, args)) = self.value_atom(v) else {
+                    let t = self.store.to_term(v, self.syms);
+                    return self.fail(format!("{pos}: a goal variable stands for {t}, not an atom"));
+                };
+                if self.memo_on {
+                    self.memo.frames.iter_mut().for_each(|f| f.ok = false);
+                }
+                match self.syms.find_table(pred, args.len()) {
+                    Some(t) => self.sat_table(t, Args::Val(&args), k),
+                    None => Flow::Continue,
+                }
+            }
+            Cond::Collect { template, cond, out, distinct } => {
+                self.sat_collect(template, cond, *out, *distinct, base, k)
+            }
+            Cond::SortBy { key, descending, cond, pos } => self.sat_sorted(key, *descending, cond, *pos, base, k),
         }
+    }
+
+    /// `setof` / `bagof`: binds `out` to the list of `template` over the
+    /// satisfiers of `c`; no satisfier when there is none.
+    fn sat_collect(
+        &mut self,
+        template: &'d Pat,
+        c: &'d Cond,
+        out: u16,
+        distinct: bool,
+        base: u32,
+        k: &mut dyn FnMut(&mut Self) -> Flow,
+    ) -> Flow {
+        let mut flat: Vec<Val> = Vec::new();
+        let mut items: Vec<(usize, usize)> = Vec::new();
+        let mut unbound = false;
+        self.sat(c, base, &mut |p| {
+            let v = p.store.inst(template, base);
+            let start = flat.len();
+            if !p.store.export(v, &mut flat) {
+                unbound = true;
+                return Flow::Stop;
+            }
+            if distinct && items.iter().any(|&(a, b)| flat[a..b] == flat[start..]) {
+                flat.truncate(start);
+            } else {
+                items.push((start, flat.len()));
+            }
+            Flow::Continue
+        });
+        if self.error.is_some() {
+            return Flow::Stop;
+        }
+        if unbound {
+            return self.fail("setof/bagof collected a term with an unbound variable".to_string());
+        }
+        if items.is_empty() {
+            return Flow::Continue;
+        }
+        let m = self.store.mark();
+        let mut list = Val::Nil;
+        for &(a, _) in items.iter().rev() {
+            let mut i = a;
+            let v = self.store.import(&flat, &mut i);
+            list = self.store.cons(v, list);
+        }
+        let r = if self.store.unify(Val::Var(base + out as u32), list) { k(self) } else { Flow::Continue };
+        self.store.undo(m);
+        r
+    }
+
+    /// `:sort-by`: the satisfiers of `c` in the order of `key` (stable).
+    fn sat_sorted(
+        &mut self,
+        key: &'d Expr,
+        descending: bool,
+        c: &'d Cond,
+        pos: super::sexpr::Pos,
+        base: u32,
+        k: &mut dyn FnMut(&mut Self) -> Flow,
+    ) -> Flow {
+        let mut keys: Vec<(f64, usize)> = Vec::new();
+        let mut err = None;
+        self.sat(c, base, &mut |p| {
+            let v = p.eval(key, base).map(|v| p.store.deref(v));
+            match v {
+                Ok(Val::Num(x)) => keys.push((x, keys.len())),
+                Ok(other) => {
+                    let t = p.store.to_term(other, p.syms);
+                    err = Some(format!("{pos}: :sort-by key {t} is not a number"));
+                    return Flow::Stop;
+                }
+                Err(m) => {
+                    err = Some(m);
+                    return Flow::Stop;
+                }
+            }
+            Flow::Continue
+        });
+        if let Some(m) = err {
+            return self.fail(m);
+        }
+        if self.error.is_some() {
+            return Flow::Stop;
+        }
+        keys.sort_by(|a, b| if descending { b.0.total_cmp(&a.0) } else { a.0.total_cmp(&b.0) });
+        for (_, want) in keys {
+            let mut j = 0;
+            let mut r = Flow::Continue;
+            self.sat(c, base, &mut |p| {
+                j += 1;
+                if j - 1 == want {
+                    r = k(p);
+                    return Flow::Stop;
+                }
+                Flow::Continue
+            });
+            if r == Flow::Stop || self.error.is_some() {
+                return Flow::Stop;
+            }
+        }
+        Flow::Continue
     }
 
     /// True if `c` has a satisfier (bindings undone).
@@ -720,7 +1316,7 @@ impl<'d> Planner<'d> {
     }
 
     /// Logs a query of a changing table in the count memo's open frames.
-    fn log_query(&mut self, a: &super::domain::AtomPat, base: u32) {
+    fn log_query(&mut self, a: &AtomPat, base: u32) {
         if a.args.len() > 64 {
             self.memo.frames.iter_mut().for_each(|f| f.ok = false);
             return;
@@ -744,17 +1340,24 @@ impl<'d> Planner<'d> {
         self.query_key = key;
     }
 
-    fn sat_atom(&mut self, a: &'d super::domain::AtomPat, base: u32, k: &mut dyn FnMut(&mut Self) -> Flow) -> Flow {
-        let t = a.table;
-        if self.memo_on && !self.memo.frames.is_empty() && self.memo.dynamic[t as usize] {
+    fn sat_atom(&mut self, a: &'d AtomPat, base: u32, k: &mut dyn FnMut(&mut Self) -> Flow) -> Flow {
+        if self.memo_on && !self.memo.frames.is_empty() && self.memo.dynamic[a.table as usize] {
             self.log_query(a, base);
         }
+        self.sat_table(a.table, Args::Pat(&a.args, base), k)
+    }
+
+    /// Calls `k` per fact and per axiom derivation of table `t` matching `args`.
+    fn sat_table(&mut self, t: u32, args: Args<'_>, k: &mut dyn FnMut(&mut Self) -> Flow) -> Flow {
         let cand = {
             let store = &self.store;
-            let known = a.args.iter().enumerate().filter_map(|(i, p)| match p {
-                Pat::Sym(s) => Some((i, *s)),
-                Pat::Var(v) => store.as_sym(Val::Var(base + *v as u32)).map(|s| (i, s)),
-                _ => None,
+            let known = (0..args.len()).filter_map(|i| match args {
+                Args::Pat(ps, base) => match &ps[i] {
+                    Pat::Sym(s) => Some((i, *s)),
+                    Pat::Var(v) => store.as_sym(Val::Var(base + *v as u32)).map(|s| (i, s)),
+                    _ => None,
+                },
+                Args::Val(vs) => store.as_sym(vs[i]).map(|s| (i, s)),
             });
             self.state.candidates(t, known)
         };
@@ -765,9 +1368,13 @@ impl<'d> Planner<'d> {
             }
             let m = self.store.mark();
             let mut ok = true;
-            for (i, p) in a.args.iter().enumerate() {
+            for i in 0..args.len() {
                 let v = self.state.fact(t, id)[i];
-                if !self.store.match_pat(p, base, v) {
+                let matched = match args {
+                    Args::Pat(ps, base) => self.store.match_pat(&ps[i], base, v),
+                    Args::Val(vs) => self.store.unify(vs[i], v),
+                };
+                if !matched {
                     ok = false;
                     break;
                 }
@@ -781,28 +1388,25 @@ impl<'d> Planner<'d> {
         let axs: &'d [usize] = self.axioms_of[t as usize];
         for &ai in axs {
             let ax: &'d Axiom = &self.dom.axioms[ai];
-            if self.sat_axiom(a, base, ax, k) == Flow::Stop {
+            if self.sat_axiom(args, ax, k) == Flow::Stop {
                 return Flow::Stop;
             }
         }
         Flow::Continue
     }
 
-    fn sat_axiom(
-        &mut self,
-        a: &'d super::domain::AtomPat,
-        base: u32,
-        ax: &'d Axiom,
-        k: &mut dyn FnMut(&mut Self) -> Flow,
-    ) -> Flow {
+    fn sat_axiom(&mut self, args: Args<'_>, ax: &'d Axiom, k: &mut dyn FnMut(&mut Self) -> Flow) -> Flow {
         if self.axiom_nesting >= MAX_AXIOM_NESTING {
             return self.fail(format!("{}: axiom recursion deeper than {MAX_AXIOM_NESTING}", ax.pos));
         }
         let m = self.store.mark();
         let b2 = self.store.frame(ax.nvars);
         let mut ok = true;
-        for (i, p) in a.args.iter().enumerate() {
-            let v = self.store.inst(p, base);
+        for i in 0..args.len() {
+            let v = match args {
+                Args::Pat(ps, base) => self.store.inst(&ps[i], base),
+                Args::Val(vs) => vs[i],
+            };
             if !self.store.match_pat(&ax.head.args[i], b2, v) {
                 ok = false;
                 break;
@@ -942,6 +1546,11 @@ impl<'d> Planner<'d> {
                 arity(1)?;
                 Val::Num(self.num(&args[0], base, f, pos)?.abs())
             }
+            Func::Inc | Func::Dec => {
+                arity(1)?;
+                let x = self.num(&args[0], base, f, pos)?;
+                Val::Num(if f == Func::Inc { x + 1.0 } else { x - 1.0 })
+            }
             Func::Not => {
                 arity(1)?;
                 let v = self.eval(&args[0], base)?;
@@ -1064,6 +1673,19 @@ impl PlanView<'_, '_> {
             }
         }
         Plan { steps, step_costs, cost: p.cost, tree }
+    }
+}
+
+/// Marks the tables an operator's effects can change (a variable effect
+/// list: every table).
+fn mark_dynamic<'a>(effs: impl Iterator<Item = &'a Effect>, dynamic: &mut [bool]) {
+    for e in effs {
+        match e {
+            Effect::Atom(a) | Effect::Protect(a) => dynamic[a.table as usize] = true,
+            Effect::Forall(_, inner) => mark_dynamic(inner.iter(), dynamic),
+            Effect::Var(..) => dynamic.iter_mut().for_each(|d| *d = true),
+            Effect::ProtectVar(..) => {}
+        }
     }
 }
 

@@ -1,6 +1,11 @@
-//! S-expressions as SHOP files write them: symbols, numbers, variables
-//! (`?x`), strings, lists and dotted tails `(a . b)`, `;` comments. Every
-//! node keeps its line and column so later stages can name where an error is.
+//! S-expressions as SHOP files write them, read the way the Lisp reader
+//! reads them: symbols and variables (`?x`) are case-insensitive (folded to
+//! lower case; `|Name|` keeps its case), numbers include Lisp's exponent
+//! markers (`0.01L0`, `1d3`) and ratios (`1/2`), `'x` is `(quote x)`,
+//! `#'f` is the function name `f`, strings, lists and dotted tails
+//! `(a . b)`, `;` and `#| ... |#` comments. Backquote and comma (Lisp
+//! templates evaluated at run time) are refused. Every node keeps its line
+//! and column so later stages can name where an error is.
 
 use std::fmt;
 
@@ -140,6 +145,15 @@ impl Reader<'_> {
                 while self.peek().is_some_and(|c| c != b'\n') {
                     self.bump();
                 }
+            } else if c == b'#' && self.src.get(self.i + 1) == Some(&b'|') {
+                while self.i < self.src.len() && !self.src[self.i..].starts_with(b"|#") {
+                    self.bump();
+                }
+                for _ in 0..2 {
+                    if self.i < self.src.len() {
+                        self.bump();
+                    }
+                }
             } else if c.is_ascii_whitespace() {
                 self.bump();
             } else {
@@ -181,6 +195,21 @@ impl Reader<'_> {
                 let q = Node { sx: Sx::Sym("quote".into()), pos };
                 Ok(Node { sx: Sx::List(vec![q, inner], None), pos })
             }
+            Some(b'#') if self.src.get(self.i + 1) == Some(&b'\'') => {
+                // #'f: a function reference; a symbol stands for itself
+                self.bump();
+                self.bump();
+                let inner = self.node()?;
+                if inner.sym().is_some() {
+                    return Ok(inner);
+                }
+                let f = Node { sx: Sx::Sym("function".into()), pos };
+                Ok(Node { sx: Sx::List(vec![f, inner], None), pos })
+            }
+            Some(c @ (b'`' | b',')) => self.err(
+                pos,
+                format!("'{}' (a Lisp template evaluated at run time) is not supported: write the list out", c as char),
+            ),
             Some(_) => self.atom(pos),
         }
     }
@@ -220,6 +249,19 @@ impl Reader<'_> {
     }
 
     fn atom(&mut self, pos: Pos) -> Result<Node, SyntaxError> {
+        if self.peek() == Some(b'|') {
+            self.bump();
+            let start = self.i;
+            while self.peek().is_some_and(|c| c != b'|') {
+                self.bump();
+            }
+            if self.peek().is_none() {
+                return self.err(pos, "unterminated |symbol|");
+            }
+            let s = String::from_utf8_lossy(&self.src[start..self.i]).into_owned();
+            self.bump();
+            return Ok(Node { sx: Sx::Sym(s), pos });
+        }
         let start = self.i;
         while let Some(c) = self.peek() {
             if c.is_ascii_whitespace() || c == b'(' || c == b')' || c == b';' || c == b'"' {
@@ -227,8 +269,10 @@ impl Reader<'_> {
             }
             self.bump();
         }
-        let text = std::str::from_utf8(&self.src[start..self.i])
+        let raw = std::str::from_utf8(&self.src[start..self.i])
             .map_err(|_| SyntaxError { pos, message: "invalid UTF-8 in a symbol".into() })?;
+        let lower = raw.to_ascii_lowercase();
+        let text = lower.as_str();
         if let Some(v) = text.strip_prefix('?') {
             if v.is_empty() {
                 return self.err(pos, "a variable needs a name after '?'");
@@ -240,13 +284,24 @@ impl Reader<'_> {
                 && text.starts_with(['-', '+', '.'])
                 && text[1..].starts_with(|c: char| c.is_ascii_digit()));
         if numeric {
-            return match text.parse::<f64>() {
-                Ok(n) => Ok(Node { sx: Sx::Num(n), pos }),
-                Err(_) => self.err(pos, format!("malformed number '{text}'")),
-            };
+            // what does not read as a number is a symbol, as in Lisp (`1+`)
+            if let Some(n) = lisp_number(text) {
+                return Ok(Node { sx: Sx::Num(n), pos });
+            }
         }
         Ok(Node { sx: Sx::Sym(text.to_string()), pos })
     }
+}
+
+/// A Lisp number: an integer, a ratio `n/d`, or a float whose exponent
+/// marker may be any of Lisp's (`e s f d l`: `0.01l0`, `1d3`).
+fn lisp_number(text: &str) -> Option<f64> {
+    if let Some((n, d)) = text.split_once('/') {
+        let (n, d) = (n.parse::<i64>().ok()?, d.parse::<i64>().ok()?);
+        return (d != 0).then(|| n as f64 / d as f64);
+    }
+    let t: String = text.chars().map(|c| if matches!(c, 's' | 'f' | 'd' | 'l') { 'e' } else { c }).collect();
+    t.parse::<f64>().ok()
 }
 
 #[cfg(test)]
@@ -272,6 +327,14 @@ mod tests {
         let e = parse("(a))").unwrap_err();
         assert_eq!(e.pos, Pos { line: 1, col: 4 });
         assert!(e.to_string().contains("line 1, column 4"));
+    }
+
+    #[test]
+    fn reads_as_the_lisp_reader_does() {
+        let n = parse("(On ?X |Keep| 0.01L0 1d3 1/4 #'Equal #| block\n comment |# 'b)").unwrap();
+        assert_eq!(n[0].to_string(), "(on ?x Keep 0.01 1000 0.25 equal (quote b))");
+        let e = parse("(a `(b ,c))").unwrap_err();
+        assert!(e.message.contains("Lisp template") && e.pos.col == 4, "{e}");
     }
 
     #[test]

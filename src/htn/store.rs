@@ -5,6 +5,9 @@
 
 use super::term::{Pat, Sym, Symbols, Term, Val};
 
+/// Marks a cons cell in an exported value ([`Store::export`]).
+pub const CONS_MARK: Val = Val::Cons(u32::MAX);
+
 #[derive(Debug, Clone, Copy)]
 pub struct StoreMark {
     slots: u32,
@@ -183,18 +186,6 @@ impl Store {
         }
     }
 
-    #[inline]
-    pub fn is_ground(&self, v: Val) -> bool {
-        match self.deref(v) {
-            Val::Var(_) => false,
-            Val::Cons(c) => {
-                let (h, t) = self.cell(c);
-                self.is_ground(h) && self.is_ground(t)
-            }
-            _ => true,
-        }
-    }
-
     /// Fully dereferences a value into a fresh copy that no longer refers to
     /// variable slots (needed before storing it in the state).
     #[inline]
@@ -232,6 +223,38 @@ impl Store {
                     }
                 }
             }
+        }
+    }
+
+    /// Appends `v` flattened (prefix order; a cons cell is [`CONS_MARK`],
+    /// then its head, then its tail) to `out`, so that it outlives the
+    /// bindings and cells it was built from; false if it holds an unbound
+    /// variable.
+    pub fn export(&self, v: Val, out: &mut Vec<Val>) -> bool {
+        match self.deref(v) {
+            Val::Var(_) => false,
+            Val::Cons(c) => {
+                let (h, t) = self.cell(c);
+                out.push(CONS_MARK);
+                self.export(h, out) && self.export(t, out)
+            }
+            x => {
+                out.push(x);
+                true
+            }
+        }
+    }
+
+    /// Rebuilds the value exported at `flat[*i..]`, advancing `i` past it.
+    pub fn import(&mut self, flat: &[Val], i: &mut usize) -> Val {
+        let v = flat[*i];
+        *i += 1;
+        if v == CONS_MARK {
+            let h = self.import(flat, i);
+            let t = self.import(flat, i);
+            self.cons(h, t)
+        } else {
+            v
         }
     }
 

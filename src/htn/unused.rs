@@ -10,7 +10,7 @@
 //! with the bindings of earlier branches undone, so each branch is its own
 //! scope together with the head.
 
-use super::domain::{AtomPat, Axiom, Cond, Expr, Method, Operator, TaskPat};
+use super::domain::{Axiom, Cond, Effect, Expr, Method, Operator, TaskPat};
 use super::term::Pat;
 
 fn pat(p: &Pat, n: &mut [u32]) {
@@ -46,6 +46,18 @@ fn cond(c: &Cond, n: &mut [u32]) {
             expr(e, n);
         }
         Cond::Call(e) => expr(e, n),
+        // a goal variable is read whole: count it twice so nothing it binds is unread
+        Cond::Goal(v, _) => n[*v as usize] += 2,
+        Cond::Collect { template, cond: c, out, .. } => {
+            pat(template, n);
+            cond(c, n);
+            n[*out as usize] += 1;
+        }
+        Cond::SortBy { key, cond: c, .. } => {
+            expr(key, n);
+            cond(c, n);
+        }
+        Cond::Exists(c) => cond(c, n),
     }
 }
 
@@ -53,14 +65,23 @@ fn tasks(ts: &[TaskPat], n: &mut [u32]) {
     ts.iter().flat_map(|t| &t.args).for_each(|p| pat(p, n));
 }
 
-fn atoms(ats: &[AtomPat], n: &mut [u32]) {
-    ats.iter().flat_map(|a| &a.args).for_each(|p| pat(p, n));
+fn effects(es: &[Effect], n: &mut [u32]) {
+    for e in es {
+        match e {
+            Effect::Atom(a) | Effect::Protect(a) => a.args.iter().for_each(|p| pat(p, n)),
+            Effect::Forall(c, inner) => {
+                cond(c, n);
+                effects(inner, n);
+            }
+            Effect::Var(v, _) | Effect::ProtectVar(v, _) => n[*v as usize] += 2,
+        }
+    }
 }
 
 /// Sets `unread` on every atom of `c` from the occurrence counts `n`.
 fn mark(c: &mut Cond, n: &[u32]) {
     match c {
-        Cond::True | Cond::Assign(..) | Cond::Call(_) => {}
+        Cond::True | Cond::Assign(..) | Cond::Call(_) | Cond::Goal(..) => {}
         Cond::Atom(a) => {
             a.unread = 0;
             for (i, p) in a.args.iter().enumerate().take(64) {
@@ -77,6 +98,7 @@ fn mark(c: &mut Cond, n: &[u32]) {
             mark(a, n);
             mark(b, n);
         }
+        Cond::Collect { cond: c, .. } | Cond::SortBy { cond: c, .. } | Cond::Exists(c) => mark(c, n),
     }
 }
 
@@ -84,8 +106,8 @@ pub fn operator(op: &mut Operator) {
     let mut n = vec![0; op.nvars as usize];
     op.params.iter().for_each(|p| pat(p, &mut n));
     cond(&op.pre, &mut n);
-    atoms(&op.delete, &mut n);
-    atoms(&op.add, &mut n);
+    effects(&op.delete, &mut n);
+    effects(&op.add, &mut n);
     expr(&op.cost, &mut n);
     mark(&mut op.pre, &n);
 }
