@@ -148,3 +148,42 @@ fn all_plans_of_a_small_problem_are_valid() {
         v.replay(facts, &steps_of(plan)).unwrap();
     }
 }
+
+/// Each initial fact `(goal-pred args..)` of the problem, as the atom
+/// `(achieved-pred args..)` the plan must make true.
+fn goal_facts(problem_file: &str, goal: &str, achieved: &str) -> Vec<T> {
+    let (facts, _) = plan_validator::problem(&fixture(problem_file), None);
+    facts
+        .into_iter()
+        .filter_map(|f| match f {
+            T::L(mut v) if v.first() == Some(&T::S(goal.into())) => {
+                v[0] = T::S(achieved.into());
+                Some(T::L(v))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn rovers_pddl_actions() {
+    for p in ["rovers-p01.lisp", "rovers-p02.lisp", "rovers-p03.lisp"] {
+        let (_, end) = plan_and_replay("rovers-domain.lisp", p, None).expect("a plan");
+        for (goal, achieved) in [
+            ("communicate_soil_data", "communicated_soil_data"),
+            ("communicate_rock_data", "communicated_rock_data"),
+            ("communicate_image_data", "communicated_image_data"),
+        ] {
+            assert_hold(&goal_facts(p, goal, achieved), &end, p);
+        }
+    }
+}
+
+#[test]
+fn satellite_pddl_actions_with_conditional_effects() {
+    for p in ["satellite-p01.lisp", "satellite-p02.lisp", "satellite-p03.lisp"] {
+        let (_, end) = plan_and_replay("satellite-adlsat-pure.lisp", p, None).expect("a plan");
+        assert_hold(&goal_facts(p, "goal-have-image", "have_image"), &end, p);
+        assert_hold(&goal_facts(p, "goal-pointing", "pointing"), &end, p);
+    }
+}

@@ -104,18 +104,24 @@ pub fn run(a: SynthArgs) -> Result<i32> {
     }
     let selected = a.select.map(|k| rank::select(&s.modalities, &ranking, k));
     if a.json {
-        let mut v = s.to_json(Some(&ranking));
+        let mut extra = std::collections::BTreeMap::new();
         if let Some(sel) = &selected {
-            v["selected"] = json!(sel.iter().map(|&i| &s.modalities[i].name).collect::<Vec<_>>());
+            extra.insert("selected", json!(sel.iter().map(|&i| &s.modalities[i].name).collect::<Vec<_>>()));
         }
         if a.explain {
-            v["rejected"] = json!(s
-                .rejected
-                .iter()
-                .map(|r| json!({"modality": r.modality.to_json(), "reason": r.reason}))
-                .collect::<Vec<_>>());
+            extra.insert(
+                "rejected",
+                json!(s
+                    .rejected
+                    .iter()
+                    .map(|r| json!({"modality": r.modality.to_json(), "reason": r.reason}))
+                    .collect::<Vec<_>>()),
+            );
         }
-        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+        let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+        s.write_json(Some(&ranking), extra, &mut out)
+            .and_then(|_| std::io::Write::flush(&mut out))
+            .map_err(|e| Error::invalid(format!("cannot write the JSON: {e}")))?;
         return Ok(0);
     }
     println!("task {}: {} modalities ({} plans)", task.name, s.modalities.len(), s.stats.plans);

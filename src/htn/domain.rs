@@ -559,11 +559,11 @@ fn compile_domain(form: &Node) -> CResult<Domain> {
             return fail(item.pos, format!("expected a domain item (:operator, :op, :method, :-), found {item}"));
         };
         match kw.to_ascii_lowercase().as_str() {
-            ":operator" | ":op" => {
-                let mut op = if kw.eq_ignore_ascii_case(":op") {
-                    op_form(item, &mut symbols)?
-                } else {
-                    operator(item, &mut symbols)?
+            ":operator" | ":op" | ":action" => {
+                let mut op = match kw.to_ascii_lowercase().as_str() {
+                    ":op" => op_form(item, &mut symbols)?,
+                    ":action" => action(item, &mut symbols)?,
+                    _ => operator(item, &mut symbols)?,
                 };
                 unused::operator(&mut op);
                 if d.operator_of.insert(op.name, d.operators.len()).is_some() {
@@ -584,20 +584,20 @@ fn compile_domain(form: &Node) -> CResult<Domain> {
                 d.axioms_of.entry(a.head.table).or_default().push(d.axioms.len());
                 d.axioms.push(a);
             }
-            ":requirements" | ":predicates" | ":static" | ":constants" => {}
+            // PDDL declarations: types are facts of the problem, as SHOP3's translated problems state them
+            ":requirements" | ":predicates" | ":static" | ":constants" | ":types" => {}
             other => return fail(item.pos, format!("unsupported domain item '{other}'")),
         }
     }
-    // As in SHOP3, a task without a method or operator is an error only
-    // when the search reaches it (UM-Translog names a `!!do-nothing` it
-    // never defines); the domain keeps a warning for each.
+    // As in SHOP3, a task without a method or operator, or calling an
+    // operator with the wrong number of arguments, is an error only when
+    // the search reaches it (UM-Translog names a `!!do-nothing` it never
+    // defines, rovers a 5-argument `!communicate_image_data` in a method it
+    // never uses); the domain keeps a warning for each.
     for m in &d.methods {
         for b in &m.branches {
             for t in &b.tasks {
                 if let Err((pos, msg)) = check_task(t, &symbols, &d.operator_of, &d.operators, &d.methods_of) {
-                    if !msg.starts_with("undefined") {
-                        return fail(pos, msg);
-                    }
                     d.warnings.push(format!("{pos}: {msg}"));
                 }
             }
@@ -757,6 +757,138 @@ fn op_form(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
     })
 }
 
+/// A PDDL `(:action name :parameters (?a - type ..) :precondition P
+/// :effect E)`: the operator `!name`. Parameter types are not checked
+/// (the methods that call an action bind its parameters).
+fn action(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
+    let items = n.items().unwrap_or(&[]);
+    let Some(name) = items.get(1).and_then(Node::sym) else {
+        return fail(n.pos, "expected (:action NAME :parameters (..) :precondition .. :effect ..)");
+    };
+    let name = symbols.intern(&format!("!{name}"));
+    let mut scope = Scope::default();
+    let (mut params, mut pre, mut delete, mut add) = (Vec::new(), Cond::True, Vec::new(), Vec::new());
+    let mut i = 2;
+    while i < items.len() {
+        let key = items[i].sym().map(str::to_ascii_lowercase);
+        let Some(val) = items.get(i + 1) else {
+            return fail(items[i].pos, format!("keyword {} has no value", items[i]));
+        };
+        match key.as_deref() {
+            Some(":parameters") => {
+                params = typed_vars(val)?.into_iter().map(|(v, _)| Pat::Var(scope.slot(v))).collect();
+            }
+            Some(":precondition") => pre = cond(val, &mut scope, symbols)?,
+            Some(":effect") => pddl_effect(val, &mut scope, symbols, &mut delete, &mut add)?,
+            _ => return fail(items[i].pos, format!("unsupported :action keyword {}", items[i])),
+        }
+        i += 2;
+    }
+    Ok(Operator {
+        name,
+        params,
+        nvars: scope.names.len() as u16,
+        var_names: scope.names,
+        pre,
+        delete,
+        add,
+        cost: Expr::Term(Pat::Num(1.0)),
+        pos: n.pos,
+    })
+}
+
+/// `(?a ?b - type ?c)`: each variable with its type, if given.
+fn typed_vars(n: &Node) -> CResult<Vec<(&str, Option<&str>)>> {
+    let items = n.items().ok_or((n.pos, format!("expected a list of variables, found {n}")))?;
+    let mut out: Vec<(&str, Option<&str>)> = Vec::new();
+    let mut untyped = 0;
+    let mut i = 0;
+    while i < items.len() {
+        match &items[i].sx {
+            Sx::Var(v) => out.push((v.as_str(), None)),
+            Sx::Sym(s) if s == "-" => {
+                let ty = items.get(i + 1).and_then(Node::sym);
+                for v in &mut out[untyped..] {
+                    v.1 = ty;
+                }
+                untyped = out.len();
+                i += 1;
+            }
+            _ => return fail(items[i].pos, format!("expected a variable or '- type', found {}", items[i])),
+        }
+        i += 1;
+    }
+    Ok(out)
+}
+
+/// The type atoms `(type ?v)` of PDDL's typed variables, as a conjunction:
+/// what a PDDL `forall` or `exists` ranges over.
+fn type_bounds(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Cond> {
+    let mut atoms = Vec::new();
+    for (v, ty) in typed_vars(n)? {
+        let Some(ty) = ty else {
+            return fail(n.pos, format!("?{v} has no type: a PDDL quantifier over every object is not supported"));
+        };
+        let pred = symbols.intern(ty);
+        let table = symbols.table(pred, 1);
+        atoms.push(Cond::Atom(AtomPat { table, pred, args: vec![Pat::Var(scope.slot(v))], pos: n.pos, unread: 0 }));
+    }
+    Ok(Cond::And(atoms))
+}
+
+/// A PDDL effect: `(and ..)`, `(not atom)`, an atom, `(forall (?v - t) e)`,
+/// `(when c e)`; split into delete and add lists.
+fn pddl_effect(
+    n: &Node,
+    scope: &mut Scope,
+    symbols: &mut Symbols,
+    delete: &mut Vec<Effect>,
+    add: &mut Vec<Effect>,
+) -> CResult<()> {
+    let items = n.items().ok_or((n.pos, format!("expected an effect, found {n}")))?;
+    let Some(head) = items.first() else { return Ok(()) };
+    let kw = head.sym().map(str::to_ascii_lowercase);
+    let scoped = |c: Cond,
+                  e: &Node,
+                  scope: &mut Scope,
+                  symbols: &mut Symbols,
+                  delete: &mut Vec<Effect>,
+                  add: &mut Vec<Effect>|
+     -> CResult<()> {
+        let (mut d, mut a) = (Vec::new(), Vec::new());
+        pddl_effect(e, scope, symbols, &mut d, &mut a)?;
+        if !d.is_empty() {
+            delete.push(Effect::Forall(c.clone(), d));
+        }
+        if !a.is_empty() {
+            add.push(Effect::Forall(c, a));
+        }
+        Ok(())
+    };
+    match kw.as_deref() {
+        Some("and") => items[1..].iter().try_for_each(|e| pddl_effect(e, scope, symbols, delete, add)),
+        Some("not") if items.len() == 2 => {
+            delete.push(Effect::Atom(atom(&items[1], scope, symbols)?));
+            Ok(())
+        }
+        Some("forall") if items.len() == 3 => {
+            let c = type_bounds(&items[1], scope, symbols)?;
+            scoped(c, &items[2], scope, symbols, delete, add)
+        }
+        Some("when") if items.len() == 3 => {
+            let c = cond(&items[1], scope, symbols)?;
+            scoped(c, &items[2], scope, symbols, delete, add)
+        }
+        Some(k @ ("increase" | "decrease" | "assign" | "scale-up" | "scale-down")) => {
+            fail(head.pos, format!("PDDL numeric effect '{k}' is not supported"))
+        }
+        _ => {
+            add.push(Effect::Atom(atom(n, scope, symbols)?));
+            Ok(())
+        }
+    }
+}
+
 /// Splits `[name1] a1 b1 [name2] a2 b2 ...` (pairs when `pair`, else single
 /// bodies) into named groups.
 fn branches<'a>(rest: &'a [Node], pair: bool, what: &str, pos: Pos) -> CResult<Vec<(String, Vec<&'a Node>)>> {
@@ -900,6 +1032,11 @@ fn cond(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Cond> {
             arity(2)?;
             Cond::Imply(Box::new(cond(&args[0], scope, symbols)?), Box::new(cond(&args[1], scope, symbols)?))
         }
+        // PDDL's (forall (?v - type ..) c) ranges over the type's facts
+        "forall" if args.len() == 2 => {
+            let bounds = type_bounds(&args[0], scope, symbols)?;
+            Cond::Forall(Box::new(bounds), Box::new(cond(&args[1], scope, symbols)?))
+        }
         "forall" => {
             arity(3)?;
             if args[0].items().is_none_or(|vs| vs.iter().any(|v| !matches!(v.sx, Sx::Var(_)))) {
@@ -911,7 +1048,16 @@ fn cond(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Cond> {
             if !(2..=3).contains(&args.len()) || args[0].items().is_none() {
                 return fail(n.pos, "expected (exists (?v ...) condition) or (exists (?v ...) bounds condition)");
             }
-            Cond::Exists(Box::new(conj(&args[1..], scope, symbols)?))
+            let typed = typed_vars(&args[0])?.iter().any(|(_, t)| t.is_some());
+            let mut parts = if typed { vec![type_bounds(&args[0], scope, symbols)?] } else { Vec::new() };
+            parts.extend(args[1..].iter().map(|c| cond(c, scope, symbols)).collect::<CResult<Vec<_>>>()?);
+            Cond::Exists(Box::new(Cond::And(parts)))
+        }
+        // PDDL equality
+        "=" => {
+            arity(2)?;
+            let (a, b) = (pat(&args[0], scope, symbols)?, pat(&args[1], scope, symbols)?);
+            Cond::Call(Expr::App(Func::Equal, vec![Expr::Term(a), Expr::Term(b)], n.pos))
         }
         "setof" | "bagof" => {
             arity(3)?;
@@ -953,9 +1099,7 @@ fn cond(n: &Node, scope: &mut Scope, symbols: &mut Symbols) -> CResult<Cond> {
             arity(1)?;
             Cond::Call(expr(&args[0], scope, symbols)?)
         }
-        ":first" => {
-            Cond::First(Box::new(Cond::And(args.iter().map(|c| cond(c, scope, symbols)).collect::<CResult<_>>()?)))
-        }
+        ":first" => Cond::First(Box::new(conj(args, scope, symbols)?)),
         k @ ("enforce" | "assign*" | ":random" | "external") => {
             return fail(first.pos, format!("unsupported precondition construct '{k}' (SHOP3-only)"))
         }
@@ -1031,8 +1175,8 @@ mod tests {
         assert!(d.warnings[0].contains("!zap") && d.warnings[0].contains("line 1"), "{:?}", d.warnings);
         let d = dom("(defdomain d ((:method (m) () ((other 1)))))").unwrap();
         assert!(d.warnings[0].contains("undefined task other"), "{:?}", d.warnings);
-        let e = dom("(defdomain d ((:operator (!a ?x) () () ()) (:method (m) () ((!a)))))").unwrap_err().to_string();
-        assert!(e.contains("takes 1 arguments"), "{e}");
+        let d = dom("(defdomain d ((:operator (!a ?x) () () ()) (:method (m) () ((!a)))))").unwrap();
+        assert!(d.warnings[0].contains("takes 1 arguments"), "{:?}", d.warnings);
     }
 
     #[test]

@@ -614,7 +614,8 @@ impl<'d> Planner<'d> {
         }
         let op: &'d Operator = &self.dom.operators[oi as usize];
         if op.params.len() != e.argc as usize {
-            return Flow::Continue;
+            let name = self.syms.name(e.name);
+            return self.fail(format!("operator {name} takes {} arguments, task gives {}", op.params.len(), e.argc));
         }
         if (0..e.argc as usize).any(|i| !self.match_param(&op.params[i], self.tasks[e.args as usize + i])) {
             return Flow::Continue;

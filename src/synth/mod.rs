@@ -137,6 +137,60 @@ impl Synthesis {
         }
         json!({"task": self.task, "count": self.modalities.len(), "modalities": ms})
     }
+
+    /// Writes the text of `serde_json::to_string_pretty(&self.to_json(..))`
+    /// with the `extra` fields added, one modality at a time: the whole
+    /// document is never held in memory.
+    pub fn write_json(
+        &self,
+        ranking: Option<&[rank::Rank]>,
+        extra: BTreeMap<&str, Value>,
+        w: &mut dyn std::io::Write,
+    ) -> std::io::Result<()> {
+        let mut fields: BTreeMap<&str, Option<Value>> = extra.into_iter().map(|(k, v)| (k, Some(v))).collect();
+        fields.insert("count", Some(json!(self.modalities.len())));
+        fields.insert("task", Some(json!(self.task)));
+        fields.insert("modalities", None);
+        let mut rank_of = vec![None; self.modalities.len()];
+        for r in ranking.unwrap_or(&[]) {
+            rank_of[r.index] = Some(r);
+        }
+        write!(w, "{{")?;
+        for (i, (key, value)) in fields.iter().enumerate() {
+            write!(w, "{}\n  {}: ", if i > 0 { "," } else { "" }, json!(key))?;
+            if let Some(v) = value {
+                write_indented(w, &serde_json::to_string_pretty(v)?, "  ")?;
+                continue;
+            }
+            if self.modalities.is_empty() {
+                write!(w, "[]")?;
+                continue;
+            }
+            write!(w, "[")?;
+            for (j, m) in self.modalities.iter().enumerate() {
+                let mut v = m.to_json();
+                if let Some(r) = rank_of[j] {
+                    v["rank"] = json!(r.position);
+                    v["dominated_by"] = r.dominated_by.map_or(Value::Null, |d| json!(self.modalities[d].name));
+                }
+                write!(w, "{}\n    ", if j > 0 { "," } else { "" })?;
+                write_indented(w, &serde_json::to_string_pretty(&v)?, "    ")?;
+            }
+            write!(w, "\n  ]")?;
+        }
+        writeln!(w, "\n}}")
+    }
+}
+
+/// `text` with every line after the first indented.
+fn write_indented(w: &mut dyn std::io::Write, text: &str, indent: &str) -> std::io::Result<()> {
+    for (i, line) in text.lines().enumerate() {
+        if i > 0 {
+            write!(w, "\n{indent}")?;
+        }
+        write!(w, "{line}")?;
+    }
+    Ok(())
 }
 
 /// Plan and modality counts of a `--count` run.

@@ -23,7 +23,7 @@
 //! modality adding the most functions not yet covered, preferring a
 //! non-dominated one, then the better rank, on ties.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, HashMap};
 
 use super::SynthModality;
 
@@ -47,32 +47,100 @@ fn cost(m: &SynthModality) -> (i64, usize, usize) {
     ((m.cpu * 1e6).round() as i64, m.functions.len(), m.devices.len())
 }
 
-fn dominates(a: &SynthModality, b: &SynthModality, targets: &[String]) -> bool {
-    a.functions.len() < b.functions.len()
-        && a.functions.is_subset(&b.functions)
-        && target_rate(a, targets) >= target_rate(b, targets)
+/// The function sets of the modalities as bitsets over the functions used.
+struct FunctionSets {
+    words: usize,
+    bits: Vec<u64>,
+    /// per modality, its function ids
+    ids: Vec<Vec<usize>>,
+    /// per function id, how many modalities use it
+    uses: Vec<usize>,
+}
+
+impl FunctionSets {
+    fn new(ms: &[SynthModality]) -> FunctionSets {
+        let mut index: HashMap<&str, usize> = HashMap::new();
+        let ids: Vec<Vec<usize>> = ms
+            .iter()
+            .map(|m| {
+                m.functions
+                    .iter()
+                    .map(|f| {
+                        let n = index.len();
+                        *index.entry(f.as_str()).or_insert(n)
+                    })
+                    .collect()
+            })
+            .collect();
+        let words = index.len().div_ceil(64).max(1);
+        let mut bits = vec![0u64; words * ms.len()];
+        let mut uses = vec![0usize; index.len()];
+        for (i, fs) in ids.iter().enumerate() {
+            for &f in fs {
+                bits[i * words + f / 64] |= 1 << (f % 64);
+                uses[f] += 1;
+            }
+        }
+        FunctionSets { words, bits, ids, uses }
+    }
+
+    fn of(&self, i: usize) -> &[u64] {
+        &self.bits[i * self.words..(i + 1) * self.words]
+    }
+
+    fn is_subset(&self, a: usize, b: usize) -> bool {
+        self.of(a).iter().zip(self.of(b)).all(|(x, y)| x & !y == 0)
+    }
+
+    /// The function of `i` the fewest modalities use.
+    fn rarest(&self, i: usize) -> Option<usize> {
+        self.ids[i].iter().copied().min_by_key(|&f| (self.uses[f], f))
+    }
 }
 
 /// Ranks every modality (returned in rank order) and marks the dominated.
+///
+/// Dominance is found without comparing every pair: a dominator has fewer
+/// functions, so modalities are visited by function count and compared
+/// only with the non-dominated ones seen so far (dominance is transitive);
+/// each of those is indexed under its rarest function, and a modality is
+/// compared only with those indexed under one of its own functions (a
+/// subset's rarest function is among the superset's), by bitset.
 pub fn rank(ms: &[SynthModality], targets: &[String]) -> Vec<Rank> {
+    let rates: Vec<f64> = ms.iter().map(|m| target_rate(m, targets)).collect();
+    let costs: Vec<_> = ms.iter().map(cost).collect();
     let mut order: Vec<usize> = (0..ms.len()).collect();
     order.sort_by(|&a, &b| {
-        let (ka, kb) = (cost(&ms[a]), cost(&ms[b]));
-        ka.cmp(&kb)
-            .then(target_rate(&ms[b], targets).total_cmp(&target_rate(&ms[a], targets)))
-            .then(ms[a].name.cmp(&ms[b].name))
+        costs[a].cmp(&costs[b]).then(rates[b].total_cmp(&rates[a])).then(ms[a].name.cmp(&ms[b].name))
     });
-    // A dominator has fewer functions, so it comes earlier in function-count
-    // order; dominance is transitive, so comparing with the non-dominated
-    // ones suffices.
+    let sets = FunctionSets::new(ms);
     let mut by_size: Vec<usize> = (0..ms.len()).collect();
     by_size.sort_by_key(|&i| ms[i].functions.len());
+    // the non-dominated so far, in visiting order; indexed by rarest function
     let mut front: Vec<usize> = Vec::new();
+    let mut under: Vec<Vec<usize>> = vec![Vec::new(); sets.uses.len()];
+    let mut empty: Vec<usize> = Vec::new();
     let mut dominated_by = vec![None; ms.len()];
     for &i in &by_size {
-        dominated_by[i] = front.iter().copied().find(|&f| dominates(&ms[f], &ms[i], targets));
-        if dominated_by[i].is_none() {
+        let n = ms[i].functions.len();
+        let dominates = |p: usize| {
+            let f = front[p];
+            ms[f].functions.len() < n && rates[f] >= rates[i] && sets.is_subset(f, i)
+        };
+        let first = sets.ids[i]
+            .iter()
+            .flat_map(|&fid| under[fid].iter().copied())
+            .chain(empty.iter().copied())
+            .filter(|&p| dominates(p))
+            .min();
+        dominated_by[i] = first.map(|p| front[p]);
+        if first.is_none() {
+            let p = front.len();
             front.push(i);
+            match sets.rarest(i) {
+                Some(f) => under[f].push(p),
+                None => empty.push(p),
+            }
         }
     }
     order

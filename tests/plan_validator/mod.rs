@@ -3,7 +3,8 @@
 //! plan step by step against SHOP's operator semantics: the first satisfier
 //! of the precondition, effects computed in the state before the step
 //! (`forall` effects, variables standing for atom lists), deletions, then
-//! additions, protections counted and checked after every step. It is
+//! additions, protections counted and checked after every step; PDDL
+//! actions with their effects (`and`, `not`, `forall`, `when`). It is
 //! stricter than SHOP in one way: an atom a step deletes must hold before
 //! the step (a plan deleting what is not there is suspect).
 
@@ -118,6 +119,29 @@ struct Operator {
     pre: T,
     del: T,
     add: T,
+    /// a PDDL action's effect (then `del` and `add` are empty)
+    effect: Option<T>,
+}
+
+/// PDDL's `(?a ?b - type ..)`: the variables, and the conjunction of their
+/// type atoms.
+fn typed(vars: &T) -> (Vec<T>, T) {
+    let (mut out, mut bounds, mut pending) = (Vec::new(), vec![T::S("and".into())], Vec::new());
+    let items = vars.items();
+    let mut i = 0;
+    while i < items.len() {
+        if items[i] == T::S("-".into()) {
+            for v in pending.drain(..) {
+                bounds.push(T::L(vec![items[i + 1].clone(), v]));
+            }
+            i += 2;
+            continue;
+        }
+        out.push(items[i].clone());
+        pending.push(items[i].clone());
+        i += 1;
+    }
+    (out, T::L(bounds))
 }
 
 /// A domain's operators and axioms, read from its file.
@@ -188,11 +212,16 @@ impl Validator {
                         (it[2].clone(), it[3].clone(), it[4].clone())
                     };
                     let name = it[1].head().unwrap().to_string();
-                    ops.insert(name, Operator { head: it[1].clone(), pre, del, add });
+                    ops.insert(name, Operator { head: it[1].clone(), pre, del, add, effect: None });
                 }
                 Some(":op") => {
-                    let mut o =
-                        Operator { head: it[1].clone(), pre: T::L(vec![]), del: T::L(vec![]), add: T::L(vec![]) };
+                    let mut o = Operator {
+                        head: it[1].clone(),
+                        pre: T::L(vec![]),
+                        del: T::L(vec![]),
+                        add: T::L(vec![]),
+                        effect: None,
+                    };
                     for kv in it[2..].chunks(2) {
                         match &kv[0] {
                             T::S(k) if k == ":precond" => o.pre = kv[1].clone(),
@@ -202,6 +231,29 @@ impl Validator {
                         }
                     }
                     ops.insert(it[1].head().unwrap().to_string(), o);
+                }
+                Some(":action") => {
+                    let name = format!("!{}", it[1]);
+                    let mut o = Operator {
+                        head: T::L(vec![T::S(name.clone())]),
+                        pre: T::L(vec![]),
+                        del: T::L(vec![]),
+                        add: T::L(vec![]),
+                        effect: Some(T::L(vec![])),
+                    };
+                    for kv in it[2..].chunks(2) {
+                        match &kv[0] {
+                            T::S(k) if k == ":parameters" => {
+                                let mut h = vec![T::S(name.clone())];
+                                h.extend(typed(&kv[1]).0);
+                                o.head = T::L(h);
+                            }
+                            T::S(k) if k == ":precondition" => o.pre = kv[1].clone(),
+                            T::S(k) if k == ":effect" => o.effect = Some(kv[1].clone()),
+                            _ => {}
+                        }
+                    }
+                    ops.insert(name, o);
                 }
                 Some(":-") => {
                     // bodies, optionally named
@@ -232,8 +284,10 @@ impl Validator {
                 .into_iter()
                 .next()
                 .ok_or(format!("step {i} {step}: precondition {} does not hold", op.pre.subst(&Env::new())))?;
-            let dels = self.effects(&op.del, &env, &state);
-            let adds = self.effects(&op.add, &env, &state);
+            let (mut dels, mut adds) = (self.effects(&op.del, &env, &state), self.effects(&op.add, &env, &state));
+            if let Some(e) = &op.effect {
+                self.pddl_effects(e, &env, &state, &mut dels, &mut adds);
+            }
             for d in &dels {
                 if d.head() == Some(":protection") {
                     let a = &d.items()[1];
@@ -267,6 +321,26 @@ impl Validator {
             }
         }
         Ok(state)
+    }
+
+    fn pddl_effects(&self, e: &T, env: &Env, state: &State, dels: &mut Vec<T>, adds: &mut Vec<T>) {
+        let it = e.items();
+        match e.head() {
+            None => {}
+            Some("and") => it[1..].iter().for_each(|x| self.pddl_effects(x, env, state, dels, adds)),
+            Some("not") => dels.push(it[1].subst(env)),
+            Some("forall") => {
+                for env2 in self.solve(&typed(&it[1]).1, env.clone(), state) {
+                    self.pddl_effects(&it[2], &env2, state, dels, adds);
+                }
+            }
+            Some("when") => {
+                if let Some(env2) = self.solve(&it[1], env.clone(), state).into_iter().next() {
+                    self.pddl_effects(&it[2], &env2, state, dels, adds);
+                }
+            }
+            Some(_) => adds.push(e.subst(env)),
+        }
     }
 
     fn effects(&self, list: &T, env: &Env, state: &State) -> Vec<T> {
@@ -323,11 +397,31 @@ impl Validator {
                 }
             }
             Some("forall") => {
-                let ok = self
-                    .solve(&items[2], env.clone(), state)
-                    .into_iter()
-                    .all(|e| !self.solve(&items[3], e, state).is_empty());
+                // SHOP's (forall vars bounds c), or PDDL's (forall (?v - type) c)
+                let (bounds, c) =
+                    if items.len() == 3 { (typed(&items[1]).1, &items[2]) } else { (items[2].clone(), &items[3]) };
+                let ok =
+                    self.solve(&bounds, env.clone(), state).into_iter().all(|e| !self.solve(c, e, state).is_empty());
                 if ok {
+                    vec![env]
+                } else {
+                    vec![]
+                }
+            }
+            Some("exists") => {
+                let bounds = typed(&items[1]).1;
+                let found = self
+                    .solve(&bounds, env.clone(), state)
+                    .into_iter()
+                    .any(|e| !self.solve(&T::L(items[2..].to_vec()), e, state).is_empty());
+                if found {
+                    vec![env]
+                } else {
+                    vec![]
+                }
+            }
+            Some("=") => {
+                if items[1] == items[2] {
                     vec![env]
                 } else {
                     vec![]
