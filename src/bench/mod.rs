@@ -3,6 +3,7 @@
 //! none asserts a timing.
 
 pub mod bus_hop;
+pub mod htn;
 pub mod process_hop;
 pub mod realtime;
 pub mod synth;

@@ -177,6 +177,10 @@ pub const SHAPES: [layered::Layered; 3] = [
     layered::Layered { layers: 4, width: 5, producers: 2, needs: 2 },
 ];
 
+/// The CPU budget of the resource-constrained catalogue (every generated
+/// function uses 0.01 cores; the largest modalities of `SHAPES[1]` exceed it).
+pub const CPU_BUDGET: f64 = 0.1;
+
 /// A layered catalogue of 140,593,324,941 modalities (a minute or more).
 pub const LARGE: layered::Layered = layered::Layered { layers: 4, width: 6, producers: 3, needs: 2 };
 
@@ -226,6 +230,18 @@ pub fn run(root: &Path, opts: &Options, line: &mut dyn FnMut(String)) -> Result<
         if wanted(&label) {
             report(bench_catalogue(&label, &domain, &cat, &task, 1, opts, i == 1)?, line);
         }
+    }
+    // resource-constrained: the second shape under a CPU budget, so that
+    // the CPU used so far is part of every search node's state
+    let shape = SHAPES[1];
+    let (cat, mut task) = layered::layered(shape);
+    task.cpu_budget = Some(CPU_BUDGET);
+    let label = format!(
+        "layered catalogue ({} layers x {} data, {} producers each, {} needs), cpu budget {CPU_BUDGET}",
+        shape.layers, shape.width, shape.producers, shape.needs
+    );
+    if wanted(&label) {
+        report(bench_catalogue(&label, &domain, &cat, &task, 1, opts, false)?, line);
     }
     Ok(out)
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 
 use crate::actor::Catalogue;
-use crate::bench::{bus_hop, process_hop, realtime, synth, virtual_speed};
+use crate::bench::{bus_hop, htn, process_hop, realtime, synth, virtual_speed};
 use crate::error::{Error, Result};
 use crate::sim::World;
 use crate::supervisor::{load_modalities, world_path};
@@ -76,6 +76,18 @@ pub enum Bench {
         /// Also a layered catalogue of about 10^11 modalities (a minute or more).
         #[arg(long)]
         large: bool,
+    },
+    /// The HTN planner on SHOP3's example domains: first plan and all plans per problem.
+    Htn {
+        /// The folder of the examples.
+        #[arg(long, default_value = "tests/fixtures/shop3")]
+        dir: PathBuf,
+        /// First-plan runs per problem (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        repeat: u32,
+        /// Enumerate every plan only where there are at most this many.
+        #[arg(long, default_value_t = 100_000)]
+        all_max: u64,
     },
 }
 
@@ -165,6 +177,17 @@ pub fn run(args: BenchArgs) -> Result<i32> {
             let opts = synth::Options { filter: only, outdoor_repeat, exhaustive_max, large };
             let json = args.json;
             let r = synth::run(std::path::Path::new("."), &opts, &mut |line| {
+                if !json {
+                    println!("{line}")
+                }
+            })?;
+            if json {
+                print(true, &r, String::new())?;
+            }
+        }
+        Bench::Htn { dir, repeat, all_max } => {
+            let json = args.json;
+            let r = htn::run(&dir, repeat, all_max, &mut |line| {
                 if !json {
                     println!("{line}")
                 }

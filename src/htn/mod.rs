@@ -1,12 +1,17 @@
-//! A general SHOP-style total-order HTN planner.
+//! A general SHOP-style HTN planner, for totally and partially ordered
+//! task networks.
 //!
-//! It reads SHOP-syntax domains and problems ([`Domain::parse`],
-//! [`Domain::problem`]), and searches depth-first with backtracking
-//! ([`Planner`]): the first plan, or every plan streamed to a callback, each
-//! once, with its cost and decomposition tree, under depth and plan-count
-//! limits. The semantics (if-then-else method branches, backtracking over
-//! bindings, `:first`, axioms, `forall`, `call`) are SHOP2's; see
-//! `docs/htn.md`.
+//! It reads SHOP2/SHOP3 domains and problems as SHOP3 writes them
+//! ([`Domain::parse`], [`Domain::problem`], [`Domain::problem_named`]: the
+//! Lisp reader's case folding, `defdomain` options and wrappers, several
+//! problems per file, SHOP1 operators, PDDL actions), and searches
+//! depth-first with backtracking ([`Planner`]): the first plan, or every
+//! plan streamed to a callback, each once, with its cost and decomposition
+//! tree, under depth and plan-count limits. The semantics (if-then-else
+//! method branches, backtracking over bindings, `:first`, axioms, `forall`,
+//! `call`, `:unordered` and `:immediate` task choice, protections, `setof`,
+//! `:sort-by`) are SHOP2's; what is supported and what is refused (Lisp
+//! evaluation) is listed in `docs/htn.md`.
 //!
 //! ```
 //! use robel::htn::{Domain, Planner};

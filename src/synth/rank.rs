@@ -47,54 +47,101 @@ fn cost(m: &SynthModality) -> (i64, usize, usize) {
     ((m.cpu * 1e6).round() as i64, m.functions.len(), m.devices.len())
 }
 
-/// The function sets of the modalities as bitsets over the functions used.
+/// The function sets of the modalities: function ids (most used first)
+/// and bitsets.
 struct FunctionSets {
     words: usize,
     bits: Vec<u64>,
-    /// per modality, its function ids
+    /// per modality, its function ids, most used first
     ids: Vec<Vec<usize>>,
-    /// per function id, how many modalities use it
-    uses: Vec<usize>,
 }
 
 impl FunctionSets {
     fn new(ms: &[SynthModality]) -> FunctionSets {
-        let mut index: HashMap<&str, usize> = HashMap::new();
-        let ids: Vec<Vec<usize>> = ms
-            .iter()
-            .map(|m| {
-                m.functions
-                    .iter()
-                    .map(|f| {
-                        let n = index.len();
-                        *index.entry(f.as_str()).or_insert(n)
-                    })
-                    .collect()
-            })
-            .collect();
-        let words = index.len().div_ceil(64).max(1);
+        let mut uses: HashMap<&str, usize> = HashMap::new();
+        for f in ms.iter().flat_map(|m| &m.functions) {
+            *uses.entry(f.as_str()).or_default() += 1;
+        }
+        let mut names: Vec<(&str, usize)> = uses.into_iter().collect();
+        names.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+        let id: HashMap<&str, usize> = names.iter().enumerate().map(|(i, (n, _))| (*n, i)).collect();
+        let words = names.len().div_ceil(64).max(1);
         let mut bits = vec![0u64; words * ms.len()];
-        let mut uses = vec![0usize; index.len()];
-        for (i, fs) in ids.iter().enumerate() {
-            for &f in fs {
+        let mut ids = Vec::with_capacity(ms.len());
+        for (i, m) in ms.iter().enumerate() {
+            let mut fs: Vec<usize> = m.functions.iter().map(|f| id[f.as_str()]).collect();
+            fs.sort_unstable();
+            for &f in &fs {
                 bits[i * words + f / 64] |= 1 << (f % 64);
-                uses[f] += 1;
+            }
+            ids.push(fs);
+        }
+        FunctionSets { words, bits, ids }
+    }
+
+    fn has(&self, i: usize, f: usize) -> bool {
+        self.bits[i * self.words + f / 64] & (1 << (f % 64)) != 0
+    }
+}
+
+/// The non-dominated modalities seen so far, as a trie of their function
+/// ids (most used first): the sets that are subsets of a modality's are
+/// the paths whose every label it has, so a query visits only those.
+#[derive(Default)]
+struct SetTrie {
+    /// per node: children (function id, node) and the front positions ending here
+    children: Vec<Vec<(usize, usize)>>,
+    here: Vec<Vec<usize>>,
+}
+
+impl SetTrie {
+    fn new() -> SetTrie {
+        SetTrie { children: vec![Vec::new()], here: vec![Vec::new()] }
+    }
+
+    fn insert(&mut self, ids: &[usize], pos: usize) {
+        let mut node = 0;
+        for &f in ids {
+            node = match self.children[node].iter().find(|(g, _)| *g == f) {
+                Some(&(_, n)) => n,
+                None => {
+                    let n = self.here.len();
+                    self.children.push(Vec::new());
+                    self.here.push(Vec::new());
+                    self.children[node].push((f, n));
+                    n
+                }
+            };
+        }
+        self.here[node].push(pos);
+    }
+
+    /// The first front position (by `accept`) among the sets of fewer
+    /// than `size` functions that are subsets of modality `i`'s.
+    fn first_subset(
+        &self,
+        sets: &FunctionSets,
+        i: usize,
+        size: usize,
+        accept: &dyn Fn(usize) -> bool,
+    ) -> Option<usize> {
+        let mut best: Option<usize> = None;
+        let mut stack = vec![(0usize, 0usize)];
+        while let Some((node, depth)) = stack.pop() {
+            if depth < size {
+                for &p in &self.here[node] {
+                    if best.is_none_or(|b| p < b) && accept(p) {
+                        best = Some(p);
+                    }
+                }
+            }
+            for &(f, child) in &self.children[node] {
+                if sets.has(i, f) {
+                    stack.push((child, depth + 1));
+                }
             }
         }
-        FunctionSets { words, bits, ids, uses }
-    }
-
-    fn of(&self, i: usize) -> &[u64] {
-        &self.bits[i * self.words..(i + 1) * self.words]
-    }
-
-    fn is_subset(&self, a: usize, b: usize) -> bool {
-        self.of(a).iter().zip(self.of(b)).all(|(x, y)| x & !y == 0)
-    }
-
-    /// The function of `i` the fewest modalities use.
-    fn rarest(&self, i: usize) -> Option<usize> {
-        self.ids[i].iter().copied().min_by_key(|&f| (self.uses[f], f))
+        best
     }
 }
 
@@ -102,10 +149,9 @@ impl FunctionSets {
 ///
 /// Dominance is found without comparing every pair: a dominator has fewer
 /// functions, so modalities are visited by function count and compared
-/// only with the non-dominated ones seen so far (dominance is transitive);
-/// each of those is indexed under its rarest function, and a modality is
-/// compared only with those indexed under one of its own functions (a
-/// subset's rarest function is among the superset's), by bitset.
+/// only with the non-dominated ones seen so far (dominance is transitive),
+/// kept in a trie of function sets that yields just the subsets of a
+/// modality's functions.
 pub fn rank(ms: &[SynthModality], targets: &[String]) -> Vec<Rank> {
     let rates: Vec<f64> = ms.iter().map(|m| target_rate(m, targets)).collect();
     let costs: Vec<_> = ms.iter().map(cost).collect();
@@ -116,31 +162,16 @@ pub fn rank(ms: &[SynthModality], targets: &[String]) -> Vec<Rank> {
     let sets = FunctionSets::new(ms);
     let mut by_size: Vec<usize> = (0..ms.len()).collect();
     by_size.sort_by_key(|&i| ms[i].functions.len());
-    // the non-dominated so far, in visiting order; indexed by rarest function
     let mut front: Vec<usize> = Vec::new();
-    let mut under: Vec<Vec<usize>> = vec![Vec::new(); sets.uses.len()];
-    let mut empty: Vec<usize> = Vec::new();
+    let mut trie = SetTrie::new();
     let mut dominated_by = vec![None; ms.len()];
     for &i in &by_size {
-        let n = ms[i].functions.len();
-        let dominates = |p: usize| {
-            let f = front[p];
-            ms[f].functions.len() < n && rates[f] >= rates[i] && sets.is_subset(f, i)
-        };
-        let first = sets.ids[i]
-            .iter()
-            .flat_map(|&fid| under[fid].iter().copied())
-            .chain(empty.iter().copied())
-            .filter(|&p| dominates(p))
-            .min();
+        let accept = |p: usize| rates[front[p]] >= rates[i];
+        let first = trie.first_subset(&sets, i, ms[i].functions.len(), &accept);
         dominated_by[i] = first.map(|p| front[p]);
         if first.is_none() {
-            let p = front.len();
+            trie.insert(&sets.ids[i], front.len());
             front.push(i);
-            match sets.rarest(i) {
-                Some(f) => under[f].push(p),
-                None => empty.push(p),
-            }
         }
     }
     order
