@@ -1,7 +1,9 @@
 //! HTN planner speed on SHOP3's example domains (`robel bench htn`): per
 //! problem, the time to the first plan (median of repeated runs, planner
 //! set-up included) and the time to enumerate every plan where there are
-//! at most `all_max` of them (else "more than all_max").
+//! at most `all_max` of them (else "more than all_max"). A search that
+//! stops with an error (UM-Translog's enumeration reaches the
+//! `!!do-nothing` it never defines, as SHOP3's would) is reported as such.
 
 use std::path::Path;
 use std::time::Instant;
@@ -40,6 +42,8 @@ pub struct Row {
     /// every plan: their number and the time, when at most `all_max`
     pub plans: Option<u64>,
     pub all_ms: Option<f64>,
+    /// the enumeration of every plan stopped with this error
+    pub all_error: Option<String>,
 }
 
 /// Runs every case of `dir` (the fixtures folder).
@@ -61,19 +65,21 @@ pub fn run(dir: &Path, repeat: u32, all_max: u64, line: &mut dyn FnMut(String)) 
             times.sort_by(f64::total_cmp);
             let t = Instant::now();
             let limits = Limits { max_plans: Some(all_max + 1), ..Limits::default() };
-            let stats = Planner::new(&domain, &problem).run(&limits, |_| Flow::Continue)?;
+            let all = Planner::new(&domain, &problem).run(&limits, |_| Flow::Continue);
             let all_ms = t.elapsed().as_secs_f64() * 1e3;
-            let finite = stats.plans <= all_max && !stats.depth_cut;
+            let finite = all.as_ref().is_ok_and(|s| s.plans <= all_max && !s.depth_cut);
             Ok(Row {
                 problem: label.clone(),
                 steps,
                 first_ms: times[times.len() / 2],
-                plans: finite.then_some(stats.plans),
+                plans: all.as_ref().ok().filter(|_| finite).map(|s| s.plans),
                 all_ms: finite.then_some(all_ms),
+                all_error: all.err().map(|e| e.to_string()),
             })
         })?;
-        let all = match (row.plans, row.all_ms) {
-            (Some(n), Some(ms)) => format!("{n} plan(s) in {ms:.2} ms"),
+        let all = match (row.plans, row.all_ms, &row.all_error) {
+            (_, _, Some(e)) => format!("stopped: {e}"),
+            (Some(n), Some(ms), _) => format!("{n} plan(s) in {ms:.2} ms"),
             _ => format!("more than {all_max} plans"),
         };
         let steps = row.steps.map_or("no plan".to_string(), |n| format!("{n} steps"));

@@ -729,20 +729,14 @@ fn op_form(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
     let mut scope = Scope::default();
     let (name, params) = head(&items[1], &mut scope, symbols, true)?;
     let (mut pre, mut delete, mut add, mut cost) = (Cond::True, Vec::new(), Vec::new(), Expr::Term(Pat::Num(1.0)));
-    let mut i = 2;
-    while i < items.len() {
-        let key = items[i].sym().map(str::to_ascii_lowercase);
-        let Some(val) = items.get(i + 1) else {
-            return fail(items[i].pos, format!("keyword {} has no value", items[i]));
-        };
-        match key.as_deref() {
+    for (key, val) in keywords(&items[2..])? {
+        match key.sym().map(str::to_ascii_lowercase).as_deref() {
             Some(":precond") => pre = cond(val, &mut scope, symbols)?,
             Some(":delete") => delete = effects(val, &mut scope, symbols, "delete")?,
             Some(":add") => add = effects(val, &mut scope, symbols, "add")?,
             Some(":cost") => cost = expr(val, &mut scope, symbols)?,
-            _ => return fail(items[i].pos, format!("unsupported :op keyword {}", items[i])),
+            _ => return fail(key.pos, format!("unsupported :op keyword {key}")),
         }
-        i += 2;
     }
     Ok(Operator {
         name,
@@ -757,6 +751,15 @@ fn op_form(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
     })
 }
 
+/// `:key value` pairs.
+fn keywords(items: &[Node]) -> CResult<Vec<(&Node, &Node)>> {
+    if items.len() % 2 == 1 {
+        let last = &items[items.len() - 1];
+        return fail(last.pos, format!("keyword {last} has no value"));
+    }
+    Ok(items.chunks(2).map(|kv| (&kv[0], &kv[1])).collect())
+}
+
 /// A PDDL `(:action name :parameters (?a - type ..) :precondition P
 /// :effect E)`: the operator `!name`. Parameter types are not checked
 /// (the methods that call an action bind its parameters).
@@ -768,22 +771,17 @@ fn action(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
     let name = symbols.intern(&format!("!{name}"));
     let mut scope = Scope::default();
     let (mut params, mut pre, mut delete, mut add) = (Vec::new(), Cond::True, Vec::new(), Vec::new());
-    let mut i = 2;
-    while i < items.len() {
-        let key = items[i].sym().map(str::to_ascii_lowercase);
-        let Some(val) = items.get(i + 1) else {
-            return fail(items[i].pos, format!("keyword {} has no value", items[i]));
-        };
-        match key.as_deref() {
+    for (key, val) in keywords(&items[2..])? {
+        match key.sym().map(str::to_ascii_lowercase).as_deref() {
             Some(":parameters") => {
                 params = typed_vars(val)?.into_iter().map(|(v, _)| Pat::Var(scope.slot(v))).collect();
             }
             Some(":precondition") => pre = cond(val, &mut scope, symbols)?,
             Some(":effect") => pddl_effect(val, &mut scope, symbols, &mut delete, &mut add)?,
-            _ => return fail(items[i].pos, format!("unsupported :action keyword {}", items[i])),
+            _ => return fail(key.pos, format!("unsupported :action keyword {key}")),
         }
-        i += 2;
     }
+    let cost = Expr::Term(Pat::Num(1.0));
     Ok(Operator {
         name,
         params,
@@ -792,7 +790,7 @@ fn action(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
         pre,
         delete,
         add,
-        cost: Expr::Term(Pat::Num(1.0)),
+        cost,
         pos: n.pos,
     })
 }

@@ -176,19 +176,7 @@ impl Reader<'_> {
                 self.list(pos)
             }
             Some(b')') => self.err(pos, "unexpected ')'"),
-            Some(b'"') => {
-                self.bump();
-                let start = self.i;
-                while self.peek().is_some_and(|c| c != b'"') {
-                    self.bump();
-                }
-                if self.peek().is_none() {
-                    return self.err(pos, "unterminated string");
-                }
-                let s = String::from_utf8_lossy(&self.src[start..self.i]).into_owned();
-                self.bump();
-                Ok(Node { sx: Sx::Sym(s), pos })
-            }
+            Some(b'"') => self.delimited(b'"', pos, "unterminated string"),
             Some(b'\'') => {
                 self.bump();
                 let inner = self.node()?;
@@ -248,19 +236,24 @@ impl Reader<'_> {
         next.is_none_or(|c| c.is_ascii_whitespace() || c == b'(' || c == b')')
     }
 
+    /// A string or a `|symbol|`: the text up to the closing `close`, as it is.
+    fn delimited(&mut self, close: u8, pos: Pos, unterminated: &str) -> Result<Node, SyntaxError> {
+        self.bump();
+        let start = self.i;
+        while self.peek().is_some_and(|c| c != close) {
+            self.bump();
+        }
+        if self.peek().is_none() {
+            return self.err(pos, unterminated);
+        }
+        let s = String::from_utf8_lossy(&self.src[start..self.i]).into_owned();
+        self.bump();
+        Ok(Node { sx: Sx::Sym(s), pos })
+    }
+
     fn atom(&mut self, pos: Pos) -> Result<Node, SyntaxError> {
         if self.peek() == Some(b'|') {
-            self.bump();
-            let start = self.i;
-            while self.peek().is_some_and(|c| c != b'|') {
-                self.bump();
-            }
-            if self.peek().is_none() {
-                return self.err(pos, "unterminated |symbol|");
-            }
-            let s = String::from_utf8_lossy(&self.src[start..self.i]).into_owned();
-            self.bump();
-            return Ok(Node { sx: Sx::Sym(s), pos });
+            return self.delimited(b'|', pos, "unterminated |symbol|");
         }
         let start = self.i;
         while let Some(c) = self.peek() {
