@@ -177,9 +177,10 @@ pub const SHAPES: [layered::Layered; 3] = [
     layered::Layered { layers: 4, width: 5, producers: 2, needs: 2 },
 ];
 
-/// The CPU budget of the resource-constrained catalogue (every generated
-/// function uses 0.01 cores; the largest modalities of `SHAPES[1]` exceed it).
-pub const CPU_BUDGET: f64 = 0.1;
+/// The CPU budget of the resource-constrained catalogue (`SHAPES[1]` with
+/// producer k of a datum using k + 1 hundredths of a core): 302,615 of its
+/// 531,441 modalities fit.
+pub const CPU_BUDGET: f64 = 0.25;
 
 /// A layered catalogue of 140,593,324,941 modalities (a minute or more).
 pub const LARGE: layered::Layered = layered::Layered { layers: 4, width: 6, producers: 3, needs: 2 };
@@ -234,7 +235,13 @@ pub fn run(root: &Path, opts: &Options, line: &mut dyn FnMut(String)) -> Result<
     // resource-constrained: the second shape under a CPU budget, so that
     // the CPU used so far is part of every search node's state
     let shape = SHAPES[1];
-    let (cat, mut task) = layered::layered(shape);
+    let (mut cat, mut task) = layered::layered(shape);
+    for f in cat.functions.values_mut() {
+        // f{layer}_{j}_{k}: producer k uses k + 1 hundredths of a core
+        if let Some(k) = f.name.rsplit('_').next().and_then(|k| k.parse::<f64>().ok()) {
+            f.resources.cpu = 0.01 * (k + 1.0);
+        }
+    }
     task.cpu_budget = Some(CPU_BUDGET);
     let label = format!(
         "layered catalogue ({} layers x {} data, {} producers each, {} needs), cpu budget {CPU_BUDGET}",
