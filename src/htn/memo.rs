@@ -1,7 +1,8 @@
 //! The count memo: in count mode the search stores, per search node, the
 //! number of plans below it, and reuses it when it meets an equivalent node.
 //!
-//! In total-order HTN the plans below a node depend only on its remaining
+//! It is used for totally ordered networks only (a partially ordered one is
+//! counted by search). There the plans below a node depend only on its remaining
 //! task list, its state and the depth budget left. The memo does better than
 //! comparing whole states: while a node's subtree is searched, every query
 //! of a fact table that operators change is logged as a [`QueryKey`] (table,
