@@ -217,6 +217,15 @@ pub struct Operator {
     pub pos: Pos,
 }
 
+impl Operator {
+    /// An operator of `name` from its head's parameters, its variables
+    /// (`scope`) and its (precondition, delete list, add list, cost).
+    fn new(name: Sym, params: Vec<Pat>, scope: Scope, body: (Cond, Vec<Effect>, Vec<Effect>, Expr), pos: Pos) -> Self {
+        let (pre, delete, add, cost) = body;
+        Operator { name, params, nvars: scope.names.len() as u16, var_names: scope.names, pre, delete, add, cost, pos }
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Branch {
     pub name: String,
@@ -708,17 +717,7 @@ fn operator(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
         Some(c) => expr(c, &mut scope, symbols)?,
         None => Expr::Term(Pat::Num(1.0)),
     };
-    Ok(Operator {
-        name,
-        params,
-        nvars: scope.names.len() as u16,
-        var_names: scope.names,
-        pre,
-        delete,
-        add,
-        cost,
-        pos: n.pos,
-    })
+    Ok(Operator::new(name, params, scope, (pre, delete, add, cost), n.pos))
 }
 
 fn op_form(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
@@ -738,17 +737,7 @@ fn op_form(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
             _ => return fail(key.pos, format!("unsupported :op keyword {key}")),
         }
     }
-    Ok(Operator {
-        name,
-        params,
-        nvars: scope.names.len() as u16,
-        var_names: scope.names,
-        pre,
-        delete,
-        add,
-        cost,
-        pos: n.pos,
-    })
+    Ok(Operator::new(name, params, scope, (pre, delete, add, cost), n.pos))
 }
 
 /// `:key value` pairs.
@@ -782,17 +771,7 @@ fn action(n: &Node, symbols: &mut Symbols) -> CResult<Operator> {
         }
     }
     let cost = Expr::Term(Pat::Num(1.0));
-    Ok(Operator {
-        name,
-        params,
-        nvars: scope.names.len() as u16,
-        var_names: scope.names,
-        pre,
-        delete,
-        add,
-        cost,
-        pos: n.pos,
-    })
+    Ok(Operator::new(name, params, scope, (pre, delete, add, cost), n.pos))
 }
 
 /// `(?a ?b - type ?c)`: each variable with its type, if given.
