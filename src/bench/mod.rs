@@ -4,6 +4,7 @@
 
 pub mod bus_hop;
 pub mod device_latency;
+pub mod htn;
 pub mod process_hop;
 pub mod realtime;
 pub mod synth;

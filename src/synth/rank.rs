@@ -23,7 +23,7 @@
 //! modality adding the most functions not yet covered, preferring a
 //! non-dominated one, then the better rank, on ties.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, HashMap};
 
 use super::SynthModality;
 
@@ -47,31 +47,130 @@ fn cost(m: &SynthModality) -> (i64, usize, usize) {
     ((m.cpu * 1e6).round() as i64, m.functions.len(), m.devices.len())
 }
 
-fn dominates(a: &SynthModality, b: &SynthModality, targets: &[String]) -> bool {
-    a.functions.len() < b.functions.len()
-        && a.functions.is_subset(&b.functions)
-        && target_rate(a, targets) >= target_rate(b, targets)
+/// The function sets of the modalities: function ids (most used first)
+/// and bitsets.
+struct FunctionSets {
+    words: usize,
+    bits: Vec<u64>,
+    /// per modality, its function ids, most used first
+    ids: Vec<Vec<usize>>,
+}
+
+impl FunctionSets {
+    fn new(ms: &[SynthModality]) -> FunctionSets {
+        let mut uses: HashMap<&str, usize> = HashMap::new();
+        for f in ms.iter().flat_map(|m| &m.functions) {
+            *uses.entry(f.as_str()).or_default() += 1;
+        }
+        let mut names: Vec<(&str, usize)> = uses.into_iter().collect();
+        names.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+        let id: HashMap<&str, usize> = names.iter().enumerate().map(|(i, (n, _))| (*n, i)).collect();
+        let words = names.len().div_ceil(64).max(1);
+        let mut bits = vec![0u64; words * ms.len()];
+        let mut ids = Vec::with_capacity(ms.len());
+        for (i, m) in ms.iter().enumerate() {
+            let mut fs: Vec<usize> = m.functions.iter().map(|f| id[f.as_str()]).collect();
+            fs.sort_unstable();
+            for &f in &fs {
+                bits[i * words + f / 64] |= 1 << (f % 64);
+            }
+            ids.push(fs);
+        }
+        FunctionSets { words, bits, ids }
+    }
+
+    fn has(&self, i: usize, f: usize) -> bool {
+        self.bits[i * self.words + f / 64] & (1 << (f % 64)) != 0
+    }
+}
+
+/// The non-dominated modalities seen so far, as a trie of their function
+/// ids (most used first): the sets that are subsets of a modality's are
+/// the paths whose every label it has, so a query visits only those.
+#[derive(Default)]
+struct SetTrie {
+    /// per node: children (function id, node) and the front positions ending here
+    children: Vec<Vec<(usize, usize)>>,
+    here: Vec<Vec<usize>>,
+}
+
+impl SetTrie {
+    fn new() -> SetTrie {
+        SetTrie { children: vec![Vec::new()], here: vec![Vec::new()] }
+    }
+
+    fn insert(&mut self, ids: &[usize], pos: usize) {
+        let mut node = 0;
+        for &f in ids {
+            node = match self.children[node].iter().find(|(g, _)| *g == f) {
+                Some(&(_, n)) => n,
+                None => {
+                    let n = self.here.len();
+                    self.children.push(Vec::new());
+                    self.here.push(Vec::new());
+                    self.children[node].push((f, n));
+                    n
+                }
+            };
+        }
+        self.here[node].push(pos);
+    }
+
+    /// The first front position (by `accept`) among the sets of fewer
+    /// than `size` functions that are subsets of modality `i`'s.
+    fn first_subset(
+        &self,
+        sets: &FunctionSets,
+        i: usize,
+        size: usize,
+        accept: &dyn Fn(usize) -> bool,
+    ) -> Option<usize> {
+        let mut best: Option<usize> = None;
+        let mut stack = vec![(0usize, 0usize)];
+        while let Some((node, depth)) = stack.pop() {
+            if depth < size {
+                for &p in &self.here[node] {
+                    if best.is_none_or(|b| p < b) && accept(p) {
+                        best = Some(p);
+                    }
+                }
+            }
+            for &(f, child) in &self.children[node] {
+                if sets.has(i, f) {
+                    stack.push((child, depth + 1));
+                }
+            }
+        }
+        best
+    }
 }
 
 /// Ranks every modality (returned in rank order) and marks the dominated.
+///
+/// Dominance is found without comparing every pair: a dominator has fewer
+/// functions, so modalities are visited by function count and compared
+/// only with the non-dominated ones seen so far (dominance is transitive),
+/// kept in a trie of function sets that yields just the subsets of a
+/// modality's functions.
 pub fn rank(ms: &[SynthModality], targets: &[String]) -> Vec<Rank> {
+    let rates: Vec<f64> = ms.iter().map(|m| target_rate(m, targets)).collect();
+    let costs: Vec<_> = ms.iter().map(cost).collect();
     let mut order: Vec<usize> = (0..ms.len()).collect();
     order.sort_by(|&a, &b| {
-        let (ka, kb) = (cost(&ms[a]), cost(&ms[b]));
-        ka.cmp(&kb)
-            .then(target_rate(&ms[b], targets).total_cmp(&target_rate(&ms[a], targets)))
-            .then(ms[a].name.cmp(&ms[b].name))
+        costs[a].cmp(&costs[b]).then(rates[b].total_cmp(&rates[a])).then(ms[a].name.cmp(&ms[b].name))
     });
-    // A dominator has fewer functions, so it comes earlier in function-count
-    // order; dominance is transitive, so comparing with the non-dominated
-    // ones suffices.
+    let sets = FunctionSets::new(ms);
     let mut by_size: Vec<usize> = (0..ms.len()).collect();
     by_size.sort_by_key(|&i| ms[i].functions.len());
     let mut front: Vec<usize> = Vec::new();
+    let mut trie = SetTrie::new();
     let mut dominated_by = vec![None; ms.len()];
     for &i in &by_size {
-        dominated_by[i] = front.iter().copied().find(|&f| dominates(&ms[f], &ms[i], targets));
-        if dominated_by[i].is_none() {
+        let accept = |p: usize| rates[front[p]] >= rates[i];
+        let first = trie.first_subset(&sets, i, ms[i].functions.len(), &accept);
+        dominated_by[i] = first.map(|p| front[p]);
+        if first.is_none() {
+            trie.insert(&sets.ids[i], front.len());
             front.push(i);
         }
     }
