@@ -7,92 +7,20 @@
 //! directory, state directory and instance (iceoryx2 prefix); processes and
 //! the prefix's resources are removed even when the test fails.
 
-use std::fs::File;
-use std::os::unix::net::UnixStream;
+#[path = "common/daemon.rs"]
+mod daemon;
+
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
+use daemon::{client, root, start_robeld, InstanceGuard, Process, ROBEL};
 use robel::bus::{Bus, PrefixGuard};
 use robel::cli::client::Client;
 use robel::sim::World;
 use serde_json::{json, Value};
 
-const ROBEL: &str = env!("CARGO_BIN_EXE_robel");
-const ROBELD: &str = env!("CARGO_BIN_EXE_robeld");
 const DRIVER: &str = env!("CARGO_BIN_EXE_robel-laser-replay");
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// Removes what the instance's processes left in iceoryx2 when dropped
-/// (after them): a killed process's node is dead, and opening a bus of the
-/// prefix removes dead nodes' resources; then the prefix's own segment.
-struct InstanceGuard {
-    instance: String,
-    prefix: String,
-}
-
-impl Drop for InstanceGuard {
-    fn drop(&mut self) {
-        drop(Bus::open(&self.instance, &self.prefix));
-        let _ = robel::bus::remove_unused_prefix(&self.prefix);
-    }
-}
-
-/// A child process, stopped and reaped when dropped: SIGTERM (robeld
-/// removes its socket and bus resources, the driver its ports), SIGKILL if
-/// it is still running after 5 s.
-struct Process {
-    child: Child,
-    log: PathBuf,
-}
-
-impl Process {
-    fn spawn(command: &mut Command, log: PathBuf) -> Process {
-        let child = command.stderr(Stdio::from(File::create(&log).unwrap())).spawn().unwrap();
-        Process { child, log }
-    }
-
-    fn log(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-
-    fn exited(&mut self) -> Option<std::process::ExitStatus> {
-        self.child.try_wait().unwrap()
-    }
-
-    fn wait_exit(&mut self, within: Duration) -> std::process::ExitStatus {
-        let begun = Instant::now();
-        loop {
-            if let Some(s) = self.exited() {
-                return s;
-            }
-            assert!(begun.elapsed() < within, "no exit within {within:?}; log:\n{}", self.log());
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for Process {
-    fn drop(&mut self) {
-        if self.exited().is_some() {
-            return;
-        }
-        // SAFETY: plain syscall on the child's pid, which has not been reaped yet.
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
-        let begun = Instant::now();
-        while self.child.try_wait().ok().flatten().is_none() {
-            if begun.elapsed() > Duration::from_secs(5) {
-                let _ = self.child.kill();
-                let _ = self.child.wait();
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
 
 /// Records the laser scans of a simulated navigation from the daemon's start pose (seed 1).
 fn record_scans(dir: &Path) -> PathBuf {
@@ -123,12 +51,6 @@ fn write_config(dir: &Path, instance: &str) -> PathBuf {
     let config = dir.join("robeld.toml");
     std::fs::write(&config, text).unwrap();
     config
-}
-
-fn client(socket: &Path) -> Client {
-    let c = Client::connect(socket).unwrap();
-    c.set_timeout(Some(Duration::from_secs(30))).unwrap();
-    c
 }
 
 /// A free point about `distance` m from the robot.
@@ -178,7 +100,7 @@ fn robeld_runs_on_a_driver_process_and_names_the_laser_when_it_dies() {
     let prefix = format!("robel_{instance}_");
     let service = format!("robel/{instance}/device/laser");
     // Dropped last: after both processes are gone, their leftovers are removed, failed or not.
-    let _guard = InstanceGuard { instance: instance.clone(), prefix: prefix.clone() };
+    let _guard = InstanceGuard::new(&instance);
 
     let mut driver = Process::spawn(
         Command::new(DRIVER).arg(&scans).args(["--instance", &instance, "--loops", "0", "--wait-for-robot"]),
@@ -186,25 +108,8 @@ fn robeld_runs_on_a_driver_process_and_names_the_laser_when_it_dies() {
     );
     std::fs::create_dir(dir.path().join("run")).unwrap();
     let config = write_config(dir.path(), &instance);
-    let mut robeld = Process::spawn(
-        Command::new(ROBELD)
-            .arg("--config")
-            .arg(&config)
-            .env_remove("NOTIFY_SOCKET")
-            .env_remove("WATCHDOG_USEC")
-            .env_remove("RUST_LOG")
-            .stdout(Stdio::null()),
-        dir.path().join("robeld.log"),
-    );
     let socket = dir.path().join("run/robeld.sock");
-    let begun = Instant::now();
-    while UnixStream::connect(&socket).is_err() {
-        if let Some(s) = robeld.exited() {
-            panic!("robeld exited ({s}) before listening:\n{}\ndriver:\n{}", robeld.log(), driver.log());
-        }
-        assert!(begun.elapsed() < Duration::from_secs(60), "robeld did not listen:\n{}", robeld.log());
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let mut robeld = start_robeld(&config, &socket, dir.path().join("robeld.log"));
 
     let mut events = client(&socket);
     assert_eq!(events.request(json!({"cmd": "subscribe"})).unwrap()["ok"], true);

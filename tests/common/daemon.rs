@@ -63,6 +63,18 @@ impl Process {
         self.child.try_wait().unwrap()
     }
 
+    /// Waits for the process to exit by itself, failing after `within`.
+    pub fn wait_exit(&mut self, within: Duration) -> std::process::ExitStatus {
+        let begun = Instant::now();
+        loop {
+            if let Some(s) = self.exited() {
+                return s;
+            }
+            assert!(begun.elapsed() < within, "no exit within {within:?}; log:\n{}", self.log());
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
     /// SIGKILL, and reaped.
     pub fn kill(&mut self) {
         let _ = self.child.kill();
