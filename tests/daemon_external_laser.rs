@@ -14,10 +14,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use daemon::{client, root, start_robeld, InstanceGuard, Process, ROBEL};
+use daemon::{client, free_point_near, root, start_robeld, InstanceGuard, Process, ROBEL};
 use robel::bus::{Bus, PrefixGuard};
-use robel::cli::client::Client;
-use robel::sim::World;
 use serde_json::{json, Value};
 
 const DRIVER: &str = env!("CARGO_BIN_EXE_robel-laser-replay");
@@ -51,24 +49,6 @@ fn write_config(dir: &Path, instance: &str) -> PathBuf {
     let config = dir.join("robeld.toml");
     std::fs::write(&config, text).unwrap();
     config
-}
-
-/// A free point about `distance` m from the robot.
-fn goal_at(c: &mut Client, distance: f64) -> Value {
-    let status = c.request(json!({"cmd": "status"})).unwrap();
-    let pose = &status["status"]["robot"]["pose"];
-    let (x, y) = (pose["x_m"].as_f64().unwrap(), pose["y_m"].as_f64().unwrap());
-    let world = World::load(&root().join("config/worlds/open_hall.toml")).unwrap();
-    for d in [distance, distance * 0.75, distance * 0.5] {
-        for k in 0..16 {
-            let a = k as f64 * std::f64::consts::PI / 8.0;
-            let g = [x + d * a.cos(), y + d * a.sin()];
-            if world.is_free(g, 0.8) {
-                return json!({"x_m": g[0], "y_m": g[1]});
-            }
-        }
-    }
-    panic!("no free point near ({x}, {y})");
 }
 
 fn actor<'a>(actors: &'a Value, name: &str) -> Option<&'a Value> {
@@ -116,7 +96,7 @@ fn robeld_runs_on_a_driver_process_and_names_the_laser_when_it_dies() {
     let mut c = client(&socket);
     let status = c.request(json!({"cmd": "status"})).unwrap();
     assert_eq!(status["status"]["robot"]["kind"], "simulation", "{status}");
-    let target = goal_at(&mut c, 8.0);
+    let target = free_point_near(&mut c, 8.0, 0.8);
     let r = c.request(json!({"cmd": "navigate", "target": target})).unwrap();
     assert_eq!(r["ok"], true, "{r}");
     let task = r["task"].as_u64().unwrap();

@@ -13,9 +13,8 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use daemon::{client, root, start_robeld, wait_event, InstanceGuard, Process, ROBEL};
+use daemon::{client, free_point_near, root, start_robeld, wait_event, InstanceGuard, Process, ROBEL};
 use robel::cli::client::Client;
-use robel::sim::World;
 use serde_json::{json, Value};
 
 fn write_config(dir: &Path, instance: &str) -> std::path::PathBuf {
@@ -51,21 +50,6 @@ fn robot_status(c: &mut Client) -> Value {
     r["status"]["robot"].clone()
 }
 
-/// A free point about `distance` m from the robot's estimated pose.
-fn point_near(c: &mut Client, distance: f64) -> Value {
-    let pose = robot_status(c)["pose"].clone();
-    let (x, y) = (pose["x_m"].as_f64().unwrap(), pose["y_m"].as_f64().unwrap());
-    let world = World::load(&root().join("config/worlds/open_hall.toml")).unwrap();
-    for k in 0..16 {
-        let a = k as f64 * std::f64::consts::PI / 8.0;
-        let g = [x + distance * a.cos(), y + distance * a.sin()];
-        if world.is_free(g, 1.0) {
-            return json!({"x_m": g[0], "y_m": g[1]});
-        }
-    }
-    panic!("no free point {distance} m from ({x}, {y})");
-}
-
 fn navigate(c: &mut Client, target: Value) -> u64 {
     let r = c.request(json!({"cmd": "navigate", "target": target})).unwrap();
     assert_eq!(r["ok"], true, "{r}");
@@ -97,7 +81,7 @@ fn robeld_drives_a_simulated_base_in_another_process_and_survives_its_death() {
 
     // A navigation over the base's devices arrives.
     let task = {
-        let target = point_near(&mut c, 4.0);
+        let target = free_point_near(&mut c, 4.0, 1.0);
         navigate(&mut c, target)
     };
     let ended = wait_event(&mut events, Duration::from_secs(90), task_ended(task));
@@ -112,7 +96,7 @@ fn robeld_drives_a_simulated_base_in_another_process_and_survives_its_death() {
     // The base dies mid-navigation: the navigation fails naming a device's
     // service, the devices are reported missing, robeld answers.
     let task = {
-        let target = point_near(&mut c, 6.0);
+        let target = free_point_near(&mut c, 6.0, 1.0);
         navigate(&mut c, target)
     };
     std::thread::sleep(Duration::from_secs(2));
@@ -135,7 +119,7 @@ fn robeld_drives_a_simulated_base_in_another_process_and_survives_its_death() {
     let _base = serve(dir.path(), &instance, Some(start), "base2.log");
     wait_event(&mut events, Duration::from_secs(20), |e| e["event"] == "device_back" && e["device"] == "laser");
     let task = {
-        let target = point_near(&mut c, 3.0);
+        let target = free_point_near(&mut c, 3.0, 1.0);
         navigate(&mut c, target)
     };
     let ended = wait_event(&mut events, Duration::from_secs(90), task_ended(task));

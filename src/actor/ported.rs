@@ -51,6 +51,14 @@ pub struct Actor {
 /// the step still running on its worker.
 const SETTLE_TIMEOUT: Duration = Duration::from_secs(10);
 
+/// `e` as an error naming `actor`, unless it names an actor already.
+fn named(actor: &str, e: Error) -> Error {
+    match e {
+        Error::Actor { .. } => e,
+        other => Error::actor(actor, other.to_string()),
+    }
+}
+
 /// Runs `f`, turning a panic into an error naming the actor.
 pub(super) fn guarded<R>(actor: &str, what: &str, f: impl FnOnce() -> Result<R>) -> Result<R> {
     match catch_unwind(AssertUnwindSafe(f)) {
@@ -206,10 +214,7 @@ impl Actor {
         self.settle();
         let name = self.manifest.name.clone();
         let function = &mut self.function;
-        guarded(&name, "start", || function.start(now_ns)).map_err(|e| match e {
-            Error::Actor { .. } => e,
-            other => Error::actor(&name, other.to_string()),
-        })?;
+        guarded(&name, "start", || function.start(now_ns)).map_err(|e| named(&name, e))?;
         self.running = true;
         self.next_due_ns = now_ns;
         self.requested = false;
@@ -357,10 +362,7 @@ impl Actor {
         if let Some(e) = publish_error {
             return Err(e);
         }
-        result.map_err(|e| match e {
-            Error::Actor { .. } => e,
-            other => Error::actor(self.name(), other.to_string()),
-        })
+        result.map_err(|e| named(self.name(), e))
     }
 
     /// Moves a deadline left behind by a pause of the executor to `now_ns`.
@@ -437,10 +439,7 @@ impl Actor {
             self.stats.overruns += 1;
         }
         requests.extend(done.requests);
-        Some(done.result.map_err(|e| match e {
-            Error::Actor { .. } => e,
-            other => Error::actor(self.name(), other.to_string()),
-        }))
+        Some(done.result.map_err(|e| named(self.name(), e)))
     }
 
     /// Waits for the step running on the worker before the function is

@@ -76,7 +76,8 @@ impl ExternalEncoders {
                         "the wheel travel jumped {jump:.3} m in {dt_s:.3} s (at most {bound:.3} m possible): re-based"
                     );
                 }
-                self.offset_m = [self.output(last).left_m - raw.left_m, self.output(last).right_m - raw.right_m];
+                let continued = self.output(last);
+                self.offset_m = [continued.left_m - raw.left_m, continued.right_m - raw.right_m];
             }
         }
         self.last_raw = Some(raw);

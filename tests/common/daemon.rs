@@ -130,6 +130,25 @@ pub fn client(socket: &Path) -> Client {
     c
 }
 
+/// A point of the open hall free with `clearance_m`, about `distance` m
+/// from the robot's pose in the daemon's status (closer when nothing is free that far).
+pub fn free_point_near(c: &mut Client, distance: f64, clearance_m: f64) -> Value {
+    let status = c.request(serde_json::json!({"cmd": "status"})).unwrap();
+    let pose = &status["status"]["robot"]["pose"];
+    let (x, y) = (pose["x_m"].as_f64().unwrap(), pose["y_m"].as_f64().unwrap());
+    let world = robel::sim::World::load(&root().join("config/worlds/open_hall.toml")).unwrap();
+    for d in [distance, distance * 0.75, distance * 0.5] {
+        for k in 0..16 {
+            let a = k as f64 * std::f64::consts::PI / 8.0;
+            let g = [x + d * a.cos(), y + d * a.sin()];
+            if world.is_free(g, clearance_m) {
+                return serde_json::json!({"x_m": g[0], "y_m": g[1]});
+            }
+        }
+    }
+    panic!("no free point near ({x}, {y})");
+}
+
 /// Reads events until one satisfies `wanted` (returned), failing after `within`.
 pub fn wait_event(events: &mut Client, within: Duration, wanted: impl Fn(&Value) -> bool) -> Value {
     events.set_timeout(Some(Duration::from_millis(500))).unwrap();
