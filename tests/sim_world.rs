@@ -201,7 +201,7 @@ fn shipped_worlds_load_with_the_paper_colours() {
 
 #[test]
 fn every_free_point_of_the_shipped_worlds_is_in_exactly_one_cell() {
-    for name in ["open_hall", "open_hall_cluttered", "building"] {
+    for name in ["open_hall", "open_hall_cluttered", "building", "warehouse"] {
         let w = shipped(name);
         let b = w.map.bounds_m;
         let step = 0.13;
@@ -240,7 +240,7 @@ fn random_free_points_are_free_and_deterministic() {
 
 #[test]
 fn shipped_obstacles_stand_clear_of_the_furniture_and_people_walk_in_free_space() {
-    for name in ["open_hall", "open_hall_cluttered", "building"] {
+    for name in ["open_hall", "open_hall_cluttered", "building", "warehouse"] {
         let w = shipped(name);
         let mapped = robel::sim::Scene::new(w.mapped.iter());
         for o in &w.obstacles {
@@ -304,7 +304,7 @@ fn largest_region_share(w: &World, clearance_m: f64) -> (usize, f64) {
 
 #[test]
 fn the_robot_can_reach_every_part_of_each_shipped_world() {
-    for name in ["open_hall", "open_hall_cluttered", "building"] {
+    for name in ["open_hall", "open_hall_cluttered", "building", "warehouse"] {
         let w = shipped(name);
         let (total, share) = largest_region_share(&w, w.robot.radius_m + 0.05);
         assert!(total > 5_000 && share > 0.995, "{name}: {share} of {total} free points connected");

@@ -9,10 +9,11 @@ use clap::{Args, Subcommand};
 use crate::actor::Catalogue;
 use crate::control::{AutomatonFile, ControlConfig};
 use crate::error::{Error, Result};
+use crate::experiment::compare::{self, CompareReport, CompareSetup, Variant, VariantRun};
 use crate::experiment::paper::{self, paper_phases, ExperimentSetup, NavPlots, Phase};
-use crate::experiment::{figures, summary};
+use crate::experiment::{compare_figures, figures, summary};
 use crate::sim::World;
-use crate::supervisor::{load_modalities, world_path, SigmaStore};
+use crate::supervisor::{load_modalities, world_path};
 
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
@@ -78,7 +79,43 @@ pub enum Which {
         /// Navigations in the building for each variant.
         #[arg(long, default_value_t = 30)]
         test: usize,
+        /// Recoveries allowed per navigation, for every variant.
+        #[arg(long, default_value_t = 5)]
+        recoveries: usize,
     },
+    /// Paired comparison: per seed, one planned list of navigations driven by
+    /// each modality alone, random switching, the learned controller (frozen
+    /// and adapting from --automaton, empty, learned in the world with
+    /// --learn), under the same time limit, stall watch and recovery budget.
+    Compare(CompareArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// Worlds (names in config/worlds or paths); repeat or separate by commas.
+    #[arg(long = "world", value_delimiter = ',', required = true)]
+    pub worlds: Vec<String>,
+    /// Test navigations per seed and world.
+    #[arg(long, default_value_t = 30)]
+    pub navigations: usize,
+    /// Adds the variant `learned`: an empty automaton learns on K held-out
+    /// navigations of the world, then drives the test navigations.
+    #[arg(long)]
+    pub learn: Option<usize>,
+    /// An automaton (exchange format) for the variants `frozen` and `adapting`.
+    #[arg(long)]
+    pub automaton: Option<PathBuf>,
+    /// Recoveries allowed per navigation, for every variant.
+    #[arg(long, default_value_t = 5)]
+    pub recoveries: usize,
+    /// Modalities compared alone and switched between.
+    #[arg(long, value_delimiter = ',', default_value = "M1,M2")]
+    pub modalities: Vec<String>,
+    /// Runs this many variants at once.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    #[command(flatten)]
+    pub common: Common,
 }
 
 fn control_config(c: &Common) -> Result<ControlConfig> {
@@ -95,7 +132,8 @@ fn to_json(v: &impl serde::Serialize) -> Result<String> {
 pub fn run(args: ExperimentArgs) -> Result<i32> {
     match args.which {
         Which::Paper { common, counts } => run_paper(common, counts),
-        Which::Portability { common, learn, test } => run_portability(common, learn, test),
+        Which::Portability { common, learn, test, recoveries } => run_portability(common, learn, test, recoveries),
+        Which::Compare(args) => run_compare(args),
     }
 }
 
@@ -180,84 +218,215 @@ fn run_seeds<T: Send>(seeds: &[u64], one: &(dyn Fn(u64) -> Result<T> + Sync)) ->
 }
 
 #[derive(Debug, serde::Serialize)]
-struct Variant {
+struct PortabilityRow {
     variant: String,
     seed: u64,
     reached: usize,
     navigations: usize,
     failures: usize,
     mean_time_s: f64,
-    states_at_end: usize,
+    policy_share: Option<f64>,
 }
 
-fn run_portability(c: Common, learn: usize, test: usize) -> Result<i32> {
+/// Learns in the open hall (the paper's phase 1), then drives one planned
+/// list of building navigations per seed with the learned automaton frozen,
+/// adapting, and an empty one: every variant drives the same navigations.
+fn run_portability(c: Common, learn: usize, test: usize, recoveries: usize) -> Result<i32> {
     let hall = World::load(&world_path(&c.config_dir, "open_hall"))?;
     let building = World::load(&world_path(&c.config_dir, "building"))?;
     let catalogue = Catalogue::load_dir(&c.sm_dir)?;
     let modalities = load_modalities(&c.modalities_dir, &["M1".to_string(), "M2".to_string()])?;
     let control = control_config(&c)?;
     let seeds: Vec<u64> = (c.seed..c.seed + c.seeds.max(1)).collect();
-    let setup = |phases: Vec<Phase>, seed: u64, initial: Option<SigmaStore>, out: PathBuf| ExperimentSetup {
-        phases,
-        catalogue: catalogue.clone(),
-        modalities: modalities.clone(),
-        control: control.clone(),
-        expansion_navigations: 0,
-        seed,
-        out: Some(out),
-        initial_automaton: initial,
-        progress: false,
-        plots: c.plots(),
-    };
-    let one = |seed: u64| -> Result<Vec<Variant>> {
+    let one = |seed: u64| -> Result<Vec<PortabilityRow>> {
         let dir = c.out.join(format!("seed{seed}"));
-        let learning_phase = vec![Phase { world: hall.clone(), navigations: learn }];
-        let (_, learned) = paper::run(setup(learning_phase, seed, None, dir.join("learn")))?;
-        let learned = learned.sigma.automaton().clone();
-        let mut out = Vec::new();
-        for (name, folder, initial, learning) in [
-            ("learned in open_hall, frozen", "frozen", Some(learned.clone()), false),
-            ("learned in open_hall, adapting", "adapting", Some(learned.clone()), true),
-            ("empty, adapting", "empty", None, true),
-        ] {
-            let store = match initial {
-                Some(a) => SigmaStore::Memory(a),
-                None => SigmaStore::memory(&modalities.names())?,
-            };
-            let test_seed = seed + 1000;
-            let testing_phase = vec![Phase { world: building.clone(), navigations: test }];
-            let mut s = setup(testing_phase, test_seed, Some(store), dir.join(folder));
-            s.progress = false;
-            let (records, controller) = if learning { paper::run(s)? } else { paper::run_frozen(s)? };
-            let sigma = controller.sigma.automaton();
-            AutomatonFile::from_automaton(sigma, &[], control.failure_cost)
-                .write(&dir.join(folder).join("automaton.json"))?;
-            let ok: Vec<_> = records.iter().filter(|r| r.reached).collect();
-            out.push(Variant {
-                variant: name.to_string(),
+        let (_, learned) = paper::run(ExperimentSetup {
+            phases: vec![Phase { world: hall.clone(), navigations: learn }],
+            catalogue: catalogue.clone(),
+            modalities: modalities.clone(),
+            control: control.clone(),
+            expansion_navigations: 0,
+            seed,
+            out: Some(dir.join("learn")),
+            initial_automaton: None,
+            progress: false,
+            plots: c.plots(),
+        })?;
+        let setup = CompareSetup {
+            catalogue: catalogue.clone(),
+            modalities: modalities.clone(),
+            control: control.clone(),
+            navigations: test,
+            recoveries,
+            automaton: Some(learned.sigma.automaton().clone()),
+            out: Some(dir.clone()),
+        };
+        let mut rows = Vec::new();
+        for variant in [Variant::Frozen, Variant::Adapting, Variant::Empty] {
+            let run = compare::run_variant(&setup, &building, seed + 1000, &variant)?;
+            let r = compare::report(std::slice::from_ref(&run), std::slice::from_ref(&variant), &[seed + 1000], test);
+            let v = &r.variants[0];
+            let times: Vec<f64> = run.tests().filter(|o| o.reached).map(|o| o.time_s).collect();
+            rows.push(PortabilityRow {
+                variant: v.name.clone(),
                 seed,
-                reached: ok.len(),
-                navigations: records.len(),
-                failures: records.iter().map(|r| r.failures).sum(),
-                mean_time_s: ok.iter().map(|r| r.sim_time_s).sum::<f64>() / ok.len().max(1) as f64,
-                states_at_end: controller.sigma.automaton().states().len(),
+                reached: v.reached,
+                navigations: v.navigations,
+                failures: v.failures,
+                mean_time_s: times.iter().sum::<f64>() / times.len().max(1) as f64,
+                policy_share: v.policy_share,
             });
         }
-        Ok(out)
+        Ok(rows)
     };
-    let variants: Vec<Variant> = run_seeds(&seeds, &one)?.into_iter().flatten().collect();
+    let rows: Vec<PortabilityRow> = run_seeds(&seeds, &one)?.into_iter().flatten().collect();
     if c.json {
-        println!("{}", to_json(&variants)?);
+        println!("{}", to_json(&rows)?);
         return Ok(0);
     }
-    println!("portability: learn {learn} navigations in open_hall, then {test} in building");
-    println!("| seed | automaton | reached | failures | mean time of successes (s) | states at end |");
+    println!("portability: learn {learn} navigations in open_hall, then the same {test} in building for each variant");
+    println!("| seed | automaton | reached | failures | mean time of successes (s) | choices by π |");
     println!("|---|---|---|---|---|---|");
-    for v in &variants {
+    for v in &rows {
         println!(
             "| {} | {} | {}/{} | {} | {:.1} | {} |",
-            v.seed, v.variant, v.reached, v.navigations, v.failures, v.mean_time_s, v.states_at_end
+            v.seed,
+            v.variant,
+            v.reached,
+            v.navigations,
+            v.failures,
+            v.mean_time_s,
+            percent(v.policy_share)
         );
     }
     Ok(0)
+}
+
+fn percent(x: Option<f64>) -> String {
+    x.map_or("–".to_string(), |x| format!("{:.0} %", 100.0 * x))
+}
+
+fn run_compare(a: CompareArgs) -> Result<i32> {
+    let c = &a.common;
+    let catalogue = Catalogue::load_dir(&c.sm_dir)?;
+    let modalities = load_modalities(&c.modalities_dir, &a.modalities)?;
+    let control = control_config(c)?;
+    let automaton = match &a.automaton {
+        Some(p) => {
+            let (sigma, _, _) = AutomatonFile::read_automaton(p)?;
+            if sigma.modalities() != modalities.names().as_slice() {
+                return Err(Error::file(
+                    p,
+                    format!(
+                        "the automaton's modalities are {:?}, the comparison's {:?} (--modalities)",
+                        sigma.modalities(),
+                        modalities.names()
+                    ),
+                ));
+            }
+            Some(sigma)
+        }
+        None => None,
+    };
+    let worlds: Vec<World> =
+        a.worlds.iter().map(|w| World::load(&world_path(&c.config_dir, w))).collect::<Result<_>>()?;
+    let seeds: Vec<u64> = (c.seed..c.seed + c.seeds.max(1)).collect();
+    let setup = CompareSetup {
+        catalogue,
+        modalities,
+        control,
+        navigations: a.navigations,
+        recoveries: a.recoveries,
+        automaton,
+        out: Some(c.out.clone()),
+    };
+    let variants = setup.variants(a.learn);
+    let mut jobs: Vec<(usize, u64, Variant)> = Vec::new();
+    for w in 0..worlds.len() {
+        for &seed in &seeds {
+            jobs.extend(variants.iter().map(|v| (w, seed, v.clone())));
+        }
+    }
+    let started = Instant::now();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let runs = run_jobs(a.jobs, &jobs, &|(w, seed, variant)| {
+        let run = compare::run_variant(&setup, &worlds[*w], *seed, variant)?;
+        let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        let reached = run.tests().filter(|o| o.reached).count();
+        eprintln!(
+            "[{n}/{}] {} seed {seed} {}: {reached}/{} ({:.0} s)",
+            jobs.len(),
+            worlds[*w].name,
+            variant.name(),
+            a.navigations,
+            started.elapsed().as_secs_f64()
+        );
+        Ok(run)
+    })?;
+    let mut report = CompareReport { worlds: Default::default() };
+    for world in &worlds {
+        let mine: Vec<VariantRun> = runs.iter().filter(|r| r.world == world.name).cloned().collect();
+        let r = compare::report(&mine, &variants, &seeds, a.navigations);
+        std::fs::create_dir_all(&c.out).map_err(|e| Error::file(&c.out, format!("cannot create: {e}")))?;
+        compare_figures::write_world(&c.out, &world.name, &r)?;
+        report.worlds.insert(world.name.clone(), r);
+    }
+    let json = to_json(&report)?;
+    let path = c.out.join("compare.json");
+    std::fs::write(&path, &json).map_err(|e| Error::file(&path, format!("cannot write: {e}")))?;
+    if c.json {
+        println!("{json}");
+        return Ok(0);
+    }
+    let wall = started.elapsed().as_secs_f64();
+    println!(
+        "compare: {} seed(s) × {} navigations per world, {} recoveries each, {wall:.0} s wall; output in {}",
+        seeds.len(),
+        a.navigations,
+        a.recoveries,
+        c.out.display()
+    );
+    for (name, r) in &report.worlds {
+        println!();
+        println!("{name} ({} navigations completed by every variant)", r.common_navigations);
+        println!("| variant | reached | failures | mean time, common (s) | choices by π | reached per seed |");
+        println!("|---|---|---|---|---|---|");
+        for v in &r.variants {
+            let per_seed: Vec<String> = v.reached_per_seed.iter().map(|n| n.to_string()).collect();
+            println!(
+                "| {} | {}/{} | {} | {} | {} | {} |",
+                v.name,
+                v.reached,
+                v.navigations,
+                v.failures,
+                v.mean_time_common_s.map_or("–".to_string(), |t| format!("{t:.1}")),
+                percent(v.policy_share),
+                per_seed.join(" ")
+            );
+        }
+    }
+    Ok(0)
+}
+
+/// Runs `one` for every job, `jobs` at a time, keeping the jobs' order.
+fn run_jobs<J: Sync, T: Send>(jobs: usize, list: &[J], one: &(dyn Fn(&J) -> Result<T> + Sync)) -> Result<Vec<T>> {
+    let results = std::sync::Mutex::new(Vec::new());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|s| {
+        for _ in 0..jobs.max(1).min(list.len()) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(job) = list.get(i) else { break };
+                let r = one(job);
+                let failed = r.is_err();
+                results.lock().expect("not poisoned").push((i, r));
+                if failed {
+                    break;
+                }
+            });
+        }
+    });
+    let mut results = results.into_inner().expect("not poisoned");
+    results.sort_by_key(|r| r.0);
+    results.into_iter().map(|r| r.1).collect()
 }

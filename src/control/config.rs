@@ -130,6 +130,10 @@ pub struct ControlConfig {
     /// Under normal control, a modality with fewer samples than this in the
     /// current state is run to gather statistics (1 = only untried modalities).
     pub min_samples: u64,
+    /// A failure of a modality chosen less than this many seconds before is
+    /// not charged to it in Σ: a stall that began under the modality before
+    /// the switch is not that modality's doing. Recovery goes on as usual.
+    pub min_charged_attempt_s: f64,
     /// The persistent automaton writes a snapshot (and truncates its journal) every this many transitions.
     pub snapshot_every: u64,
 }
@@ -161,6 +165,7 @@ impl Default for ControlConfig {
             strategy: StrategyKind::Normal,
             recovery: RecoveryRule::Unfailed,
             min_samples: 1,
+            min_charged_attempt_s: 6.0,
             snapshot_every: 100,
         }
     }
@@ -205,6 +210,7 @@ impl ControlConfig {
             ("route_cost_ratio", self.route_cost_ratio),
             ("control_step_cost_s", self.control_step_cost_s),
             ("unmapped_margin_m", self.unmapped_margin_m),
+            ("min_charged_attempt_s", self.min_charged_attempt_s),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

@@ -139,6 +139,9 @@ pub struct FailureEvent {
     pub after_s: f64,
     /// Who chose the failing modality.
     pub chosen_by: ChosenBy,
+    /// Whether Σ charged the failure to the modality (it had run at least
+    /// `min_charged_attempt_s`).
+    pub charged: bool,
 }
 
 /// The learning controller.
@@ -290,9 +293,9 @@ fn modalities_from<'a>(history: &'a BTreeMap<String, Vec<String>>, state: &str) 
     history.get(state).map(|v| v.iter().map(String::as_str).collect()).unwrap_or_default()
 }
 
-/// The estimated distance to the goal, metres.
+/// The estimated distance to the goal through the map's free space, metres.
 fn goal_distance(obs: &Observation<'_>) -> Option<f64> {
-    obs.pose.map(|p| (p.pose.x_m - obs.goal.x_m).hypot(p.pose.y_m - obs.goal.y_m))
+    obs.goal_distance_m
 }
 
 /// A control-state key without its modality: what the robot perceives. A
@@ -365,21 +368,30 @@ impl ModalityPolicy for LearningController {
     }
 
     fn recover(&mut self, obs: &Observation<'_>, reason: &FailureReason) -> Option<String> {
+        let mut charged = true;
         if let Some(c) = &self.current {
+            let after_s = obs.now_ns.saturating_sub(c.entered_ns) as f64 * 1e-9;
+            charged = after_s >= self.config.min_charged_attempt_s;
             self.counts.failure_events.push(FailureEvent {
                 modality: c.modality.clone(),
                 parent: c.from.clone(),
                 last_seen: self.last_state.clone(),
                 reason: reason.to_string(),
-                after_s: obs.now_ns.saturating_sub(c.entered_ns) as f64 * 1e-9,
+                after_s,
                 chosen_by: c.chosen_by,
+                charged,
             });
         }
         let parent = self.current.as_ref().map(|c| c.from.clone()).or_else(|| self.last_state.clone())?;
-        if let Some(c) = &self.current {
+        if let Some(c) = self.current.as_ref().filter(|_| charged) {
             self.failed.entry(parent.clone()).or_default().push(c.modality.clone());
         }
-        self.close_current(obs, Successor::Failure);
+        if charged {
+            self.close_current(obs, Successor::Failure);
+        } else {
+            // too short to say anything of the modality: the attempt is dropped unrecorded
+            self.current = None;
+        }
         tracing::info!(%parent, %reason, "failure; recovering from the parent state");
         let (attempted, failed) = (modalities_from(&self.attempted, &parent), modalities_from(&self.failed, &parent));
         let history = TaskHistory { attempted: &attempted, failed: &failed };
@@ -443,6 +455,11 @@ mod tests {
     /// Drives the controller through one state (open, then cluttered) so that
     /// both modalities are run from the open state; then the one running fails there.
     fn fail_after_running_both_from_one_state(rule: RecoveryRule) -> (String, Option<String>) {
+        fail_after(rule, 10.0).0
+    }
+
+    /// As above, the failure `after_s` seconds into the last transition; also the controller.
+    fn fail_after(rule: RecoveryRule, after_s: f64) -> ((String, Option<String>), LearningController) {
         let config = ControlConfig { recovery: rule, ..ControlConfig::default() };
         let modalities = ["M1".to_string(), "M2".to_string()];
         let mut c = LearningController::new(SigmaStore::memory(&modalities).unwrap(), config, 7);
@@ -464,6 +481,7 @@ mod tests {
             map: &map,
             modality: Some("M1"),
             step_distance_m: 0.1,
+            goal_distance_m: None,
         };
         c.begin(&obs(&open, 0));
         let mut run_from_open = Vec::new();
@@ -476,7 +494,25 @@ mod tests {
         run_from_open.sort();
         assert_eq!(run_from_open, ["M1", "M2"], "each modality untried in turn");
         let failing = c.current.as_ref().unwrap().modality.clone();
-        (failing, c.recover(&obs(&open, 3_000_000_000), &FailureReason::NoProgress))
+        let at_ns = 2_000_000_000 + (after_s * 1e9) as u64;
+        let retry = c.recover(&obs(&open, at_ns), &FailureReason::NoProgress);
+        ((failing, retry), c)
+    }
+
+    #[test]
+    fn a_failure_soon_after_a_modality_was_chosen_is_not_charged_to_it() {
+        let failures_in_sigma = |c: &LearningController| {
+            let sigma = c.sigma.automaton();
+            let outcomes = sigma.states().iter().flat_map(|s| s.actions.iter().flat_map(|a| a.outcomes.iter()));
+            outcomes.filter(|o| o.to.is_failure()).map(|o| o.count).sum::<u64>()
+        };
+        let ((failing, retry), c) = fail_after(RecoveryRule::Unfailed, 2.0);
+        assert_eq!(failures_in_sigma(&c), 0, "2 s of {failing}: nothing said of it");
+        assert!(!c.counts.failure_events[0].charged);
+        assert!(retry.is_some(), "recovery goes on");
+        let (_, c) = fail_after(RecoveryRule::Unfailed, 7.0);
+        assert_eq!(failures_in_sigma(&c), 1);
+        assert!(c.counts.failure_events[0].charged);
     }
 
     #[test]
@@ -508,6 +544,7 @@ mod tests {
                 map: &world.map,
                 modality: None,
                 step_distance_m: 0.0,
+                goal_distance_m: None,
             };
             c.begin(&obs);
             c.choose(&obs);

@@ -12,6 +12,7 @@ mod outcome;
 mod policy;
 mod ports;
 mod robot;
+mod route_distance;
 
 pub use factory::{DeviceSource, ProcessContext, RobotFactory};
 pub use learning::{ChoiceCounts, ChosenBy, FailureEvent, LearningController, SigmaStore};
@@ -21,3 +22,4 @@ pub use outcome::{FailureReason, Outcome, OutcomeConfig, OutcomeDetector};
 pub use policy::{FixedModality, ModalityPolicy, Observation};
 pub use ports::SupervisorPorts;
 pub use robot::{load_modalities, world_path, ClockMode, NavResult, RobotSetup, SimRobot, SupervisorConfig};
+pub use route_distance::GoalDistanceField;

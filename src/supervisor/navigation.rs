@@ -12,9 +12,11 @@ use crate::error::{Error, Result};
 use crate::map::Map;
 use crate::modality::ModalitySet;
 
+use std::sync::Arc;
+
 use super::{
-    FailureReason, ModalityPolicy, NavLog, Observation, Outcome, OutcomeConfig, OutcomeDetector, RobotFactory,
-    SupervisorPorts,
+    FailureReason, GoalDistanceField, ModalityPolicy, NavLog, Observation, Outcome, OutcomeConfig, OutcomeDetector,
+    RobotFactory, SupervisorPorts,
 };
 
 /// The supervisor of one navigation.
@@ -30,6 +32,8 @@ pub struct NavigationHook<'a> {
     pub goal: Goal,
     pub period_ns: u64,
     pub outcome_config: OutcomeConfig,
+    /// The goal's wavefront over the map: progress is measured along it.
+    field: Arc<GoalDistanceField>,
     detector: Option<OutcomeDetector>,
     started_ns: u64,
     pending_failure: Option<FailureReason>,
@@ -59,6 +63,7 @@ impl<'a> NavigationHook<'a> {
         period_ns: u64,
         outcome_config: OutcomeConfig,
     ) -> Self {
+        let field = Arc::new(GoalDistanceField::new(map, factory.robot.radius_m, [goal.x_m, goal.y_m]));
         Self {
             bus,
             ports,
@@ -71,6 +76,7 @@ impl<'a> NavigationHook<'a> {
             goal,
             period_ns,
             outcome_config,
+            field,
             detector: None,
             started_ns: 0,
             pending_failure: None,
@@ -102,6 +108,11 @@ impl<'a> NavigationHook<'a> {
         let at = self.last_estimate.unwrap_or([f64::NAN, f64::NAN]);
         self.log.event(secs(now_ns - self.started_ns), at, kind, name);
         Ok(())
+    }
+
+    /// A watch of the navigation begun at `started_ns`, measuring progress along the goal's wavefront.
+    fn new_detector(&self, started_ns: u64) -> OutcomeDetector {
+        OutcomeDetector::new(self.outcome_config.clone(), started_ns).with_distance_field(Some(self.field.clone()))
     }
 
     fn finish(&mut self, outcome: Outcome, now_ns: u64) -> LoopEnd {
@@ -161,6 +172,7 @@ impl ControlHook for NavigationHook<'_> {
             map: self.map,
             modality: current.as_deref(),
             step_distance_m,
+            goal_distance_m: estimate.map(|p| self.field.distance_m(p)),
         };
 
         let Some(detector) = self.detector.as_mut() else {
@@ -168,7 +180,7 @@ impl ControlHook for NavigationHook<'_> {
             self.started_ns = now_ns;
             self.policy.begin(&obs);
             let first = self.policy.choose(&obs);
-            self.detector = Some(OutcomeDetector::new(self.outcome_config.clone(), now_ns));
+            self.detector = Some(self.new_detector(now_ns));
             self.switch(graph, &first, now_ns, "switch")?;
             return Ok(LoopEnd::Continue);
         };
@@ -189,7 +201,7 @@ impl ControlHook for NavigationHook<'_> {
                 let terminal = matches!(reason, FailureReason::Timeout);
                 match (terminal, self.policy.recover(&obs, &reason)) {
                     (false, Some(next)) => {
-                        let mut fresh = OutcomeDetector::new(self.outcome_config.clone(), self.started_ns);
+                        let mut fresh = self.new_detector(self.started_ns);
                         fresh.reset_progress(now_ns);
                         self.detector = Some(fresh);
                         self.switch(graph, &next, now_ns, "recovery")?;
@@ -206,7 +218,6 @@ impl ControlHook for NavigationHook<'_> {
             None => {
                 let next = self.policy.choose(&obs);
                 if current.as_deref() != Some(next.as_str()) {
-                    detector.modality_switched(now_ns);
                     self.switch(graph, &next, now_ns, "switch")?;
                 }
                 Ok(LoopEnd::Continue)

@@ -4,6 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use std::sync::Arc;
+
+use super::GoalDistanceField;
 use crate::data::{Bumper, Goal, PoseEstimate};
 
 /// Why a navigation (or a modality within it) failed.
@@ -59,15 +62,12 @@ pub struct OutcomeConfig {
     /// Reached when the estimated pose is this close to the goal (metres),
     /// unless the goal carries its own tolerance.
     pub goal_tolerance_m: f64,
-    /// Failure when the best distance to the goal has not improved by
-    /// `progress_m` for `no_progress_s`, and the running modality has had at
-    /// least `min_attempt_s` since it was switched to (a stall of the modality
-    /// before a switch is not charged to the one after it at once). A stall
-    /// of twice `no_progress_s` fails whatever ran, so switching back and
-    /// forth does not hide it.
+    /// Failure when the best distance to the goal (through the map's free
+    /// space, see [`GoalDistanceField`]) has not improved by `progress_m`
+    /// for `no_progress_s`, whatever modality ran and however often it was
+    /// switched: every policy gets the same patience.
     pub no_progress_s: f64,
     pub progress_m: f64,
-    pub min_attempt_s: f64,
     /// Failure when the localizer's confidence stays below `min_confidence`
     /// for `lost_s` (occlusion alone lowers the confidence for a while
     /// without losing the pose, hence a long default), or when its position
@@ -85,7 +85,6 @@ impl Default for OutcomeConfig {
             goal_tolerance_m: 0.4,
             no_progress_s: 12.0,
             progress_m: 0.3,
-            min_attempt_s: 6.0,
             min_confidence: 0.1,
             lost_s: 30.0,
             max_inaccuracy_m: 1.0,
@@ -101,9 +100,10 @@ pub struct OutcomeDetector {
     started_ns: u64,
     best_distance_m: f64,
     best_at_ns: u64,
-    attempt_started_ns: u64,
     low_confidence_since_ns: Option<u64>,
     contacts_at_start: Option<u32>,
+    /// Distances to the goal through free space (None: straight lines).
+    field: Option<Arc<GoalDistanceField>>,
 }
 
 fn secs(ns: u64) -> f64 {
@@ -117,10 +117,16 @@ impl OutcomeDetector {
             started_ns: now_ns,
             best_distance_m: f64::INFINITY,
             best_at_ns: now_ns,
-            attempt_started_ns: now_ns,
             low_confidence_since_ns: None,
             contacts_at_start: None,
+            field: None,
         }
+    }
+
+    /// Measures progress along `field` (the goal's wavefront) instead of in a straight line.
+    pub fn with_distance_field(mut self, field: Option<Arc<GoalDistanceField>>) -> Self {
+        self.field = field;
+        self
     }
 
     /// Restarts the progress watch (after a recovery), keeping the
@@ -128,14 +134,7 @@ impl OutcomeDetector {
     pub fn reset_progress(&mut self, now_ns: u64) {
         self.best_distance_m = f64::INFINITY;
         self.best_at_ns = now_ns;
-        self.attempt_started_ns = now_ns;
         self.low_confidence_since_ns = None;
-    }
-
-    /// A modality switch: the new modality gets at least `min_attempt_s`
-    /// before a stall fails it; the progress and localization watches go on.
-    pub fn modality_switched(&mut self, now_ns: u64) {
-        self.attempt_started_ns = now_ns;
     }
 
     /// One observation; `Some` when the navigation has ended.
@@ -162,15 +161,12 @@ impl OutcomeDetector {
         if d <= tolerance {
             return Some(Outcome::Reached);
         }
-        if d < self.best_distance_m - c.progress_m || self.best_distance_m.is_infinite() {
-            self.best_distance_m = d;
+        let to_go = self.field.as_ref().map_or(d, |f| f.distance_m([pose.pose.x_m, pose.pose.y_m]));
+        if to_go < self.best_distance_m - c.progress_m || self.best_distance_m.is_infinite() {
+            self.best_distance_m = to_go;
             self.best_at_ns = now_ns;
-        } else {
-            let stalled_s = secs(now_ns - self.best_at_ns);
-            let attempt_s = secs(now_ns - self.attempt_started_ns);
-            if (stalled_s > c.no_progress_s && attempt_s > c.min_attempt_s) || stalled_s > 2.0 * c.no_progress_s {
-                return Some(Outcome::Failed(FailureReason::NoProgress));
-            }
+        } else if secs(now_ns - self.best_at_ns) > c.no_progress_s {
+            return Some(Outcome::Failed(FailureReason::NoProgress));
         }
         if pose.position_sigma_m() > c.max_inaccuracy_m {
             return Some(Outcome::Failed(FailureReason::LocalizationLost));
@@ -244,33 +240,43 @@ mod tests {
     }
 
     #[test]
-    fn a_switched_modality_gets_its_minimum_attempt_before_a_stall_fails_it() {
+    fn a_stall_fails_after_the_same_time_whatever_runs() {
+        // the detector is not told of switches: a controller that switches
+        // modalities gets the patience of a single modality, no more
         let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
-        for t in 0..10 {
-            assert_eq!(d.observe(t * S, &goal(), Some(&pose_at(5.0, 0.05)), None), None);
-        }
-        d.modality_switched(10 * S);
-        for t in 10..17 {
-            assert_eq!(d.observe(t * S, &goal(), Some(&pose_at(5.0, 0.05)), None), None, "at {t} s");
-        }
-        assert_eq!(
-            d.observe(17 * S, &goal(), Some(&pose_at(5.0, 0.05)), None),
-            Some(Outcome::Failed(FailureReason::NoProgress)),
-            "stalled 17 s, the new modality for 7 s"
-        );
-        // Second at which a robot stalled from 0 s fails when the modality is switched every `period` s.
-        let failed_at = |period: u64| {
-            let mut d = OutcomeDetector::new(OutcomeConfig::default(), 0);
-            (0..60u64).find(|&t| {
-                if t % period == 0 {
-                    d.modality_switched(t * S);
-                }
-                d.observe(t * S, &goal(), Some(&pose_at(5.0, 1.0)), None).is_some()
-            })
+        let failed_at = (0..60u64).find(|&t| d.observe(t * S, &goal(), Some(&pose_at(5.0, 1.0)), None).is_some());
+        assert_eq!(failed_at, Some(13), "stalled over 12 s");
+    }
+
+    #[test]
+    fn leaving_a_room_towards_its_door_is_progress() {
+        use crate::map::{Map, Segment};
+        // a room (x 0–10, y 0–10) whose door (y 8.5–9.5 in the wall x = 10)
+        // leads to the goal at (12, 1): the way out goes away from the goal
+        let walls = vec![
+            Segment::new([0.0, 0.0], [20.0, 0.0]),
+            Segment::new([20.0, 0.0], [20.0, 10.0]),
+            Segment::new([20.0, 10.0], [0.0, 10.0]),
+            Segment::new([0.0, 10.0], [0.0, 0.0]),
+            Segment::new([10.0, 0.0], [10.0, 8.5]),
+            Segment::new([10.0, 9.5], [10.0, 10.0]),
+        ];
+        let map = Map { walls, bounds_m: [0.0, 0.0, 20.0, 10.0], ..Map::default() };
+        let goal = Goal { x_m: 12.0, y_m: 1.0, ..Default::default() };
+        let field = Some(Arc::new(GoalDistanceField::new(&map, 0.3, [12.0, 1.0])));
+        let pose = |y: f64| {
+            let mut p = pose_at(8.0, 1.0);
+            p.pose.y_m = y;
+            p
         };
-        // Switching every 5 s does not hide a stall for ever.
-        assert_eq!(failed_at(5), Some(25), "never 6 s on one modality, but stalled over 24 s");
-        assert_eq!(failed_at(8), Some(15), "stalled 15 s, 7 s into the second modality");
+        // 0.25 m/s from (8, 1) up towards the door: 20 s of moving away from the goal
+        let walk = |d: &mut OutcomeDetector| {
+            (0..=20u64).find_map(|t| d.observe(t * S, &goal, Some(&pose(1.0 + 0.25 * t as f64)), None))
+        };
+        let mut along_the_route = OutcomeDetector::new(OutcomeConfig::default(), 0).with_distance_field(field);
+        assert_eq!(walk(&mut along_the_route), None, "progress through the free space");
+        let mut straight = OutcomeDetector::new(OutcomeConfig::default(), 0);
+        assert_eq!(walk(&mut straight), Some(Outcome::Failed(FailureReason::NoProgress)), "as the crow flies: a stall");
     }
 
     #[test]

@@ -20,6 +20,9 @@ pub struct Observation<'a> {
     pub modality: Option<&'a str>,
     /// Distance travelled (by the estimated pose) since the previous control step, metres.
     pub step_distance_m: f64,
+    /// The estimated distance to the goal through the map's free space
+    /// ([`GoalDistanceField`](super::GoalDistanceField)), metres; None without a pose estimate.
+    pub goal_distance_m: Option<f64>,
 }
 
 /// Chooses the modality to run.
