@@ -7,6 +7,7 @@ pub mod device_latency;
 pub mod htn;
 pub mod process_hop;
 pub mod realtime;
+pub mod route_distance;
 pub mod synth;
 pub mod virtual_speed;
 

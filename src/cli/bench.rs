@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 
 use crate::actor::Catalogue;
-use crate::bench::{bus_hop, device_latency, htn, process_hop, realtime, synth, virtual_speed};
+use crate::bench::{bus_hop, device_latency, htn, process_hop, realtime, route_distance, synth, virtual_speed};
 use crate::error::{Error, Result};
 use crate::sim::World;
 use crate::supervisor::{load_modalities, world_path};
@@ -88,6 +88,14 @@ pub enum Bench {
         #[arg(long)]
         large: bool,
     },
+    /// Progress along the route: building and reading a goal's wavefront, beside one A* plan.
+    RouteDistance {
+        /// Worlds (names in config/worlds or paths), comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "open_hall,building,warehouse")]
+        worlds: Vec<String>,
+        #[arg(long, default_value_t = 50)]
+        goals: usize,
+    },
     /// The HTN planner on SHOP3's example domains: first plan and all plans per problem.
     Htn {
         /// The folder of the examples.
@@ -124,6 +132,16 @@ fn print(json: bool, value: &impl serde::Serialize, text: String) -> Result<()> 
 
 pub fn run(args: BenchArgs) -> Result<i32> {
     match args.which {
+        Bench::RouteDistance { worlds, goals } => {
+            for w in &worlds {
+                let r = route_distance::run(&World::load(&world_path(&PathBuf::from("config"), w))?, goals);
+                let text = format!(
+                    "{}: map grid {:.0} us once; goal wavefront p50 {:.0} us p99 {:.0} us, read p50 {:.2} us p99 {:.2} us | baseline one A* plan p50 {:.0} us p99 {:.0} us ({} goals)",
+                    r.world, r.grid_build_us, r.field_build_p50_us, r.field_build_p99_us, r.read_p50_us, r.read_p99_us, r.astar_p50_us, r.astar_p99_us, r.goals
+                );
+                print(args.json, &r, text)?;
+            }
+        }
         Bench::Bus { hops } => {
             for mode in [bus_hop::WakeMode::Event, bus_hop::WakeMode::Poll] {
                 let r = bus_hop::run(mode, hops)?;

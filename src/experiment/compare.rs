@@ -111,8 +111,13 @@ pub struct NavOutcome {
     pub choices: u32,
     /// Of those, made by π.
     pub policy_choices: u32,
+    /// The planned start (x, y, heading) and goal.
     pub start: [f64; 3],
     pub goal: [f64; 2],
+    /// Where the robot truly was when the navigation began (x, y).
+    pub true_start: [f64; 2],
+    /// The trajectory's hash (`robel sim` prints the same).
+    pub trajectory: String,
     /// Why the navigation failed for good.
     pub failure: Option<String>,
     pub failure_reasons: Vec<String>,
@@ -216,6 +221,8 @@ fn outcome(
         policy_choices,
         start: nav.start,
         goal: nav.goal,
+        true_start: r.start,
+        trajectory: r.trajectory_hash.clone(),
         failure: r.failure.clone(),
         failure_reasons: r.failures.clone(),
     }
@@ -360,4 +367,65 @@ fn curve(runs: &[&VariantRun]) -> Vec<CurveBlock> {
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct CompareReport {
     pub worlds: BTreeMap<String, WorldReport>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn nav(index: usize, reached: bool, time_s: f64, choices: u32, policy_choices: u32) -> NavOutcome {
+        NavOutcome {
+            index,
+            learning: false,
+            reached,
+            time_s,
+            failures: usize::from(!reached),
+            choices,
+            policy_choices,
+            start: [0.0; 3],
+            goal: [0.0; 2],
+            true_start: [0.0; 2],
+            trajectory: String::new(),
+            failure: None,
+            failure_reasons: Vec::new(),
+        }
+    }
+
+    fn run(variant: Variant, seed: u64, outcomes: Vec<NavOutcome>) -> VariantRun {
+        VariantRun { world: "w".into(), seed, variant, outcomes }
+    }
+
+    #[test]
+    fn mean_times_are_over_the_navigations_every_variant_completed() {
+        let (m1, empty) = (Variant::Single("M1".into()), Variant::Empty);
+        let runs = vec![
+            run(m1.clone(), 1, vec![nav(0, true, 10.0, 1, 0), nav(1, true, 20.0, 1, 0), nav(2, false, 240.0, 1, 0)]),
+            run(empty.clone(), 1, vec![nav(0, true, 14.0, 4, 1), nav(1, false, 90.0, 4, 3), nav(2, true, 50.0, 2, 2)]),
+        ];
+        let r = report(&runs, &[m1, empty], &[1], 3);
+        assert_eq!(r.common_navigations, 1, "only navigation 0 was completed by both");
+        let (a, b) = (&r.variants[0], &r.variants[1]);
+        assert_eq!((a.reached, b.reached), (2, 2));
+        assert_eq!((a.mean_time_common_s, b.mean_time_common_s), (Some(10.0), Some(14.0)));
+        assert_eq!(a.policy_share, None, "a single modality makes no policy choice");
+        assert_eq!(b.policy_share, Some(0.6), "6 of 10 choices by π");
+        assert_eq!(b.reached_per_seed, vec![2]);
+        assert_eq!(b.curve.len(), 1);
+        assert!((b.curve[0].success - 2.0 / 3.0).abs() < 1e-12);
+        assert_eq!(b.curve[0].mean_time_s, Some(32.0));
+    }
+
+    #[test]
+    fn learning_navigations_are_in_the_curve_but_not_in_the_results() {
+        let learned = Variant::Learned(12);
+        let mut outcomes: Vec<NavOutcome> =
+            (0..12).map(|i| NavOutcome { learning: true, ..nav(i, false, 240.0, 1, 0) }).collect();
+        outcomes.extend((0..3).map(|i| nav(i, true, 30.0, 2, 2)));
+        let r = report(&[run(learned.clone(), 4, outcomes)], &[learned], &[4], 3);
+        let v = &r.variants[0];
+        assert_eq!((v.navigations, v.reached, v.failures), (3, 3, 0));
+        assert_eq!(v.curve.len(), 2);
+        assert!(v.curve[0].learning && !v.curve[1].learning, "block 2 mixes learning and tests");
+        assert_eq!((v.curve[1].first, v.curve[1].navigations), (11, 5));
+    }
 }

@@ -62,8 +62,8 @@ impl<'a> NavigationHook<'a> {
         goal: Goal,
         period_ns: u64,
         outcome_config: OutcomeConfig,
+        field: Arc<GoalDistanceField>,
     ) -> Self {
-        let field = Arc::new(GoalDistanceField::new(map, factory.robot.radius_m, [goal.x_m, goal.y_m]));
         Self {
             bus,
             ports,

@@ -27,9 +27,11 @@ use crate::sim::{Simulation, World, WorldActor};
 
 use crate::actor::process::Pacing;
 
+use crate::sm::grid_planner::OccupancyGrid;
+
 use super::{
-    DeviceSource, ModalityPolicy, NavLog, NavigationHook, Outcome, OutcomeConfig, ProcessContext, RobotFactory,
-    SupervisorPorts,
+    DeviceSource, GoalDistanceField, ModalityPolicy, NavLog, NavigationHook, Outcome, OutcomeConfig, ProcessContext,
+    RobotFactory, SupervisorPorts,
 };
 
 /// Everything needed to build a simulated robot.
@@ -165,6 +167,8 @@ pub struct SimRobot {
     clock: ClockMode,
     next_goal_id: u32,
     prefix: String,
+    /// The map's grid for the goals' wavefronts (progress along the route).
+    progress_grid: Arc<OccupancyGrid>,
 }
 
 /// The world actor's manifest: the simulator publishes what a bumper driver
@@ -249,6 +253,7 @@ impl SimRobot {
             graph.prepare(&bus, &modalities.modalities, &mut factory)?;
         }
         let ports = SupervisorPorts::open(&bus)?;
+        let progress_grid = Arc::new(GoalDistanceField::grid(&world.map, world.robot.radius_m));
         Ok(SimRobot {
             world,
             sim,
@@ -263,6 +268,7 @@ impl SimRobot {
             clock,
             next_goal_id: 1,
             prefix,
+            progress_grid,
         })
     }
 
@@ -330,6 +336,7 @@ impl SimRobot {
         let started_sim = self.clock.now_ns();
         let started_wall = Instant::now();
         let map = self.world.map.clone();
+        let field = Arc::new(GoalDistanceField::on_grid(self.progress_grid.clone(), goal_xy));
         let mut hook = NavigationHook::new(
             &self.bus,
             &mut self.ports,
@@ -342,6 +349,7 @@ impl SimRobot {
             goal,
             period_ns,
             self.config.outcome.clone(),
+            field,
         );
         hook.score_with_estimate = self.sim.is_none();
         match &self.clock {

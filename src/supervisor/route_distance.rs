@@ -21,6 +21,7 @@
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
+use std::sync::Arc;
 
 use crate::map::Map;
 use crate::sm::grid_planner::OccupancyGrid;
@@ -34,7 +35,7 @@ pub const SNAP_M: f64 = 0.5;
 /// Distances to one goal through the free space of a map.
 #[derive(Debug, Clone)]
 pub struct GoalDistanceField {
-    grid: OccupancyGrid,
+    grid: Arc<OccupancyGrid>,
     /// Metres from each cell's centre to the goal; infinite when unreachable.
     distance_m: Vec<f32>,
     goal: [f64; 2],
@@ -45,7 +46,16 @@ pub struct GoalDistanceField {
 impl GoalDistanceField {
     /// The wavefront from `goal` over `map`'s walls inflated by `robot_radius_m`.
     pub fn new(map: &Map, robot_radius_m: f64, goal: [f64; 2]) -> Self {
-        let grid = OccupancyGrid::from_walls(&map.walls, map.bounds_m, RESOLUTION_M, robot_radius_m.max(0.0));
+        Self::on_grid(Arc::new(Self::grid(map, robot_radius_m)), goal)
+    }
+
+    /// The grid the wavefronts of a map spread over: built once per map and robot, shared by every goal.
+    pub fn grid(map: &Map, robot_radius_m: f64) -> OccupancyGrid {
+        OccupancyGrid::from_walls(&map.walls, map.bounds_m, RESOLUTION_M, robot_radius_m.max(0.0))
+    }
+
+    /// The wavefront from `goal` over a grid made by [`GoalDistanceField::grid`].
+    pub fn on_grid(grid: Arc<OccupancyGrid>, goal: [f64; 2]) -> Self {
         let mut field =
             Self { distance_m: vec![f32::INFINITY; grid.width() * grid.height()], grid, goal, seeded: false };
         field.spread();
