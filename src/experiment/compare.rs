@@ -28,7 +28,8 @@ use crate::error::{Error, Result};
 use crate::modality::ModalitySet;
 use crate::sim::World;
 use crate::supervisor::{
-    ClockMode, FixedModality, LearningController, ModalityPolicy, NavLog, NavResult, RobotSetup, SigmaStore, SimRobot,
+    ClockMode, FailureEvent, FixedModality, LearningController, ModalityPolicy, NavLog, NavResult, RobotSetup,
+    SigmaStore, SimRobot,
 };
 
 /// A way of choosing modalities.
@@ -121,6 +122,9 @@ pub struct NavOutcome {
     /// Why the navigation failed for good.
     pub failure: Option<String>,
     pub failure_reasons: Vec<String>,
+    /// The learning variants' failures: modality, state, who chose it.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub failure_events: Vec<FailureEvent>,
 }
 
 /// Every navigation a variant drove for one world and seed.
@@ -171,7 +175,7 @@ pub fn run_variant(setup: &CompareSetup, world: &World, seed: u64, variant: &Var
                 }
                 _ => (drive(setup, world, nav, &mut random, names.clone())?, random.choices),
             };
-            keep(outcome(i, false, nav, &result, choices, 0))?;
+            keep(outcome(i, false, nav, &result, choices, 0, Vec::new()))?;
         }
         return Ok(VariantRun { world: world.name.clone(), seed, variant: variant.clone(), outcomes });
     }
@@ -193,7 +197,7 @@ pub fn run_variant(setup: &CompareSetup, world: &World, seed: u64, variant: &Var
             let result = drive(setup, world, nav, &mut controller, names.clone())?;
             let c = &controller.counts;
             let (choices, policy) = (c.choices.values().sum(), c.policy_choices.values().sum());
-            keep(outcome(i, is_learning, nav, &result, choices, policy))?;
+            keep(outcome(i, is_learning, nav, &result, choices, policy, c.failure_events.clone()))?;
         }
     }
     if let Some(d) = &dir {
@@ -210,6 +214,7 @@ fn outcome(
     r: &NavResult,
     choices: u32,
     policy_choices: u32,
+    failure_events: Vec<FailureEvent>,
 ) -> NavOutcome {
     NavOutcome {
         index,
@@ -225,6 +230,7 @@ fn outcome(
         trajectory: r.trajectory_hash.clone(),
         failure: r.failure.clone(),
         failure_reasons: r.failures.clone(),
+        failure_events,
     }
 }
 
@@ -388,6 +394,7 @@ mod tests {
             trajectory: String::new(),
             failure: None,
             failure_reasons: Vec::new(),
+            failure_events: Vec::new(),
         }
     }
 

@@ -72,6 +72,9 @@ struct Current {
     from: String,
     modality: String,
     entered_ns: u64,
+    /// When the running modality was switched to (or restarted): a
+    /// decision that keeps it does not move this.
+    running_since_ns: u64,
     distance_m: f64,
     control_steps: u32,
     /// Estimated distance to the goal when the transition began, metres.
@@ -140,7 +143,8 @@ pub struct FailureEvent {
     /// Who chose the failing modality.
     pub chosen_by: ChosenBy,
     /// Whether Σ charged the failure to the modality (it had run at least
-    /// `min_charged_attempt_s`).
+    /// `min_charged_attempt_s` since it was switched to, across the
+    /// transitions it kept running through).
     pub charged: bool,
 }
 
@@ -350,14 +354,20 @@ impl ModalityPolicy for LearningController {
             }
         }
         self.pending = None;
+        let running_since = self.current.as_ref().map(|c| (c.modality.clone(), c.running_since_ns));
         self.close_current(obs, Successor::State(&state));
         let modality = self.decide_in(&state, obs);
         self.attempted.entry(state.clone()).or_default().push(modality.clone());
         let switching = obs.modality != Some(modality.as_str());
+        let running_since_ns = match running_since {
+            Some((m, since)) if !switching && m == modality => since,
+            _ => obs.now_ns,
+        };
         self.current = Some(Current {
             from: state,
             modality: modality.clone(),
             entered_ns: obs.now_ns,
+            running_since_ns,
             distance_m: 0.0,
             control_steps: switching as u32,
             goal_distance_m: goal_distance(obs),
@@ -371,7 +381,8 @@ impl ModalityPolicy for LearningController {
         let mut charged = true;
         if let Some(c) = &self.current {
             let after_s = obs.now_ns.saturating_sub(c.entered_ns) as f64 * 1e-9;
-            charged = after_s >= self.config.min_charged_attempt_s;
+            let ran_s = obs.now_ns.saturating_sub(c.running_since_ns) as f64 * 1e-9;
+            charged = ran_s >= self.config.min_charged_attempt_s;
             self.counts.failure_events.push(FailureEvent {
                 modality: c.modality.clone(),
                 parent: c.from.clone(),
@@ -404,6 +415,7 @@ impl ModalityPolicy for LearningController {
                     from: parent,
                     modality: modality.clone(),
                     entered_ns: obs.now_ns,
+                    running_since_ns: obs.now_ns,
                     distance_m: 0.0,
                     control_steps: 1,
                     goal_distance_m: goal_distance(obs),
@@ -513,6 +525,40 @@ mod tests {
         let (_, c) = fail_after(RecoveryRule::Unfailed, 7.0);
         assert_eq!(failures_in_sigma(&c), 1);
         assert!(c.counts.failure_events[0].charged);
+    }
+
+    #[test]
+    fn a_modality_kept_through_short_transitions_is_charged_for_its_whole_run() {
+        // one modality: every decision keeps it; the situation changes every 2 s
+        let mut c =
+            LearningController::new(SigmaStore::memory(&["M1".to_string()]).unwrap(), ControlConfig::default(), 5);
+        c.dwell_steps = 1;
+        let map = Map::default();
+        let goal = Goal { x_m: 10.0, y_m: 0.0, tolerance_m: 0.3, ..Default::default() };
+        let pose = PoseEstimate { confidence: 0.9, ..Default::default() };
+        let scan_at = |range_m: f32| {
+            let mut s = LaserScan::default();
+            s.ranges_m.iter_mut().for_each(|r| *r = range_m);
+            s
+        };
+        let (open, cluttered) = (scan_at(8.0), scan_at(0.4));
+        let obs = |scan, now_s: u64| Observation {
+            now_ns: now_s * 1_000_000_000,
+            goal: &goal,
+            pose: Some(&pose),
+            scan: Some(scan),
+            map: &map,
+            modality: Some("M1"),
+            step_distance_m: 0.0,
+            goal_distance_m: None,
+        };
+        c.begin(&obs(&open, 0));
+        for (t, scan) in [(0, &open), (2, &cluttered), (4, &open), (6, &cluttered), (8, &open)] {
+            assert_eq!(c.choose(&obs(scan, t)), "M1");
+        }
+        c.recover(&obs(&open, 9), &FailureReason::NoProgress);
+        let e = &c.counts.failure_events[0];
+        assert!(e.after_s < 2.0 && e.charged, "1 s into the transition, 9 s into M1's run: {e:?}");
     }
 
     #[test]
