@@ -21,8 +21,8 @@ use std::time::{Duration, Instant};
 
 use robel::control::synthetic::{plain_key, synthetic_automaton, SyntheticSpec};
 use robel::control::{
-    decide, project_route, solve, solve_jacobi, AutomatonFile, ControlConfig, ControlState, ControlVariables, Level,
-    Mdp, Reason, Route, SolveOptions, StateId, StrategyKind,
+    decide, project_route, solve, solve_jacobi, AutomatonFile, ControlConfig, ControlState, ControlVariables, Learning,
+    Level, Mdp, Reason, Route, SolveOptions, StateId, StrategyKind,
 };
 use robel::data::{LaserScan, Pose, PoseEstimate, LASER_BEAMS};
 use robel::map::{Cell, CellColour, Edge, Map, Segment, Topology};
@@ -169,7 +169,7 @@ fn decision_latency() {
         let s0 = ControlState::from_variables(&v, &config).key();
         let route =
             Route::between_points(&map, (pose.pose.x_m, pose.pose.y_m), goal).expect("route").expect("connected");
-        decide(&sigma, &s0, &route, StrategyKind::Normal, &config, rng)
+        decide(&sigma, &s0, &route, StrategyKind::Normal, Learning::On, &config, rng)
     };
     let d = observe_and_decide(&mut rng);
     match &d.reason {
@@ -202,7 +202,7 @@ fn decision_latency() {
         let s0 = ControlState::from_variables(&v, &config).key();
         let route =
             Route::between_points(&map, (pose.pose.x_m, pose.pose.y_m), goal).expect("route").expect("connected");
-        std::hint::black_box(decide(&sigma, &s0, &route, StrategyKind::Normal, &config, &mut rng));
+        std::hint::black_box(decide(&sigma, &s0, &route, StrategyKind::Normal, Learning::On, &config, &mut rng));
         cold.push(t.elapsed());
     }
     // baseline: same observation and projection, then Jacobi over the whole automaton

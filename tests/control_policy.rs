@@ -3,8 +3,8 @@
 
 use robel::control::synthetic::{plain_key, synthetic_automaton, SyntheticSpec};
 use robel::control::{
-    decide, project_route, solve, solve_jacobi, Automaton, ControlConfig, Mdp, Reason, Route, SolveOptions, StateId,
-    StrategyKind, Successor,
+    decide, project_route, solve, solve_jacobi, Automaton, ControlConfig, Learning, Mdp, Reason, Route, SolveOptions,
+    StateId, StrategyKind, Successor,
 };
 use robel::map::CellColour::{self, *};
 use robel::rng::Rng;
@@ -133,6 +133,7 @@ fn decision_explores_then_follows_the_policy() {
         A,
         &route,
         StrategyKind::Normal,
+        Learning::On,
         &config,
         &mut rng,
     );
@@ -140,7 +141,7 @@ fn decision_explores_then_follows_the_policy() {
     assert!(d.goals.is_empty());
     // the hand automaton: S_g = {G} (A → G costs 10 >= K·l_r = 1; C is corridor too, but unreachable from A)
     let sigma = hand_automaton();
-    let d = decide(&sigma, A, &route, StrategyKind::Normal, &config, &mut rng);
+    let d = decide(&sigma, A, &route, StrategyKind::Normal, Learning::On, &config, &mut rng);
     assert_eq!(d.modality, "M1");
     assert_eq!(d.goals, vec![G.to_string()]);
     match &d.reason {
@@ -156,11 +157,26 @@ fn decision_explores_then_follows_the_policy() {
     let explained = serde_json::to_value(&d).unwrap();
     assert_eq!(explained["reason"]["kind"], "policy");
     // under-sampled: with min_samples 2, B's modalities (1 sample each) are explored
-    let d =
-        decide(&sigma, B, &route, StrategyKind::Normal, &ControlConfig { min_samples: 2, ..config.clone() }, &mut rng);
+    let d = decide(
+        &sigma,
+        B,
+        &route,
+        StrategyKind::Normal,
+        Learning::On,
+        &ControlConfig { min_samples: 2, ..config.clone() },
+        &mut rng,
+    );
     assert!(matches!(d.reason, Reason::UnderSampled { samples: 1, min_samples: 2 }), "{d:?}");
     // a route no state projects: one-step look-ahead (M1: 7 + 0, M2: ¾·6 + ¼·(2 + 100) = 30)
-    let d = decide(&sigma, A, &Route::from_colours(vec![NarrowDoor], 1.0), StrategyKind::Normal, &config, &mut rng);
+    let d = decide(
+        &sigma,
+        A,
+        &Route::from_colours(vec![NarrowDoor], 1.0),
+        StrategyKind::Normal,
+        Learning::On,
+        &config,
+        &mut rng,
+    );
     match &d.reason {
         Reason::NoGoal { values, .. } => {
             assert_eq!(d.modality, "M1");
@@ -170,7 +186,7 @@ fn decision_explores_then_follows_the_policy() {
     }
     // initial expansion keeps the running modality named in the state key
     let running = "clutter=low,angular=low,inacc=low,conf=high,colour=open_area,modality=M2";
-    let d = decide(&sigma, running, &route, StrategyKind::InitialExpansion, &config, &mut rng);
+    let d = decide(&sigma, running, &route, StrategyKind::InitialExpansion, Learning::On, &config, &mut rng);
     assert_eq!((d.modality.as_str(), &d.reason), ("M2", &Reason::InitialExpansion { kept: true }));
 }
 

@@ -7,7 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::Level;
+use super::{default_backoff_order, Level, Margins, KEY_FIELDS};
 use crate::{Error, Result};
 
 /// Two thresholds cutting a variable into three levels:
@@ -132,6 +132,13 @@ pub struct ControlConfig {
     pub min_samples: u64,
     /// The persistent automaton writes a snapshot (and truncates its journal) every this many transitions.
     pub snapshot_every: u64,
+    /// Back-off for unseen states: the key fields dropped one after another,
+    /// most specific first, to find the seen state that decides for a state Σ
+    /// has no outcome for (see `control::find_proxy`); empty: no back-off (the
+    /// paper's rule: an unseen state runs a random modality).
+    pub backoff: Vec<String>,
+    /// Hysteresis margins of the discretized variables (0 = plain thresholds).
+    pub hysteresis: Margins,
 }
 
 impl Default for ControlConfig {
@@ -162,6 +169,8 @@ impl Default for ControlConfig {
             recovery: RecoveryRule::Unfailed,
             min_samples: 1,
             snapshot_every: 100,
+            backoff: default_backoff_order(),
+            hysteresis: Margins::default(),
         }
     }
 }
@@ -214,6 +223,18 @@ impl ControlConfig {
         if !(self.discount > 0.0 && self.discount <= 1.0) {
             return Err(Error::invalid(format!("control.discount: expected 0 < γ <= 1, found {}", self.discount)));
         }
+        for (i, field) in self.backoff.iter().enumerate() {
+            if !KEY_FIELDS.contains(&field.as_str()) {
+                return Err(Error::invalid(format!(
+                    "control.backoff: \"{field}\" is not a state-key field (expected one of {})",
+                    KEY_FIELDS.join(", ")
+                )));
+            }
+            if self.backoff[..i].contains(field) {
+                return Err(Error::invalid(format!("control.backoff: \"{field}\" listed twice")));
+            }
+        }
+        self.hysteresis.validate()?;
         if self.max_sweeps == 0 || self.snapshot_every == 0 {
             return Err(Error::invalid("control.max_sweeps and control.snapshot_every must be at least 1"));
         }
@@ -246,6 +267,10 @@ mod tests {
             ("unmapped = { medium = 0.5, high = 0.1 }\n", "control.unmapped"),
             ("unmapped_margin_m = -1.0\n", "unmapped_margin_m"),
             ("route_areas = 0\n", "control.route_areas"),
+            ("backoff = [\"areas\", \"colours\"]\n", "control.backoff"),
+            ("backoff = [\"areas\", \"areas\"]\n", "control.backoff"),
+            ("hysteresis = { clutter = -0.1 }\n", "control.hysteresis.clutter"),
+            ("hysteresis = { angle = 1.0 }\n", "angle"),
         ] {
             let e = ControlConfig::from_toml(Path::new("c.toml"), toml).unwrap_err().to_string();
             assert!(e.contains("c.toml") && e.contains(named), "{toml}: {e}");
@@ -257,6 +282,22 @@ mod tests {
         assert_eq!(ControlConfig::default().unmapped, None);
         let c = ControlConfig::from_toml(Path::new("c.toml"), "unmapped = { medium = 0.1, high = 0.3 }\n").unwrap();
         assert_eq!(c.unmapped, Some(Thresholds::new(0.1, 0.3)));
+    }
+
+    #[test]
+    fn backoff_and_hysteresis_are_on_by_default_and_can_be_turned_off() {
+        let d = ControlConfig::default();
+        assert_eq!(d.backoff[0], "areas");
+        assert!(d.hysteresis.angular > 0.0);
+        let off = ControlConfig::from_toml(
+            Path::new("c.toml"),
+            "backoff = []\nhysteresis = { clutter = 0.0, angular = 0.0, inaccuracy_m = 0.0, confidence = 0.0, unmapped = 0.0 }\n",
+        )
+        .unwrap();
+        assert!(off.backoff.is_empty());
+        assert_eq!(off.hysteresis, Margins::NONE);
+        let some = ControlConfig::from_toml(Path::new("c.toml"), "hysteresis = { angular = 2.0 }\n").unwrap();
+        assert_eq!(some.hysteresis, Margins { angular: 2.0, ..Margins::default() }, "the others keep their defaults");
     }
 
     #[test]

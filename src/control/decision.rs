@@ -2,9 +2,14 @@
 //! function of (Σ, s0, route, strategy, Rng) returning the modality to run,
 //! why, and S_g: enough for an `explain` command.
 //!
-//! Order of the rules: initial expansion keeps or draws a random modality;
-//! under normal control an untried or under-sampled modality in s0 is run
-//! without computing π; otherwise the route is projected into Σ (S_g) and
+//! Order of the rules: a state s0 never seen (no outcome in Σ) under normal
+//! control, or with a frozen Σ, is decided by the policy of its back-off
+//! proxy (see [`super::find_proxy`]) when there is one; initial expansion
+//! keeps or draws a random modality; while Σ learns, under normal control an
+//! untried or under-sampled modality in s0 is run without computing π (so the
+//! second visit of a state first decided by back-off explores); a frozen Σ
+//! never explores, except that a state with neither outcome nor proxy gets a
+//! random modality; otherwise the route is projected into Σ (S_g) and
 //! value iteration over the states Dijkstra explored gives π(s0), towards S_g
 //! and the arrivals at a goal Σ has seen from those states (terminal, value
 //! 0). When neither exists (no state projects the route, no arrival known)
@@ -15,8 +20,8 @@
 use serde::Serialize;
 
 use super::{
-    expansion_choice, exploration_choice, key_modality, project_route_compiled, solve_from, Automaton, ControlConfig,
-    Exploration, ModalityId, Route, SolveOptions, StrategyKind,
+    expansion_choice, exploration_choice, find_proxy, key_modality, project_route_compiled, solve_from, Automaton,
+    ControlConfig, Exploration, Learning, ModalityId, Route, SolveOptions, StateId, StrategyKind,
 };
 use crate::rng::Rng;
 
@@ -42,6 +47,10 @@ pub enum Reason {
     Policy { value: f64, values: Vec<ModalityValue>, explored: usize, sweeps: usize, converged: bool },
     /// S_g is empty and no arrival is known: one-step look-ahead.
     NoGoal { values: Vec<ModalityValue>, explored: usize },
+    /// s0 was never seen (no outcome in Σ): `decided` is the policy (or
+    /// look-ahead) of the seen state `proxy`, found by dropping the key fields
+    /// `dropped`; `matched` seen states matched at that step.
+    BackOff { proxy: String, dropped: Vec<String>, matched: usize, decided: Box<Reason> },
 }
 
 /// A decision, serializable for `explain`.
@@ -55,19 +64,39 @@ pub struct Decision {
     pub goals: Vec<String>,
 }
 
-/// Chooses the modality to run in state `s0` (a key) for `route`.
+/// Chooses the modality to run in state `s0` (a key) for `route`; `learning`
+/// says whether Σ learns from the outcome (a frozen Σ never explores).
 pub fn decide(
     sigma: &Automaton,
     s0: &str,
     route: &Route,
     strategy: StrategyKind,
+    learning: Learning,
     config: &ControlConfig,
     rng: &mut Rng,
 ) -> Decision {
     let name = |a: ModalityId| sigma.modality_name(a).to_string();
-    let explored = match strategy {
-        StrategyKind::InitialExpansion => Some(expansion_choice(sigma, key_modality(s0), rng)),
-        StrategyKind::Normal => exploration_choice(sigma, s0, config.min_samples, rng),
+    // seen: Σ has an outcome from s0
+    let seen = sigma.state_id(s0).filter(|&s| !sigma.state(s).actions.is_empty());
+    let backs_off = learning == Learning::Frozen || strategy == StrategyKind::Normal;
+    if let (None, true) = (seen, backs_off) {
+        if let Some(proxy) = find_proxy(sigma, s0, &config.backoff) {
+            let (modality, decided, goals) = policy_decision(sigma, proxy.state, route, config);
+            let reason = Reason::BackOff {
+                proxy: sigma.state(proxy.state).key.clone(),
+                dropped: proxy.dropped,
+                matched: proxy.matched,
+                decided: Box::new(decided),
+            };
+            return Decision { state: s0.to_string(), modality, reason, goals };
+        }
+    }
+    let explored = match (learning, strategy) {
+        (Learning::On, StrategyKind::InitialExpansion) => Some(expansion_choice(sigma, key_modality(s0), rng)),
+        (Learning::On, StrategyKind::Normal) => exploration_choice(sigma, s0, config.min_samples, rng),
+        // nothing known, nothing to back off to: a random modality
+        (Learning::Frozen, _) if seen.is_none() => exploration_choice(sigma, s0, 1, rng),
+        (Learning::Frozen, _) => None,
     };
     if let Some(e) = explored {
         let reason = match &e {
@@ -81,7 +110,21 @@ pub fn decide(
         };
         return Decision { state: s0.to_string(), modality: name(e.modality()), reason, goals: Vec::new() };
     }
-    let source = sigma.state_id(s0).expect("every modality was tried in s0, so s0 is in Σ");
+    let source = seen.expect("no exploration: some modality was tried in s0");
+    let (modality, reason, goals) = policy_decision(sigma, source, route, config);
+    Decision { state: s0.to_string(), modality, reason, goals }
+}
+
+/// π(source) over the modalities tried there: the route projected from
+/// `source` and value iteration (or the one-step look-ahead); the modality,
+/// the reason and S_g.
+fn policy_decision(
+    sigma: &Automaton,
+    source: StateId,
+    route: &Route,
+    config: &ControlConfig,
+) -> (String, Reason, Vec<String>) {
+    let name = |a: ModalityId| sigma.modality_name(a).to_string();
     // Σ compiled once per (Σ, F, γ): repeated decisions between two records share it
     let compiled = sigma.compiled(config.failure_cost, config.discount);
     let mdp = &compiled.mdp;
@@ -111,10 +154,9 @@ pub fn decide(
         let zeros = vec![0.0; mdp.len()];
         let values = modality_values(&zeros);
         let modality = best(&values);
-        let reason = Reason::NoGoal { values, explored: projection.explored.len() };
-        return Decision { state: s0.to_string(), modality, reason, goals };
+        return (modality, Reason::NoGoal { values, explored: projection.explored.len() }, goals);
     }
-    // the solve is focused on the states reachable from s0 (a closed subset)
+    // the solve is focused on the states reachable from the source (a closed subset)
     let mut active = vec![false; mdp.len()];
     for &s in &projection.explored {
         active[s as usize] = true;
@@ -133,7 +175,7 @@ pub fn decide(
         sweeps: solution.sweeps,
         converged: solution.converged,
     };
-    Decision { state: s0.to_string(), modality, reason, goals }
+    (modality, reason, goals)
 }
 
 #[cfg(test)]
@@ -151,11 +193,11 @@ mod tests {
         let route = Route::from_colours(vec![OpenArea, Corridor], 3.0);
         let config = ControlConfig::default();
         let mut rng = Rng::new(1, 0);
-        assert_eq!(decide(&sigma, s0, &route, StrategyKind::Normal, &config, &mut rng).modality, "M1");
-        assert_eq!(decide(&sigma, s0, &route, StrategyKind::Normal, &config, &mut rng).modality, "M1");
+        assert_eq!(decide(&sigma, s0, &route, StrategyKind::Normal, Learning::On, &config, &mut rng).modality, "M1");
+        assert_eq!(decide(&sigma, s0, &route, StrategyKind::Normal, Learning::On, &config, &mut rng).modality, "M1");
         // M1 now fails half the time: the compiled Σ must be rebuilt
         sigma.record(s0, "M1", Successor::Failure, 1.0).unwrap();
-        let d = decide(&sigma, s0, &route, StrategyKind::Normal, &config, &mut rng);
+        let d = decide(&sigma, s0, &route, StrategyKind::Normal, Learning::On, &config, &mut rng);
         assert_eq!(d.modality, "M2");
         match d.reason {
             Reason::Policy { value, .. } => assert_eq!(value, 9.0),
@@ -175,7 +217,7 @@ mod tests {
         sigma.record(s1, "M2", Successor::Arrival, 3.0).unwrap();
         let route = Route::from_colours(vec![Corridor], 10.0);
         let config = ControlConfig::default();
-        let d = decide(&sigma, s0, &route, StrategyKind::Normal, &config, &mut Rng::new(1, 0));
+        let d = decide(&sigma, s0, &route, StrategyKind::Normal, Learning::On, &config, &mut Rng::new(1, 0));
         assert!(d.goals.is_empty(), "{:?}", d.goals);
         assert_eq!(d.modality, "M1");
         match d.reason {
@@ -185,5 +227,70 @@ mod tests {
             }
             r => panic!("{r:?}"),
         }
+    }
+
+    const HALL: &str = "clutter=low,angular=low,inacc=low,conf=high,areas=1,colour=open_area,modality=M1";
+
+    /// The hall state: M2 arrives for 4, M1 for 9 (π = M2, against the modality order).
+    fn hall_sigma() -> Automaton {
+        let mut sigma = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
+        sigma.record(HALL, "M1", Successor::Arrival, 9.0).unwrap();
+        sigma.record(HALL, "M2", Successor::Arrival, 4.0).unwrap();
+        sigma
+    }
+
+    #[test]
+    fn an_unseen_state_takes_the_policy_of_its_coarser_seen_state() {
+        let sigma = hall_sigma();
+        let unseen = HALL.replace("areas=1", "areas=3");
+        let route = Route::from_colours(vec![OpenArea], 5.0);
+        let config = ControlConfig::default();
+        for learning in [Learning::On, Learning::Frozen] {
+            let d = decide(&sigma, &unseen, &route, StrategyKind::Normal, learning, &config, &mut Rng::new(1, 0));
+            assert_eq!((d.state.as_str(), d.modality.as_str()), (unseen.as_str(), "M2"));
+            match &d.reason {
+                Reason::BackOff { proxy, dropped, matched, decided } => {
+                    assert_eq!((proxy.as_str(), dropped.as_slice(), *matched), (HALL, &["areas".to_string()][..], 1));
+                    assert!(matches!(**decided, Reason::Policy { value, .. } if value == 4.0), "{decided:?}");
+                }
+                r => panic!("{r:?}"),
+            }
+            let explained = serde_json::to_value(&d).unwrap();
+            assert_eq!(explained["reason"]["kind"], "back_off");
+            assert_eq!(explained["reason"]["decided"]["kind"], "policy");
+        }
+        // back-off off: the paper's rule, a random untried modality
+        let paper = ControlConfig { backoff: Vec::new(), ..config };
+        let d = decide(&sigma, &unseen, &route, StrategyKind::Normal, Learning::On, &paper, &mut Rng::new(1, 0));
+        assert!(matches!(&d.reason, Reason::Untried { untried } if untried.len() == 2), "{d:?}");
+    }
+
+    #[test]
+    fn a_frozen_sigma_never_explores_and_a_learning_one_explores_on_the_second_visit() {
+        // s0 was seen with M1 only (M1 arrives for 9): M2 is untried there
+        let mut sigma = hall_sigma();
+        let s0 = HALL.replace("angular=low", "angular=high");
+        sigma.record(&s0, "M1", Successor::Arrival, 9.0).unwrap();
+        let route = Route::from_colours(vec![OpenArea], 5.0);
+        let config = ControlConfig::default();
+        let mut rng = Rng::new(3, 0);
+        for strategy in [StrategyKind::Normal, StrategyKind::InitialExpansion] {
+            for _ in 0..20 {
+                let d = decide(&sigma, &s0, &route, strategy, Learning::Frozen, &config, &mut rng);
+                assert_eq!(d.modality, "M1", "π over the tried modalities");
+                assert!(matches!(d.reason, Reason::Policy { .. }), "{d:?}");
+            }
+        }
+        let d = decide(&sigma, &s0, &route, StrategyKind::Normal, Learning::On, &config, &mut rng);
+        assert_eq!(d.modality, "M2");
+        assert!(matches!(&d.reason, Reason::Untried { untried } if untried == &["M2".to_string()]), "{d:?}");
+        // no proxy (the clutter is never dropped): frozen or not, a random modality
+        let nowhere = HALL.replace("clutter=low", "clutter=high");
+        let d = decide(&sigma, &nowhere, &route, StrategyKind::Normal, Learning::Frozen, &config, &mut rng);
+        assert!(matches!(&d.reason, Reason::Untried { untried } if untried.len() == 2), "{d:?}");
+        // initial expansion while learning keeps the running modality, unseen state or not
+        let unseen = HALL.replace("areas=1", "areas=2").replace("modality=M1", "modality=M2");
+        let d = decide(&sigma, &unseen, &route, StrategyKind::InitialExpansion, Learning::On, &config, &mut rng);
+        assert_eq!((d.modality.as_str(), &d.reason), ("M2", &Reason::InitialExpansion { kept: true }));
     }
 }

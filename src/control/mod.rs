@@ -13,7 +13,7 @@
 //! calls [`recover`].
 //!
 //! ```
-//! use robel::control::{decide, Automaton, ControlConfig, Route, StrategyKind, Successor};
+//! use robel::control::{decide, Automaton, ControlConfig, Learning, Route, StrategyKind, Successor};
 //! use robel::map::CellColour::*;
 //! use robel::rng::Rng;
 //!
@@ -23,7 +23,8 @@
 //!     sigma.record(s0, m, Successor::State(s1), cost).unwrap();
 //! }
 //! let route = Route::from_colours(vec![OpenArea, Corridor], 3.0);
-//! let d = decide(&sigma, s0, &route, StrategyKind::Normal, &ControlConfig::default(), &mut Rng::new(1, 0));
+//! let config = ControlConfig::default();
+//! let d = decide(&sigma, s0, &route, StrategyKind::Normal, Learning::On, &config, &mut Rng::new(1, 0));
 //! assert_eq!(d.modality, "M1");
 //! assert_eq!(d.goals, vec![s1.to_string()]);
 //! ```
@@ -33,11 +34,13 @@
 
 mod angular;
 mod automaton;
+mod backoff;
 mod clutter;
 mod config;
 mod cost;
 mod decision;
 mod exchange;
+mod hysteresis;
 mod journal;
 pub mod journal_repair;
 mod level;
@@ -57,11 +60,13 @@ mod variables;
 
 pub use angular::angular_variation;
 pub use automaton::{ActionStats, Automaton, CompiledSigma, ModalityId, OutcomeStats, StateEntry, StateId, Successor};
+pub use backoff::{default_backoff_order, find_proxy, Proxy, KEY_FIELDS};
 pub use clutter::cluttering;
 pub use config::{ControlConfig, RecoveryRule, StrategyKind, Thresholds};
 pub use cost::{transition_cost, Traversal};
 pub use decision::{decide, Decision, ModalityValue, Reason};
 pub use exchange::{json_error_message, write_atomically, AutomatonFile, TransitionEntry};
+pub use hysteresis::{level_with_hysteresis, Discretizer, Margins};
 pub use journal::{load_snapshot, scan, BadLine, JournalEntry, PersistentAutomaton, Scan, JOURNAL_FILE, SNAPSHOT_FILE};
 pub use level::Level;
 pub use matching::{colour_runs, matches_route, ColourRun, MatchProgress};
@@ -75,6 +80,6 @@ pub use recovery::{recover, Recovery, TaskHistory};
 pub use route::Route;
 pub use split_sweep::{solve_threads, SplitSweep, MIN_SPLIT_STATES};
 pub use state::{key_colour, key_modality, ControlState};
-pub use strategy::{expansion_choice, exploration_choice, Exploration};
+pub use strategy::{expansion_choice, exploration_choice, Exploration, Learning};
 pub use unmapped::unmapped_share;
 pub use variables::ControlVariables;

@@ -7,9 +7,21 @@
 //!   one is run "without any computation of π" (the paper's experiment); in a
 //!   state where a modality has fewer than `min_samples` samples, a random one
 //!   among the least sampled is run; otherwise the policy decides.
+//!
+//! Both gather statistics, so both apply only while Σ learns
+//! ([`Learning::On`]); a frozen Σ ([`Learning::Frozen`]) never explores.
 
 use super::{Automaton, ModalityId};
 use crate::rng::Rng;
+
+/// Whether Σ learns from the decisions' outcomes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Learning {
+    /// Transitions are recorded: exploring gathers statistics.
+    On,
+    /// Σ is used unchanged: exploring is pointless, π (or back-off) decides.
+    Frozen,
+}
 
 /// A modality chosen to gather statistics, and why.
 #[derive(Debug, Clone, PartialEq)]

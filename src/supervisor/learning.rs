@@ -16,8 +16,8 @@ use serde::Serialize;
 
 use super::{FailureReason, ModalityPolicy, Observation};
 use crate::control::{
-    colour_runs, decide, recover, transition_cost, Automaton, ControlConfig, ControlState, ControlVariables, Decision,
-    PersistentAutomaton, Reason, Recovery, Route, StrategyKind, Successor, TaskHistory, Traversal,
+    colour_runs, decide, recover, transition_cost, Automaton, ControlConfig, ControlVariables, Decision, Discretizer,
+    Learning, PersistentAutomaton, Reason, Recovery, Route, StrategyKind, Successor, TaskHistory, Traversal,
 };
 use crate::error::Result;
 use crate::rng::Rng;
@@ -84,7 +84,8 @@ struct Current {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ChosenBy {
-    /// π, the policy of the value iteration (or its one-step look-ahead).
+    /// π, the policy of the value iteration (or its one-step look-ahead),
+    /// in s0 or, for a state never seen, in its back-off proxy.
     Policy,
     /// The learning strategy: initial expansion, or an untried or under-sampled modality.
     Exploration,
@@ -97,12 +98,19 @@ pub enum ChosenBy {
 pub struct ChoiceCounts {
     /// Every decision at a control-state change (or recovery).
     pub choices: BTreeMap<String, u32>,
-    /// Only the decisions made by π (not exploration).
+    /// Only the decisions made by π (not exploration), back-off included.
     pub policy_choices: BTreeMap<String, u32>,
+    /// The decisions made by π in the back-off proxy of a state never seen
+    /// (counted in `policy_choices` too).
+    pub backoff_choices: BTreeMap<String, u32>,
     /// Decisions made by π in states of high clutter.
     pub policy_choices_high_clutter: BTreeMap<String, u32>,
     /// Every failure, in order: where it was charged and what was seen last.
     pub failure_events: Vec<FailureEvent>,
+    /// Control steps whose observed situation (the state less its modality)
+    /// differed from the previous step's, before `dwell_steps` damps them:
+    /// how much the discretization flickers.
+    pub observed_changes: u32,
 }
 
 impl ChoiceCounts {
@@ -167,6 +175,10 @@ pub struct LearningController {
     /// the state (and the modality) flicker at the control rate.
     pub dwell_steps: u32,
     pending: Option<(String, u32)>,
+    /// The discretization with hysteresis; reset at the start of a navigation.
+    discretizer: Discretizer,
+    /// The state observed at the previous control step of this navigation.
+    observed: Option<String>,
     /// A record that failed (e.g. the disk is full): learning continues in
     /// memory of what was decided, and the error is reported here.
     pub last_error: Option<String>,
@@ -192,6 +204,8 @@ impl LearningController {
             counts: ChoiceCounts::default(),
             dwell_steps: 3,
             pending: None,
+            discretizer: Discretizer::default(),
+            observed: None,
             last_error: None,
         }
     }
@@ -218,7 +232,7 @@ impl LearningController {
         match ControlVariables::observe(scan, pose, obs.map, obs.modality, &self.config) {
             Ok(mut v) => {
                 v.route_areas_left = self.route.as_ref().map(|r| colour_runs(&r.colours).len());
-                Some(ControlState::from_variables(&v, &self.config).key())
+                Some(self.discretizer.discretize(&v, &self.config).key())
             }
             Err(e) => {
                 tracing::warn!(error = %e, "control state not observable");
@@ -270,11 +284,16 @@ impl LearningController {
             self.update_route(obs);
         }
         let route = self.route.clone().unwrap_or_else(|| Route::from_colours(Vec::new(), 0.0));
-        let d = decide(self.sigma.automaton(), state, &route, self.strategy, &self.config, &mut self.rng);
-        self.last_was_policy = matches!(d.reason, Reason::Policy { .. } | Reason::NoGoal { .. });
+        let learning = if self.learning { Learning::On } else { Learning::Frozen };
+        let d = decide(self.sigma.automaton(), state, &route, self.strategy, learning, &self.config, &mut self.rng);
+        self.last_was_policy =
+            matches!(d.reason, Reason::Policy { .. } | Reason::NoGoal { .. } | Reason::BackOff { .. });
         *self.counts.choices.entry(d.modality.clone()).or_default() += 1;
         if self.last_was_policy {
             *self.counts.policy_choices.entry(d.modality.clone()).or_default() += 1;
+            if matches!(d.reason, Reason::BackOff { .. }) {
+                *self.counts.backoff_choices.entry(d.modality.clone()).or_default() += 1;
+            }
             if is_high_clutter(state) {
                 *self.counts.policy_choices_high_clutter.entry(d.modality.clone()).or_default() += 1;
             }
@@ -316,6 +335,8 @@ impl ModalityPolicy for LearningController {
         self.failed.clear();
         self.counts = ChoiceCounts::default();
         self.route = None;
+        self.discretizer.reset();
+        self.observed = None;
     }
 
     fn choose(&mut self, obs: &Observation<'_>) -> String {
@@ -323,6 +344,10 @@ impl ModalityPolicy for LearningController {
             self.last_was_policy = false;
             return obs.modality.map(str::to_string).unwrap_or_else(|| self.fallback.clone());
         };
+        if self.observed.as_deref().is_some_and(|last| situation(last) != situation(&state)) {
+            self.counts.observed_changes += 1;
+        }
+        self.observed = Some(state.clone());
         self.last_state = Some(state.clone());
         if let Some(c) = self.current.as_mut() {
             c.distance_m += obs.step_distance_m;
@@ -486,6 +511,52 @@ mod tests {
         assert_eq!(retry.as_deref(), Some(other));
         let (_, retry) = fail_after_running_both_from_one_state(RecoveryRule::Unattempted);
         assert_eq!(retry, None, "both were attempted from that state: a global failure");
+    }
+
+    #[test]
+    fn an_unseen_state_backs_off_while_learning_and_a_frozen_controller_never_explores() {
+        let modalities = ["M1".to_string(), "M2".to_string()];
+        let mut c = LearningController::new(SigmaStore::memory(&modalities).unwrap(), ControlConfig::default(), 3);
+        c.dwell_steps = 1;
+        let map = Map::default();
+        let goal = Goal { x_m: 10.0, y_m: 0.0, tolerance_m: 0.3, ..Default::default() };
+        let pose = PoseEstimate { confidence: 0.9, ..Default::default() };
+        let mut open = LaserScan::default();
+        open.ranges_m.iter_mut().for_each(|r| *r = 8.0);
+        // the same clutter (nothing within 3 m) but a range jump every 10 beams: angular high
+        let mut jagged = open;
+        jagged.ranges_m.iter_mut().enumerate().for_each(|(i, r)| *r = if (i / 10) % 2 == 0 { 8.0 } else { 4.0 });
+        let obs = |scan, now_ns| Observation {
+            now_ns,
+            goal: &goal,
+            pose: Some(&pose),
+            scan: Some(scan),
+            map: &map,
+            modality: Some("M1"),
+            step_distance_m: 0.1,
+        };
+        let kind = |c: &LearningController| {
+            serde_json::to_value(c.last_decision().unwrap()).unwrap()["reason"]["kind"].clone()
+        };
+        c.begin(&obs(&open, 0));
+        c.choose(&obs(&open, 0));
+        assert_eq!(kind(&c), "untried", "Σ is empty: nothing to back off to");
+        let first = c.choose(&obs(&jagged, 1_000_000_000));
+        assert!(c.last_state().unwrap().contains("angular=high"), "{:?}", c.last_state());
+        assert_eq!(kind(&c), "back_off", "the jagged state is new: the open state's π decides");
+        assert_eq!(c.counts.backoff_choices, BTreeMap::from([(first.clone(), 1)]));
+        assert_eq!(c.counts.policy_choices, c.counts.backoff_choices, "a back-off choice is π's");
+        c.choose(&obs(&open, 2_000_000_000));
+        c.choose(&obs(&jagged, 3_000_000_000));
+        assert_eq!(kind(&c), "untried", "the second visit explores the modality back-off did not run");
+        assert_eq!(c.counts.observed_changes, 3);
+        c.learning = false;
+        c.begin(&obs(&open, 0));
+        for i in 0..20 {
+            c.choose(&obs(if i % 2 == 0 { &open } else { &jagged }, i * 1_000_000_000));
+            assert!(kind(&c) == "policy" || kind(&c) == "no_goal", "step {i}: {}", kind(&c));
+        }
+        assert_eq!(c.counts.choices, c.counts.policy_choices, "frozen: every choice is π's");
     }
 
     #[test]
