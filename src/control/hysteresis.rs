@@ -45,9 +45,10 @@ impl Margins {
     }
 }
 
+/// Measured on the paper's open hall (docs/control.md, "Hysteresis").
 impl Default for Margins {
     fn default() -> Self {
-        Margins { clutter: 0.01, angular: 1.0, inaccuracy_m: 0.02, confidence: 0.03, unmapped: 0.02 }
+        Margins { clutter: 0.02, angular: 1.5, inaccuracy_m: 0.02, confidence: 0.05, unmapped: 0.02 }
     }
 }
 

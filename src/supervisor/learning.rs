@@ -232,7 +232,17 @@ impl LearningController {
         match ControlVariables::observe(scan, pose, obs.map, obs.modality, &self.config) {
             Ok(mut v) => {
                 v.route_areas_left = self.route.as_ref().map(|r| colour_runs(&r.colours).len());
-                Some(self.discretizer.discretize(&v, &self.config).key())
+                let key = self.discretizer.discretize(&v, &self.config).key();
+                tracing::trace!(
+                    now_ns = obs.now_ns,
+                    clutter = v.clutter,
+                    angular = v.angular_variation,
+                    inaccuracy_m = v.inaccuracy_m,
+                    confidence = v.confidence,
+                    %key,
+                    "control variables"
+                );
+                Some(key)
             }
             Err(e) => {
                 tracing::warn!(error = %e, "control state not observable");
