@@ -137,6 +137,10 @@ pub struct ControlConfig {
     /// has no outcome for (see `control::find_proxy`); empty: no back-off (the
     /// paper's rule: an unseen state runs a random modality).
     pub backoff: Vec<String>,
+    /// Back off also while Σ learns (the first visit of a never-seen state;
+    /// later visits explore); false: only a frozen Σ backs off, a learning
+    /// one explores unseen states as in the paper.
+    pub backoff_learning: bool,
     /// Hysteresis margins of the discretized variables (0 = plain thresholds).
     pub hysteresis: Margins,
 }
@@ -170,6 +174,7 @@ impl Default for ControlConfig {
             min_samples: 1,
             snapshot_every: 100,
             backoff: default_backoff_order(),
+            backoff_learning: false,
             hysteresis: Margins::default(),
         }
     }

@@ -2,8 +2,8 @@
 //! function of (Σ, s0, route, strategy, Rng) returning the modality to run,
 //! why, and S_g: enough for an `explain` command.
 //!
-//! Order of the rules: a state s0 never seen (no outcome in Σ) under normal
-//! control, or with a frozen Σ, is decided by the policy of its back-off
+//! Order of the rules: a state s0 never seen (no outcome in Σ) with a frozen
+//! Σ (or under normal control with `backoff_learning`) is decided by the policy of its back-off
 //! proxy (see [`super::find_proxy`]) when there is one; initial expansion
 //! keeps or draws a random modality; while Σ learns, under normal control an
 //! untried or under-sampled modality in s0 is run without computing π (so the
@@ -78,7 +78,7 @@ pub fn decide(
     let name = |a: ModalityId| sigma.modality_name(a).to_string();
     // seen: Σ has an outcome from s0
     let seen = sigma.state_id(s0).filter(|&s| !sigma.state(s).actions.is_empty());
-    let backs_off = learning == Learning::Frozen || strategy == StrategyKind::Normal;
+    let backs_off = learning == Learning::Frozen || (strategy == StrategyKind::Normal && config.backoff_learning);
     if let (None, true) = (seen, backs_off) {
         if let Some(proxy) = find_proxy(sigma, s0, &config.backoff) {
             let (modality, decided, goals) = policy_decision(sigma, proxy.state, route, config);
@@ -244,7 +244,7 @@ mod tests {
         let sigma = hall_sigma();
         let unseen = HALL.replace("areas=1", "areas=3");
         let route = Route::from_colours(vec![OpenArea], 5.0);
-        let config = ControlConfig::default();
+        let config = ControlConfig { backoff_learning: true, ..ControlConfig::default() };
         for learning in [Learning::On, Learning::Frozen] {
             let d = decide(&sigma, &unseen, &route, StrategyKind::Normal, learning, &config, &mut Rng::new(1, 0));
             assert_eq!((d.state.as_str(), d.modality.as_str()), (unseen.as_str(), "M2"));
@@ -259,10 +259,25 @@ mod tests {
             assert_eq!(explained["reason"]["kind"], "back_off");
             assert_eq!(explained["reason"]["decided"]["kind"], "policy");
         }
-        // back-off off: the paper's rule, a random untried modality
-        let paper = ControlConfig { backoff: Vec::new(), ..config };
+        // back-off off, or not while learning (the default): the paper's rule, a random untried modality
+        let paper = ControlConfig { backoff: Vec::new(), ..config.clone() };
         let d = decide(&sigma, &unseen, &route, StrategyKind::Normal, Learning::On, &paper, &mut Rng::new(1, 0));
         assert!(matches!(&d.reason, Reason::Untried { untried } if untried.len() == 2), "{d:?}");
+        let d = decide(
+            &sigma,
+            &unseen,
+            &route,
+            StrategyKind::Normal,
+            Learning::On,
+            &ControlConfig::default(),
+            &mut Rng::new(1, 0),
+        );
+        assert!(matches!(&d.reason, Reason::Untried { untried } if untried.len() == 2), "{d:?}");
+        let d = decide(&sigma, &unseen, &route, StrategyKind::Normal, Learning::Frozen, &paper, &mut Rng::new(1, 0));
+        assert!(
+            matches!(&d.reason, Reason::Untried { untried } if untried.len() == 2),
+            "frozen without back-off: {d:?}"
+        );
     }
 
     #[test]

@@ -526,7 +526,8 @@ mod tests {
     #[test]
     fn an_unseen_state_backs_off_while_learning_and_a_frozen_controller_never_explores() {
         let modalities = ["M1".to_string(), "M2".to_string()];
-        let mut c = LearningController::new(SigmaStore::memory(&modalities).unwrap(), ControlConfig::default(), 3);
+        let config = ControlConfig { backoff_learning: true, ..ControlConfig::default() };
+        let mut c = LearningController::new(SigmaStore::memory(&modalities).unwrap(), config, 3);
         c.dwell_steps = 1;
         let map = Map::default();
         let goal = Goal { x_m: 10.0, y_m: 0.0, tolerance_m: 0.3, ..Default::default() };
