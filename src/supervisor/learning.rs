@@ -1,9 +1,11 @@
 //! The learned controller in the supervisor's loop (paper section 3.3): at
-//! each control step it observes the control state; when the situation
+//! each control step it observes the control state (discretized with
+//! hysteresis, [`Discretizer`], reset at each navigation); when the situation
 //! (the state less its modality) has changed for `dwell_steps` steps it
 //! records the completed transition in Σ (durably, when Σ is persistent,
 //! before the next decision), updates the route and S_g, and asks
-//! [`control::decide`](crate::control::decide) for the modality. On a
+//! [`control::decide`](crate::control::decide) for the modality (with
+//! learning off, a frozen Σ: no exploration, back-off for unseen states). On a
 //! failure it records the failure outcome and recovers from the parent state
 //! with a modality the recovery rule allows (by default one that has not
 //! failed from there during this navigation); at the goal it records the last stretch
