@@ -629,6 +629,7 @@ mod tests {
             map: &map,
             modality: Some("M1"),
             step_distance_m: 0.1,
+            goal_distance_m: None,
         };
         let kind = |c: &LearningController| {
             serde_json::to_value(c.last_decision().unwrap()).unwrap()["reason"]["kind"].clone()
