@@ -492,6 +492,47 @@ mod tests {
     use crate::data::{Goal, LaserScan, PoseEstimate};
     use crate::map::Map;
 
+    /// A goal 10 m ahead in an empty map, a confident pose, and two scans:
+    /// nothing within 8 m (open) and everything at 0.4 m (cluttered).
+    struct Scene {
+        map: Map,
+        goal: Goal,
+        pose: PoseEstimate,
+        open: LaserScan,
+        cluttered: LaserScan,
+    }
+
+    impl Scene {
+        fn new() -> Self {
+            let scan_at = |range_m: f32| {
+                let mut s = LaserScan::default();
+                s.ranges_m.iter_mut().for_each(|r| *r = range_m);
+                s
+            };
+            Self {
+                map: Map::default(),
+                goal: Goal { x_m: 10.0, y_m: 0.0, tolerance_m: 0.3, ..Default::default() },
+                pose: PoseEstimate { confidence: 0.9, ..Default::default() },
+                open: scan_at(8.0),
+                cluttered: scan_at(0.4),
+            }
+        }
+
+        /// What the robot observes at `now_ns` with `scan`, running M1.
+        fn observe<'a>(&'a self, scan: &'a LaserScan, now_ns: u64) -> Observation<'a> {
+            Observation {
+                now_ns,
+                goal: &self.goal,
+                pose: Some(&self.pose),
+                scan: Some(scan),
+                map: &self.map,
+                modality: Some("M1"),
+                step_distance_m: 0.1,
+                goal_distance_m: None,
+            }
+        }
+    }
+
     #[test]
     fn the_situation_is_the_key_without_its_modality() {
         let a = "clutter=low,angular=low,inacc=low,conf=high,colour=open_area,modality=M1";
@@ -513,30 +554,14 @@ mod tests {
         let modalities = ["M1".to_string(), "M2".to_string()];
         let mut c = LearningController::new(SigmaStore::memory(&modalities).unwrap(), config, 7);
         c.dwell_steps = 1;
-        let map = Map::default();
-        let goal = Goal { x_m: 10.0, y_m: 0.0, tolerance_m: 0.3, ..Default::default() };
-        let pose = PoseEstimate { confidence: 0.9, ..Default::default() };
-        let scan_at = |range_m: f32| {
-            let mut s = LaserScan::default();
-            s.ranges_m.iter_mut().for_each(|r| *r = range_m);
-            s
-        };
-        let (open, cluttered) = (scan_at(8.0), scan_at(0.4));
-        let obs = |scan, now_ns| Observation {
-            now_ns,
-            goal: &goal,
-            pose: Some(&pose),
-            scan: Some(scan),
-            map: &map,
-            modality: Some("M1"),
-            step_distance_m: 0.1,
-            goal_distance_m: None,
-        };
-        c.begin(&obs(&open, 0));
+        let scene = Scene::new();
+        let (open, cluttered) = (&scene.open, &scene.cluttered);
+        let obs = |scan, now_ns| scene.observe(scan, now_ns);
+        c.begin(&obs(open, 0));
         let mut run_from_open = Vec::new();
-        for (i, scan) in [&open, &cluttered, &open].into_iter().enumerate() {
+        for (i, scan) in [open, cluttered, open].into_iter().enumerate() {
             let m = c.choose(&obs(scan, i as u64 * 1_000_000_000));
-            if std::ptr::eq(scan, &open) {
+            if std::ptr::eq(scan, open) {
                 run_from_open.push(m);
             }
         }
@@ -544,7 +569,7 @@ mod tests {
         assert_eq!(run_from_open, ["M1", "M2"], "each modality untried in turn");
         let failing = c.current.as_ref().unwrap().modality.clone();
         let at_ns = 2_000_000_000 + (after_s * 1e9) as u64;
-        let retry = c.recover(&obs(&open, at_ns), &FailureReason::NoProgress);
+        let retry = c.recover(&obs(open, at_ns), &FailureReason::NoProgress);
         ((failing, retry), c)
     }
 
@@ -570,30 +595,14 @@ mod tests {
         let mut c =
             LearningController::new(SigmaStore::memory(&["M1".to_string()]).unwrap(), ControlConfig::default(), 5);
         c.dwell_steps = 1;
-        let map = Map::default();
-        let goal = Goal { x_m: 10.0, y_m: 0.0, tolerance_m: 0.3, ..Default::default() };
-        let pose = PoseEstimate { confidence: 0.9, ..Default::default() };
-        let scan_at = |range_m: f32| {
-            let mut s = LaserScan::default();
-            s.ranges_m.iter_mut().for_each(|r| *r = range_m);
-            s
-        };
-        let (open, cluttered) = (scan_at(8.0), scan_at(0.4));
-        let obs = |scan, now_s: u64| Observation {
-            now_ns: now_s * 1_000_000_000,
-            goal: &goal,
-            pose: Some(&pose),
-            scan: Some(scan),
-            map: &map,
-            modality: Some("M1"),
-            step_distance_m: 0.0,
-            goal_distance_m: None,
-        };
-        c.begin(&obs(&open, 0));
-        for (t, scan) in [(0, &open), (2, &cluttered), (4, &open), (6, &cluttered), (8, &open)] {
+        let scene = Scene::new();
+        let (open, cluttered) = (&scene.open, &scene.cluttered);
+        let obs = |scan, now_s: u64| scene.observe(scan, now_s * 1_000_000_000);
+        c.begin(&obs(open, 0));
+        for (t, scan) in [(0, open), (2, cluttered), (4, open), (6, cluttered), (8, open)] {
             assert_eq!(c.choose(&obs(scan, t)), "M1");
         }
-        c.recover(&obs(&open, 9), &FailureReason::NoProgress);
+        c.recover(&obs(open, 9), &FailureReason::NoProgress);
         let e = &c.counts.failure_events[0];
         assert!(e.after_s < 2.0 && e.charged, "1 s into the transition, 9 s into M1's run: {e:?}");
     }

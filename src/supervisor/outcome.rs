@@ -250,18 +250,9 @@ mod tests {
 
     #[test]
     fn leaving_a_room_towards_its_door_is_progress() {
-        use crate::map::{Map, Segment};
-        // a room (x 0–10, y 0–10) whose door (y 8.5–9.5 in the wall x = 10)
-        // leads to the goal at (12, 1): the way out goes away from the goal
-        let walls = vec![
-            Segment::new([0.0, 0.0], [20.0, 0.0]),
-            Segment::new([20.0, 0.0], [20.0, 10.0]),
-            Segment::new([20.0, 10.0], [0.0, 10.0]),
-            Segment::new([0.0, 10.0], [0.0, 0.0]),
-            Segment::new([10.0, 0.0], [10.0, 8.5]),
-            Segment::new([10.0, 9.5], [10.0, 10.0]),
-        ];
-        let map = Map { walls, bounds_m: [0.0, 0.0, 20.0, 10.0], ..Map::default() };
+        // two rooms (x 0–10 and 10–20) and a door (y 8.5–9.5 in the wall x = 10)
+        // to the goal at (12, 1): the way out of the first room goes away from the goal
+        let map = super::super::route_distance::tests::two_rooms();
         let goal = Goal { x_m: 12.0, y_m: 1.0, ..Default::default() };
         let field = Some(Arc::new(GoalDistanceField::new(&map, 0.3, [12.0, 1.0])));
         let pose = |y: f64| {

@@ -136,12 +136,12 @@ impl GoalDistanceField {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::map::Segment;
 
     /// Two rooms side by side (x 0–10 and 10–20, y 0–10), joined by a 1 m door at y 8.5–9.5.
-    fn two_rooms() -> Map {
+    pub(crate) fn two_rooms() -> Map {
         let walls = vec![
             Segment::new([0.0, 0.0], [20.0, 0.0]),
             Segment::new([20.0, 0.0], [20.0, 10.0]),
