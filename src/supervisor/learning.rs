@@ -431,7 +431,8 @@ impl ModalityPolicy for LearningController {
             });
         }
         let parent = self.current.as_ref().map(|c| c.from.clone()).or_else(|| self.last_state.clone())?;
-        if let Some(c) = self.current.as_ref().filter(|_| charged) {
+        // the task's history counts every failure, charged or not, so recovery still runs out
+        if let Some(c) = &self.current {
             self.failed.entry(parent.clone()).or_default().push(c.modality.clone());
         }
         if charged {
@@ -584,6 +585,7 @@ mod tests {
         assert_eq!(failures_in_sigma(&c), 0, "2 s of {failing}: nothing said of it");
         assert!(!c.counts.failure_events[0].charged);
         assert!(retry.is_some(), "recovery goes on");
+        assert!(c.failed.values().any(|v| v.contains(&failing)), "the task's history counts it: recovery runs out");
         let (_, c) = fail_after(RecoveryRule::Unfailed, 7.0);
         assert_eq!(failures_in_sigma(&c), 1);
         assert!(c.counts.failure_events[0].charged);
