@@ -243,6 +243,7 @@ fn robot_thread(
             seams: robot.device_seams(),
         };
         let result = robot.navigate(goal, &mut policy, &mut NavLog::new(), &cancel);
+        let missing = policy.monitor.as_deref().map(missing_devices).unwrap_or_default();
         let mut s = shared.lock().expect("not poisoned");
         s.actors = robot.actor_reports();
         s.navigations += 1;
@@ -255,7 +256,7 @@ fn robot_thread(
                     (Some(_), true) => Outcome::Cancelled,
                     (Some(_), false) => Outcome::Failed,
                 },
-                message: failure_message(&r),
+                message: with_missing_devices(failure_message(&r), &missing),
                 duration_s: r.sim_time_s,
                 distance_m: r.distance_m,
             },
@@ -335,6 +336,23 @@ fn failure_message(r: &NavResult) -> String {
         (Some(f), Some(last)) if last != f => format!("{f}: {last}"),
         (Some(f), _) => f.clone(),
     }
+}
+
+/// The devices silent for longer than their timeout, as `name (service)`.
+fn missing_devices(monitor: &DeviceMonitor) -> Vec<String> {
+    let report = monitor.report();
+    let missing = report.iter().filter(|(_, d)| d.state == crate::external::Presence::Missing);
+    missing.map(|(name, d)| format!("{name} ({})", d.service)).collect()
+}
+
+/// A failure's message with the devices missing when it ended: a dead
+/// device shows first as its consequences (a stale input downstream), so
+/// the message names the device as well.
+fn with_missing_devices(message: String, missing: &[String]) -> String {
+    if message.is_empty() || missing.is_empty() {
+        return message;
+    }
+    format!("{message}; devices missing: {}", missing.join(", "))
 }
 
 /// The learning controller, with the daemon's forced modality and learning
