@@ -16,7 +16,7 @@
 //! let map = Map { walls: vec![Segment::new([5.0, 0.0], [5.0, 8.0])], bounds_m: [0.0, 0.0, 10.0, 10.0], ..Map::default() };
 //! let field = GoalDistanceField::new(&map, 0.3, [9.0, 1.0]);
 //! let d = field.distance_m([1.0, 1.0]);
-//! assert!(d > 16.0 && d < 18.0, "up past the wall's end (y = 8.3) and down again: {d}");
+//! assert!(d > 16.0 && d < 19.0, "up past the wall's end (y = 8.3) and down again, 8-connected: {d}");
 //! ```
 
 use std::cmp::Reverse;
