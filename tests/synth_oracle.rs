@@ -144,7 +144,7 @@ fn random_catalogue(rng: &mut Rng) -> (Catalogue, Task) {
 fn planner_modalities(cat: &Catalogue, task: &Task) -> Vec<Assignment> {
     let domain = builtin_domain().unwrap();
     let s = Synthesizer::new(&domain, cat, task).unwrap().synthesize(false).unwrap();
-    s.modalities.into_iter().map(|m| m.producers).collect()
+    s.iter().map(|m| m.producers).collect()
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! `robel synth`: every consistent modality of a task from the sm-function
 //! manifests, by the HTN planner running `modalities/synthesis.shop`.
 
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
@@ -9,7 +10,7 @@ use serde_json::json;
 use crate::actor::Catalogue;
 use crate::error::{Error, Result};
 use crate::htn::Domain;
-use crate::synth::{builtin_domain, dot, rank, rate, Synthesizer, Task};
+use crate::synth::{builtin_domain, dot, rate, Synthesizer, Task};
 
 #[derive(Debug, Args)]
 pub struct SynthArgs {
@@ -86,27 +87,27 @@ pub fn run(a: SynthArgs) -> Result<i32> {
         return Ok(0);
     }
     let s = synth.synthesize(a.dot.is_some())?;
-    let ranking = rank::rank(&s.modalities, &task.targets);
+    let ranking = s.rank(&task.targets);
     if let Some(dir) = &a.write {
         create_dir(dir)?;
-        for m in &s.modalities {
+        for m in s.iter() {
             m.to_modality(&task.name).save(&dir.join(format!("{}.toml", m.name)))?;
         }
     }
     if let Some(dir) = &a.dot {
         create_dir(dir)?;
-        for m in &s.modalities {
+        for m in s.iter() {
             if let Some(plan) = &m.plan {
                 write(&dir.join(format!("{}.htn.dot", m.name)), &dot::htn_dot(&m.name, plan))?;
             }
-            write(&dir.join(format!("{}.dataflow.dot", m.name)), &dot::dataflow_dot(m, &catalogue, &task.available))?;
+            write(&dir.join(format!("{}.dataflow.dot", m.name)), &dot::dataflow_dot(&m, &catalogue, &task.available))?;
         }
     }
-    let selected = a.select.map(|k| rank::select(&s.modalities, &ranking, k));
+    let selected = a.select.map(|k| s.select(&ranking, k));
     if a.json {
         let mut extra = std::collections::BTreeMap::new();
         if let Some(sel) = &selected {
-            extra.insert("selected", json!(sel.iter().map(|&i| &s.modalities[i].name).collect::<Vec<_>>()));
+            extra.insert("selected", json!(sel.iter().map(|&i| s.name(i)).collect::<Vec<_>>()));
         }
         if a.explain {
             extra.insert(
@@ -124,17 +125,19 @@ pub fn run(a: SynthArgs) -> Result<i32> {
             .map_err(|e| Error::invalid(format!("cannot write the JSON: {e}")))?;
         return Ok(0);
     }
-    println!("task {}: {} modalities ({} plans)", task.name, s.modalities.len(), s.stats.plans);
+    println!("task {}: {} modalities ({} plans)", task.name, s.len(), s.stats.plans);
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     for r in &ranking {
-        let m = &s.modalities[r.index];
-        let dominated = r.dominated_by.map_or(String::new(), |d| format!("  (dominated by {})", s.modalities[d].name));
-        let fs: Vec<&str> = m.functions.iter().map(String::as_str).collect();
-        println!("  #{:<4} {}  cpu {:.2}  {}{dominated}", r.position, m.name, m.cpu, fs.join(" "));
+        let i = r.index;
+        let dominated = r.dominated_by.map_or(String::new(), |d| format!("  (dominated by {})", s.name(d)));
+        let fs: Vec<&str> = s.function_names(i).collect();
+        writeln!(out, "  #{:<4} {}  cpu {:.2}  {}{dominated}", r.position, s.name(i), s.cpu(i), fs.join(" "))
+            .map_err(|e| Error::invalid(format!("cannot write: {e}")))?;
     }
+    drop(out);
     if let Some(sel) = selected {
-        let names: Vec<&str> = sel.iter().map(|&i| s.modalities[i].name.as_str()).collect();
-        let covered: std::collections::BTreeSet<&String> =
-            sel.iter().flat_map(|&i| &s.modalities[i].functions).collect();
+        let names: Vec<String> = sel.iter().map(|&i| s.name(i)).collect();
+        let covered: std::collections::BTreeSet<&str> = sel.iter().flat_map(|&i| s.function_names(i)).collect();
         println!(
             "selected {}: {} ({} of {} functions)",
             names.len(),

@@ -22,7 +22,10 @@
 //! ```
 
 pub mod dot;
+pub mod index;
+pub mod json;
 pub mod layered;
+pub mod modalities;
 pub mod problem;
 pub mod rank;
 pub mod rate;
@@ -33,11 +36,15 @@ use std::path::Path;
 
 use serde_json::{json, Value};
 
+pub use modalities::Synthesis;
 pub use task::{RateRequirement, Task};
+
+use index::{CatalogueIndex, NO_PRODUCER};
+use modalities::Found;
 
 use crate::actor::Catalogue;
 use crate::error::{Error, Result};
-use crate::htn::{with_stack, Domain, Flow, Limits, Plan, PlanView, Planner, Problem, SearchStats, Sym};
+use crate::htn::{with_stack, Domain, Flow, Limits, Plan, PlanView, Planner, Problem, Sym};
 use crate::modality::Modality;
 
 /// The synthesis domain shipped with robel (the text of `modalities/synthesis.shop`).
@@ -68,15 +75,6 @@ pub struct SynthModality {
 }
 
 impl SynthModality {
-    fn new(name: String, producers: BTreeMap<String, String>, catalogue: &Catalogue, plan: Option<Plan>) -> Self {
-        let functions: BTreeSet<String> = producers.values().cloned().collect();
-        let manifests = || functions.iter().filter_map(|f| catalogue.get(f));
-        let cpu = manifests().map(|m| m.resources.cpu).sum();
-        let devices = manifests().flat_map(|m| m.resources.devices.iter().cloned()).collect();
-        let rates = rate::effective_rates(catalogue, &producers);
-        SynthModality { name, producers, functions, cpu, devices, rates, plan }
-    }
-
     /// The modality in the handwritten format (no parameters: each
     /// function's defaults).
     pub fn to_modality(&self, task: &str) -> Modality {
@@ -116,83 +114,6 @@ pub struct Rejected {
     pub reason: String,
 }
 
-/// Every modality of a task.
-#[derive(Debug, Clone)]
-pub struct Synthesis {
-    pub task: String,
-    pub modalities: Vec<SynthModality>,
-    pub rejected: Vec<Rejected>,
-    pub stats: SearchStats,
-}
-
-impl Synthesis {
-    /// The object of `robel synth --json`.
-    pub fn to_json(&self, ranking: Option<&[rank::Rank]>) -> Value {
-        let mut ms: Vec<Value> = self.modalities.iter().map(SynthModality::to_json).collect();
-        if let Some(rk) = ranking {
-            for r in rk {
-                ms[r.index]["rank"] = json!(r.position);
-                ms[r.index]["dominated_by"] = r.dominated_by.map_or(Value::Null, |d| json!(self.modalities[d].name));
-            }
-        }
-        json!({"task": self.task, "count": self.modalities.len(), "modalities": ms})
-    }
-
-    /// Writes the text of `serde_json::to_string_pretty(&self.to_json(..))`
-    /// with the `extra` fields added, one modality at a time: the whole
-    /// document is never held in memory.
-    pub fn write_json(
-        &self,
-        ranking: Option<&[rank::Rank]>,
-        extra: BTreeMap<&str, Value>,
-        w: &mut dyn std::io::Write,
-    ) -> std::io::Result<()> {
-        let mut fields: BTreeMap<&str, Option<Value>> = extra.into_iter().map(|(k, v)| (k, Some(v))).collect();
-        fields.insert("count", Some(json!(self.modalities.len())));
-        fields.insert("task", Some(json!(self.task)));
-        fields.insert("modalities", None);
-        let mut rank_of = vec![None; self.modalities.len()];
-        for r in ranking.unwrap_or(&[]) {
-            rank_of[r.index] = Some(r);
-        }
-        write!(w, "{{")?;
-        for (i, (key, value)) in fields.iter().enumerate() {
-            write!(w, "{}\n  {}: ", if i > 0 { "," } else { "" }, json!(key))?;
-            if let Some(v) = value {
-                write_indented(w, &serde_json::to_string_pretty(v)?, "  ")?;
-                continue;
-            }
-            if self.modalities.is_empty() {
-                write!(w, "[]")?;
-                continue;
-            }
-            write!(w, "[")?;
-            for (j, m) in self.modalities.iter().enumerate() {
-                let mut v = m.to_json();
-                if let Some(r) = rank_of[j] {
-                    v["rank"] = json!(r.position);
-                    v["dominated_by"] = r.dominated_by.map_or(Value::Null, |d| json!(self.modalities[d].name));
-                }
-                write!(w, "{}\n    ", if j > 0 { "," } else { "" })?;
-                write_indented(w, &serde_json::to_string_pretty(&v)?, "    ")?;
-            }
-            write!(w, "\n  ]")?;
-        }
-        writeln!(w, "\n}}")
-    }
-}
-
-/// `text` with every line after the first indented.
-fn write_indented(w: &mut dyn std::io::Write, text: &str, indent: &str) -> std::io::Result<()> {
-    for (i, line) in text.lines().enumerate() {
-        if i > 0 {
-            write!(w, "\n{indent}")?;
-        }
-        write!(w, "{line}")?;
-    }
-    Ok(())
-}
-
 /// Plan and modality counts of a `--count` run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Count {
@@ -212,6 +133,96 @@ pub struct Synthesizer<'a> {
     connect_as_prod: Sym,
 }
 
+/// Reads plans back as rows of producer ids, and checks their rates.
+struct RowReader<'s> {
+    index: CatalogueIndex,
+    connect_as_prod: Sym,
+    /// function / datum id of each problem symbol (`NO_PRODUCER` for none)
+    function_of: Vec<u32>,
+    datum_of: Vec<u32>,
+    required: Vec<(u32, f64)>,
+    catalogue: &'s Catalogue,
+    rates_required: &'s BTreeMap<String, f64>,
+    row: Vec<u32>,
+    functions: Vec<u32>,
+    rates: Vec<f64>,
+}
+
+impl<'s> RowReader<'s> {
+    fn new(s: &'s Synthesizer) -> RowReader<'s> {
+        let index = CatalogueIndex::new(s.catalogue, Some(s.task));
+        let syms = &s.problem.symbols;
+        let lookup = |f: &dyn Fn(&str) -> Option<u32>| -> Vec<u32> {
+            (0..syms.len() as Sym).map(|y| f(syms.name(y)).unwrap_or(NO_PRODUCER)).collect()
+        };
+        let function_of = lookup(&|n| index.function_id(n));
+        let datum_of = lookup(&|n| index.datum_id(n));
+        let required = s.rates.iter().filter_map(|(d, &r)| index.datum_id(d).map(|d| (d, r))).collect();
+        let width = index.data.len();
+        RowReader {
+            index,
+            connect_as_prod: s.connect_as_prod,
+            function_of,
+            datum_of,
+            required,
+            catalogue: s.catalogue,
+            rates_required: &s.rates,
+            row: vec![NO_PRODUCER; width],
+            functions: Vec::new(),
+            rates: Vec::new(),
+        }
+    }
+
+    fn id(&self, table: &[u32], y: Sym, v: &PlanView, what: &str) -> Result<u32> {
+        let known = table.get(y as usize).copied().filter(|&i| i != NO_PRODUCER);
+        let by_name = || match what {
+            "function" => self.index.function_id(v.symbols().name(y)),
+            _ => self.index.datum_id(v.symbols().name(y)),
+        };
+        known.or_else(by_name).ok_or_else(|| {
+            Error::invalid(format!(
+                "a !connect_as_prod step names {}, which is no {what} of the catalogue: the domain is not a synthesis domain",
+                v.symbols().name(y)
+            ))
+        })
+    }
+
+    /// Reads the producer assignment of a plan into `row`, with its
+    /// functions and their rates; whether it meets the rate requirements.
+    fn read(&mut self, v: &PlanView) -> Result<bool> {
+        self.row.fill(NO_PRODUCER);
+        for i in 0..v.len() {
+            let (name, args) = v.step(i);
+            if name != self.connect_as_prod {
+                continue;
+            }
+            let (Some(f), Some(d)) = (args.first().and_then(|a| v.sym(*a)), args.get(1).and_then(|a| v.sym(*a))) else {
+                return Err(Error::invalid("a !connect_as_prod step has non-symbol arguments"));
+            };
+            let (fid, did) = (self.id(&self.function_of, f, v, "function")?, self.id(&self.datum_of, d, v, "datum")?);
+            let slot = &mut self.row[did as usize];
+            if *slot != NO_PRODUCER {
+                return Err(Error::invalid(format!(
+                    "plan {} gives datum \"{}\" two producers ({}, {}): the domain is not a synthesis domain",
+                    i,
+                    self.index.data[did as usize],
+                    self.index.function_names[*slot as usize],
+                    self.index.function_names[fid as usize]
+                )));
+            }
+            *slot = fid;
+        }
+        self.index.functions_of(&self.row, &mut self.functions);
+        rate::effective_rates_of(&self.index, &self.row, &self.functions, &mut self.rates);
+        Ok(rate::meets_rates(&self.functions, &self.rates, &self.row, &self.required))
+    }
+
+    /// Why the modality last read misses the rate requirements.
+    fn rate_reason(&self, m: &SynthModality) -> String {
+        rate::check_rates(self.catalogue, &m.producers, self.rates_required).unwrap_or_default()
+    }
+}
+
 impl<'a> Synthesizer<'a> {
     /// Checks the catalogue against the task (a datum nothing produces is
     /// named) and builds the planning problem.
@@ -228,30 +239,6 @@ impl<'a> Synthesizer<'a> {
         &self.problem
     }
 
-    /// The producer assignment a plan stands for.
-    fn assignment(&self, v: &PlanView) -> Result<BTreeMap<String, String>> {
-        let syms = v.symbols();
-        let mut out = BTreeMap::new();
-        for i in 0..v.len() {
-            let (name, args) = v.step(i);
-            if name != self.connect_as_prod {
-                continue;
-            }
-            let (Some(f), Some(d)) = (args.first().and_then(|a| v.sym(*a)), args.get(1).and_then(|a| v.sym(*a))) else {
-                return Err(Error::invalid("a !connect_as_prod step has non-symbol arguments"));
-            };
-            if let Some(other) = out.insert(syms.name(d).to_string(), syms.name(f).to_string()) {
-                return Err(Error::invalid(format!(
-                    "plan {} gives datum \"{}\" two producers ({other}, {}): the domain is not a synthesis domain",
-                    i,
-                    syms.name(d),
-                    syms.name(f)
-                )));
-            }
-        }
-        Ok(out)
-    }
-
     /// Counts the plans (and the modalities meeting the rate requirements)
     /// without keeping them: memory does not grow with the count.
     pub fn count(&self) -> Result<Count> {
@@ -261,13 +248,12 @@ impl<'a> Synthesizer<'a> {
                 let stats = planner.count(&Limits::default())?;
                 return Ok(Count { plans: stats.plans, modalities: stats.plans });
             }
+            let mut reader = RowReader::new(self);
             let mut ok = 0;
             let mut err = None;
-            let stats = planner.run(&Limits::default(), |v| match self.assignment(v) {
-                Ok(a) => {
-                    if rate::check_rates(self.catalogue, &a, &self.rates).is_none() {
-                        ok += 1;
-                    }
+            let stats = planner.run(&Limits::default(), |v| match reader.read(v) {
+                Ok(meets) => {
+                    ok += meets as u64;
                     Flow::Continue
                 }
                 Err(e) => {
@@ -287,11 +273,28 @@ impl<'a> Synthesizer<'a> {
     pub fn synthesize(&self, keep_plans: bool) -> Result<Synthesis> {
         with_stack(PLANNER_STACK, || {
             let mut planner = Planner::new(self.domain, &self.problem);
-            let mut found: Vec<(BTreeMap<String, String>, Option<Plan>)> = Vec::new();
+            let mut reader = RowReader::new(self);
+            let mut out = Synthesis::new(self.task.name.clone(), reader.index.clone());
+            // rejected plans: (number, row, functions, rates, plan), named once all are counted
+            let mut rejected = Vec::new();
+            let mut number = 0u32;
             let mut err = None;
-            let stats = planner.run(&Limits::default(), |v| match self.assignment(v) {
-                Ok(a) => {
-                    found.push((a, keep_plans.then(|| v.to_plan())));
+            let stats = planner.run(&Limits::default(), |v| match reader.read(v) {
+                Ok(meets) => {
+                    number += 1;
+                    let plan = keep_plans.then(|| v.to_plan());
+                    if meets {
+                        let (row, functions, rates) = (&reader.row, &reader.functions, &reader.rates);
+                        out.push(Found { number, row, functions, rates, plan });
+                    } else {
+                        rejected.push((
+                            number,
+                            reader.row.clone(),
+                            reader.functions.clone(),
+                            reader.rates.clone(),
+                            plan,
+                        ));
+                    }
                     Flow::Continue
                 }
                 Err(e) => {
@@ -302,18 +305,14 @@ impl<'a> Synthesizer<'a> {
             if let Some(e) = err {
                 return Err(e);
             }
-            let width = found.len().to_string().len();
-            let (mut modalities, mut rejected) = (Vec::new(), Vec::new());
-            for (i, (a, plan)) in found.into_iter().enumerate() {
-                let name = format!("{}_s{:0width$}", self.task.name, i + 1);
-                let reason = rate::check_rates(self.catalogue, &a, &self.rates);
-                let m = SynthModality::new(name, a, self.catalogue, plan);
-                match reason {
-                    None => modalities.push(m),
-                    Some(reason) => rejected.push(Rejected { modality: m, reason }),
-                }
+            out.set_plan_count(number as usize);
+            out.stats = stats;
+            for (number, row, functions, rates, plan) in rejected {
+                let m = modalities::materialize(&reader.index, out.name_of(number), &row, &functions, &rates, plan);
+                let reason = reader.rate_reason(&m);
+                out.rejected.push(Rejected { modality: m, reason });
             }
-            Ok(Synthesis { task: self.task.name.clone(), modalities, rejected, stats })
+            Ok(out)
         })
     }
 }

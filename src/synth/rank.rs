@@ -38,13 +38,24 @@ pub struct Rank {
     pub dominated_by: Option<usize>,
 }
 
-/// The slowest target rate (the criterion to maximize).
-fn target_rate(m: &SynthModality, targets: &[String]) -> f64 {
-    targets.iter().filter_map(|d| m.datum_rate(d)).fold(f64::INFINITY, f64::min)
+/// What ranking reads of each modality, by index.
+#[derive(Debug, Clone, Default)]
+pub struct RankInput<'a> {
+    /// (CPU in micro-cores, number of functions, number of devices)
+    pub costs: Vec<(i64, usize, usize)>,
+    /// the slowest target rate (the criterion to maximize)
+    pub rates: Vec<f64>,
+    /// each modality's function ids, ascending, below `function_count`;
+    /// ids in name order (ties between equally used functions go by id)
+    pub sets: Vec<&'a [u32]>,
+    pub function_count: usize,
+    /// each modality's place in name order (the last tie-break)
+    pub name_order: Vec<u32>,
 }
 
-fn cost(m: &SynthModality) -> (i64, usize, usize) {
-    ((m.cpu * 1e6).round() as i64, m.functions.len(), m.devices.len())
+/// The cost criteria of a modality of `cpu` cores.
+pub fn cost_of(cpu: f64, functions: usize, devices: usize) -> (i64, usize, usize) {
+    ((cpu * 1e6).round() as i64, functions, devices)
 }
 
 /// The function sets of the modalities: function ids (most used first)
@@ -57,19 +68,22 @@ struct FunctionSets {
 }
 
 impl FunctionSets {
-    fn new(ms: &[SynthModality]) -> FunctionSets {
-        let mut uses: HashMap<&str, usize> = HashMap::new();
-        for f in ms.iter().flat_map(|m| &m.functions) {
-            *uses.entry(f.as_str()).or_default() += 1;
+    fn new(sets: &[&[u32]], function_count: usize) -> FunctionSets {
+        let mut uses = vec![0usize; function_count];
+        for &f in sets.iter().flat_map(|s| s.iter()) {
+            uses[f as usize] += 1;
         }
-        let mut names: Vec<(&str, usize)> = uses.into_iter().collect();
-        names.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
-        let id: HashMap<&str, usize> = names.iter().enumerate().map(|(i, (n, _))| (*n, i)).collect();
-        let words = names.len().div_ceil(64).max(1);
-        let mut bits = vec![0u64; words * ms.len()];
-        let mut ids = Vec::with_capacity(ms.len());
-        for (i, m) in ms.iter().enumerate() {
-            let mut fs: Vec<usize> = m.functions.iter().map(|f| id[f.as_str()]).collect();
+        let mut by_use: Vec<usize> = (0..function_count).filter(|&f| uses[f] > 0).collect();
+        by_use.sort_by(|&a, &b| uses[b].cmp(&uses[a]).then(a.cmp(&b)));
+        let mut id = vec![usize::MAX; function_count];
+        for (i, &f) in by_use.iter().enumerate() {
+            id[f] = i;
+        }
+        let words = by_use.len().div_ceil(64).max(1);
+        let mut bits = vec![0u64; words * sets.len()];
+        let mut ids = Vec::with_capacity(sets.len());
+        for (i, set) in sets.iter().enumerate() {
+            let mut fs: Vec<usize> = set.iter().map(|&f| id[f as usize]).collect();
             fs.sort_unstable();
             for &f in &fs {
                 bits[i * words + f / 64] |= 1 << (f % 64);
@@ -152,22 +166,22 @@ impl SetTrie {
 /// only with the non-dominated ones seen so far (dominance is transitive),
 /// kept in a trie of function sets that yields just the subsets of a
 /// modality's functions.
-pub fn rank(ms: &[SynthModality], targets: &[String]) -> Vec<Rank> {
-    let rates: Vec<f64> = ms.iter().map(|m| target_rate(m, targets)).collect();
-    let costs: Vec<_> = ms.iter().map(cost).collect();
-    let mut order: Vec<usize> = (0..ms.len()).collect();
+pub fn rank_input(input: &RankInput) -> Vec<Rank> {
+    let (costs, rates) = (&input.costs, &input.rates);
+    let n = costs.len();
+    let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| {
-        costs[a].cmp(&costs[b]).then(rates[b].total_cmp(&rates[a])).then(ms[a].name.cmp(&ms[b].name))
+        costs[a].cmp(&costs[b]).then(rates[b].total_cmp(&rates[a])).then(input.name_order[a].cmp(&input.name_order[b]))
     });
-    let sets = FunctionSets::new(ms);
-    let mut by_size: Vec<usize> = (0..ms.len()).collect();
-    by_size.sort_by_key(|&i| ms[i].functions.len());
+    let sets = FunctionSets::new(&input.sets, input.function_count);
+    let mut by_size: Vec<usize> = (0..n).collect();
+    by_size.sort_by_key(|&i| input.sets[i].len());
     let mut front: Vec<usize> = Vec::new();
     let mut trie = SetTrie::new();
-    let mut dominated_by = vec![None; ms.len()];
+    let mut dominated_by = vec![None; n];
     for &i in &by_size {
         let accept = |p: usize| rates[front[p]] >= rates[i];
-        let first = trie.first_subset(&sets, i, ms[i].functions.len(), &accept);
+        let first = trie.first_subset(&sets, i, input.sets[i].len(), &accept);
         dominated_by[i] = first.map(|p| front[p]);
         if first.is_none() {
             trie.insert(&sets.ids[i], front.len());
@@ -181,24 +195,62 @@ pub fn rank(ms: &[SynthModality], targets: &[String]) -> Vec<Rank> {
         .collect()
 }
 
-/// K modalities (indices) covering the most distinct functions, greedily.
-pub fn select(ms: &[SynthModality], ranking: &[Rank], k: usize) -> Vec<usize> {
-    let mut covered: BTreeSet<&str> = BTreeSet::new();
+/// K modalities (indices) covering the most distinct functions, greedily:
+/// `sets` as in [`RankInput`].
+pub fn select_sets(sets: &[&[u32]], function_count: usize, ranking: &[Rank], k: usize) -> Vec<usize> {
+    let mut covered = vec![false; function_count];
     let mut chosen: Vec<usize> = Vec::new();
-    while chosen.len() < k.min(ms.len()) {
+    while chosen.len() < k.min(sets.len()) {
         let best = ranking
             .iter()
             .filter(|r| !chosen.contains(&r.index))
             .map(|r| {
-                let gain = ms[r.index].functions.iter().filter(|f| !covered.contains(f.as_str())).count();
+                let gain = sets[r.index].iter().filter(|&&f| !covered[f as usize]).count();
                 (gain, r.dominated_by.is_none(), std::cmp::Reverse(r.position), r.index)
             })
             .max();
         let Some((_, _, _, i)) = best else { break };
-        covered.extend(ms[i].functions.iter().map(String::as_str));
+        for &f in sets[i] {
+            covered[f as usize] = true;
+        }
         chosen.push(i);
     }
     chosen
+}
+
+/// Function ids (in name order) of materialized modalities.
+fn local_sets(ms: &[SynthModality]) -> (Vec<Vec<u32>>, usize) {
+    let names: BTreeSet<&str> = ms.iter().flat_map(|m| m.functions.iter().map(String::as_str)).collect();
+    let id: HashMap<&str, u32> = names.iter().enumerate().map(|(i, n)| (*n, i as u32)).collect();
+    let sets = ms.iter().map(|m| m.functions.iter().map(|f| id[f.as_str()]).collect()).collect();
+    (sets, names.len())
+}
+
+/// [`rank_input`] for materialized modalities.
+pub fn rank(ms: &[SynthModality], targets: &[String]) -> Vec<Rank> {
+    let (sets, function_count) = local_sets(ms);
+    let mut by_name: Vec<usize> = (0..ms.len()).collect();
+    by_name.sort_by(|&a, &b| ms[a].name.cmp(&ms[b].name));
+    let mut name_order = vec![0u32; ms.len()];
+    for (pos, &i) in by_name.iter().enumerate() {
+        name_order[i] = pos as u32;
+    }
+    rank_input(&RankInput {
+        costs: ms.iter().map(|m| cost_of(m.cpu, m.functions.len(), m.devices.len())).collect(),
+        rates: ms
+            .iter()
+            .map(|m| targets.iter().filter_map(|d| m.datum_rate(d)).fold(f64::INFINITY, f64::min))
+            .collect(),
+        sets: sets.iter().map(Vec::as_slice).collect(),
+        function_count,
+        name_order,
+    })
+}
+
+/// [`select_sets`] for materialized modalities.
+pub fn select(ms: &[SynthModality], ranking: &[Rank], k: usize) -> Vec<usize> {
+    let (sets, function_count) = local_sets(ms);
+    select_sets(&sets.iter().map(Vec::as_slice).collect::<Vec<_>>(), function_count, ranking, k)
 }
 
 #[cfg(test)]

@@ -18,39 +18,66 @@
 
 use std::collections::BTreeMap;
 
+use super::index::{CatalogueIndex, NO_PRODUCER};
 use crate::actor::{Catalogue, Mode, Sync};
 
 /// Effective rate of each function (Hz; `f64::INFINITY` for on demand).
+/// A function the catalogue does not have runs on demand and limits nothing.
 pub fn effective_rates(catalogue: &Catalogue, producers: &BTreeMap<String, String>) -> BTreeMap<String, f64> {
-    let functions: Vec<&str> = {
-        let mut v: Vec<&str> = producers.values().map(String::as_str).collect();
-        v.sort_unstable();
-        v.dedup();
-        v
-    };
-    let own = |f: &str| -> f64 { catalogue.get(f).and_then(|m| m.frequency_hz).unwrap_or(f64::INFINITY) };
-    let mut rate: BTreeMap<String, f64> = functions.iter().map(|f| (f.to_string(), own(f))).collect();
+    let index = CatalogueIndex::new(catalogue, None);
+    let mut row = vec![NO_PRODUCER; index.data.len()];
+    for (d, f) in producers {
+        if let (Some(d), Some(f)) = (index.datum_id(d), index.function_id(f)) {
+            row[d as usize] = f;
+        }
+    }
+    let mut functions = Vec::new();
+    index.functions_of(&row, &mut functions);
+    let mut rates = Vec::new();
+    effective_rates_of(&index, &row, &functions, &mut rates);
+    let mut out: BTreeMap<String, f64> = producers.values().map(|f| (f.clone(), f64::INFINITY)).collect();
+    for (&f, r) in functions.iter().zip(rates) {
+        out.insert(index.function_names[f as usize].clone(), r);
+    }
+    out
+}
+
+/// The effective rates of a modality given by ids: `row` gives each datum's
+/// producer, `functions` the modality's distinct functions (ascending);
+/// `rates[k]` becomes the rate of `functions[k]`.
+pub fn effective_rates_of(index: &CatalogueIndex, row: &[u32], functions: &[u32], rates: &mut Vec<f64>) {
+    let at = |f: u32| functions.binary_search(&f).ok();
+    rates.clear();
+    rates.extend(functions.iter().map(|&f| index.functions[f as usize].own_rate));
     for _ in 0..=functions.len() * (functions.len() + 1) {
         let mut changed = false;
-        for &f in &functions {
-            let Some(m) = catalogue.get(f) else { continue };
+        for (k, &f) in functions.iter().enumerate() {
+            let m = &index.functions[f as usize];
             let new = match (m.mode, m.sync) {
-                (Mode::Cyclic, Sync::Asynchronous) => own(f),
+                (Mode::Cyclic, Sync::Asynchronous) => m.own_rate,
                 (Mode::Cyclic, Sync::Synchronous) => {
-                    m.needs.iter().filter_map(|d| producers.get(d)).map(|p| rate[p.as_str()]).fold(own(f), f64::min)
+                    m.needs.iter().filter_map(|&d| at(row[d as usize])).map(|p| rates[p]).fold(m.own_rate, f64::min)
                 }
                 (Mode::OnRequest, _) => {
-                    let requesters = consumers(catalogue, producers, f, &functions);
-                    let fastest = requesters.iter().map(|c| rate[*c]).fold(f64::NEG_INFINITY, f64::max);
-                    if requesters.is_empty() {
-                        own(f)
+                    let requesters = functions
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, &c)| index.functions[c as usize].needs.iter().any(|&d| row[d as usize] == f));
+                    let mut any = false;
+                    let mut fastest = f64::NEG_INFINITY;
+                    for (j, _) in requesters {
+                        any = true;
+                        fastest = fastest.max(rates[j]);
+                    }
+                    if any {
+                        m.own_rate.min(fastest)
                     } else {
-                        own(f).min(fastest)
+                        m.own_rate
                     }
                 }
             };
-            if new < rate[f] {
-                rate.insert(f.to_string(), new);
+            if new < rates[k] {
+                rates[k] = new;
                 changed = true;
             }
         }
@@ -58,7 +85,18 @@ pub fn effective_rates(catalogue: &Catalogue, producers: &BTreeMap<String, Strin
             break;
         }
     }
-    rate
+}
+
+/// Whether a modality given by ids (see [`effective_rates_of`]) meets
+/// every `required` (datum id, Hz) rate.
+pub fn meets_rates(functions: &[u32], rates: &[f64], row: &[u32], required: &[(u32, f64)]) -> bool {
+    required.iter().all(|&(d, need)| {
+        let p = row[d as usize];
+        match functions.binary_search(&p) {
+            Ok(k) => rates[k] + 1e-9 >= need,
+            Err(_) => true,
+        }
+    })
 }
 
 /// The functions of the modality that consume something `f` produces for it.
