@@ -21,6 +21,7 @@ use serde::Serialize;
 use crate::actor::Catalogue;
 use crate::error::Result;
 use crate::htn::{with_stack, Domain, Flow, Limits, Planner, SearchStats, Sym};
+use crate::rng::Rng;
 use crate::synth::{builtin_domain, layered, Synthesizer, Task};
 
 /// What to run.
@@ -142,6 +143,15 @@ fn collect_plans(domain: &Domain, s: &Synthesizer, repeat: u32) -> Result<Run> {
     })
 }
 
+/// What `robel synth --json` does after loading: every modality
+/// synthesized, ranked, and the document written (to nowhere).
+fn synthesize_rank_json(s: &Synthesizer, task: &Task) -> Result<Run> {
+    let syn = s.synthesize(false)?;
+    let ranking = syn.rank(&task.targets);
+    syn.write_json(Some(&ranking), Default::default(), &mut std::io::sink())?;
+    Ok(Run { modalities: syn.len() as u64, last: syn.stats, memo_bytes: 0 })
+}
+
 /// The phases of one catalogue and task.
 pub fn bench_catalogue(
     label: &str,
@@ -167,6 +177,9 @@ pub fn bench_catalogue(
     if collect && modalities <= opts.exhaustive_max {
         phases.push(phase(format!("collect-all (x{repeat})"), || collect_plans(domain, &s, repeat))?);
     }
+    if task.cpu_budget.is_some() && modalities <= opts.exhaustive_max {
+        phases.push(phase("synthesize + rank + json (x1)".into(), || synthesize_rank_json(&s, task))?);
+    }
     Ok(CatalogueResult { label: label.to_string(), functions: cat.functions.len(), phases })
 }
 
@@ -181,6 +194,11 @@ pub const SHAPES: [layered::Layered; 3] = [
 /// producer k of a datum using k + 1 hundredths of a core): 302,615 of its
 /// 531,441 modalities fit.
 pub const CPU_BUDGET: f64 = 0.25;
+
+/// The random CPU shares of the second resource-constrained catalogue
+/// (each function 0.005 to 0.05 core, drawn from this seed) and its budget.
+pub const RANDOM_CPU_SEED: u64 = 7;
+pub const RANDOM_CPU_BUDGET: f64 = 0.35;
 
 /// A layered catalogue of 140,593,324,941 modalities (a minute or more).
 pub const LARGE: layered::Layered = layered::Layered { layers: 4, width: 6, producers: 3, needs: 2 };
@@ -245,6 +263,21 @@ pub fn run(root: &Path, opts: &Options, line: &mut dyn FnMut(String)) -> Result<
     task.cpu_budget = Some(CPU_BUDGET);
     let label = format!(
         "layered catalogue ({} layers x {} data, {} producers each, {} needs), cpu budget {CPU_BUDGET}",
+        shape.layers, shape.width, shape.producers, shape.needs
+    );
+    if wanted(&label) {
+        report(bench_catalogue(&label, &domain, &cat, &task, 1, opts, false)?, line);
+    }
+    // the same shape with CPU shares drawn at random: the sums of CPU used
+    // so far hardly repeat, which is what defeats the memo
+    let (mut cat, mut task) = layered::layered(shape);
+    let mut rng = Rng::new(RANDOM_CPU_SEED, 0);
+    for f in cat.functions.values_mut() {
+        f.resources.cpu = (rng.range(0.005, 0.05) * 1000.0).round() / 1000.0;
+    }
+    task.cpu_budget = Some(RANDOM_CPU_BUDGET);
+    let label = format!(
+        "layered catalogue ({} layers x {} data, {} producers each, {} needs), random cpu, cpu budget {RANDOM_CPU_BUDGET}",
         shape.layers, shape.width, shape.producers, shape.needs
     );
     if wanted(&label) {

@@ -63,8 +63,9 @@ pub fn cost_of(cpu: f64, functions: usize, devices: usize) -> (i64, usize, usize
 struct FunctionSets {
     words: usize,
     bits: Vec<u64>,
-    /// per modality, its function ids, most used first
-    ids: Vec<Vec<usize>>,
+    /// per modality `i`, its function ids, most used first: `ids[starts[i]..starts[i + 1]]`
+    ids: Vec<u32>,
+    starts: Vec<usize>,
 }
 
 impl FunctionSets {
@@ -81,16 +82,21 @@ impl FunctionSets {
         }
         let words = by_use.len().div_ceil(64).max(1);
         let mut bits = vec![0u64; words * sets.len()];
-        let mut ids = Vec::with_capacity(sets.len());
+        let mut ids = Vec::with_capacity(sets.iter().map(|s| s.len()).sum());
+        let mut starts = Vec::with_capacity(sets.len() + 1);
+        starts.push(0);
+        let mut fs: Vec<usize> = Vec::new();
         for (i, set) in sets.iter().enumerate() {
-            let mut fs: Vec<usize> = set.iter().map(|&f| id[f as usize]).collect();
+            fs.clear();
+            fs.extend(set.iter().map(|&f| id[f as usize]));
             fs.sort_unstable();
             for &f in &fs {
                 bits[i * words + f / 64] |= 1 << (f % 64);
             }
-            ids.push(fs);
+            ids.extend(fs.iter().map(|&f| f as u32));
+            starts.push(ids.len());
         }
-        FunctionSets { words, bits, ids }
+        FunctionSets { words, bits, ids, starts }
     }
 
     fn has(&self, i: usize, f: usize) -> bool {
@@ -113,9 +119,10 @@ impl SetTrie {
         SetTrie { children: vec![Vec::new()], here: vec![Vec::new()] }
     }
 
-    fn insert(&mut self, ids: &[usize], pos: usize) {
+    fn insert(&mut self, ids: &[u32], pos: usize) {
         let mut node = 0;
         for &f in ids {
+            let f = f as usize;
             node = match self.children[node].iter().find(|(g, _)| *g == f) {
                 Some(&(_, n)) => n,
                 None => {
@@ -184,7 +191,7 @@ pub fn rank_input(input: &RankInput) -> Vec<Rank> {
         let first = trie.first_subset(&sets, i, input.sets[i].len(), &accept);
         dominated_by[i] = first.map(|p| front[p]);
         if first.is_none() {
-            trie.insert(&sets.ids[i], front.len());
+            trie.insert(&sets.ids[sets.starts[i]..sets.starts[i + 1]], front.len());
             front.push(i);
         }
     }
