@@ -1,9 +1,11 @@
-//! robeld: the robel daemon. `robeld [--config FILE] [--log-format text|json] [--socket PATH]`.
+//! robeld: the robel daemon. `robeld [--config FILE] [--log-format text|json] [--socket PATH]`;
+//! `robeld --check-config FILE` checks a configuration and exits.
 
 use std::path::PathBuf;
 
 use clap::Parser;
-use robel::daemon::config::{LogFormat, DEFAULT_CONFIG};
+use robel::daemon::config::{Config, LogFormat, DEFAULT_CONFIG};
+use robel::daemon::executive::check_robot_files;
 use robel::daemon::service::{run, Options};
 
 #[derive(Debug, Parser)]
@@ -22,9 +24,24 @@ struct Args {
     /// The command socket's path, overriding `socket.path`.
     #[arg(long)]
     socket: Option<PathBuf>,
+    /// Check this configuration file (and the world, manifests and
+    /// modalities it names), print what is wrong, and exit: 0 if it is good.
+    #[arg(long, value_name = "FILE")]
+    check_config: Option<PathBuf>,
 }
 
 fn main() {
     let args = Args::parse();
+    if let Some(path) = args.check_config {
+        let checked = Config::load(&path).and_then(|c| check_robot_files(&c));
+        match checked {
+            Ok(()) => println!("{}: ok", path.display()),
+            Err(e) => {
+                eprintln!("{e}");
+                std::process::exit(1);
+            }
+        }
+        return;
+    }
     std::process::exit(run(Options { config: args.config, log_format: args.log_format, socket: args.socket }));
 }

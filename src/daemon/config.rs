@@ -34,6 +34,12 @@
 //! [log]
 //! format = "text"                     # "text" | "json"
 //! level = "info"
+//! [control]                           # the learning controller: docs/control.md's keys
+//! failure_cost = 500.0
+//! [supervisor]                        # control_hz, tick_s, realtime_priority, step_workers
+//! control_hz = 10.0
+//! [supervisor.outcome]                # goal_tolerance_m, no_progress_s, timeout_s, ...
+//! timeout_s = 240.0
 //! ```
 //!
 //! Unknown keys and bad values are errors naming the file, the line and the
@@ -70,6 +76,14 @@ pub struct Config {
     /// Restart policies, input staleness timeouts, injected faults (`[faults]`, see `actor::FaultConfig`).
     #[serde(default)]
     pub faults: crate::actor::FaultConfig,
+    /// The learning controller (`[control]`: the keys of docs/control.md,
+    /// the same as a `robel experiment --control` file).
+    #[serde(default)]
+    pub control: crate::control::ControlConfig,
+    /// The supervisor: control rate, clock tick, outcome thresholds
+    /// (`[supervisor]`, `[supervisor.outcome]`).
+    #[serde(default)]
+    pub supervisor: crate::supervisor::SupervisorConfig,
 }
 
 /// Which executive the daemon drives.
@@ -412,7 +426,8 @@ impl Config {
         }
         let functions = crate::actor::Catalogue::load_dir(&r.functions_dir).ok();
         self.faults.check(functions.as_ref())?;
-        Ok(())
+        self.control.validate().map_err(|e| format!("section [control]: {e}"))?;
+        check_supervisor(&self.supervisor)
     }
 
     /// The keys that differ from `old` but only take effect at restart.
@@ -433,8 +448,54 @@ impl Config {
         if self.faults != old.faults {
             keys.push("faults");
         }
+        // the controller and the supervisor are built with the robot
+        if self.control != old.control {
+            keys.push("control");
+        }
+        if self.supervisor != old.supervisor {
+            keys.push("supervisor");
+        }
         keys
     }
+}
+
+/// Bounds of `[supervisor]` serde cannot check.
+fn check_supervisor(s: &crate::supervisor::SupervisorConfig) -> std::result::Result<(), String> {
+    let within = |key: &str, v: f64, lo: f64, hi: f64| {
+        if v.is_finite() && v >= lo && v <= hi {
+            Ok(())
+        } else {
+            Err(format!("key 'supervisor.{key}': expected {lo} to {hi}, found {v}"))
+        }
+    };
+    within("control_hz", s.control_hz, 0.1, 1000.0)?;
+    within("tick_s", s.tick_s, 1e-4, 1.0)?;
+    if s.tick_s > 1.0 / s.control_hz {
+        return Err(format!(
+            "key 'supervisor.tick_s': a tick of {} s is longer than a control period of {} s",
+            s.tick_s,
+            1.0 / s.control_hz
+        ));
+    }
+    if let Some(p) = s.realtime_priority {
+        if !(1..=99).contains(&p) {
+            return Err(format!("key 'supervisor.realtime_priority': expected 1 to 99, found {p}"));
+        }
+    }
+    let o = &s.outcome;
+    for (key, v) in [
+        ("goal_tolerance_m", o.goal_tolerance_m),
+        ("no_progress_s", o.no_progress_s),
+        ("progress_m", o.progress_m),
+        ("lost_s", o.lost_s),
+        ("max_inaccuracy_m", o.max_inaccuracy_m),
+        ("timeout_s", o.timeout_s),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("key 'supervisor.outcome.{key}': expected a positive number, found {v}"));
+        }
+    }
+    within("outcome.min_confidence", o.min_confidence, 0.0, 1.0)
 }
 
 /// The socket path when none is configured: `$RUNTIME_DIRECTORY/robeld.sock`
@@ -475,6 +536,31 @@ mod tests {
         assert!(c.watchdog.enabled);
         assert_eq!(c.log.format, LogFormat::Text);
         assert_eq!(c.robot.bus_prefix(), "robel_robel_");
+    }
+
+    #[test]
+    fn control_and_supervisor_sections_are_read_checked_and_restart_only() {
+        let base = "[robot]\nkind = \"none\"\n";
+        let c = parse(&format!(
+            "{base}[control]\nfailure_cost = 250.0\nstrategy = \"normal\"\n[supervisor]\ncontrol_hz = 20.0\n\
+             [supervisor.outcome]\nno_progress_s = 9.0\n"
+        ))
+        .unwrap();
+        assert_eq!(c.control.failure_cost, 250.0);
+        assert_eq!(c.supervisor.control_hz, 20.0);
+        assert_eq!(c.supervisor.outcome.no_progress_s, 9.0);
+        assert_eq!(c.supervisor.outcome.timeout_s, crate::supervisor::OutcomeConfig::default().timeout_s);
+        let old = parse(base).unwrap();
+        assert_eq!(c.restart_only_changes(&old), vec!["control", "supervisor"]);
+
+        let e = parse(&format!("{base}[control]\ndiscount = 1.5\n")).unwrap_err().to_string();
+        assert!(e.contains("robeld.toml") && e.contains("discount"), "{e}");
+        let e = parse(&format!("{base}[supervisor.outcome]\nlost = 3\n")).unwrap_err().to_string();
+        assert!(e.contains("line 4") && e.contains("lost"), "{e}");
+        let e = parse(&format!("{base}[supervisor]\ncontrol_hz = 10.0\ntick_s = 0.5\n")).unwrap_err().to_string();
+        assert!(e.contains("supervisor.tick_s"), "{e}");
+        let e = parse(&format!("{base}[supervisor]\nrealtime_priority = 120\n")).unwrap_err().to_string();
+        assert!(e.contains("supervisor.realtime_priority"), "{e}");
     }
 
     #[test]

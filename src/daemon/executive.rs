@@ -217,13 +217,24 @@ pub trait Executive: Send {
     fn stop_robot(&mut self);
 }
 
+/// Loads everything the configuration's robot is built from (world,
+/// manifests, modalities) without starting it: `robeld --check-config`.
+pub fn check_robot_files(config: &super::config::Config) -> crate::Result<()> {
+    let r = &config.robot;
+    if r.kind == RobotKind::None {
+        return Ok(());
+    }
+    crate::sim::World::load(&r.world)?;
+    crate::actor::Catalogue::load_dir(&r.functions_dir)?;
+    crate::modality::ModalitySet::load(&r.modalities_dir, &r.modalities)?;
+    Ok(())
+}
+
 /// Builds the executive the configuration names.
-pub fn attach(robot: &RobotConfig, faults: &crate::actor::FaultConfig) -> crate::Result<Box<dyn Executive>> {
-    match robot.kind {
-        RobotKind::None => Ok(Box::new(IdleExecutive::new(robot)?)),
-        RobotKind::Simulation | RobotKind::Hardware => {
-            Ok(Box::new(super::sim_executive::SimExecutive::new(robot, faults)?))
-        }
+pub fn attach(config: &super::config::Config) -> crate::Result<Box<dyn Executive>> {
+    match config.robot.kind {
+        RobotKind::None => Ok(Box::new(IdleExecutive::new(&config.robot)?)),
+        RobotKind::Simulation | RobotKind::Hardware => Ok(Box::new(super::sim_executive::SimExecutive::new(config)?)),
     }
 }
 

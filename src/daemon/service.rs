@@ -210,7 +210,7 @@ async fn serve(options: Options, config: Config) -> i32 {
             return 1;
         }
     };
-    let executive = match attach(&config.robot, &config.faults) {
+    let executive = match attach(&config) {
         Ok(e) => e,
         Err(e) => {
             error!("{e}");

@@ -16,10 +16,10 @@ use std::time::Duration;
 
 use serde_json::{json, Value};
 
-use super::config::RobotConfig;
+use super::config::{Config, RobotConfig};
 use super::executive::{AutomatonView, Event, ExecResult, Executive, NavTarget, Outcome};
 use super::protocol::{CommandError, ErrorCode};
-use crate::actor::{ActorFault, ActorGraph, ActorReport, Catalogue, FaultConfig};
+use crate::actor::{ActorFault, ActorGraph, ActorReport, Catalogue};
 use crate::clock::RealClock;
 use crate::control::{AutomatonFile, ControlConfig};
 use crate::data::Pose;
@@ -105,6 +105,9 @@ enum Command {
 /// The daemon's executive for the simulated robot.
 pub struct SimExecutive {
     config: RobotConfig,
+    /// the controller's and the supervisor's settings, as started (status shows them)
+    control: ControlConfig,
+    supervisor: SupervisorConfig,
     world: World,
     modalities: ModalitySet,
     shared: Arc<Mutex<Shared>>,
@@ -122,11 +125,12 @@ fn failed(e: impl std::fmt::Display) -> CommandError {
 impl SimExecutive {
     /// Loads the world, manifests and modalities, opens Σ in the state
     /// directory and starts the robot thread; errors name the file.
-    pub fn new(config: &RobotConfig, faults: &FaultConfig) -> crate::Result<SimExecutive> {
+    pub fn new(daemon: &Config) -> crate::Result<SimExecutive> {
+        let config = &daemon.robot;
         let world = World::load(&config.world)?;
         let catalogue = Catalogue::load_dir(&config.functions_dir)?;
         let modalities = ModalitySet::load(&config.modalities_dir, &config.modalities)?;
-        let control = ControlConfig::default();
+        let control = daemon.control.clone();
         let sigma = SigmaStore::open(
             &config.resolved_state_dir().join(super::config::AUTOMATON_DIR),
             &modalities.names(),
@@ -147,8 +151,8 @@ impl SimExecutive {
             seed: config.seed,
             instance: config.instance.clone(),
             prefix: config.bus_prefix(),
-            supervisor: SupervisorConfig::default(),
-            faults: faults.clone(),
+            supervisor: daemon.supervisor.clone(),
+            faults: daemon.faults.clone(),
             devices: config.devices.choice(config.kind),
         };
         let (commands, receiver) = channel();
@@ -163,6 +167,8 @@ impl SimExecutive {
         ready_rx.recv().map_err(|_| crate::Error::invalid("the robot thread ended before it was ready"))??;
         Ok(SimExecutive {
             config: config.clone(),
+            control: daemon.control.clone(),
+            supervisor: daemon.supervisor.clone(),
             world,
             modalities,
             shared,
@@ -491,6 +497,8 @@ impl Executive for SimExecutive {
             "robot_time_s": s.robot_time_s,
             "error": s.error,
             "learning_error": s.learning_error,
+            "control": self.control,
+            "supervisor": self.supervisor,
         })
     }
 
