@@ -35,7 +35,7 @@
 //! format = "text"                     # "text" | "json"
 //! level = "info"
 //! [control]                           # the learning controller: docs/control.md's keys
-//! failure_cost = 500.0
+//! failure_cost = 200.0
 //! [supervisor]                        # control_hz, tick_s, realtime_priority, step_workers
 //! control_hz = 10.0
 //! [supervisor.outcome]                # goal_tolerance_m, no_progress_s, timeout_s, ...
