@@ -5,6 +5,7 @@
 pub mod bus_hop;
 pub mod device_latency;
 pub mod htn;
+pub mod mdp;
 pub mod process_hop;
 pub mod realtime;
 pub mod route_distance;

@@ -4,9 +4,10 @@
 
 use std::path::{Path, PathBuf};
 
-use clap::{Args, Subcommand};
+use clap::{Args, Subcommand, ValueEnum};
 
-use crate::control::synthetic::{plain_key, synthetic_automaton, SyntheticSpec};
+use crate::control::synthetic::{plain_key, synthetic_automaton, Synthetic, SyntheticSpec};
+use crate::control::synthetic_generic::{generic_automaton, GenericSpec};
 use crate::control::{journal_repair, AutomatonFile, PersistentAutomaton, JOURNAL_FILE, SNAPSHOT_FILE};
 use crate::daemon::config::AUTOMATON_DIR;
 use crate::daemon::state_lock::StateLock;
@@ -59,21 +60,42 @@ pub enum AutomatonCommand {
         #[command(flatten)]
         opts: super::client::ClientOpts,
     },
-    /// Generates a synthetic automaton from a seed (for benchmarks).
+    /// Generates a synthetic automaton from a seed (for benchmarks): along a
+    /// progress axis, or generic (successors drawn without any order).
     Generate(GenerateArgs),
+}
+
+/// The shape of a generated automaton.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Shape {
+    /// States along a progress axis, successors mostly a little ahead, goals at the end
+    /// (`control::synthetic`): a sweep from the goals backwards follows the transitions.
+    Progress,
+    /// Successors drawn uniformly from all states, goals drawn uniformly
+    /// (`control::synthetic_generic`): no order favours a sweep.
+    Generic,
 }
 
 #[derive(Debug, Args)]
 pub struct GenerateArgs {
+    #[arg(long, value_enum, default_value_t = Shape::Progress)]
+    pub shape: Shape,
     #[arg(long, default_value_t = 1000)]
     pub states: usize,
     #[arg(long, default_value_t = 5)]
     pub modalities: usize,
-    /// Distinct (s, a, s') entries.
+    /// Distinct (s, a, s') entries (generic: states · modalities · the mean outcomes per action).
     #[arg(long, default_value_t = 10_000)]
     pub edges: usize,
+    /// Progress shape: the probability that an action has a failure outcome.
     #[arg(long, default_value_t = 0.1)]
     pub failure_rate: f64,
+    /// Generic shape: the share of the outcomes that are failures.
+    #[arg(long, default_value_t = 0.03)]
+    pub failure_fraction: f64,
+    /// Generic shape: the share of the states that are goals.
+    #[arg(long, default_value_t = 0.01)]
+    pub goal_fraction: f64,
     #[arg(long, default_value_t = 1000.0)]
     pub failure_cost: f64,
     #[arg(long, default_value_t = 1)]
@@ -174,14 +196,7 @@ pub fn run(args: AutomatonArgs) -> Result<i32> {
             if !(g.failure_cost.is_finite() && g.failure_cost > 0.0) {
                 return Err(Error::invalid("--failure-cost must be positive"));
             }
-            let spec = SyntheticSpec {
-                states: g.states,
-                modalities: g.modalities,
-                edges: g.edges,
-                colours: vec![CellColour::OpenArea, CellColour::LargeDoor, CellColour::Corridor, CellColour::OpenArea],
-                failure_rate: g.failure_rate.clamp(0.0, 1.0),
-            };
-            let synthetic = synthetic_automaton(&spec, plain_key, &mut Rng::new(g.seed, 0))?;
+            let synthetic = generate(&g)?;
             let goals: Vec<String> = synthetic.goals.iter().map(|&s| synthetic.sigma.state(s).key.clone()).collect();
             AutomatonFile::from_automaton(&synthetic.sigma, &goals, g.failure_cost).write(&g.output)?;
             println!(
@@ -193,6 +208,35 @@ pub fn run(args: AutomatonArgs) -> Result<i32> {
                 goals.len()
             );
             Ok(0)
+        }
+    }
+}
+
+/// The automaton `robel automaton generate` writes.
+fn generate(g: &GenerateArgs) -> Result<Synthetic> {
+    let mut rng = Rng::new(g.seed, 0);
+    match g.shape {
+        Shape::Progress => {
+            let spec = SyntheticSpec {
+                states: g.states,
+                modalities: g.modalities,
+                edges: g.edges,
+                colours: vec![CellColour::OpenArea, CellColour::LargeDoor, CellColour::Corridor, CellColour::OpenArea],
+                failure_rate: g.failure_rate.clamp(0.0, 1.0),
+            };
+            synthetic_automaton(&spec, plain_key, &mut rng)
+        }
+        Shape::Generic => {
+            let actions = (g.states * g.modalities).max(1);
+            let spec = GenericSpec {
+                states: g.states,
+                modalities: g.modalities,
+                outcomes: (g.edges as f64 / actions as f64).max(1.0),
+                goal_fraction: g.goal_fraction,
+                failure_fraction: g.failure_fraction,
+                ..GenericSpec::default()
+            };
+            generic_automaton(&spec, &mut rng)
         }
     }
 }

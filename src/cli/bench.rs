@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 
 use crate::actor::Catalogue;
-use crate::bench::{bus_hop, device_latency, htn, process_hop, realtime, route_distance, synth, virtual_speed};
+use crate::bench::{bus_hop, device_latency, htn, mdp, process_hop, realtime, route_distance, synth, virtual_speed};
 use crate::error::{Error, Result};
 use crate::sim::World;
 use crate::supervisor::{load_modalities, world_path};
@@ -95,6 +95,40 @@ pub enum Bench {
         worlds: Vec<String>,
         #[arg(long, default_value_t = 50)]
         goals: usize,
+    },
+    /// Σ at a fleet's scale: `robel mdp solve` on a generic automaton as a whole process, the solvers
+    /// in process, beside numpy/scipy sparse value iteration on the same file; decisions on a generic Σ.
+    Mdp {
+        #[arg(long, default_value_t = 100_000)]
+        states: usize,
+        #[arg(long, default_value_t = 5)]
+        modalities: usize,
+        /// Mean outcomes per (state, modality).
+        #[arg(long, default_value_t = 1.5)]
+        outcomes: f64,
+        #[arg(long, default_value_t = 0.01)]
+        goal_fraction: f64,
+        #[arg(long, default_value_t = 0.03)]
+        failure_fraction: f64,
+        #[arg(long, default_value_t = 0.95)]
+        discount: f64,
+        #[arg(long, default_value_t = 1000.0)]
+        failure_cost: f64,
+        #[arg(long, default_value_t = 1e-9)]
+        tolerance: f64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Runs of each `robel mdp solve` process.
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// States of the Σ the decisions are timed on.
+        #[arg(long, default_value_t = 20_000)]
+        decision_states: usize,
+        #[arg(long, default_value_t = 300)]
+        decisions: usize,
+        /// The numpy/scipy baseline script.
+        #[arg(long, default_value = "tools/mdp_numpy.py")]
+        script: PathBuf,
     },
     /// The HTN planner on SHOP3's example domains: first plan and all plans per problem.
     Htn {
@@ -232,6 +266,55 @@ pub fn run(args: BenchArgs) -> Result<i32> {
             })?;
             if json {
                 print(true, &r, String::new())?;
+            }
+        }
+        Bench::Mdp {
+            states,
+            modalities,
+            outcomes,
+            goal_fraction,
+            failure_fraction,
+            discount,
+            failure_cost,
+            tolerance,
+            seed,
+            runs,
+            decision_states,
+            decisions,
+            script,
+        } => {
+            let spec = crate::control::synthetic_generic::GenericSpec {
+                states,
+                modalities,
+                outcomes,
+                goal_fraction,
+                failure_fraction,
+                ..Default::default()
+            };
+            let opts = mdp::MdpBenchOptions {
+                spec,
+                discount,
+                failure_cost,
+                tolerance,
+                seed,
+                runs,
+                decision_states,
+                decisions,
+                script,
+            };
+            let json = args.json;
+            let r = mdp::run(&opts, &mut |line| {
+                if !json {
+                    println!("{line}")
+                }
+            })?;
+            if json {
+                print(true, &r, String::new())?;
+            } else {
+                match r.ratio_numpy_solve_to_process {
+                    Some(x) => println!("numpy's solve alone / whole `robel mdp solve` process: {x:.1}x"),
+                    None => println!("numpy's solve alone / whole `robel mdp solve` process: no baseline"),
+                }
             }
         }
         Bench::Htn { dir, repeat, all_max } => {

@@ -7,7 +7,10 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand, ValueEnum};
 
-use crate::control::{solve, solve_jacobi, solve_threads, Automaton, AutomatonFile, Mdp, SolveOptions, StateId};
+use crate::control::{
+    solve, solve_jacobi, solve_policy_iteration, solve_threads, Automaton, AutomatonFile, Mdp, Solution, SolveOptions,
+    StateId,
+};
 use crate::{Error, Result};
 
 #[derive(Debug, Args)]
@@ -24,6 +27,8 @@ pub enum MdpCommand {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Method {
+    /// Policy iteration (sparse linear solves), finished by the ordered value iteration.
+    Policy,
     /// Gauss–Seidel sweeps in reverse-Dijkstra order from the goals.
     Ordered,
     /// Plain synchronous value iteration (the baseline).
@@ -47,7 +52,7 @@ pub struct SolveArgs {
     /// Give up after this many sweeps.
     #[arg(long, default_value_t = 100_000)]
     pub max_sweeps: usize,
-    #[arg(long, value_enum, default_value_t = Method::Ordered)]
+    #[arg(long, value_enum, default_value_t = Method::Policy)]
     pub method: Method,
     /// Threads for the full sweeps of solves of at least 20,000 states (0: one per core, 1: serial).
     #[arg(long, default_value_t = 0)]
@@ -104,7 +109,13 @@ fn run_solve(args: SolveArgs) -> Result<i32> {
     let all: Vec<StateId> = (0..sigma.states().len() as StateId).collect();
     let mdp = Mdp::compile(&sigma, &all, opts.failure_cost, opts.discount);
     let started = std::time::Instant::now();
+    let mut counts = None;
     let solution = match args.method {
+        Method::Policy => {
+            let (solution, c) = solve_policy_iteration(&mdp, &goals, &opts);
+            counts = Some(c);
+            solution
+        }
         Method::Ordered => solve(&mdp, &goals, &opts),
         Method::Jacobi => solve_jacobi(&mdp, &goals, &opts),
     };
@@ -115,18 +126,7 @@ fn run_solve(args: SolveArgs) -> Result<i32> {
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     let io = |e: std::io::Error| Error::Io(e);
     if args.json {
-        let mut values = serde_json::Map::new();
-        let mut policy = serde_json::Map::new();
-        for (i, s) in sigma.states().iter().enumerate() {
-            values.insert(s.key.clone(), serde_json::json!(solution.values[i]));
-            if let Some(a) = solution.modality(&mdp, i) {
-                policy.insert(s.key.clone(), serde_json::json!(sigma.modality_name(a)));
-            }
-        }
-        let json = serde_json::json!({
-            "values": values, "policy": policy, "iterations": solution.sweeps, "converged": solution.converged,
-        });
-        writeln!(out, "{json}").map_err(io)?;
+        write_json(&mut out, &sigma, &mdp, &solution).map_err(io)?;
     } else {
         let width = sigma.states().iter().map(|s| s.key.len()).max().unwrap_or(5).max(5);
         writeln!(out, "{:width$}  {:>14}  policy", "state", "value").map_err(io)?;
@@ -149,7 +149,45 @@ fn run_solve(args: SolveArgs) -> Result<i32> {
             elapsed.as_secs_f64() * 1e3
         )
         .map_err(io)?;
+        if let Some(c) = counts.filter(|c| c.policy_iteration) {
+            writeln!(
+                out,
+                "# policy iteration: {} opening sweeps, {} evaluations ({} matrix products), {} finishing sweeps",
+                c.opening_sweeps, c.evaluations, c.matrix_products, c.finishing_sweeps
+            )
+            .map_err(io)?;
+        }
     }
     out.flush().map_err(io)?;
     Ok(if solution.converged { 0 } else { 1 })
+}
+
+/// `{"converged": b, "iterations": n, "policy": {..}, "values": {..}}`, keys
+/// sorted (as serde_json's map writes them), streamed without building a tree.
+fn write_json(out: &mut impl Write, sigma: &Automaton, mdp: &Mdp, solution: &Solution) -> std::io::Result<()> {
+    let states = sigma.states();
+    let mut order: Vec<usize> = (0..states.len()).collect();
+    order.sort_unstable_by(|&a, &b| states[a].key.cmp(&states[b].key));
+    write!(out, "{{\"converged\":{},\"iterations\":{},\"policy\":{{", solution.converged, solution.sweeps)?;
+    let mut first = true;
+    for &i in &order {
+        if let Some(a) = solution.modality(mdp, i) {
+            if !std::mem::take(&mut first) {
+                out.write_all(b",")?;
+            }
+            serde_json::to_writer(&mut *out, &states[i].key)?;
+            out.write_all(b":")?;
+            serde_json::to_writer(&mut *out, sigma.modality_name(a))?;
+        }
+    }
+    out.write_all(b"},\"values\":{")?;
+    for (k, &i) in order.iter().enumerate() {
+        if k > 0 {
+            out.write_all(b",")?;
+        }
+        serde_json::to_writer(&mut *out, &states[i].key)?;
+        out.write_all(b":")?;
+        serde_json::to_writer(&mut *out, &solution.values[i])?;
+    }
+    out.write_all(b"}}\n")
 }

@@ -2,7 +2,7 @@
 //! discretization into control states, topological routes, the control
 //! automaton Σ and its persistence, the projection of a route into Σ (goal
 //! states S_g), the policy (value iteration for the stochastic shortest
-//! path), the learning strategies, recovery, and the decision the supervisor
+//! path, and policy iteration for large automata without order), the learning strategies, recovery, and the decision the supervisor
 //! asks for at each control-state change.
 //!
 //! Everything here is pure and single-threaded: no clock, no bus, no thread.
@@ -40,6 +40,7 @@ mod config;
 mod cost;
 mod decision;
 mod exchange;
+mod exchange_reader;
 mod hysteresis;
 mod journal;
 pub mod journal_repair;
@@ -48,6 +49,7 @@ mod matching;
 mod mdp;
 mod ordered_cost;
 mod policy;
+mod policy_iteration;
 mod projection;
 mod recovery;
 mod route;
@@ -55,6 +57,7 @@ mod split_sweep;
 mod state;
 mod strategy;
 pub mod synthetic;
+pub mod synthetic_generic;
 mod unmapped;
 mod variables;
 
@@ -75,6 +78,7 @@ use ordered_cost::OrderedCost;
 pub use policy::{
     distances_to_goals, solve, solve_from, solve_jacobi, solve_with, Predecessors, Solution, SolveOptions,
 };
+pub use policy_iteration::{solve_policy_iteration, solve_policy_iteration_from, PolicyIterationCounts};
 pub use projection::{project_route, project_route_compiled, Projection, NO_STATE};
 pub use recovery::{recover, Recovery, TaskHistory};
 pub use route::Route;
