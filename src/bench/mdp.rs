@@ -3,8 +3,8 @@
 //! to a temporary directory, then
 //!
 //! - `robel mdp solve FILE --json` is timed as a whole child process (this
-//!   executable), with the default method (policy iteration) and with
-//!   `--method ordered` (the value iteration it replaces);
+//!   executable), with the default method (the ordered value iteration) and
+//!   with `--method policy` (policy iteration);
 //! - in this process: the file's read and parse, the compile, and the solve
 //!   by policy iteration, by the ordered value iteration and by plain Jacobi
 //!   value iteration at a tight tolerance (the reference the others are
@@ -118,7 +118,7 @@ pub struct MdpBenchReport {
     pub compile_s: f64,
     pub solves: Vec<SolveTiming>,
     pub numpy: NumpyTiming,
-    /// numpy's solve alone over the whole `robel mdp solve` process (best run).
+    /// numpy's solve alone over the whole `robel mdp solve` process (default method, best run).
     pub ratio_numpy_solve_to_process: Option<f64>,
     pub decision: DecisionTiming,
 }
@@ -152,11 +152,11 @@ fn run_in(dir: &Path, opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) ->
     let discount = opts.discount.to_string();
     let tolerance = opts.tolerance.to_string();
     let mut processes = Vec::new();
-    for method in ["policy", "ordered"] {
+    for method in [None, Some("policy")] {
         let args = ["mdp", "solve", path_str(&file)?, "--discount", &discount, "--tolerance", &tolerance, "--json"];
         let mut args: Vec<&str> = args.to_vec();
-        if method != "policy" {
-            args.extend(["--method", method]);
+        if let Some(m) = method {
+            args.extend(["--method", m]);
         }
         let t = time_process(&exe, &args, opts.runs)?;
         progress(&format!("whole process `{}`: best {:.3} s, median {:.3} s", t.command, t.best_s, t.median_s));
@@ -212,7 +212,7 @@ fn run_in(dir: &Path, opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) ->
     let t = Instant::now();
     let ordered = solve(&mdp, &goals_ids, &solve_opts);
     solves.push(SolveTiming {
-        method: "ordered value iteration (before)".into(),
+        method: "ordered value iteration (the default)".into(),
         seconds: t.elapsed().as_secs_f64(),
         sweeps: ordered.sweeps,
         converged: ordered.converged,
@@ -222,7 +222,7 @@ fn run_in(dir: &Path, opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) ->
     let t = Instant::now();
     let (policy, counts) = solve_policy_iteration(&mdp, &goals_ids, &solve_opts);
     solves.push(SolveTiming {
-        method: "policy iteration (now)".into(),
+        method: "policy iteration".into(),
         seconds: t.elapsed().as_secs_f64(),
         sweeps: counts.bellman_sweeps(),
         converged: policy.converged,
@@ -249,8 +249,17 @@ fn run_in(dir: &Path, opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) ->
     let ratio = numpy.ran.then(|| numpy.solve_s / processes[0].best_s);
     let decision = decisions(opts);
     progress(&format!(
-        "decisions on a generic Σ of {} states: first {:.2} ms, then p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
-        decision.states, decision.first_ms, decision.p50_ms, decision.p99_ms, decision.max_ms
+        "decisions on a generic Σ of {} states: first {:.2} ms, then p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms \
+         ({} of {} by the policy, {:.0} states explored, {:.1} sweeps on average)",
+        decision.states,
+        decision.first_ms,
+        decision.p50_ms,
+        decision.p99_ms,
+        decision.max_ms,
+        decision.by_policy,
+        decision.decisions,
+        decision.mean_explored,
+        decision.mean_sweeps
     ));
     Ok(MdpBenchReport {
         states,

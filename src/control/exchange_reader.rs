@@ -109,6 +109,35 @@ fn new_sigma(modalities: &[String], states: &[Cow<'_, str>], failure_cost: f64) 
     Some((sigma, table))
 }
 
+/// A field name of at most 8 bytes as a little-endian word (zero-padded).
+#[inline]
+fn field_word(key: &str) -> Option<u64> {
+    let bytes = key.as_bytes();
+    if bytes.len() > 8 {
+        return None;
+    }
+    let mut word = [0u8; 8];
+    word[..bytes.len()].copy_from_slice(bytes);
+    Some(u64::from_le_bytes(word))
+}
+
+const fn word_of(name: &[u8]) -> u64 {
+    let mut word = 0u64;
+    let mut i = 0;
+    while i < name.len() {
+        word |= (name[i] as u64) << (8 * i);
+        i += 1;
+    }
+    word
+}
+
+const FROM: u64 = word_of(b"from");
+const MODALITY: u64 = word_of(b"modality");
+const TO: u64 = word_of(b"to");
+const ARRIVED: u64 = word_of(b"arrived");
+const COUNT: u64 = word_of(b"count");
+const COST: u64 = word_of(b"cost");
+
 /// One transition entry with its keys resolved.
 #[derive(Debug, Clone, Copy)]
 struct Entry {
@@ -133,7 +162,9 @@ impl KeyTable {
     }
 }
 
-/// A multiplicative hash over 8-byte words (FxHash's): fast on short keys.
+/// A multiplicative hash over 8-byte words (FxHash's), finished by
+/// MurmurHash3's mixer so that the low bits the table indexes by depend on
+/// every byte: fast on short keys.
 #[derive(Default)]
 struct KeyHasher(u64);
 
@@ -156,7 +187,12 @@ impl Hasher for KeyHasher {
     }
 
     fn finish(&self) -> u64 {
-        self.0
+        let mut h = self.0;
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
+        h ^ (h >> 33)
     }
 }
 
@@ -215,6 +251,7 @@ impl<'a> Cursor<'a> {
         let start = self.pos;
         let mut escaped = false;
         loop {
+            self.skip_plain_words();
             match *self.bytes.get(self.pos)? {
                 b'"' => break,
                 b'\\' => {
@@ -232,6 +269,25 @@ impl<'a> Cursor<'a> {
             serde_json::from_str::<String>(self.text.get(start - 1..self.pos)?).ok().map(Cow::Owned)
         } else {
             Some(Cow::Borrowed(raw))
+        }
+    }
+
+    /// Skips whole 8-byte words without a quote, a backslash or a control character.
+    #[inline]
+    fn skip_plain_words(&mut self) {
+        const ONES: u64 = 0x0101_0101_0101_0101;
+        const HIGHS: u64 = 0x8080_8080_8080_8080;
+        let zero_byte = |v: u64| v.wrapping_sub(ONES) & !v & HIGHS;
+        while let Some(word) = self.bytes.get(self.pos..self.pos + 8) {
+            let w = u64::from_le_bytes(word.try_into().expect("8 bytes"));
+            // a byte below 0x20, or equal to '"' or '\\'
+            let special = (w.wrapping_sub(ONES * 0x20) & !w & HIGHS)
+                | zero_byte(w ^ (ONES * b'"' as u64))
+                | zero_byte(w ^ (ONES * b'\\' as u64));
+            if special != 0 {
+                return;
+            }
+            self.pos += 8;
         }
     }
 
@@ -327,13 +383,14 @@ impl<'a> Cursor<'a> {
             self.ws();
             self.byte(b':')?;
             self.ws();
-            match key {
-                "from" if from.is_none() => from = Some(table.get(&self.string()?)?),
-                "modality" if modality.is_none() => modality = Some(sigma.modality_id(&self.string()?)?),
-                "to" if to.is_none() => {
+            // the field names as words: no string comparison per field
+            match field_word(key)? {
+                FROM if from.is_none() => from = Some(table.get(&self.string()?)?),
+                MODALITY if modality.is_none() => modality = Some(sigma.modality_id(&self.string()?)?),
+                TO if to.is_none() => {
                     to = Some(if self.literal(b"null") { None } else { Some(table.get(&self.string()?)?) })
                 }
-                "arrived" if arrived.is_none() => {
+                ARRIVED if arrived.is_none() => {
                     arrived = Some(if self.literal(b"true") {
                         true
                     } else if self.literal(b"false") {
@@ -342,8 +399,8 @@ impl<'a> Cursor<'a> {
                         return None;
                     })
                 }
-                "count" if count.is_none() => count = Some(self.count()?),
-                "cost" if cost.is_none() => cost = Some(self.number()?),
+                COUNT if count.is_none() => count = Some(self.count()?),
+                COST if cost.is_none() => cost = Some(self.number()?),
                 _ => return None,
             }
             self.ws();
