@@ -174,10 +174,7 @@ fn run_in(dir: &Path, opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) ->
     let all: Vec<StateId> = (0..sigma.states().len() as StateId).collect();
     let mdp = Mdp::compile(&sigma, &all, failure_cost, opts.discount);
     let compile_s = t.elapsed().as_secs_f64();
-    progress(&format!(
-        "in process: read {:.3} s, parse into Σ {:.3} s, compile {:.3} s",
-        read_s, parse_s, compile_s
-    ));
+    progress(&format!("in process: read {:.3} s, parse into Σ {:.3} s, compile {:.3} s", read_s, parse_s, compile_s));
     let solve_opts = SolveOptions {
         failure_cost,
         discount: opts.discount,
@@ -188,9 +185,8 @@ fn run_in(dir: &Path, opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) ->
     let t = Instant::now();
     let reference = solve_jacobi(&mdp, &goals_ids, &SolveOptions { tolerance: 1e-13, ..solve_opts });
     let reference_s = t.elapsed().as_secs_f64();
-    let difference = |v: &[f64]| {
-        v.iter().zip(&reference.values).map(|(a, b)| (a - b).abs() / b.abs().max(1.0)).fold(0.0, f64::max)
-    };
+    let difference =
+        |v: &[f64]| v.iter().zip(&reference.values).map(|(a, b)| (a - b).abs() / b.abs().max(1.0)).fold(0.0, f64::max);
     let mut solves = vec![SolveTiming {
         method: "jacobi, tolerance 1e-13 (reference)".into(),
         seconds: reference_s,
@@ -306,7 +302,8 @@ fn time_process(exe: &Path, args: &[&str], runs: usize) -> Result<ProcessTiming>
         }
     }
     times.sort_by(f64::total_cmp);
-    let command = format!("robel {}", args.iter().map(|a| a.rsplit('/').next().unwrap_or(a)).collect::<Vec<_>>().join(" "));
+    let command =
+        format!("robel {}", args.iter().map(|a| a.rsplit('/').next().unwrap_or(a)).collect::<Vec<_>>().join(" "));
     Ok(ProcessTiming { command, best_s: times[0], median_s: times[times.len() / 2], runs: times.len() })
 }
 

@@ -474,14 +474,12 @@ impl<'a> Cursor<'a> {
             let met = self.entries_until(cut, table, sigma, &mut first);
             (met, second.join().expect("a parse thread panicked"))
         });
-        match met? {
-            true => {
-                // the cut was an entry boundary: the second half is the array's rest
-                let (entries, end) = second;
-                first.extend(entries?);
-                self.pos = end;
-            }
-            false => {} // the first thread passed the cut and read the whole array
+        // met: the cut was an entry boundary, the second half is the array's rest;
+        // otherwise the first thread passed the cut and read the whole array
+        if met? {
+            let (entries, end) = second;
+            first.extend(entries?);
+            self.pos = end;
         }
         Some(first)
     }

@@ -276,8 +276,8 @@ impl PolicySystem {
                 s[i] = r[i] - alpha * v[i];
             }
             if max_abs(&s) < tolerance {
-                for i in 0..m {
-                    self.x[i] += alpha * p[i];
+                for (x, pi) in self.x.iter_mut().zip(&p) {
+                    *x += alpha * pi;
                 }
                 return LinearOutcome { products, converged: true };
             }
