@@ -65,3 +65,34 @@ fn solve_prints_values_policy_and_iterations() {
         Command::new(env!("CARGO_BIN_EXE_robel")).args(["mdp", "solve", f, "--goals", "nowhere"]).output().unwrap();
     assert!(String::from_utf8_lossy(&bad.stderr).contains("\"nowhere\" is not a state"));
 }
+
+#[test]
+fn a_generated_generic_automaton_solves_the_same_by_every_method() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("generic.json");
+    let f = file.to_str().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_robel"))
+        .args(["automaton", "generate", "--shape", "generic", "--states", "3000", "--edges", "30000", "--seed", "4"])
+        .args(["--goal-fraction", "0.02", "--failure-fraction", "0.05", "-o", f])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("3000 states, 5 modalities"), "{out:?}");
+    let ordered = solve(&[f, "--discount", "0.95"]);
+    for method in ["policy", "jacobi"] {
+        let other = solve(&[f, "--discount", "0.95", "--method", method]);
+        let (a, b) = (ordered["values"].as_object().unwrap(), other["values"].as_object().unwrap());
+        assert_eq!(a.len(), 3000);
+        for (key, v) in a {
+            let (x, y) = (v.as_f64().unwrap(), b[key].as_f64().unwrap());
+            assert!((x - y).abs() <= 1e-6 * x.abs().max(1.0), "{method}: {key}: {x} vs {y}");
+        }
+        assert_eq!(other["converged"], true);
+    }
+    // a bad file names itself and the entry
+    let text = std::fs::read_to_string(&file).unwrap().replacen("\"modality\":\"M2\"", "\"modality\":\"M9\"", 1);
+    std::fs::write(&file, text).unwrap();
+    let bad = Command::new(env!("CARGO_BIN_EXE_robel")).args(["mdp", "solve", f]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && stderr.contains("generic.json") && stderr.contains("M9"), "{stderr}");
+}

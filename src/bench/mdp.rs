@@ -3,8 +3,8 @@
 //! to a temporary directory, then
 //!
 //! - `robel mdp solve FILE --json` is timed as a whole child process (this
-//!   executable), with the default method (the ordered value iteration) and
-//!   with `--method policy` (policy iteration);
+//!   executable), with the default method (policy iteration) and with
+//!   `--method ordered` (the ordered value iteration, the default before);
 //! - in this process: the file's read and parse, the compile, and the solve
 //!   by policy iteration, by the ordered value iteration and by plain Jacobi
 //!   value iteration at a tight tolerance (the reference the others are
@@ -152,7 +152,7 @@ fn run_in(dir: &Path, opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) ->
     let discount = opts.discount.to_string();
     let tolerance = opts.tolerance.to_string();
     let mut processes = Vec::new();
-    for method in [None, Some("policy")] {
+    for method in [None, Some("ordered")] {
         let args = ["mdp", "solve", path_str(&file)?, "--discount", &discount, "--tolerance", &tolerance, "--json"];
         let mut args: Vec<&str> = args.to_vec();
         if let Some(m) = method {
@@ -208,7 +208,7 @@ fn run_in(dir: &Path, opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) ->
     let t = Instant::now();
     let ordered = solve(&mdp, &goals_ids, &solve_opts);
     solves.push(SolveTiming {
-        method: "ordered value iteration (the default)".into(),
+        method: "ordered value iteration".into(),
         seconds: t.elapsed().as_secs_f64(),
         sweeps: ordered.sweeps,
         converged: ordered.converged,
@@ -218,7 +218,7 @@ fn run_in(dir: &Path, opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) ->
     let t = Instant::now();
     let (policy, counts) = solve_policy_iteration(&mdp, &goals_ids, &solve_opts);
     solves.push(SolveTiming {
-        method: "policy iteration".into(),
+        method: "policy iteration (the default)".into(),
         seconds: t.elapsed().as_secs_f64(),
         sweeps: counts.bellman_sweeps(),
         converged: policy.converged,

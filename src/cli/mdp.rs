@@ -27,11 +27,11 @@ pub enum MdpCommand {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Method {
+    /// Policy iteration (sparse linear solves), finished by the ordered value iteration:
+    /// a dozen sweeps where value iteration needs hundreds (see docs/control.md).
+    Policy,
     /// Gauss–Seidel sweeps in reverse-Dijkstra order from the goals.
     Ordered,
-    /// Policy iteration (sparse linear solves), finished by the ordered value iteration:
-    /// far fewer sweeps where value iteration needs hundreds (see docs/control.md).
-    Policy,
     /// Plain synchronous value iteration (the baseline).
     Jacobi,
 }
@@ -53,7 +53,7 @@ pub struct SolveArgs {
     /// Give up after this many sweeps.
     #[arg(long, default_value_t = 100_000)]
     pub max_sweeps: usize,
-    #[arg(long, value_enum, default_value_t = Method::Ordered)]
+    #[arg(long, value_enum, default_value_t = Method::Policy)]
     pub method: Method,
     /// Threads for the full sweeps of solves of at least 20,000 states (0: one per core, 1: serial).
     #[arg(long, default_value_t = 0)]
