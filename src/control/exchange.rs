@@ -104,13 +104,7 @@ impl AutomatonFile {
     }
 
     /// [`AutomatonFile::read_automaton`] of JSON text; errors name `path`.
-    /// A scanner that knows the format reads it (on two threads when large,
-    /// see `exchange_reader`); on anything it does not accept the serde
-    /// parse decides, and names the error.
     pub fn parse_automaton(path: &Path, text: &str) -> Result<(Automaton, Vec<StateId>, f64)> {
-        if let Some(read) = super::exchange_reader::read_fast(text, super::solve_threads(0)) {
-            return Ok(read);
-        }
         let view: FileView<'_> = serde_json::from_str(text).map_err(|e| Error::file(path, json_error_message(&e)))?;
         let modalities: Vec<String> = view.modalities.iter().map(|m| m.0.to_string()).collect();
         let states: Vec<&str> = view.states.iter().map(|s| s.0.as_ref()).collect();

@@ -40,7 +40,6 @@ mod config;
 mod cost;
 mod decision;
 mod exchange;
-mod exchange_reader;
 mod hysteresis;
 mod journal;
 pub mod journal_repair;
