@@ -203,6 +203,14 @@ pub const RANDOM_CPU_BUDGET: f64 = 0.35;
 /// A layered catalogue of 140,593,324,941 modalities (a minute or more).
 pub const LARGE: layered::Layered = layered::Layered { layers: 4, width: 6, producers: 3, needs: 2 };
 
+/// How a layered catalogue is named in the report.
+fn shape_label(shape: &layered::Layered) -> String {
+    format!(
+        "layered catalogue ({} layers x {} data, {} producers each, {} needs)",
+        shape.layers, shape.width, shape.producers, shape.needs
+    )
+}
+
 /// One line of text per catalogue and phase.
 pub fn format_phase(p: &Phase) -> String {
     let peak = p.peak_rss_kib.map_or("n/a".to_string(), |k| format!("{:.1} MiB", k as f64 / 1024.0));
@@ -242,10 +250,7 @@ pub fn run(root: &Path, opts: &Options, line: &mut dyn FnMut(String)) -> Result<
     let large = opts.large.then_some(LARGE);
     for (i, shape) in SHAPES.iter().chain(large.iter()).enumerate() {
         let (cat, task) = layered::layered(*shape);
-        let label = format!(
-            "layered catalogue ({} layers x {} data, {} producers each, {} needs)",
-            shape.layers, shape.width, shape.producers, shape.needs
-        );
+        let label = shape_label(shape);
         if wanted(&label) {
             report(bench_catalogue(&label, &domain, &cat, &task, 1, opts, i == 1)?, line);
         }
@@ -261,10 +266,7 @@ pub fn run(root: &Path, opts: &Options, line: &mut dyn FnMut(String)) -> Result<
         }
     }
     task.cpu_budget = Some(CPU_BUDGET);
-    let label = format!(
-        "layered catalogue ({} layers x {} data, {} producers each, {} needs), cpu budget {CPU_BUDGET}",
-        shape.layers, shape.width, shape.producers, shape.needs
-    );
+    let label = format!("{}, cpu budget {CPU_BUDGET}", shape_label(&shape));
     if wanted(&label) {
         report(bench_catalogue(&label, &domain, &cat, &task, 1, opts, false)?, line);
     }
@@ -276,10 +278,7 @@ pub fn run(root: &Path, opts: &Options, line: &mut dyn FnMut(String)) -> Result<
         f.resources.cpu = (rng.range(0.005, 0.05) * 1000.0).round() / 1000.0;
     }
     task.cpu_budget = Some(RANDOM_CPU_BUDGET);
-    let label = format!(
-        "layered catalogue ({} layers x {} data, {} producers each, {} needs), random cpu, cpu budget {RANDOM_CPU_BUDGET}",
-        shape.layers, shape.width, shape.producers, shape.needs
-    );
+    let label = format!("{}, random cpu, cpu budget {RANDOM_CPU_BUDGET}", shape_label(&shape));
     if wanted(&label) {
         report(bench_catalogue(&label, &domain, &cat, &task, 1, opts, false)?, line);
     }
