@@ -18,7 +18,7 @@
 //! let task = Task::load(&root.join("modalities/tasks/navigate.toml")).unwrap();
 //! let domain = builtin_domain().unwrap();
 //! let s = Synthesizer::new(&domain, &cat, &task).unwrap().synthesize(false).unwrap();
-//! assert!(s.modalities.iter().any(|m| m.functions.contains("nd")));
+//! assert!(s.iter().any(|m| m.functions.contains("nd")));
 //! ```
 
 pub mod dot;
