@@ -27,7 +27,7 @@ use super::percentiles_us;
 use crate::control::synthetic_generic::{generic_automaton, GenericSpec};
 use crate::control::{
     decide, solve, solve_jacobi, solve_policy_iteration, solve_threads, AutomatonFile, ControlConfig, Learning, Mdp,
-    PolicyIterationCounts, Reason, SolveOptions, StateId, StrategyKind,
+    PolicyIterationCounts, Reason, Solution, SolveOptions, StateId, StrategyKind,
 };
 use crate::rng::Rng;
 use crate::{Error, Result};
@@ -187,43 +187,28 @@ fn run_in(dir: &Path, opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) ->
     let reference_s = t.elapsed().as_secs_f64();
     let difference =
         |v: &[f64]| v.iter().zip(&reference.values).map(|(a, b)| (a - b).abs() / b.abs().max(1.0)).fold(0.0, f64::max);
-    let mut solves = vec![SolveTiming {
-        method: "jacobi, tolerance 1e-13 (reference)".into(),
-        seconds: reference_s,
-        sweeps: reference.sweeps,
-        converged: reference.converged,
-        max_relative_difference: 0.0,
+    let timing = |method: &str, seconds: f64, solution: &Solution| SolveTiming {
+        method: method.into(),
+        seconds,
+        sweeps: solution.sweeps,
+        converged: solution.converged,
+        max_relative_difference: difference(&solution.values),
         policy_iteration: None,
-    }];
+    };
+    let mut solves = vec![timing("jacobi, tolerance 1e-13 (reference)", reference_s, &reference)];
     let t = Instant::now();
     let jacobi = solve_jacobi(&mdp, &goals_ids, &solve_opts);
-    solves.push(SolveTiming {
-        method: "jacobi".into(),
-        seconds: t.elapsed().as_secs_f64(),
-        sweeps: jacobi.sweeps,
-        converged: jacobi.converged,
-        max_relative_difference: difference(&jacobi.values),
-        policy_iteration: None,
-    });
+    solves.push(timing("jacobi", t.elapsed().as_secs_f64(), &jacobi));
     let t = Instant::now();
     let ordered = solve(&mdp, &goals_ids, &solve_opts);
-    solves.push(SolveTiming {
-        method: "ordered value iteration".into(),
-        seconds: t.elapsed().as_secs_f64(),
-        sweeps: ordered.sweeps,
-        converged: ordered.converged,
-        max_relative_difference: difference(&ordered.values),
-        policy_iteration: None,
-    });
+    solves.push(timing("ordered value iteration", t.elapsed().as_secs_f64(), &ordered));
     let t = Instant::now();
     let (policy, counts) = solve_policy_iteration(&mdp, &goals_ids, &solve_opts);
+    let seconds = t.elapsed().as_secs_f64();
     solves.push(SolveTiming {
-        method: "policy iteration (the default)".into(),
-        seconds: t.elapsed().as_secs_f64(),
         sweeps: counts.bellman_sweeps(),
-        converged: policy.converged,
-        max_relative_difference: difference(&policy.values),
         policy_iteration: Some(counts),
+        ..timing("policy iteration (the default)", seconds, &policy)
     });
     for s in &solves {
         progress(&format!(

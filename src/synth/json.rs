@@ -53,8 +53,8 @@ impl Serialize for Names<'_> {
 struct ModalityJson<'a> {
     synthesis: &'a Synthesis,
     i: usize,
-    /// its rank and the name of a modality dominating it ("" if none)
-    rank: Option<(&'a Rank, String)>,
+    /// its rank and the name of a modality dominating it, if any
+    rank: Option<(&'a Rank, Option<String>)>,
 }
 
 impl Serialize for ModalityJson<'_> {
@@ -68,7 +68,7 @@ impl Serialize for ModalityJson<'_> {
         m.serialize_entry("cpu", &cpu_json(syn.cpu(i)))?;
         m.serialize_entry("devices", &Names { names: &index.devices, ids: &devices })?;
         if let Some((_, d)) = &self.rank {
-            m.serialize_entry("dominated_by", &(!d.is_empty()).then_some(d))?;
+            m.serialize_entry("dominated_by", d)?;
         }
         m.serialize_entry("functions", &Names { names: &index.function_names, ids: functions })?;
         m.serialize_entry("name", &syn.name(i))?;
@@ -126,7 +126,7 @@ impl Serialize for ModalitiesJson<'_> {
         }
         let mut seq = s.serialize_seq(Some(syn.len()))?;
         for (i, r) in rank_of.iter().enumerate() {
-            let rank = r.map(|r| (r, r.dominated_by.map_or(String::new(), |d| syn.name(d))));
+            let rank = r.map(|r| (r, r.dominated_by.map(|d| syn.name(d))));
             seq.serialize_element(&ModalityJson { synthesis: syn, i, rank })?;
         }
         seq.end()

@@ -173,16 +173,12 @@ impl<'s> RowReader<'s> {
         }
     }
 
-    fn id(&self, table: &[u32], y: Sym, v: &PlanView, what: &str) -> Result<u32> {
-        let known = table.get(y as usize).copied().filter(|&i| i != NO_PRODUCER);
-        let by_name = || match what {
-            "function" => self.index.function_id(v.symbols().name(y)),
-            _ => self.index.datum_id(v.symbols().name(y)),
-        };
-        known.or_else(by_name).ok_or_else(|| {
+    /// The id of symbol `y` in `table` (by its name when the search made it).
+    fn id(table: &[u32], y: Sym, v: &PlanView, by_name: impl Fn(&str) -> Option<u32>, what: &str) -> Result<u32> {
+        let name = v.symbols().name(y);
+        table.get(y as usize).copied().filter(|&i| i != NO_PRODUCER).or_else(|| by_name(name)).ok_or_else(|| {
             Error::invalid(format!(
-                "a !connect_as_prod step names {}, which is no {what} of the catalogue: the domain is not a synthesis domain",
-                v.symbols().name(y)
+                "a !connect_as_prod step names {name}, which is no {what} of the catalogue: the domain is not a synthesis domain"
             ))
         })
     }
@@ -199,7 +195,9 @@ impl<'s> RowReader<'s> {
             let (Some(f), Some(d)) = (args.first().and_then(|a| v.sym(*a)), args.get(1).and_then(|a| v.sym(*a))) else {
                 return Err(Error::invalid("a !connect_as_prod step has non-symbol arguments"));
             };
-            let (fid, did) = (self.id(&self.function_of, f, v, "function")?, self.id(&self.datum_of, d, v, "datum")?);
+            let ix = &self.index;
+            let fid = Self::id(&self.function_of, f, v, |n| ix.function_id(n), "function")?;
+            let did = Self::id(&self.datum_of, d, v, |n| ix.datum_id(n), "datum")?;
             let slot = &mut self.row[did as usize];
             if *slot != NO_PRODUCER {
                 return Err(Error::invalid(format!(
