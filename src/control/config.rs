@@ -131,9 +131,16 @@ pub struct ControlConfig {
     /// current state is run to gather statistics (1 = only untried modalities).
     pub min_samples: u64,
     /// A failure of a modality chosen less than this many seconds before is
-    /// not charged to it in Σ: a stall that began under the modality before
-    /// the switch is not that modality's doing. Recovery goes on as usual.
+    /// not charged to it in Σ (recovery goes on as usual). 0 (the default)
+    /// charges every failure: the parent state's key names the modality
+    /// switched from, so Σ learns that switching there failed; a grace
+    /// period hid most failures from a controller that switches often.
     pub min_charged_attempt_s: f64,
+    /// π does not switch away from a modality that has run less than this
+    /// many seconds (since it was switched to or restarted): the decision at
+    /// a control-state change keeps it, as `Reason::Held`. A failure ends
+    /// the hold (recovery chooses as usual). 0 = switch at any decision.
+    pub min_run_s: f64,
     /// The persistent automaton writes a snapshot (and truncates its journal) every this many transitions.
     pub snapshot_every: u64,
     /// Back-off for unseen states: the key fields dropped one after another,
@@ -176,7 +183,8 @@ impl Default for ControlConfig {
             strategy: StrategyKind::Normal,
             recovery: RecoveryRule::Unfailed,
             min_samples: 1,
-            min_charged_attempt_s: 6.0,
+            min_charged_attempt_s: 0.0,
+            min_run_s: 0.0,
             snapshot_every: 100,
             backoff: default_backoff_order(),
             backoff_learning: false,
@@ -225,6 +233,7 @@ impl ControlConfig {
             ("control_step_cost_s", self.control_step_cost_s),
             ("unmapped_margin_m", self.unmapped_margin_m),
             ("min_charged_attempt_s", self.min_charged_attempt_s),
+            ("min_run_s", self.min_run_s),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

@@ -15,7 +15,8 @@
 //! 0). When neither exists (no state projects the route, no arrival known)
 //! the choice is a one-step look-ahead: Q(a) = Σ P(s'|s0,a)·(C + γ·V(s')) with
 //! V = 0 for states and F for failure, i.e. the cheapest, least failing
-//! modality.
+//! modality. [`hold`] then keeps a modality that has not yet run
+//! `min_run_s`, whatever was decided.
 
 use serde::Serialize;
 
@@ -51,6 +52,9 @@ pub enum Reason {
     /// look-ahead) of the seen state `proxy`, found by dropping the key fields
     /// `dropped`; `matched` seen states matched at that step.
     BackOff { proxy: String, dropped: Vec<String>, matched: usize, decided: Box<Reason> },
+    /// The running modality was kept: it had run `running_s`, less than
+    /// `min_run_s`, when the decision `decided` wanted `wanted`.
+    Held { wanted: String, running_s: f64, min_run_s: f64, decided: Box<Reason> },
 }
 
 /// A decision, serializable for `explain`.
@@ -113,6 +117,36 @@ pub fn decide(
     let source = seen.expect("no exploration: some modality was tried in s0");
     let (modality, reason, goals) = policy_decision(sigma, source, route, config);
     Decision { state: s0.to_string(), modality, reason, goals }
+}
+
+/// The modality running when a decision is made, and for how long it has
+/// run since it was switched to (or restarted).
+#[derive(Debug, Clone, Copy)]
+pub struct Running<'a> {
+    pub modality: &'a str,
+    pub running_s: f64,
+}
+
+/// Applies the minimum run (`min_run_s`) to `decision`: a modality that has
+/// run less than that is kept, whatever the decision wanted. Frequent
+/// switches cost more than the time lost to a slightly worse modality: each
+/// restarts the modality's functions (a plan is lost, a band rebuilt), and a
+/// modality that never runs `min_charged_attempt_s` is never charged for
+/// its failures, so Σ could not learn that it fails.
+pub fn hold(decision: Decision, running: Option<Running<'_>>, config: &ControlConfig) -> Decision {
+    match running {
+        Some(r) if r.modality != decision.modality && r.running_s < config.min_run_s => Decision {
+            modality: r.modality.to_string(),
+            reason: Reason::Held {
+                wanted: decision.modality,
+                running_s: r.running_s,
+                min_run_s: config.min_run_s,
+                decided: Box::new(decision.reason),
+            },
+            ..decision
+        },
+        _ => decision,
+    }
 }
 
 /// π(source) over the modalities tried there: the route projected from
@@ -227,6 +261,37 @@ mod tests {
             }
             r => panic!("{r:?}"),
         }
+    }
+
+    #[test]
+    fn a_modality_run_less_than_the_minimum_is_held() {
+        let mut sigma = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
+        let s0 = "a,colour=open_area,modality=M1";
+        sigma.record(s0, "M1", Successor::Arrival, 9.0).unwrap();
+        sigma.record(s0, "M2", Successor::Arrival, 4.0).unwrap();
+        let route = Route::from_colours(vec![OpenArea], 5.0);
+        let config = ControlConfig { min_run_s: 6.0, ..ControlConfig::default() };
+        let decide_now = |running| {
+            let d = decide(&sigma, s0, &route, StrategyKind::Normal, Learning::On, &config, &mut Rng::new(1, 0));
+            hold(d, running, &config)
+        };
+        let held = decide_now(Some(Running { modality: "M1", running_s: 2.5 }));
+        assert_eq!(held.modality, "M1");
+        match &held.reason {
+            Reason::Held { wanted, running_s, min_run_s, decided } => {
+                assert_eq!((wanted.as_str(), *running_s, *min_run_s), ("M2", 2.5, 6.0));
+                assert!(matches!(**decided, Reason::Policy { value, .. } if value == 4.0), "{decided:?}");
+            }
+            r => panic!("{r:?}"),
+        }
+        assert_eq!(serde_json::to_value(&held).unwrap()["reason"]["kind"], "held");
+        // long enough, already the wanted one, nothing running, or no minimum: the decision stands
+        assert_eq!(decide_now(Some(Running { modality: "M1", running_s: 6.0 })).modality, "M2");
+        assert_eq!(decide_now(Some(Running { modality: "M2", running_s: 0.1 })).modality, "M2");
+        assert_eq!(decide_now(None).modality, "M2");
+        let paper = ControlConfig { min_run_s: 0.0, ..config.clone() };
+        let d = decide(&sigma, s0, &route, StrategyKind::Normal, Learning::On, &paper, &mut Rng::new(1, 0));
+        assert_eq!(hold(d, Some(Running { modality: "M1", running_s: 0.0 }), &paper).modality, "M2");
     }
 
     const HALL: &str = "clutter=low,angular=low,inacc=low,conf=high,areas=1,colour=open_area,modality=M1";

@@ -66,7 +66,7 @@ pub use backoff::{default_backoff_order, find_proxy, Proxy, KEY_FIELDS};
 pub use clutter::cluttering;
 pub use config::{ControlConfig, RecoveryRule, StrategyKind, Thresholds};
 pub use cost::{transition_cost, Traversal};
-pub use decision::{decide, Decision, ModalityValue, Reason};
+pub use decision::{decide, hold, Decision, ModalityValue, Reason, Running};
 pub use exchange::{json_error_message, write_atomically, AutomatonFile, TransitionEntry};
 pub use hysteresis::{level_with_hysteresis, Discretizer, Margins};
 pub use journal::{load_snapshot, scan, BadLine, JournalEntry, PersistentAutomaton, Scan, JOURNAL_FILE, SNAPSHOT_FILE};

@@ -18,8 +18,9 @@ use serde::Serialize;
 
 use super::{FailureReason, ModalityPolicy, Observation};
 use crate::control::{
-    colour_runs, decide, recover, transition_cost, Automaton, ControlConfig, ControlVariables, Decision, Discretizer,
-    Learning, PersistentAutomaton, Reason, Recovery, Route, StrategyKind, Successor, TaskHistory, Traversal,
+    colour_runs, decide, hold, recover, transition_cost, Automaton, ControlConfig, ControlVariables, Decision,
+    Discretizer, Learning, PersistentAutomaton, Reason, Recovery, Route, Running, StrategyKind, Successor, TaskHistory,
+    Traversal,
 };
 use crate::error::Result;
 use crate::rng::Rng;
@@ -108,6 +109,9 @@ pub struct ChoiceCounts {
     /// The decisions made by π in the back-off proxy of a state never seen
     /// (counted in `policy_choices` too).
     pub backoff_choices: BTreeMap<String, u32>,
+    /// The decisions that kept a modality which had not yet run `min_run_s`
+    /// (not counted in `policy_choices`).
+    pub held_choices: BTreeMap<String, u32>,
     /// Decisions made by π in states of high clutter.
     pub policy_choices_high_clutter: BTreeMap<String, u32>,
     /// Every failure, in order: where it was charged and what was seen last.
@@ -298,16 +302,22 @@ impl LearningController {
         }
     }
 
-    fn decide_in(&mut self, state: &str, obs: &Observation<'_>) -> String {
+    /// Decides in `state`; `running` is the modality running and how long
+    /// it has run, which the minimum run may keep.
+    fn decide_in(&mut self, state: &str, obs: &Observation<'_>, running: Option<Running<'_>>) -> String {
         if self.config.route_areas.is_none() {
             self.update_route(obs);
         }
         let route = self.route.clone().unwrap_or_else(|| Route::from_colours(Vec::new(), 0.0));
         let learning = if self.learning { Learning::On } else { Learning::Frozen };
         let d = decide(self.sigma.automaton(), state, &route, self.strategy, learning, &self.config, &mut self.rng);
+        let d = hold(d, running, &self.config);
         self.last_was_policy =
             matches!(d.reason, Reason::Policy { .. } | Reason::NoGoal { .. } | Reason::BackOff { .. });
         *self.counts.choices.entry(d.modality.clone()).or_default() += 1;
+        if matches!(d.reason, Reason::Held { .. }) {
+            *self.counts.held_choices.entry(d.modality.clone()).or_default() += 1;
+        }
         if self.last_was_policy {
             *self.counts.policy_choices.entry(d.modality.clone()).or_default() += 1;
             if matches!(d.reason, Reason::BackOff { .. }) {
@@ -391,14 +401,25 @@ impl ModalityPolicy for LearningController {
             }
         }
         self.pending = None;
-        let running_since = self.current.as_ref().map(|c| (c.modality.clone(), c.running_since_ns));
+        let previous = self.current.as_ref().map(|c| (c.modality.clone(), c.running_since_ns, c.chosen_by));
         self.close_current(obs, Successor::State(&state));
-        let modality = self.decide_in(&state, obs);
+        let running = previous
+            .as_ref()
+            .filter(|(m, ..)| obs.modality == Some(m.as_str()))
+            .map(|(m, since, _)| Running { modality: m, running_s: obs.now_ns.saturating_sub(*since) as f64 * 1e-9 });
+        let modality = self.decide_in(&state, obs, running);
+        let held = matches!(self.last_decision.as_ref().map(|d| &d.reason), Some(Reason::Held { .. }));
         self.attempted.entry(state.clone()).or_default().push(modality.clone());
         let switching = obs.modality != Some(modality.as_str());
-        let running_since_ns = match running_since {
-            Some((m, since)) if !switching && m == modality => since,
+        let running_since_ns = match &previous {
+            Some((m, since, _)) if !switching && *m == modality => *since,
             _ => obs.now_ns,
+        };
+        // a held modality is still the choice of whoever chose it
+        let chosen_by = match &previous {
+            Some((.., by)) if held => *by,
+            _ if self.last_was_policy => ChosenBy::Policy,
+            _ => ChosenBy::Exploration,
         };
         self.current = Some(Current {
             from: state,
@@ -408,7 +429,7 @@ impl ModalityPolicy for LearningController {
             distance_m: 0.0,
             control_steps: switching as u32,
             goal_distance_m: goal_distance(obs),
-            chosen_by: if self.last_was_policy { ChosenBy::Policy } else { ChosenBy::Exploration },
+            chosen_by,
         });
         self.fallback = modality.clone();
         modality
@@ -546,12 +567,17 @@ mod tests {
     /// Drives the controller through one state (open, then cluttered) so that
     /// both modalities are run from the open state; then the one running fails there.
     fn fail_after_running_both_from_one_state(rule: RecoveryRule) -> (String, Option<String>) {
-        fail_after(rule, 10.0).0
+        fail_after(rule, 10.0, ControlConfig::default().min_charged_attempt_s).0
     }
 
-    /// As above, the failure `after_s` seconds into the last transition; also the controller.
-    fn fail_after(rule: RecoveryRule, after_s: f64) -> ((String, Option<String>), LearningController) {
-        let config = ControlConfig { recovery: rule, ..ControlConfig::default() };
+    /// As above, the failure `after_s` seconds into the last transition,
+    /// with `min_charged_attempt_s` set as given; also the controller.
+    fn fail_after(
+        rule: RecoveryRule,
+        after_s: f64,
+        min_charged_attempt_s: f64,
+    ) -> ((String, Option<String>), LearningController) {
+        let config = ControlConfig { recovery: rule, min_charged_attempt_s, ..ControlConfig::default() };
         let modalities = ["M1".to_string(), "M2".to_string()];
         let mut c = LearningController::new(SigmaStore::memory(&modalities).unwrap(), config, 7);
         c.dwell_steps = 1;
@@ -581,12 +607,16 @@ mod tests {
             let outcomes = sigma.states().iter().flat_map(|s| s.actions.iter().flat_map(|a| a.outcomes.iter()));
             outcomes.filter(|o| o.to.is_failure()).map(|o| o.count).sum::<u64>()
         };
-        let ((failing, retry), c) = fail_after(RecoveryRule::Unfailed, 2.0);
+        let ((failing, retry), c) = fail_after(RecoveryRule::Unfailed, 2.0, 6.0);
         assert_eq!(failures_in_sigma(&c), 0, "2 s of {failing}: nothing said of it");
         assert!(!c.counts.failure_events[0].charged);
         assert!(retry.is_some(), "recovery goes on");
         assert!(c.failed.values().any(|v| v.contains(&failing)), "the task's history counts it: recovery runs out");
-        let (_, c) = fail_after(RecoveryRule::Unfailed, 7.0);
+        let (_, c) = fail_after(RecoveryRule::Unfailed, 7.0, 6.0);
+        assert_eq!(failures_in_sigma(&c), 1);
+        assert!(c.counts.failure_events[0].charged);
+        // the default charges every failure, however soon
+        let (_, c) = fail_after(RecoveryRule::Unfailed, 0.5, ControlConfig::default().min_charged_attempt_s);
         assert_eq!(failures_in_sigma(&c), 1);
         assert!(c.counts.failure_events[0].charged);
     }
@@ -607,6 +637,44 @@ mod tests {
         c.recover(&obs(open, 9), &FailureReason::NoProgress);
         let e = &c.counts.failure_events[0];
         assert!(e.after_s < 2.0 && e.charged, "1 s into the transition, 9 s into M1's run: {e:?}");
+    }
+
+    #[test]
+    fn a_modality_run_less_than_min_run_s_is_held_then_switched() {
+        let modalities = ["M1".to_string(), "M2".to_string()];
+        let scene = Scene::new();
+        let (open, cluttered) = (&scene.open, &scene.cluttered);
+        let obs = |scan, now_s: u64| scene.observe(scan, now_s * 1_000_000_000);
+        let key_of = |scan| {
+            let mut c = LearningController::new(SigmaStore::memory(&modalities).unwrap(), ControlConfig::default(), 1);
+            c.dwell_steps = 1;
+            c.begin(&obs(scan, 0));
+            c.choose(&obs(scan, 0));
+            c.last_state().unwrap().to_string()
+        };
+        let (open_key, cluttered_key) = (key_of(open), key_of(cluttered));
+        // M1 is best in the open, M2 among clutter
+        let mut sigma = Automaton::new(modalities.to_vec()).unwrap();
+        for (key, m1, m2) in [(&open_key, 5.0, 50.0), (&cluttered_key, 50.0, 5.0)] {
+            sigma.record(key, "M1", Successor::Arrival, m1).unwrap();
+            sigma.record(key, "M2", Successor::Arrival, m2).unwrap();
+        }
+        let config = ControlConfig { min_run_s: 6.0, ..ControlConfig::default() };
+        let mut c = LearningController::new(SigmaStore::Memory(sigma), config, 2);
+        c.learning = false;
+        c.dwell_steps = 1;
+        c.begin(&obs(open, 0));
+        assert_eq!(c.choose(&obs(open, 0)), "M1");
+        assert_eq!(c.choose(&obs(cluttered, 2)), "M1", "M1 has run 2 s of its 6");
+        match &c.last_decision().unwrap().reason {
+            Reason::Held { wanted, running_s, .. } => assert_eq!((wanted.as_str(), *running_s), ("M2", 2.0)),
+            r => panic!("{r:?}"),
+        }
+        assert_eq!(c.counts.held_choices, BTreeMap::from([("M1".to_string(), 1)]));
+        assert_eq!(c.counts.policy_choices, BTreeMap::from([("M1".to_string(), 1)]), "a held choice is not π's");
+        assert_eq!(c.choose(&obs(open, 4)), "M1");
+        assert_eq!(c.choose(&obs(cluttered, 7)), "M2", "M1 has run 7 s");
+        assert!(matches!(c.last_decision().unwrap().reason, Reason::Policy { .. }));
     }
 
     #[test]
