@@ -5,8 +5,9 @@
 //! Modules, lower never importing higher: [`data`], [`map`], [`device`],
 //! [`error`] → [`actor`], [`modality`] → [`sim`], [`sm`] → [`htn`] →
 //! [`synth`] → [`control`] → [`cli`]. [`mcap`] (the file format) imports
-//! nothing; [`record`] (bus traffic as MCAP) and [`external`] (devices
-//! served by other processes) sit on [`bus`] and [`data`].
+//! nothing; [`record`] (bus traffic as MCAP), [`external`] (devices
+//! served by other processes) and [`ros2`] (a ROS 2 robot as such a
+//! process) sit on [`bus`] and [`data`].
 
 pub mod actor;
 pub mod bench;
@@ -26,6 +27,7 @@ pub mod mcap;
 pub mod modality;
 pub mod record;
 pub mod rng;
+pub mod ros2;
 pub mod sim;
 pub mod sm;
 pub mod supervisor;

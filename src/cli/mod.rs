@@ -16,6 +16,7 @@ pub mod interrupt;
 pub mod mdp;
 pub mod record;
 pub mod replay;
+pub mod ros2;
 pub mod sim;
 pub mod sim_serve;
 pub mod sm;
@@ -52,6 +53,8 @@ pub enum Command {
     Replay(replay::ReplayArgs),
     /// Benchmarks of the runtime (build with --release).
     Bench(bench::BenchArgs),
+    /// A bridge between a ROS 2 robot's topics and robel's device services.
+    Ros2(ros2::Ros2Args),
     #[command(flatten)]
     Daemon(client::DaemonCommand),
 }
@@ -70,6 +73,7 @@ pub fn run(cli: Cli) -> crate::Result<i32> {
         Command::Record(args) => record::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::Ros2(args) => ros2::run(args),
         Command::Daemon(c) => client::run(c),
     }
 }

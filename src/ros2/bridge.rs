@@ -1,0 +1,380 @@
+//! The bridge process's loop: ROS 2 topics in, robel device services out,
+//! and back. DDS → robel on the calling thread (a `mio` poll over the
+//! subscriptions): `/scan` through [`laser::resample`] to `device/laser`,
+//! `/odom` through [`WheelTravel`] to `device/encoders`, the bumper topic to
+//! `device/bumper`. robel → DDS on a thread of its own: `device/motors` to
+//! `/cmd_vel` under the [`CommandWatchdog`]. Every refusal is counted (and
+//! logged, the first and every hundredth) in the [`BridgeReport`]; nothing
+//! refused is forwarded.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile};
+use rustdds::mio1::{Events, Interest, Poll, Token};
+use serde::Serialize;
+
+use crate::bus::{devices, Bus, Publisher, Subscriber};
+use crate::data::{Bumper, LaserScan as RobelScan, SpeedRef, WheelEncoders};
+use crate::error::{Error, Result};
+
+use super::config::{DiscoveryRange, Reliability, Ros2Config};
+use super::laser::{self, Mounting};
+use super::msgs::{self, MessageType, Twist};
+use super::odom::{Travel, WheelTravel};
+use super::participant::{participant, range_name};
+use super::stamps::{MonotonicStamper, StampOrder};
+use super::watchdog::CommandWatchdog;
+
+/// The robot's geometry the bridge needs (robeld's world `[robot]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotGeometry {
+    pub wheel_base_m: f64,
+    pub max_v_mps: f64,
+    pub max_omega_radps: f64,
+}
+
+/// Everything a bridge runs with.
+#[derive(Debug, Clone)]
+pub struct BridgeSettings {
+    pub config: Ros2Config,
+    pub robot: RobotGeometry,
+    pub domain: u16,
+    pub range: DiscoveryRange,
+}
+
+/// The counts of one direction of one topic.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct TopicCounts {
+    pub topic: String,
+    pub received: u64,
+    pub forwarded: u64,
+    pub refused: u64,
+    /// Why the last refused message was refused.
+    pub last_refusal: Option<String>,
+}
+
+impl TopicCounts {
+    fn new(topic: &str) -> TopicCounts {
+        TopicCounts { topic: topic.to_string(), ..Default::default() }
+    }
+
+    /// Counts a refusal, logging the first and every hundredth.
+    fn refuse(&mut self, reason: String) {
+        self.refused += 1;
+        if self.refused == 1 || self.refused % 100 == 0 {
+            tracing::warn!(topic = self.topic, refused = self.refused, "refused: {reason}");
+        }
+        self.last_refusal = Some(reason);
+    }
+}
+
+/// `/cmd_vel`'s counts.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct CommandCounts {
+    pub topic: String,
+    /// robel's motor commands published as Twists.
+    pub commands: u64,
+    /// Zero Twists the watchdog published.
+    pub watchdog_stops: u64,
+    pub publish_errors: u64,
+}
+
+/// What a bridge did; also its status while it runs.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct BridgeReport {
+    pub seconds: f64,
+    pub domain_id: u16,
+    pub discovery_range: String,
+    pub scan: TopicCounts,
+    pub odom: TopicCounts,
+    /// Odometry poses that jumped further than the base can move: re-based, not taken as motion.
+    pub odom_jumps: u64,
+    pub bumper: Option<TopicCounts>,
+    pub cmd_vel: CommandCounts,
+}
+
+fn qos(reliability: Reliability, depth: usize) -> QosProfile {
+    use ros2_client::qos::{Durability, History, WhenFull};
+    let q = QosProfile::subscription_default().durability(Durability::Volatile).history(History::KeepLast { depth });
+    match reliability {
+        Reliability::BestEffort => q.reliability_best_effort(),
+        Reliability::Reliable => q.reliability_reliable(WhenFull::DEFAULT),
+    }
+}
+
+/// A ROS 2 topic name as `ros2_client` takes it (`/a/b/scan` → namespace `/a/b`, base `scan`).
+fn topic_name(topic: &str) -> Result<Name> {
+    Name::parse(topic).map_err(|e| Error::invalid(format!("ros2: topic \"{topic}\": {e:?}")))
+}
+
+fn type_name<M: MessageType>() -> MessageTypeName {
+    MessageTypeName::new(M::PACKAGE, M::NAME)
+}
+
+fn subscription<M: MessageType + serde::de::DeserializeOwned + 'static>(
+    node: &mut Node,
+    topic: &str,
+    reliability: Reliability,
+) -> Result<ros2_client::Subscription<M>> {
+    let q = qos(reliability, 10);
+    let t = node
+        .create_topic(&topic_name(topic)?, type_name::<M>(), &q)
+        .map_err(|e| Error::invalid(format!("ros2: topic {topic}: {e:?}")))?;
+    node.create_subscription::<M>(&t, Some(q)).map_err(|e| Error::invalid(format!("ros2: subscription to {topic}: {e:?}")))
+}
+
+/// Every message that arrived on `sub` (a read error is logged and ends the drain).
+fn take_all<M: serde::de::DeserializeOwned + 'static>(sub: &ros2_client::Subscription<M>, topic: &str) -> Vec<M> {
+    let mut out = Vec::new();
+    loop {
+        match sub.take() {
+            Ok(Some((m, _))) => out.push(m),
+            Ok(None) => break,
+            Err(e) => {
+                tracing::warn!(topic, "cannot read a message: {e:?}");
+                break;
+            }
+        }
+    }
+    out
+}
+
+/// The DDS side's description of a topic, for messages: `/scan (rt/scan, sensor_msgs/msg/LaserScan, best effort)`.
+fn describe<M: MessageType>(topic: &str, reliability: Reliability) -> String {
+    let q = match reliability {
+        Reliability::BestEffort => "best effort",
+        Reliability::Reliable => "reliable",
+    };
+    format!("{topic} (DDS rt{topic}, {}/msg/{}, {q})", M::PACKAGE, M::NAME)
+}
+
+/// Serves robel's devices of `bus` from the ROS 2 robot and back until
+/// `stop` is set. `on_ready` runs once both `/scan` and `/odom` have been
+/// forwarded. Returns the counts.
+pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: impl FnOnce()) -> Result<BridgeReport> {
+    let c = &settings.config;
+    let dp = participant(settings.domain, settings.range)?;
+    let context = Context::from_domain_participant(dp).map_err(|e| Error::invalid(format!("ros2: context: {e:?}")))?;
+    let node_name = NodeName::new(&c.namespace, &c.node_name)
+        .map_err(|e| Error::invalid(format!("ros2: node name {}/{}: {e:?}", c.namespace, c.node_name)))?;
+    let mut node = context
+        .new_node(node_name, NodeOptions::new().enable_rosout(false))
+        .map_err(|e| Error::invalid(format!("ros2: node: {e:?}")))?;
+
+    let mut scan_sub = subscription::<msgs::LaserScan>(&mut node, &c.scan_topic, c.scan_reliability)?;
+    let mut odom_sub = subscription::<msgs::Odometry>(&mut node, &c.odom_topic, c.odom_reliability)?;
+    let mut bumper_sub = if c.bumper_topic.is_empty() {
+        None
+    } else {
+        Some(subscription::<msgs::Bool>(&mut node, &c.bumper_topic, c.bumper_reliability)?)
+    };
+    let cmd_qos = qos(c.cmd_vel_reliability, 10);
+    let cmd_topic = node
+        .create_topic(&topic_name(&c.cmd_vel_topic)?, type_name::<Twist>(), &cmd_qos)
+        .map_err(|e| Error::invalid(format!("ros2: topic {}: {e:?}", c.cmd_vel_topic)))?;
+    let cmd_pub = node
+        .create_publisher::<Twist>(&cmd_topic, Some(cmd_qos))
+        .map_err(|e| Error::invalid(format!("ros2: publisher of {}: {e:?}", c.cmd_vel_topic)))?;
+
+    let laser_out: Publisher<RobelScan> = bus.publisher_on(devices::LASER)?;
+    let encoders_out: Publisher<WheelEncoders> = bus.publisher_on(devices::ENCODERS)?;
+    let bumper_out: Option<Publisher<Bumper>> =
+        if bumper_sub.is_some() { Some(bus.publisher_on(devices::BUMPER)?) } else { None };
+    let mut motors: Subscriber<SpeedRef> = bus.subscriber_on(devices::MOTORS)?;
+    // A command left in the service's history by an earlier executive is not ours to forward.
+    motors.drain(|_| {})?;
+
+    let report = Arc::new(Mutex::new(BridgeReport {
+        domain_id: settings.domain,
+        discovery_range: range_name(settings.range).to_string(),
+        scan: TopicCounts::new(&c.scan_topic),
+        odom: TopicCounts::new(&c.odom_topic),
+        bumper: bumper_sub.as_ref().map(|_| TopicCounts::new(&c.bumper_topic)),
+        cmd_vel: CommandCounts { topic: c.cmd_vel_topic.clone(), ..Default::default() },
+        ..Default::default()
+    }));
+
+    let mut poll = Poll::new().map_err(|e| Error::invalid(format!("ros2: poll: {e}")))?;
+    let register = |poll: &mut Poll, source: &mut dyn rustdds::mio1::event::Source, token: usize| {
+        poll.registry()
+            .register(source, Token(token), Interest::READABLE)
+            .map_err(|e| Error::invalid(format!("ros2: poll register: {e}")))
+    };
+    register(&mut poll, &mut scan_sub, 0)?;
+    register(&mut poll, &mut odom_sub, 1)?;
+    if let Some(b) = bumper_sub.as_mut() {
+        register(&mut poll, b, 2)?;
+    }
+
+    let begun = Instant::now();
+    let watchdog = Duration::from_millis(c.cmd_vel_watchdog_ms);
+    std::thread::scope(|scope| -> Result<()> {
+        let out_report = report.clone();
+        let commands = scope.spawn(move || forward_commands(motors, cmd_pub, watchdog, stop, &out_report));
+
+        let mut events = Events::with_capacity(16);
+        let mounting = Mounting { yaw_rad: c.laser_yaw_rad };
+        let r = settings.robot;
+        let mut travel = WheelTravel::new(r.wheel_base_m, r.max_v_mps, r.max_omega_radps);
+        let (mut scan_order, mut odom_order) = (StampOrder::default(), StampOrder::default());
+        let (mut scan_stamp, mut odom_stamp, mut bumper_stamp) =
+            (MonotonicStamper::default(), MonotonicStamper::default(), MonotonicStamper::default());
+        let mut contacts = 0u32;
+        let mut in_contact = false;
+        let mut on_ready = Some(on_ready);
+        let timeout = Duration::from_secs_f64(c.discovery_timeout_s);
+        let mut next_discovery_check = begun + timeout;
+        let status_period = (c.status_period_s > 0.0).then(|| Duration::from_secs_f64(c.status_period_s));
+        let mut next_status = status_period.map(|p| begun + p);
+        while !stop.load(Ordering::Relaxed) && !commands.is_finished() {
+            if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(100))) {
+                if e.kind() != std::io::ErrorKind::Interrupted {
+                    return Err(Error::invalid(format!("ros2: poll: {e}")));
+                }
+            }
+            let scans = take_all(&scan_sub, &c.scan_topic);
+            let odoms = take_all(&odom_sub, &c.odom_topic);
+            let bumps = bumper_sub.as_ref().map(|b| take_all(b, &c.bumper_topic)).unwrap_or_default();
+            let mut rep = report.lock().expect("not poisoned");
+            for s in scans {
+                rep.scan.received += 1;
+                let checked = scan_order
+                    .check(s.header.stamp)
+                    .and_then(|()| laser::resample(&s, mounting, scan_stamp.stamp(devices::monotonic_ns())));
+                match checked {
+                    Ok(scan) => {
+                        laser_out.publish(&scan)?;
+                        rep.scan.forwarded += 1;
+                    }
+                    Err(reason) => rep.scan.refuse(reason),
+                }
+            }
+            for o in odoms {
+                rep.odom.received += 1;
+                match odom_order.check(o.header.stamp).and_then(|()| travel.take(&o)) {
+                    Ok(Travel::Wheels { left_m, right_m }) => {
+                        let stamp_ns = odom_stamp.stamp(devices::monotonic_ns());
+                        encoders_out.publish(&WheelEncoders { stamp_ns, left_m, right_m })?;
+                        rep.odom.forwarded += 1;
+                    }
+                    Ok(Travel::Jump { left_m, right_m, moved_m, turned_rad, dt_s }) => {
+                        rep.odom_jumps += 1;
+                        if rep.odom_jumps == 1 || rep.odom_jumps % 100 == 0 {
+                            tracing::warn!(
+                                topic = c.odom_topic,
+                                "the pose jumped {moved_m:.3} m and {turned_rad:.3} rad in {dt_s:.3} s: taken as no \
+                                 motion (re-based)"
+                            );
+                        }
+                        let stamp_ns = odom_stamp.stamp(devices::monotonic_ns());
+                        encoders_out.publish(&WheelEncoders { stamp_ns, left_m, right_m })?;
+                        rep.odom.forwarded += 1;
+                    }
+                    Err(reason) => rep.odom.refuse(reason),
+                }
+            }
+            if let (Some(out), Some(counts)) = (bumper_out.as_ref(), rep.bumper.as_mut()) {
+                for b in bumps {
+                    counts.received += 1;
+                    // std_msgs/Bool has no stamp: arrival order is the order.
+                    if b.data && !in_contact {
+                        contacts += 1;
+                    }
+                    in_contact = b.data;
+                    let stamp_ns = bumper_stamp.stamp(devices::monotonic_ns());
+                    out.publish(&Bumper { stamp_ns, contact: b.data as u32, contacts, x_m: 0.0, y_m: 0.0 })?;
+                    counts.forwarded += 1;
+                }
+            }
+            if rep.scan.forwarded > 0 && rep.odom.forwarded > 0 {
+                if let Some(f) = on_ready.take() {
+                    f();
+                }
+            }
+            let now = Instant::now();
+            if now >= next_discovery_check {
+                next_discovery_check = now + timeout;
+                let mut silent = Vec::new();
+                if rep.scan.received == 0 {
+                    silent.push((describe::<msgs::LaserScan>(&c.scan_topic, c.scan_reliability), &c.scan_topic));
+                }
+                if rep.odom.received == 0 {
+                    silent.push((describe::<msgs::Odometry>(&c.odom_topic, c.odom_reliability), &c.odom_topic));
+                }
+                if !silent.is_empty() {
+                    let what: Vec<String> = silent
+                        .iter()
+                        .map(|(d, t)| format!("{d}: {} publisher(s) discovered", node.publisher_count(t)))
+                        .collect();
+                    tracing::error!(
+                        "no ROS 2 robot found: nothing received for {:.0} s on {} in domain {} (discovery range {}); \
+                         is the robot's driver running, with the same ROS_DOMAIN_ID and ROS_LOCALHOST_ONLY / \
+                         ROS_AUTOMATIC_DISCOVERY_RANGE? (a discovered publisher that sends nothing may have an \
+                         incompatible QoS: a reliable reader never matches a best-effort writer)",
+                        begun.elapsed().as_secs_f64(),
+                        what.join("; "),
+                        settings.domain,
+                        range_name(settings.range)
+                    );
+                }
+            }
+            if let (Some(at), Some(p)) = (next_status, status_period) {
+                if now >= at {
+                    next_status = Some(now + p);
+                    rep.seconds = begun.elapsed().as_secs_f64();
+                    tracing::info!("status: {}", serde_json::to_string(&*rep).unwrap_or_default());
+                }
+            }
+        }
+        stop.store(true, Ordering::SeqCst);
+        commands.join().map_err(|_| Error::invalid("ros2: the /cmd_vel thread panicked"))?
+    })?;
+    let mut rep = report.lock().expect("not poisoned").clone();
+    rep.seconds = begun.elapsed().as_secs_f64();
+    drop(node);
+    Ok(rep)
+}
+
+/// robel's motor commands to `/cmd_vel` until `stop`, under the watchdog;
+/// a zero Twist at the end.
+fn forward_commands(
+    mut motors: Subscriber<SpeedRef>,
+    cmd_vel: ros2_client::Publisher<Twist>,
+    watchdog_time: Duration,
+    stop: &AtomicBool,
+    report: &Mutex<BridgeReport>,
+) -> Result<()> {
+    let mut watchdog = CommandWatchdog::new(watchdog_time);
+    let publish = |t: Twist| {
+        if let Err(e) = cmd_vel.publish(t) {
+            tracing::warn!("cannot publish on /cmd_vel: {e:?}");
+            report.lock().expect("not poisoned").cmd_vel.publish_errors += 1;
+        }
+    };
+    while !stop.load(Ordering::Relaxed) {
+        let now = devices::monotonic_ns();
+        let wait = watchdog.time_left_ns(now).map_or(Duration::from_millis(50), Duration::from_nanos);
+        motors.wait(wait.min(Duration::from_millis(50)));
+        let mut commands = Vec::new();
+        motors.drain(|c| commands.push(*c))?;
+        let now = devices::monotonic_ns();
+        for c in &commands {
+            publish(Twist::planar(c.v_mps, c.omega_radps));
+            watchdog.command(now, c.v_mps, c.omega_radps);
+        }
+        let expired = watchdog.expired(now);
+        if expired {
+            tracing::warn!("watchdog: no motor command from robel for {watchdog_time:?}: a zero Twist on /cmd_vel");
+            publish(Twist::default());
+        }
+        if !commands.is_empty() || expired {
+            let mut rep = report.lock().expect("not poisoned");
+            rep.cmd_vel.commands += commands.len() as u64;
+            rep.cmd_vel.watchdog_stops += expired as u64;
+        }
+    }
+    publish(Twist::default());
+    Ok(())
+}

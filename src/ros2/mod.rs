@@ -1,0 +1,31 @@
+//! A bridge between robel's device services and a ROS 2 robot's topics,
+//! over DDS with a pure-Rust stack (`rustdds`, `ros2-client`): no ROS
+//! installation is needed on the robot's computer. The bridge is a base
+//! process like `robel sim serve`: robeld (`robot.kind = "hardware"`) reads
+//! its devices from it and cannot tell.
+//!
+//! | module | owns |
+//! |---|---|
+//! | [`msgs`] | the ROS 2 messages as CDR serde structs, their type names |
+//! | [`config`] | the `[ros2]` table, the ROS 2 environment (domain, discovery range) |
+//! | [`participant`] | the DDS participant for a domain and a discovery range |
+//! | [`laser`] | `/scan` resampled onto robel's laser layout, or refused |
+//! | [`odom`] | `/odom` poses turned into cumulative wheel travel |
+//! | [`stamps`] | ROS stamps checked for order, robel's monotonic stamps |
+//! | [`watchdog`] | robel's motor commands to `/cmd_vel`, a zero Twist on silence |
+//! | [`bridge`] | the process's loop and its counts |
+//!
+//! It imports `bus`, `data`, `error` and nothing above them. docs/ros2.md
+//! says how to run it on a robot.
+
+pub mod bridge;
+pub mod config;
+pub mod laser;
+pub mod msgs;
+pub mod odom;
+pub mod participant;
+pub mod stamps;
+pub mod watchdog;
+
+pub use bridge::{serve, BridgeReport, BridgeSettings, RobotGeometry};
+pub use config::Ros2Config;
