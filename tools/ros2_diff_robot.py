@@ -38,6 +38,7 @@ from cyclonedds.idl.types import array, float32, float64, int32, sequence, uint3
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
+from cyclonedds.util import duration
 
 
 @dataclass
@@ -190,7 +191,7 @@ def main():
     dp = DomainParticipant(args.domain)
     sensor_qos = Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(5),
                      Policy.DataRepresentation(use_cdrv0_representation=True))
-    command_qos = Qos(Policy.Reliability.Reliable(max_blocking_time=0.1), Policy.Durability.Volatile,
+    command_qos = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)), Policy.Durability.Volatile,
                       Policy.History.KeepLast(10), Policy.DataRepresentation(use_cdrv0_representation=True))
     scan_w = DataWriter(dp, Topic(dp, "rt/scan", LaserScan), qos=sensor_qos)
     odom_w = DataWriter(dp, Topic(dp, "rt/odom", Odometry), qos=sensor_qos)

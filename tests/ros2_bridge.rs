@@ -1,0 +1,261 @@
+//! robel drives a ROS 2 robot through `robel ros2 bridge`, against an
+//! independent DDS implementation: `tools/ros2_diff_robot.py` (Eclipse
+//! Cyclone DDS's Python binding, ROS 2's wire conventions) plays a small
+//! differential robot in `config/worlds/ros2_room.toml` — it integrates
+//! `/cmd_vel`, publishes `/odom`, a ray-cast `/scan` and a `/bumper` — and
+//! a real robeld (`robot.kind = "hardware"`) drives it to a goal through
+//! the bridge. Robeld killed with SIGKILL mid-navigation, the bridge's
+//! watchdog publishes a zero Twist and the robot stops.
+//!
+//! Both DDS stacks discover over loopback only (Cyclone: `CYCLONEDDS_URI`
+//! with a 127.0.0.1 peer and no multicast; the bridge: `ROS_LOCALHOST_ONLY=1`),
+//! each test in a domain of its own so that tests run in parallel.
+//!
+//! Needs a Python with the `cyclonedds` package: `ROBEL_TEST_PYTHON_BIN`
+//! names its bin folder (`.ci/run` makes a venv in `.venv` and sets it).
+//! Without it the tests say so and pass without running, unless `CI` is
+//! set; with it, a Python without `cyclonedds` fails them.
+
+#[path = "common/daemon.rs"]
+mod daemon;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use daemon::{client, root, start_robeld, wait_event, InstanceGuard, Process, ROBEL};
+use serde_json::{json, Value};
+
+const START: [f64; 3] = [1.5, 1.5, 0.0];
+
+/// The Python bin folder with cyclonedds, or `None` (with a message) when the tests are skipped.
+fn python_bin(test: &str) -> Option<PathBuf> {
+    let Some(dir) = std::env::var_os("ROBEL_TEST_PYTHON_BIN").filter(|v| !v.is_empty()) else {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "{test}: CI is set but ROBEL_TEST_PYTHON_BIN is not (the bin folder of a Python with `pip install \
+             cyclonedds`; .ci/run sets it)"
+        );
+        eprintln!(
+            "SKIPPED {test}: ROBEL_TEST_PYTHON_BIN is not set (the bin folder of a Python with `pip install \
+             cyclonedds`; .ci/run sets it)"
+        );
+        return None;
+    };
+    let python = PathBuf::from(dir).join("python3");
+    let out = Command::new(&python).args(["-c", "import cyclonedds"]).output();
+    match out {
+        Ok(o) if o.status.success() => Some(python),
+        Ok(o) => panic!(
+            "{test}: {} cannot import cyclonedds (pip install cyclonedds): {}",
+            python.display(),
+            String::from_utf8_lossy(&o.stderr)
+        ),
+        Err(e) => panic!("{test}: cannot run {}: {e}", python.display()),
+    }
+}
+
+/// A DDS domain of this test alone: tests of this file run in parallel, and so may other runs.
+fn domain(test: u32) -> u32 {
+    100 + (std::process::id() % 60) * 2 + test
+}
+
+/// Cyclone DDS on loopback only: no multicast, the local machine as the one peer.
+fn cyclone_config(dir: &Path) -> String {
+    let path = dir.join("cyclonedds.xml");
+    std::fs::write(
+        &path,
+        "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface address=\"127.0.0.1\"/></Interfaces>\
+         <AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>\
+         <MaxAutoParticipantIndex>30</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>\
+         </Discovery></Domain></CycloneDDS>\n",
+    )
+    .unwrap();
+    format!("file://{}", path.display())
+}
+
+fn world() -> PathBuf {
+    root().join("config/worlds/ros2_room.toml")
+}
+
+/// The robot script, its JSON lines in `robot.out`.
+fn start_robot(dir: &Path, python: &Path, domain: u32) -> Process {
+    let out = std::fs::File::create(dir.join("robot.out")).unwrap();
+    let start = format!("{},{},{}", START[0], START[1], START[2]);
+    let robot = Process::spawn(
+        Command::new(python)
+            .arg(root().join("tools/ros2_diff_robot.py"))
+            .args(["--world", world().to_str().unwrap(), "--start", &start, "--domain", &domain.to_string()])
+            .args(["--bumper", "/bumper"])
+            .env("CYCLONEDDS_URI", cyclone_config(dir))
+            .stdout(Stdio::from(out)),
+        dir.join("robot.log"),
+    );
+    robot_wait(dir, &robot, Duration::from_secs(30), |e| e["event"] == "ready");
+    robot
+}
+
+/// The robot's events so far.
+fn robot_events(dir: &Path) -> Vec<Value> {
+    let text = std::fs::read_to_string(dir.join("robot.out")).unwrap_or_default();
+    text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect()
+}
+
+/// Waits for a robot event satisfying `wanted`, failing after `within`.
+fn robot_wait(dir: &Path, robot: &Process, within: Duration, wanted: impl Fn(&Value) -> bool) -> Value {
+    let begun = Instant::now();
+    loop {
+        if let Some(e) = robot_events(dir).into_iter().find(&wanted) {
+            return e;
+        }
+        assert!(begun.elapsed() < within, "no such robot event within {within:?}; robot log:\n{}", robot.log());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The bridge for `instance` in `domain`, once it forwards /scan and /odom; its JSON report on stdout.
+fn start_bridge(dir: &Path, instance: &str, domain: u32, watchdog_ms: u64) -> Process {
+    let config = dir.join("bridge.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[ros2]\nworld = \"{}\"\nbumper_topic = \"/bumper\"\ncmd_vel_watchdog_ms = {watchdog_ms}\n",
+            world().display()
+        ),
+    )
+    .unwrap();
+    let out = std::fs::File::create(dir.join("bridge.json")).unwrap();
+    let bridge = Process::spawn(
+        Command::new(ROBEL)
+            .current_dir(root())
+            .args(["ros2", "bridge", "--instance", instance, "--json", "--config"])
+            .arg(&config)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("ROS_LOCALHOST_ONLY", "1")
+            .env_remove("RUST_LOG")
+            .stdout(Stdio::from(out)),
+        dir.join("bridge.log"),
+    );
+    let begun = Instant::now();
+    while !bridge.log().contains("receiving /scan and /odom") {
+        assert!(begun.elapsed() < Duration::from_secs(30), "the bridge found no robot:\n{}", bridge.log());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    bridge
+}
+
+/// Stops the bridge with SIGTERM and returns its report.
+fn bridge_report(dir: &Path, mut bridge: Process) -> Value {
+    // SAFETY: plain syscall on the child's pid, which has not been reaped yet.
+    unsafe { libc::kill(bridge.child.id() as i32, libc::SIGTERM) };
+    let status = bridge.wait_exit(Duration::from_secs(10));
+    assert!(status.success(), "bridge: {status}\n{}", bridge.log());
+    let text = std::fs::read_to_string(dir.join("bridge.json")).unwrap();
+    serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("bridge report {text:?}: {e}"))
+}
+
+fn write_robeld_config(dir: &Path, instance: &str) -> PathBuf {
+    let text = format!(
+        "[robot]\nkind = \"hardware\"\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\nfunctions_dir = \"{f}\"\n\
+         instance = \"{instance}\"\nstate_dir = \"{d}/state\"\nseed = 3\nstart_pose = [{x}, {y}, {t}]\n\
+         [robot.devices]\nexternal_timeout_s = 2.0\n\
+         [socket]\npath = \"{d}/run/robeld.sock\"\n",
+        d = dir.display(),
+        w = world().display(),
+        m = root().join("modalities/handwritten").display(),
+        f = root().join("sm_functions").display(),
+        x = START[0],
+        y = START[1],
+        t = START[2],
+    );
+    std::fs::create_dir_all(dir.join("run")).unwrap();
+    let config = dir.join("robeld.toml");
+    std::fs::write(&config, text).unwrap();
+    config
+}
+
+fn navigate(c: &mut robel::cli::client::Client, x: f64, y: f64) -> u64 {
+    let r = c.request(json!({"cmd": "navigate", "target": {"x_m": x, "y_m": y}})).unwrap();
+    assert_eq!(r["ok"], true, "{r}");
+    r["task"].as_u64().unwrap()
+}
+
+#[test]
+fn robeld_drives_a_cyclone_dds_robot_to_a_goal_through_the_bridge() {
+    let Some(python) = python_bin("robeld_drives_a_cyclone_dds_robot_to_a_goal_through_the_bridge") else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let instance = format!("r2a{}", std::process::id());
+    let _guard = InstanceGuard::new(&instance);
+    let domain = domain(0);
+    let robot = start_robot(d, &python, domain);
+    let bridge = start_bridge(d, &instance, domain, 500);
+    let socket = d.join("run/robeld.sock");
+    let robeld = start_robeld(&write_robeld_config(d, &instance), &socket, d.join("robeld.log"));
+    let mut events = client(&socket);
+    assert_eq!(events.request(json!({"cmd": "subscribe"})).unwrap()["ok"], true);
+    let mut c = client(&socket);
+
+    let goal = [6.0, 4.2];
+    let task = navigate(&mut c, goal[0], goal[1]);
+    let ended = wait_event(&mut events, Duration::from_secs(120), |e| e["event"] == "task_ended" && e["task"] == task);
+    let logs = || format!("robeld:\n{}\nbridge:\n{}\nrobot:\n{}", robeld.log(), bridge.log(), robot.log());
+    assert_eq!(ended["outcome"], "arrived", "{ended}\n{}", logs());
+
+    // The robot itself (its own integration of /cmd_vel, not robel's estimate) is at the goal.
+    std::thread::sleep(Duration::from_millis(700));
+    let pose = robot_events(d).into_iter().rev().find(|e| e["event"] == "pose").unwrap();
+    let (x, y) = (pose["x"].as_f64().unwrap(), pose["y"].as_f64().unwrap());
+    assert!((x - goal[0]).hypot(y - goal[1]) < 0.8, "the robot is at ({x:.2}, {y:.2}), the goal ({}, {})", goal[0], goal[1]);
+
+    let status = c.request(json!({"cmd": "status"})).unwrap();
+    for device in ["laser", "encoders", "bumper"] {
+        let s = &status["status"]["robot"]["devices"][device];
+        assert_eq!(s["state"], "present", "{status}");
+        assert!(s["seam"]["taken"].as_u64().unwrap() > 10 && s["seam"]["refused"] == 0, "{device}: {status}");
+    }
+    drop(robeld);
+    let report = bridge_report(d, bridge);
+    for topic in ["scan", "odom", "bumper"] {
+        let t = &report[topic];
+        assert!(t["forwarded"].as_u64().unwrap() > 10, "{report}");
+        assert_eq!(t["refused"], 0, "{report}");
+    }
+    assert!(report["cmd_vel"]["commands"].as_u64().unwrap() > 50, "{report}");
+}
+
+#[test]
+fn the_bridge_stops_the_robot_when_robeld_is_killed() {
+    let Some(python) = python_bin("the_bridge_stops_the_robot_when_robeld_is_killed") else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let instance = format!("r2b{}", std::process::id());
+    let _guard = InstanceGuard::new(&instance);
+    let domain = domain(1);
+    let watchdog_ms = 300;
+    let robot = start_robot(d, &python, domain);
+    let bridge = start_bridge(d, &instance, domain, watchdog_ms);
+    let socket = d.join("run/robeld.sock");
+    let mut robeld = start_robeld(&write_robeld_config(d, &instance), &socket, d.join("robeld.log"));
+    let mut c = client(&socket);
+    navigate(&mut c, 6.5, 4.5);
+
+    // Driving: the robot moves; then robeld dies without a word.
+    robot_wait(d, &robot, Duration::from_secs(30), |e| e["event"] == "move");
+    std::thread::sleep(Duration::from_millis(1500));
+    let moving = robot_events(d).into_iter().rev().find(|e| e["event"] == "pose").unwrap();
+    assert!(moving["v"].as_f64().unwrap() != 0.0 || moving["w"].as_f64().unwrap() != 0.0, "{moving}");
+    let killed_s = robel::bus::devices::monotonic_ns() as f64 * 1e-9;
+    robeld.kill();
+
+    // The bridge's watchdog publishes a zero Twist: the robot stops.
+    let stop = robot_wait(d, &robot, Duration::from_secs(10), |e| {
+        e["event"] == "stop" && e["t"].as_f64().unwrap() > killed_s
+    });
+    let after_s = stop["t"].as_f64().unwrap() - killed_s;
+    // The watchdog's time plus a bound on the slack of two processes and DDS on a loaded machine.
+    assert!(after_s < watchdog_ms as f64 * 1e-3 + 1.5, "the robot stopped {after_s:.3} s after robeld died");
+    let report = bridge_report(d, bridge);
+    assert!(report["cmd_vel"]["watchdog_stops"].as_u64().unwrap() >= 1, "{report}");
+    eprintln!("stopped {:.0} ms after SIGKILL (watchdog {watchdog_ms} ms)", after_s * 1e3);
+}
