@@ -4,7 +4,9 @@
 //! differential robot in `config/worlds/ros2_room.toml` — it integrates
 //! `/cmd_vel`, publishes `/odom`, a ray-cast `/scan` and a `/bumper` — and
 //! a real robeld (`robot.kind = "hardware"`) drives it to a goal through
-//! the bridge. Robeld killed with SIGKILL mid-navigation, the bridge's
+//! the bridge, while the robot also sends bad data (scans of a wrong
+//! length, stamps going back, NaN poses, a jump of its odom frame) that the
+//! bridge refuses and counts. Robeld killed with SIGKILL mid-navigation, the bridge's
 //! watchdog publishes a zero Twist and the robot stops.
 //!
 //! Both DDS stacks discover over loopback only (Cyclone: `CYCLONEDDS_URI`
@@ -79,7 +81,7 @@ fn world() -> PathBuf {
 }
 
 /// The robot script, its JSON lines in `robot.out`.
-fn start_robot(dir: &Path, python: &Path, domain: u32) -> Process {
+fn start_robot(dir: &Path, python: &Path, domain: u32, faults: bool) -> Process {
     let out = std::fs::File::create(dir.join("robot.out")).unwrap();
     let start = format!("{},{},{}", START[0], START[1], START[2]);
     let robot = Process::spawn(
@@ -87,6 +89,7 @@ fn start_robot(dir: &Path, python: &Path, domain: u32) -> Process {
             .arg(root().join("tools/ros2_diff_robot.py"))
             .args(["--world", world().to_str().unwrap(), "--start", &start, "--domain", &domain.to_string()])
             .args(["--bumper", "/bumper"])
+            .args(faults.then_some("--faults"))
             .env("CYCLONEDDS_URI", cyclone_config(dir))
             .stdout(Stdio::from(out)),
         dir.join("robot.log"),
@@ -188,7 +191,7 @@ fn robeld_drives_a_cyclone_dds_robot_to_a_goal_through_the_bridge() {
     let instance = format!("r2a{}", std::process::id());
     let _guard = InstanceGuard::new(&instance);
     let domain = domain(0);
-    let robot = start_robot(d, &python, domain);
+    let robot = start_robot(d, &python, domain, true);
     let bridge = start_bridge(d, &instance, domain, 500);
     let socket = d.join("run/robeld.sock");
     let robeld = start_robeld(&write_robeld_config(d, &instance), &socket, d.join("robeld.log"));
@@ -217,10 +220,19 @@ fn robeld_drives_a_cyclone_dds_robot_to_a_goal_through_the_bridge() {
     drop(robeld);
     let report = bridge_report(d, bridge);
     for topic in ["scan", "odom", "bumper"] {
-        let t = &report[topic];
-        assert!(t["forwarded"].as_u64().unwrap() > 10, "{report}");
-        assert_eq!(t["refused"], 0, "{report}");
+        assert!(report[topic]["forwarded"].as_u64().unwrap() > 10, "{report}");
     }
+    // The robot's bad data were refused by the bridge, naming why; the
+    // jump of its odom frame was not taken as motion; robeld's seams
+    // (above) refused nothing: no garbage crossed.
+    let scan = &report["scan"];
+    assert!(scan["refused"].as_u64().unwrap() >= 2, "{report}");
+    let reason = scan["last_refusal"].as_str().unwrap();
+    assert!(reason.contains("'ranges'") || reason.contains("header.stamp"), "{report}");
+    assert!(report["odom"]["refused"].as_u64().unwrap() >= 2, "{report}");
+    assert!(report["odom"]["last_refusal"].as_str().unwrap().contains("position"), "{report}");
+    assert_eq!(report["odom_jumps"], 1, "{report}");
+    assert_eq!(report["bumper"]["refused"], 0, "{report}");
     assert!(report["cmd_vel"]["commands"].as_u64().unwrap() > 50, "{report}");
 }
 
@@ -233,7 +245,7 @@ fn the_bridge_stops_the_robot_when_robeld_is_killed() {
     let _guard = InstanceGuard::new(&instance);
     let domain = domain(1);
     let watchdog_ms = 300;
-    let robot = start_robot(d, &python, domain);
+    let robot = start_robot(d, &python, domain, false);
     let bridge = start_bridge(d, &instance, domain, watchdog_ms);
     let socket = d.join("run/robeld.sock");
     let mut robeld = start_robeld(&write_robeld_config(d, &instance), &socket, d.join("robeld.log"));

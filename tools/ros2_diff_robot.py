@@ -179,6 +179,9 @@ def main():
     ap.add_argument("--odom-hz", type=float, default=50.0)
     ap.add_argument("--bumper", default="", help="a std_msgs/Bool topic for the bumper (empty: none)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--faults", action="store_true",
+                    help="also publish bad data: scans of a wrong length or with stamps going back, odometry with "
+                         "a NaN pose, one jump of the odom frame, NaN and negative beams")
     args = ap.parse_args()
 
     segments, robot = world_segments(args.world)
@@ -213,6 +216,9 @@ def main():
     moving = False
     tick = 0.01
     next_scan = next_odom = next_pose = next_bumper = time.monotonic()
+    # --faults: a shift of the odom frame (a reset of the base's odometry) once the robot moves.
+    odom_shift = 0.0
+    jump_at = None
     last = time.monotonic()
     say(event="ready")
     while not stop.is_set():
@@ -225,6 +231,8 @@ def main():
             w = max(-max_w, min(max_w, t.angular.z))
             if (v != 0.0 or w != 0.0) and not moving:
                 moving = True
+                if args.faults and jump_at is None:
+                    jump_at = now + 2.0
                 say(event="move", v=v, w=w)
             elif v == 0.0 and w == 0.0 and moving:
                 moving = False
@@ -242,8 +250,14 @@ def main():
             c, s = math.cos(-th0), math.sin(-th0)
             ox, oy = c * (x - x0) - s * (y - y0), s * (x - x0) + c * (y - y0)
             oth = th - th0
+            if jump_at is not None and now >= jump_at and odom_shift == 0.0:
+                odom_shift = 2.0
+                counts["faults"] = counts.get("faults", 0) + 1
             o = Odometry(header=Header(stamp=stamp(now), frame_id="odom"), child_frame_id="base_link")
-            o.pose.pose.position = Point(x=ox, y=oy)
+            o.pose.pose.position = Point(x=ox + odom_shift, y=oy)
+            if args.faults and counts["odoms"] % 30 == 29:
+                o.pose.pose.position = Point(x=math.nan, y=oy)
+                counts["faults"] = counts.get("faults", 0) + 1
             o.pose.pose.orientation = Quaternion(z=math.sin(oth / 2), w=math.cos(oth / 2))
             o.twist.twist = Twist(linear=Vector3(x=v), angular=Vector3(z=w))
             odom_w.write(o)
@@ -254,7 +268,18 @@ def main():
             for k in range(360):
                 r = cast(segments, x, y, th + math.radians(k), range_max)
                 ranges.append(r + rng.gauss(0.0, 0.005) if math.isfinite(r) else math.inf)
-            scan_w.write(LaserScan(header=Header(stamp=stamp(now), frame_id="base_scan"), angle_min=0.0,
+            scan_stamp = now
+            if args.faults:
+                # Beams without a return, as drivers report them: NaN, negative.
+                for k in range(0, 360, 37):
+                    ranges[k] = math.nan if k % 2 else -1.0
+                if counts["scans"] % 15 == 14:
+                    ranges = ranges[:200]
+                    counts["faults"] = counts.get("faults", 0) + 1
+                elif counts["scans"] % 20 == 19:
+                    scan_stamp = now - 1.0
+                    counts["faults"] = counts.get("faults", 0) + 1
+            scan_w.write(LaserScan(header=Header(stamp=stamp(scan_stamp), frame_id="base_scan"), angle_min=0.0,
                                    angle_max=math.radians(359), angle_increment=math.radians(1),
                                    scan_time=1.0 / args.scan_hz, range_min=0.12, range_max=range_max,
                                    ranges=ranges, intensities=[]))
