@@ -209,7 +209,12 @@ fn robeld_drives_a_cyclone_dds_robot_to_a_goal_through_the_bridge() {
     std::thread::sleep(Duration::from_millis(700));
     let pose = robot_events(d).into_iter().rev().find(|e| e["event"] == "pose").unwrap();
     let (x, y) = (pose["x"].as_f64().unwrap(), pose["y"].as_f64().unwrap());
-    assert!((x - goal[0]).hypot(y - goal[1]) < 0.8, "the robot is at ({x:.2}, {y:.2}), the goal ({}, {})", goal[0], goal[1]);
+    assert!(
+        (x - goal[0]).hypot(y - goal[1]) < 0.8,
+        "the robot is at ({x:.2}, {y:.2}), the goal ({}, {})",
+        goal[0],
+        goal[1]
+    );
 
     let status = c.request(json!({"cmd": "status"})).unwrap();
     for device in ["laser", "encoders", "bumper"] {
@@ -261,9 +266,8 @@ fn the_bridge_stops_the_robot_when_robeld_is_killed() {
     robeld.kill();
 
     // The bridge's watchdog publishes a zero Twist: the robot stops.
-    let stop = robot_wait(d, &robot, Duration::from_secs(10), |e| {
-        e["event"] == "stop" && e["t"].as_f64().unwrap() > killed_s
-    });
+    let stop =
+        robot_wait(d, &robot, Duration::from_secs(10), |e| e["event"] == "stop" && e["t"].as_f64().unwrap() > killed_s);
     let after_s = stop["t"].as_f64().unwrap() - killed_s;
     // The watchdog's time plus a bound on the slack of two processes and DDS on a loaded machine.
     assert!(after_s < watchdog_ms as f64 * 1e-3 + 1.5, "the robot stopped {after_s:.3} s after robeld died");

@@ -8,6 +8,7 @@ pub mod htn;
 pub mod mdp;
 pub mod process_hop;
 pub mod realtime;
+pub mod ros2_latency;
 pub mod route_distance;
 pub mod synth;
 pub mod virtual_speed;

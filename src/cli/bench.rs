@@ -6,7 +6,9 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 
 use crate::actor::Catalogue;
-use crate::bench::{bus_hop, device_latency, htn, mdp, process_hop, realtime, route_distance, synth, virtual_speed};
+use crate::bench::{
+    bus_hop, device_latency, htn, mdp, process_hop, realtime, ros2_latency, route_distance, synth, virtual_speed,
+};
 use crate::error::{Error, Result};
 use crate::sim::World;
 use crate::supervisor::{load_modalities, world_path};
@@ -72,6 +74,14 @@ pub enum Bench {
         world: String,
         #[arg(long, default_value = "M1")]
         modality: String,
+    },
+    /// The ROS 2 bridge: `/scan` → robel's laser device and robel's command → `/cmd_vel`, p50/p99,
+    /// and the bridge's CPU, beside robel's own bus hop.
+    Ros2 {
+        #[arg(long, default_value_t = 20.0)]
+        seconds: f64,
+        #[arg(long, default_value_t = 40.0)]
+        scan_hz: f64,
     },
     /// Modality synthesis `--count` (memoized planner count) vs exhaustive count and collect-all.
     Synth {
@@ -253,6 +263,29 @@ pub fn run(args: BenchArgs) -> Result<i32> {
                  base stamp -> laser_scan from sick received:   p50 {:>8.1} us  p99 {:>8.1} us",
                 r.seconds, r.navigations, r.base_scans, r.matched, r.unmatched, r.hop_p50_us, r.hop_p99_us,
                 r.device_to_actor_p50_us, r.device_to_actor_p99_us
+            );
+            print(args.json, &r, text)?;
+        }
+        Bench::Ros2 { seconds, scan_hz } => {
+            let r = ros2_latency::run(seconds, scan_hz)?;
+            let text = format!(
+                "robel ros2 bridge (a process), loopback DDS, {:.0} s, /scan at {:.0} Hz, commands at 50 Hz\n  \
+                 /scan published -> device/laser received:   p50 {:>8.1} us  p99 {:>8.1} us ({} of {} scans)\n  \
+                 device/motors published -> /cmd_vel received: p50 {:>8.1} us  p99 {:>8.1} us ({} of {} commands)\n  \
+                 bridge CPU {:.1} % of one core | baseline robel bus hop p50 {:.1} us p99 {:.1} us",
+                r.seconds,
+                r.scan_hz,
+                r.scan_p50_us,
+                r.scan_p99_us,
+                r.scans_received,
+                r.scans_sent,
+                r.command_p50_us,
+                r.command_p99_us,
+                r.commands_received,
+                r.commands_sent,
+                r.bridge_cpu_percent,
+                r.bus_hop_p50_us,
+                r.bus_hop_p99_us
             );
             print(args.json, &r, text)?;
         }

@@ -63,7 +63,7 @@ impl TopicCounts {
     /// Counts a refusal, logging the first and every hundredth.
     fn refuse(&mut self, reason: String) {
         self.refused += 1;
-        if self.refused == 1 || self.refused % 100 == 0 {
+        if self.refused == 1 || self.refused.is_multiple_of(100) {
             tracing::warn!(topic = self.topic, refused = self.refused, "refused: {reason}");
         }
         self.last_refusal = Some(reason);
@@ -122,7 +122,8 @@ fn subscription<M: MessageType + serde::de::DeserializeOwned + 'static>(
     let t = node
         .create_topic(&topic_name(topic)?, type_name::<M>(), &q)
         .map_err(|e| Error::invalid(format!("ros2: topic {topic}: {e:?}")))?;
-    node.create_subscription::<M>(&t, Some(q)).map_err(|e| Error::invalid(format!("ros2: subscription to {topic}: {e:?}")))
+    node.create_subscription::<M>(&t, Some(q))
+        .map_err(|e| Error::invalid(format!("ros2: subscription to {topic}: {e:?}")))
 }
 
 /// Every message that arrived on `sub` (a read error is logged and ends the drain).
@@ -261,7 +262,7 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
                     }
                     Ok(Travel::Jump { left_m, right_m, moved_m, turned_rad, dt_s }) => {
                         rep.odom_jumps += 1;
-                        if rep.odom_jumps == 1 || rep.odom_jumps % 100 == 0 {
+                        if rep.odom_jumps == 1 || rep.odom_jumps.is_multiple_of(100) {
                             tracing::warn!(
                                 topic = c.odom_topic,
                                 "the pose jumped {moved_m:.3} m and {turned_rad:.3} rad in {dt_s:.3} s: taken as no \

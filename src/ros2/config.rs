@@ -121,20 +121,24 @@ impl Ros2Config {
 
     /// Checks what serde cannot; the error names the key.
     pub fn check(&self) -> std::result::Result<(), String> {
-        for (key, topic) in [
-            ("scan_topic", &self.scan_topic),
-            ("odom_topic", &self.odom_topic),
-            ("cmd_vel_topic", &self.cmd_vel_topic),
-        ] {
+        for (key, topic) in
+            [("scan_topic", &self.scan_topic), ("odom_topic", &self.odom_topic), ("cmd_vel_topic", &self.cmd_vel_topic)]
+        {
             if topic.is_empty() {
                 return Err(format!("key 'ros2.{key}': expected a topic name, found \"\""));
             }
         }
         if !(1..=60_000).contains(&self.cmd_vel_watchdog_ms) {
-            return Err(format!("key 'ros2.cmd_vel_watchdog_ms': expected 1 to 60000, found {}", self.cmd_vel_watchdog_ms));
+            return Err(format!(
+                "key 'ros2.cmd_vel_watchdog_ms': expected 1 to 60000, found {}",
+                self.cmd_vel_watchdog_ms
+            ));
         }
         if !(self.discovery_timeout_s.is_finite() && self.discovery_timeout_s > 0.0) {
-            return Err(format!("key 'ros2.discovery_timeout_s': expected a positive number, found {}", self.discovery_timeout_s));
+            return Err(format!(
+                "key 'ros2.discovery_timeout_s': expected a positive number, found {}",
+                self.discovery_timeout_s
+            ));
         }
         if !(self.status_period_s.is_finite() && self.status_period_s >= 0.0) {
             return Err(format!("key 'ros2.status_period_s': expected 0 or more, found {}", self.status_period_s));

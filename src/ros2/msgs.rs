@@ -170,7 +170,10 @@ message_type!(Twist, "geometry_msgs", "Twist");
 impl Twist {
     /// A planar base's command: forward speed (m/s) and turn rate (rad/s).
     pub fn planar(v_mps: f64, omega_radps: f64) -> Twist {
-        Twist { linear: Vector3 { x: v_mps, ..Default::default() }, angular: Vector3 { z: omega_radps, ..Default::default() } }
+        Twist {
+            linear: Vector3 { x: v_mps, ..Default::default() },
+            angular: Vector3 { z: omega_radps, ..Default::default() },
+        }
     }
 }
 

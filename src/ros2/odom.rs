@@ -93,7 +93,13 @@ impl WheelTravel {
         let ds = dx * mid.cos() + dy * mid.sin();
         let moved = dx.hypot(dy);
         if moved > self.max_v_mps * dt_s + JUMP_MARGIN_M || dth.abs() > self.max_omega_radps * dt_s + JUMP_MARGIN_RAD {
-            return Ok(Travel::Jump { left_m: self.left_m, right_m: self.right_m, moved_m: moved, turned_rad: dth, dt_s });
+            return Ok(Travel::Jump {
+                left_m: self.left_m,
+                right_m: self.right_m,
+                moved_m: moved,
+                turned_rad: dth,
+                dt_s,
+            });
         }
         let half = 0.5 * dth * self.wheel_base_m;
         self.left_m += ds - half;
