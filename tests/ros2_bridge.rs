@@ -216,6 +216,16 @@ fn robeld_drives_a_cyclone_dds_robot_to_a_goal_through_the_bridge() {
         goal[1]
     );
 
+    // robel as a ROS 2 citizen: its pose estimate reached the robot, at the
+    // goal, and map -> odom puts the odom frame (the start pose, shifted by
+    // the jump of the robot's odometry by 2 m along its x) where it is.
+    let robel_pose = pose["robel_pose"].as_array().unwrap_or_else(|| panic!("no /robel/pose: {pose}"));
+    let (rx, ry) = (robel_pose[0].as_f64().unwrap(), robel_pose[1].as_f64().unwrap());
+    assert!((rx - x).hypot(ry - y) < 0.5, "/robel/pose ({rx:.2}, {ry:.2}), the robot at ({x:.2}, {y:.2})");
+    let map_odom = pose["map_odom"].as_array().unwrap_or_else(|| panic!("no map -> odom on /tf: {pose}"));
+    let (ox, oy) = (map_odom[0].as_f64().unwrap(), map_odom[1].as_f64().unwrap());
+    assert!((ox - (START[0] - 2.0)).hypot(oy - START[1]) < 0.5, "map -> odom ({ox:.2}, {oy:.2})");
+
     let status = c.request(json!({"cmd": "status"})).unwrap();
     for device in ["laser", "encoders", "bumper"] {
         let s = &status["status"]["robot"]["devices"][device];
@@ -239,6 +249,10 @@ fn robeld_drives_a_cyclone_dds_robot_to_a_goal_through_the_bridge() {
     assert_eq!(report["odom_jumps"], 1, "{report}");
     assert_eq!(report["bumper"]["refused"], 0, "{report}");
     assert!(report["cmd_vel"]["commands"].as_u64().unwrap() > 50, "{report}");
+    assert!(
+        report["robel"]["poses"].as_u64().unwrap() > 10 && report["robel"]["plans"].as_u64().unwrap() >= 1,
+        "{report}"
+    );
 }
 
 #[test]
@@ -274,4 +288,30 @@ fn the_bridge_stops_the_robot_when_robeld_is_killed() {
     let report = bridge_report(d, bridge);
     assert!(report["cmd_vel"]["watchdog_stops"].as_u64().unwrap() >= 1, "{report}");
     eprintln!("stopped {:.0} ms after SIGKILL (watchdog {watchdog_ms} ms)", after_s * 1e3);
+}
+
+#[test]
+fn a_bridge_without_a_robot_says_which_topics_it_waits_for() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("bridge.toml");
+    std::fs::write(&config, format!("[ros2]\nworld = \"{}\"\ndiscovery_timeout_s = 1.0\n", world().display())).unwrap();
+    let instance = format!("r2c{}", std::process::id());
+    let _guard = InstanceGuard::new(&instance);
+    let out = Command::new(ROBEL)
+        .current_dir(root())
+        .args(["ros2", "bridge", "--instance", &instance, "--seconds", "2.5", "--config"])
+        .arg(&config)
+        .env("ROS_DOMAIN_ID", domain(2).to_string())
+        .env("ROS_LOCALHOST_ONLY", "1")
+        .env_remove("RUST_LOG")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let line = stderr.lines().find(|l| l.contains("no ROS 2 robot found")).unwrap_or_else(|| panic!("{stderr}"));
+    for what in
+        ["/scan (DDS rt/scan, sensor_msgs/msg/LaserScan, best effort)", "/odom (DDS rt/odom", "domain", "localhost"]
+    {
+        assert!(line.contains(what), "{what}: {line}");
+    }
 }

@@ -15,7 +15,9 @@ reliable. A second DDS implementation to test robel's bridge against.
 
 On stdout, one JSON object a line: {"event": "ready"}, "pose" (2 Hz),
 "stop" / "move" when the commanded (v, w) becomes zero / non-zero, and
-"final" at SIGTERM or SIGINT (pose, counts). "t" is CLOCK_MONOTONIC in
+"final" at SIGTERM or SIGINT (pose, counts). "pose" also
+gives what robel publishes about itself: its pose estimate (/robel/pose)
+and the map -> odom transform (/tf). "t" is CLOCK_MONOTONIC in
 seconds. Needs `pip install cyclonedds`; loopback-only discovery comes
 from CYCLONEDDS_URI (see tests/ros2_bridge.rs).
 """
@@ -122,6 +124,34 @@ class Odometry(IdlStruct, typename="nav_msgs::msg::dds_::Odometry_"):
 
 
 @dataclass
+class PoseWithCovarianceStamped(IdlStruct, typename="geometry_msgs::msg::dds_::PoseWithCovarianceStamped_"):
+    header: Header = field(default_factory=Header)
+    pose: PoseWithCovariance = field(default_factory=PoseWithCovariance)
+
+
+@dataclass
+class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
+    translation: Vector3 = field(default_factory=Vector3)
+    rotation: Quaternion = field(default_factory=Quaternion)
+
+
+@dataclass
+class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformStamped_"):
+    header: Header = field(default_factory=Header)
+    child_frame_id: str = ""
+    transform: Transform = field(default_factory=Transform)
+
+
+@dataclass
+class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
+    transforms: sequence[TransformStamped] = field(default_factory=list)
+
+
+def yaw(q):
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+@dataclass
 class Bool(IdlStruct, typename="std_msgs::msg::dds_::Bool_"):
     data: bool = False
 
@@ -200,6 +230,10 @@ def main():
     odom_w = DataWriter(dp, Topic(dp, "rt/odom", Odometry), qos=sensor_qos)
     bumper_w = DataWriter(dp, Topic(dp, "rt/" + args.bumper.lstrip("/"), Bool), qos=sensor_qos) if args.bumper else None
     cmd_r = DataReader(dp, Topic(dp, "rt/cmd_vel", Twist), qos=command_qos)
+    # What robel publishes about itself: its pose estimate and map -> odom.
+    robel_pose_r = DataReader(dp, Topic(dp, "rt/robel/pose", PoseWithCovarianceStamped), qos=sensor_qos)
+    tf_r = DataReader(dp, Topic(dp, "rt/tf", TFMessage), qos=sensor_qos)
+    robel_pose = tf = None
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -238,6 +272,15 @@ def main():
                 moving = False
                 counts["stops"] += 1
                 say(event="stop", x=x, y=y, theta=th)
+        for p in robel_pose_r.take(N=100):
+            if isinstance(p, PoseWithCovarianceStamped):
+                robel_pose = [p.pose.pose.position.x, p.pose.pose.position.y, yaw(p.pose.pose.orientation)]
+        for m in tf_r.take(N=100):
+            if isinstance(m, TFMessage):
+                for t in m.transforms:
+                    if t.header.frame_id == "map" and t.child_frame_id == "odom":
+                        tr = t.transform
+                        tf = [tr.translation.x, tr.translation.y, yaw(tr.rotation)]
         dt = now - last
         last = now
         mid = th + 0.5 * w * dt
@@ -289,7 +332,7 @@ def main():
             bumper_w.write(Bool(data=False))
         if now >= next_pose:
             next_pose += 0.5
-            say(event="pose", x=x, y=y, theta=th, v=v, w=w)
+            say(event="pose", x=x, y=y, theta=th, v=v, w=w, robel_pose=robel_pose, map_odom=tf)
         time.sleep(max(0.0, tick - (time.monotonic() - now)))
     say(event="final", x=x, y=y, theta=th, **counts)
     return 0

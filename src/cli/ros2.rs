@@ -59,6 +59,7 @@ fn bridge(args: BridgeArgs) -> Result<i32> {
     if std::env::var_os("RUST_LOG").is_none() {
         let _ = tracing_subscriber::fmt()
             .with_writer(std::io::stderr)
+            .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
             .with_env_filter(tracing_subscriber::EnvFilter::new("robel=info"))
             .try_init();
     }

@@ -19,6 +19,7 @@ use crate::bus::{devices, Bus, Publisher, Subscriber};
 use crate::data::{Bumper, LaserScan as RobelScan, SpeedRef, WheelEncoders};
 use crate::error::{Error, Result};
 
+use super::citizen::{Citizen, CitizenCounts, CitizenTopics};
 use super::config::{DiscoveryRange, Reliability, Ros2Config};
 use super::laser::{self, Mounting};
 use super::msgs::{self, MessageType, Twist};
@@ -93,6 +94,8 @@ pub struct BridgeReport {
     pub odom_jumps: u64,
     pub bumper: Option<TopicCounts>,
     pub cmd_vel: CommandCounts,
+    /// What robel published on the ROS 2 side (pose, plan, `/tf`).
+    pub robel: CitizenCounts,
 }
 
 fn qos(reliability: Reliability, depth: usize) -> QosProfile {
@@ -111,6 +114,17 @@ fn topic_name(topic: &str) -> Result<Name> {
 
 fn type_name<M: MessageType>() -> MessageTypeName {
     MessageTypeName::new(M::PACKAGE, M::NAME)
+}
+
+fn publisher<M: MessageType + Serialize>(
+    node: &mut Node,
+    topic: &str,
+    q: QosProfile,
+) -> Result<ros2_client::Publisher<M>> {
+    let t = node
+        .create_topic(&topic_name(topic)?, type_name::<M>(), &q)
+        .map_err(|e| Error::invalid(format!("ros2: topic {topic}: {e:?}")))?;
+    node.create_publisher::<M>(&t, Some(q)).map_err(|e| Error::invalid(format!("ros2: publisher of {topic}: {e:?}")))
 }
 
 fn subscription<M: MessageType + serde::de::DeserializeOwned + 'static>(
@@ -171,13 +185,21 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
     } else {
         Some(subscription::<msgs::Bool>(&mut node, &c.bumper_topic, c.bumper_reliability)?)
     };
-    let cmd_qos = qos(c.cmd_vel_reliability, 10);
-    let cmd_topic = node
-        .create_topic(&topic_name(&c.cmd_vel_topic)?, type_name::<Twist>(), &cmd_qos)
-        .map_err(|e| Error::invalid(format!("ros2: topic {}: {e:?}", c.cmd_vel_topic)))?;
-    let cmd_pub = node
-        .create_publisher::<Twist>(&cmd_topic, Some(cmd_qos))
-        .map_err(|e| Error::invalid(format!("ros2: publisher of {}: {e:?}", c.cmd_vel_topic)))?;
+    let cmd_pub = publisher::<Twist>(&mut node, &c.cmd_vel_topic, qos(c.cmd_vel_reliability, 10))?;
+    let pose_pub = (!c.pose_topic.is_empty())
+        .then(|| publisher(&mut node, &c.pose_topic, qos(Reliability::Reliable, 10)))
+        .transpose()?;
+    let plan_pub = (!c.plan_topic.is_empty())
+        .then(|| publisher(&mut node, &c.plan_topic, qos(Reliability::Reliable, 10)))
+        .transpose()?;
+    let tf_pub = c.publish_tf.then(|| publisher(&mut node, "/tf", qos(Reliability::Reliable, 100))).transpose()?;
+    let mut citizen = Citizen::new(
+        bus,
+        pose_pub,
+        plan_pub,
+        tf_pub,
+        CitizenTopics { map_frame: c.map_frame.clone(), odom_frame: c.odom_frame.clone() },
+    )?;
 
     let laser_out: Publisher<RobelScan> = bus.publisher_on(devices::LASER)?;
     let encoders_out: Publisher<WheelEncoders> = bus.publisher_on(devices::ENCODERS)?;
@@ -223,6 +245,7 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
         let (mut scan_stamp, mut odom_stamp, mut bumper_stamp) =
             (MonotonicStamper::default(), MonotonicStamper::default(), MonotonicStamper::default());
         let mut contacts = 0u32;
+        let mut last_odom = None;
         let mut in_contact = false;
         let mut on_ready = Some(on_ready);
         let timeout = Duration::from_secs_f64(c.discovery_timeout_s);
@@ -254,7 +277,13 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
             }
             for o in odoms {
                 rep.odom.received += 1;
-                match odom_order.check(o.header.stamp).and_then(|()| travel.take(&o)) {
+                let taken = odom_order.check(o.header.stamp).and_then(|()| travel.take(&o));
+                if taken.is_ok() {
+                    let p = o.pose.pose;
+                    last_odom =
+                        Some((o.header.stamp, (p.position.x, p.position.y, p.orientation.yaw_rad().unwrap_or(0.0))));
+                }
+                match taken {
                     Ok(Travel::Wheels { left_m, right_m }) => {
                         let stamp_ns = odom_stamp.stamp(devices::monotonic_ns());
                         encoders_out.publish(&WheelEncoders { stamp_ns, left_m, right_m })?;
@@ -289,6 +318,8 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
                     counts.forwarded += 1;
                 }
             }
+            citizen.step(last_odom)?;
+            rep.robel = citizen.counts.clone();
             if rep.scan.forwarded > 0 && rep.odom.forwarded > 0 {
                 if let Some(f) = on_ready.take() {
                     f();

@@ -65,6 +65,14 @@ pub struct Ros2Config {
     /// `std_msgs/msg/Bool`, true while in contact; empty: no bumper.
     pub bumper_topic: String,
     pub bumper_reliability: Reliability,
+    /// robel's pose estimate (`geometry_msgs/msg/PoseWithCovarianceStamped`); empty: not published.
+    pub pose_topic: String,
+    /// robel's current plan (`nav_msgs/msg/Path`); empty: not published.
+    pub plan_topic: String,
+    /// Publish `map_frame` → `odom_frame` on `/tf` (robel as the robot's localizer).
+    pub publish_tf: bool,
+    pub map_frame: String,
+    pub odom_frame: String,
     /// Nothing on the sensor topics after this long: an error naming them (repeated each period).
     pub discovery_timeout_s: f64,
     /// A status line with the counts every this many seconds (0: never).
@@ -89,6 +97,11 @@ impl Default for Ros2Config {
             cmd_vel_watchdog_ms: 500,
             bumper_topic: String::new(),
             bumper_reliability: Reliability::BestEffort,
+            pose_topic: "/robel/pose".into(),
+            plan_topic: "/robel/plan".into(),
+            publish_tf: true,
+            map_frame: "map".into(),
+            odom_frame: "odom".into(),
             discovery_timeout_s: 10.0,
             status_period_s: 30.0,
         }

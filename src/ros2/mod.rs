@@ -13,12 +13,14 @@
 //! | [`odom`] | `/odom` poses turned into cumulative wheel travel |
 //! | [`stamps`] | ROS stamps checked for order, robel's monotonic stamps |
 //! | [`watchdog`] | robel's motor commands to `/cmd_vel`, a zero Twist on silence |
+//! | [`citizen`] | robel's pose estimate, plan and `map` → `odom` published on ROS 2 |
 //! | [`bridge`] | the process's loop and its counts |
 //!
 //! It imports `bus`, `data`, `error` and nothing above them. docs/ros2.md
 //! says how to run it on a robot.
 
 pub mod bridge;
+pub mod citizen;
 pub mod config;
 pub mod laser;
 pub mod msgs;

@@ -201,6 +201,51 @@ pub struct Bool {
 }
 message_type!(Bool, "std_msgs", "Bool");
 
+/// `geometry_msgs/msg/PoseWithCovarianceStamped`: robel's pose estimate.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseWithCovarianceStamped {
+    pub header: Header,
+    pub pose: PoseWithCovariance,
+}
+message_type!(PoseWithCovarianceStamped, "geometry_msgs", "PoseWithCovarianceStamped");
+
+/// `geometry_msgs/msg/PoseStamped`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseStamped {
+    pub header: Header,
+    pub pose: Pose,
+}
+
+/// `nav_msgs/msg/Path`: robel's current plan.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Path {
+    pub header: Header,
+    pub poses: Vec<PoseStamped>,
+}
+message_type!(Path, "nav_msgs", "Path");
+
+/// `geometry_msgs/msg/Transform`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Transform {
+    pub translation: Vector3,
+    pub rotation: Quaternion,
+}
+
+/// `geometry_msgs/msg/TransformStamped`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TransformStamped {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub transform: Transform,
+}
+
+/// `tf2_msgs/msg/TFMessage`: what `/tf` carries.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TfMessage {
+    pub transforms: Vec<TransformStamped>,
+}
+message_type!(TfMessage, "tf2_msgs", "TFMessage");
+
 #[cfg(test)]
 mod tests {
     use super::*;
