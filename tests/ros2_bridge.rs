@@ -81,7 +81,7 @@ fn world() -> PathBuf {
 }
 
 /// The robot script, its JSON lines in `robot.out`.
-fn start_robot(dir: &Path, python: &Path, domain: u32, faults: bool) -> Process {
+fn start_robot(dir: &Path, python: &Path, domain: u32, faults: bool, goal: Option<[f64; 2]>) -> Process {
     let out = std::fs::File::create(dir.join("robot.out")).unwrap();
     let start = format!("{},{},{}", START[0], START[1], START[2]);
     let robot = Process::spawn(
@@ -90,6 +90,7 @@ fn start_robot(dir: &Path, python: &Path, domain: u32, faults: bool) -> Process 
             .args(["--world", world().to_str().unwrap(), "--start", &start, "--domain", &domain.to_string()])
             .args(["--bumper", "/bumper"])
             .args(faults.then_some("--faults"))
+            .args(goal.map(|[x, y]| format!("--goal={x},{y}")))
             .env("CYCLONEDDS_URI", cyclone_config(dir))
             .stdout(Stdio::from(out)),
         dir.join("robot.log"),
@@ -133,6 +134,8 @@ fn start_bridge(dir: &Path, instance: &str, domain: u32, watchdog_ms: u64) -> Pr
             .current_dir(root())
             .args(["ros2", "bridge", "--instance", instance, "--json", "--config"])
             .arg(&config)
+            .arg("--socket")
+            .arg(dir.join("run/robeld.sock"))
             .env("ROS_DOMAIN_ID", domain.to_string())
             .env("ROS_LOCALHOST_ONLY", "1")
             .env_remove("RUST_LOG")
@@ -191,7 +194,7 @@ fn robeld_drives_a_cyclone_dds_robot_to_a_goal_through_the_bridge() {
     let instance = format!("r2a{}", std::process::id());
     let _guard = InstanceGuard::new(&instance);
     let domain = domain(0);
-    let robot = start_robot(d, &python, domain, true);
+    let robot = start_robot(d, &python, domain, true, None);
     let bridge = start_bridge(d, &instance, domain, 500);
     let socket = d.join("run/robeld.sock");
     let robeld = start_robeld(&write_robeld_config(d, &instance), &socket, d.join("robeld.log"));
@@ -264,14 +267,13 @@ fn the_bridge_stops_the_robot_when_robeld_is_killed() {
     let _guard = InstanceGuard::new(&instance);
     let domain = domain(1);
     let watchdog_ms = 300;
-    let robot = start_robot(d, &python, domain, false);
+    let robot = start_robot(d, &python, domain, false, Some([6.5, 4.5]));
     let bridge = start_bridge(d, &instance, domain, watchdog_ms);
     let socket = d.join("run/robeld.sock");
     let mut robeld = start_robeld(&write_robeld_config(d, &instance), &socket, d.join("robeld.log"));
-    let mut c = client(&socket);
-    navigate(&mut c, 6.5, 4.5);
 
-    // Driving: the robot moves; then robeld dies without a word.
+    // The robot sends a goal on /goal_pose, as RViz2 does: robel drives it
+    // there; then robeld dies without a word.
     robot_wait(d, &robot, Duration::from_secs(30), |e| e["event"] == "move");
     std::thread::sleep(Duration::from_millis(1500));
     let moving = robot_events(d).into_iter().rev().find(|e| e["event"] == "pose").unwrap();
@@ -287,6 +289,7 @@ fn the_bridge_stops_the_robot_when_robeld_is_killed() {
     assert!(after_s < watchdog_ms as f64 * 1e-3 + 1.5, "the robot stopped {after_s:.3} s after robeld died");
     let report = bridge_report(d, bridge);
     assert!(report["cmd_vel"]["watchdog_stops"].as_u64().unwrap() >= 1, "{report}");
+    assert!(report["goals"]["forwarded"].as_u64().unwrap() >= 1, "{report}");
     eprintln!("stopped {:.0} ms after SIGKILL (watchdog {watchdog_ms} ms)", after_s * 1e3);
 }
 

@@ -130,6 +130,12 @@ class PoseWithCovarianceStamped(IdlStruct, typename="geometry_msgs::msg::dds_::P
 
 
 @dataclass
+class PoseStamped(IdlStruct, typename="geometry_msgs::msg::dds_::PoseStamped_"):
+    header: Header = field(default_factory=Header)
+    pose: Pose = field(default_factory=Pose)
+
+
+@dataclass
 class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
     translation: Vector3 = field(default_factory=Vector3)
     rotation: Quaternion = field(default_factory=Quaternion)
@@ -209,6 +215,8 @@ def main():
     ap.add_argument("--odom-hz", type=float, default=50.0)
     ap.add_argument("--bumper", default="", help="a std_msgs/Bool topic for the bumper (empty: none)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--goal", default="",
+                    help="x,y: send this goal on /goal_pose (as RViz2 does) until the robot is commanded to move")
     ap.add_argument("--faults", action="store_true",
                     help="also publish bad data: scans of a wrong length or with stamps going back, odometry with "
                          "a NaN pose, one jump of the odom frame, NaN and negative beams")
@@ -234,6 +242,8 @@ def main():
     robel_pose_r = DataReader(dp, Topic(dp, "rt/robel/pose", PoseWithCovarianceStamped), qos=sensor_qos)
     tf_r = DataReader(dp, Topic(dp, "rt/tf", TFMessage), qos=sensor_qos)
     robel_pose = tf = None
+    goal_w = DataWriter(dp, Topic(dp, "rt/goal_pose", PoseStamped), qos=command_qos) if args.goal else None
+    next_goal = time.monotonic() + 1.0
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -281,6 +291,12 @@ def main():
                     if t.header.frame_id == "map" and t.child_frame_id == "odom":
                         tr = t.transform
                         tf = [tr.translation.x, tr.translation.y, yaw(tr.rotation)]
+        if goal_w is not None and not moving and counts["cmd_vel"] == 0 and now >= next_goal:
+            next_goal = now + 2.0
+            gx, gy = (float(v) for v in args.goal.split(","))
+            goal_w.write(PoseStamped(header=Header(stamp=stamp(now), frame_id="map"),
+                                     pose=Pose(position=Point(x=gx, y=gy))))
+            say(event="goal", x=gx, y=gy)
         dt = now - last
         last = now
         mid = th + 0.5 * w * dt

@@ -38,6 +38,9 @@ pub struct BridgeArgs {
     /// The world robeld drives (its [robot]: wheel base, top speeds); overrides ros2.world.
     #[arg(long)]
     pub world: Option<String>,
+    /// robeld's command socket, for goals from /goal_pose (default: robeld's default path).
+    #[arg(long)]
+    pub socket: Option<PathBuf>,
     /// Stop after this many seconds (default: until SIGINT or SIGTERM).
     #[arg(long)]
     pub seconds: Option<f64>,
@@ -81,6 +84,7 @@ fn bridge(args: BridgeArgs) -> Result<i32> {
             max_omega_radps: world.robot.max_omega_radps,
         },
         config,
+        socket: args.socket.clone().unwrap_or_else(crate::daemon::config::default_socket_path),
     };
     let stop: &'static AtomicBool = super::interrupt::stop_flag();
     if let Some(s) = args.seconds {

@@ -21,6 +21,7 @@ use crate::error::{Error, Result};
 
 use super::citizen::{Citizen, CitizenCounts, CitizenTopics};
 use super::config::{DiscoveryRange, Reliability, Ros2Config};
+use super::goals::{goal_point, navigate};
 use super::laser::{self, Mounting};
 use super::msgs::{self, MessageType, Twist};
 use super::odom::{Travel, WheelTravel};
@@ -43,6 +44,8 @@ pub struct BridgeSettings {
     pub robot: RobotGeometry,
     pub domain: u16,
     pub range: DiscoveryRange,
+    /// robeld's command socket, for goals from `goal_topic`.
+    pub socket: std::path::PathBuf,
 }
 
 /// The counts of one direction of one topic.
@@ -96,6 +99,8 @@ pub struct BridgeReport {
     pub cmd_vel: CommandCounts,
     /// What robel published on the ROS 2 side (pose, plan, `/tf`).
     pub robel: CitizenCounts,
+    /// Goals: `forwarded` are the navigate requests robeld accepted.
+    pub goals: Option<TopicCounts>,
 }
 
 fn qos(reliability: Reliability, depth: usize) -> QosProfile {
@@ -185,6 +190,11 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
     } else {
         Some(subscription::<msgs::Bool>(&mut node, &c.bumper_topic, c.bumper_reliability)?)
     };
+    let goal_sub = if c.goal_topic.is_empty() {
+        None
+    } else {
+        Some(subscription::<msgs::PoseStamped>(&mut node, &c.goal_topic, c.goal_reliability)?)
+    };
     let cmd_pub = publisher::<Twist>(&mut node, &c.cmd_vel_topic, qos(c.cmd_vel_reliability, 10))?;
     let pose_pub = (!c.pose_topic.is_empty())
         .then(|| publisher(&mut node, &c.pose_topic, qos(Reliability::Reliable, 10)))
@@ -215,6 +225,7 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
         scan: TopicCounts::new(&c.scan_topic),
         odom: TopicCounts::new(&c.odom_topic),
         bumper: bumper_sub.as_ref().map(|_| TopicCounts::new(&c.bumper_topic)),
+        goals: goal_sub.as_ref().map(|_| TopicCounts::new(&c.goal_topic)),
         cmd_vel: CommandCounts { topic: c.cmd_vel_topic.clone(), ..Default::default() },
         ..Default::default()
     }));
@@ -261,6 +272,7 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
             let scans = take_all(&scan_sub, &c.scan_topic);
             let odoms = take_all(&odom_sub, &c.odom_topic);
             let bumps = bumper_sub.as_ref().map(|b| take_all(b, &c.bumper_topic)).unwrap_or_default();
+            let goals = goal_sub.as_ref().map(|g| take_all(g, &c.goal_topic)).unwrap_or_default();
             let mut rep = report.lock().expect("not poisoned");
             for s in scans {
                 rep.scan.received += 1;
@@ -316,6 +328,29 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
                     let stamp_ns = bumper_stamp.stamp(devices::monotonic_ns());
                     out.publish(&Bumper { stamp_ns, contact: b.data as u32, contacts, x_m: 0.0, y_m: 0.0 })?;
                     counts.forwarded += 1;
+                }
+            }
+            for g in goals {
+                let Some(counts) = rep.goals.as_mut() else { break };
+                counts.received += 1;
+                match goal_point(&g, &c.map_frame) {
+                    Ok((x, y)) => {
+                        // robeld answers at once; still, not on the thread that forwards the sensors.
+                        let (socket, report) = (settings.socket.clone(), report.clone());
+                        scope.spawn(move || {
+                            let sent = navigate(&socket, x, y);
+                            let mut rep = report.lock().expect("not poisoned");
+                            let counts = rep.goals.as_mut().expect("goals counted");
+                            match sent {
+                                Ok(task) => {
+                                    tracing::info!("goal ({x:.2}, {y:.2}): robeld's task {task}");
+                                    counts.forwarded += 1;
+                                }
+                                Err(reason) => counts.refuse(format!("goal ({x:.2}, {y:.2}): {reason}")),
+                            }
+                        });
+                    }
+                    Err(reason) => counts.refuse(reason),
                 }
             }
             citizen.step(last_odom)?;

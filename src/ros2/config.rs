@@ -69,6 +69,10 @@ pub struct Ros2Config {
     pub pose_topic: String,
     /// robel's current plan (`nav_msgs/msg/Path`); empty: not published.
     pub plan_topic: String,
+    /// Goals (`geometry_msgs/msg/PoseStamped` in `map_frame`, as RViz2 sends them) become
+    /// `navigate` requests to robeld; empty: not taken.
+    pub goal_topic: String,
+    pub goal_reliability: Reliability,
     /// Publish `map_frame` → `odom_frame` on `/tf` (robel as the robot's localizer).
     pub publish_tf: bool,
     pub map_frame: String,
@@ -99,6 +103,8 @@ impl Default for Ros2Config {
             bumper_reliability: Reliability::BestEffort,
             pose_topic: "/robel/pose".into(),
             plan_topic: "/robel/plan".into(),
+            goal_topic: "/goal_pose".into(),
+            goal_reliability: Reliability::Reliable,
             publish_tf: true,
             map_frame: "map".into(),
             odom_frame: "odom".into(),

@@ -14,14 +14,17 @@
 //! | [`stamps`] | ROS stamps checked for order, robel's monotonic stamps |
 //! | [`watchdog`] | robel's motor commands to `/cmd_vel`, a zero Twist on silence |
 //! | [`citizen`] | robel's pose estimate, plan and `map` → `odom` published on ROS 2 |
+//! | [`goals`] | `/goal_pose` → a `navigate` request on robeld's command socket |
 //! | [`bridge`] | the process's loop and its counts |
 //!
-//! It imports `bus`, `data`, `error` and nothing above them. docs/ros2.md
+//! It imports `bus`, `data`, `error` and nothing above them (robeld is
+//! reached over its socket's protocol, not through `daemon`). docs/ros2.md
 //! says how to run it on a robot.
 
 pub mod bridge;
 pub mod citizen;
 pub mod config;
+pub mod goals;
 pub mod laser;
 pub mod msgs;
 pub mod odom;

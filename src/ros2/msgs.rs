@@ -209,12 +209,13 @@ pub struct PoseWithCovarianceStamped {
 }
 message_type!(PoseWithCovarianceStamped, "geometry_msgs", "PoseWithCovarianceStamped");
 
-/// `geometry_msgs/msg/PoseStamped`.
+/// `geometry_msgs/msg/PoseStamped`: a goal from `/goal_pose`, a pose of a path.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PoseStamped {
     pub header: Header,
     pub pose: Pose,
 }
+message_type!(PoseStamped, "geometry_msgs", "PoseStamped");
 
 /// `nav_msgs/msg/Path`: robel's current plan.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
