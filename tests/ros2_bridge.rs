@@ -59,7 +59,7 @@ fn python_bin(test: &str) -> Option<PathBuf> {
 
 /// A DDS domain of this test alone: tests of this file run in parallel, and so may other runs.
 fn domain(test: u32) -> u32 {
-    100 + (std::process::id() % 60) * 2 + test
+    100 + (std::process::id() % 40) * 3 + test
 }
 
 /// Cyclone DDS on loopback only: no multicast, the local machine as the one peer.

@@ -73,6 +73,12 @@ fn bridge(args: BridgeArgs) -> Result<i32> {
     if let Some(w) = &args.world {
         config.world = w.clone();
     }
+    if config.world.is_empty() {
+        return Err(Error::invalid(
+            "ros2 bridge: no world: give --world W or ros2.world, the world robeld drives (the bridge turns /odom \
+             into wheel travel with its robot.wheel_base_m, which must be the one robeld's odometry uses)",
+        ));
+    }
     let world = World::load(&world_path(&args.config_dir, &config.world))?;
     let env = |k: &str| std::env::var(k).ok();
     let settings = BridgeSettings {

@@ -257,6 +257,7 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
             (MonotonicStamper::default(), MonotonicStamper::default(), MonotonicStamper::default());
         let mut contacts = 0u32;
         let mut last_odom = None;
+        let (mut last_scan_at, mut last_odom_at) = (None, None);
         let mut in_contact = false;
         let mut on_ready = Some(on_ready);
         let timeout = Duration::from_secs_f64(c.discovery_timeout_s);
@@ -273,6 +274,13 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
             let odoms = take_all(&odom_sub, &c.odom_topic);
             let bumps = bumper_sub.as_ref().map(|b| take_all(b, &c.bumper_topic)).unwrap_or_default();
             let goals = goal_sub.as_ref().map(|g| take_all(g, &c.goal_topic)).unwrap_or_default();
+            let now = Instant::now();
+            if !scans.is_empty() {
+                last_scan_at = Some(now);
+            }
+            if !odoms.is_empty() {
+                last_odom_at = Some(now);
+            }
             let mut rep = report.lock().expect("not poisoned");
             for s in scans {
                 rep.scan.received += 1;
@@ -369,6 +377,16 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
                 }
                 if rep.odom.received == 0 {
                     silent.push((describe::<msgs::Odometry>(&c.odom_topic, c.odom_reliability), &c.odom_topic));
+                }
+                for (counts, last) in [(&rep.scan, last_scan_at), (&rep.odom, last_odom_at)] {
+                    if let Some(at) = last.filter(|at| now.duration_since(*at) >= timeout) {
+                        tracing::warn!(
+                            "nothing on {} for {:.1} s ({} received before): has the robot's driver stopped?",
+                            counts.topic,
+                            now.duration_since(at).as_secs_f64(),
+                            counts.received
+                        );
+                    }
                 }
                 if !silent.is_empty() {
                     let what: Vec<String> = silent

@@ -7,8 +7,8 @@
 //! `base_link`). Stamps are the robot's clock: the stamp of the latest
 //! `/odom`, the time the base's frames are known at.
 //!
-//! Goals from `/goal_pose`, and robel's modality and control state, are not
-//! bridged (docs/ros2.md).
+//! Goals from `/goal_pose` are taken by [`goals`](super::goals); robel's modality
+//! and control state are not published (docs/ros2.md).
 
 use crate::bus::{Bus, Subscriber};
 use crate::data::{PoseEstimate, Waypoints};

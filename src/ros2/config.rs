@@ -1,12 +1,12 @@
 //! The bridge's configuration: the `[ros2]` table of its own TOML file
-//! (`robel ros2 bridge --config FILE`), every key optional with ROS 2's
-//! defaults, and the ROS 2 environment (`ROS_DOMAIN_ID`,
+//! (`robel ros2 bridge --config FILE`), every key but `world` optional with
+//! ROS 2's defaults, and the ROS 2 environment (`ROS_DOMAIN_ID`,
 //! `ROS_LOCALHOST_ONLY`, `ROS_AUTOMATIC_DISCOVERY_RANGE`) for what the file
 //! leaves out. docs/ros2.md lists the keys.
 //!
 //! ```toml
 //! [ros2]
-//! world = "open_hall"          # robeld's world: the robot's wheel base and top speeds
+//! world = "open_hall"          # robeld's world: the robot's wheel base and top speeds (required)
 //! scan_topic = "/scan"
 //! cmd_vel_watchdog_ms = 500
 //! ```
@@ -42,7 +42,8 @@ pub enum DiscoveryRange {
 #[serde(deny_unknown_fields, default)]
 pub struct Ros2Config {
     /// The world file (or name in config/worlds/) robeld drives: its `[robot]`
-    /// gives the wheel base and top speeds.
+    /// gives the wheel base and top speeds. No default: the wheel base must
+    /// be the one robeld's odometry integrates with.
     pub world: String,
     /// The DDS domain; absent: `ROS_DOMAIN_ID`, else 0.
     pub domain_id: Option<u16>,
@@ -86,7 +87,7 @@ pub struct Ros2Config {
 impl Default for Ros2Config {
     fn default() -> Self {
         Ros2Config {
-            world: "open_hall".into(),
+            world: String::new(),
             domain_id: None,
             discovery_range: None,
             node_name: "robel_bridge".into(),
