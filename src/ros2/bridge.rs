@@ -190,7 +190,7 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
     } else {
         Some(subscription::<msgs::Bool>(&mut node, &c.bumper_topic, c.bumper_reliability)?)
     };
-    let goal_sub = if c.goal_topic.is_empty() {
+    let mut goal_sub = if c.goal_topic.is_empty() {
         None
     } else {
         Some(subscription::<msgs::PoseStamped>(&mut node, &c.goal_topic, c.goal_reliability)?)
@@ -241,6 +241,9 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
     if let Some(b) = bumper_sub.as_mut() {
         register(&mut poll, b, 2)?;
     }
+    if let Some(g) = goal_sub.as_mut() {
+        register(&mut poll, g, 3)?;
+    }
 
     let begun = Instant::now();
     let watchdog = Duration::from_millis(c.cmd_vel_watchdog_ms);
@@ -248,152 +251,156 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
         let out_report = report.clone();
         let commands = scope.spawn(move || forward_commands(motors, cmd_pub, watchdog, stop, &out_report));
 
-        let mut events = Events::with_capacity(16);
-        let mounting = Mounting { yaw_rad: c.laser_yaw_rad };
-        let r = settings.robot;
-        let mut travel = WheelTravel::new(r.wheel_base_m, r.max_v_mps, r.max_omega_radps);
-        let (mut scan_order, mut odom_order) = (StampOrder::default(), StampOrder::default());
-        let (mut scan_stamp, mut odom_stamp, mut bumper_stamp) =
-            (MonotonicStamper::default(), MonotonicStamper::default(), MonotonicStamper::default());
-        let mut contacts = 0u32;
-        let mut last_odom = None;
-        let (mut last_scan_at, mut last_odom_at) = (None, None);
-        let mut in_contact = false;
-        let mut on_ready = Some(on_ready);
-        let timeout = Duration::from_secs_f64(c.discovery_timeout_s);
-        let mut next_discovery_check = begun + timeout;
-        let status_period = (c.status_period_s > 0.0).then(|| Duration::from_secs_f64(c.status_period_s));
-        let mut next_status = status_period.map(|p| begun + p);
-        while !stop.load(Ordering::Relaxed) && !commands.is_finished() {
-            if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(100))) {
-                if e.kind() != std::io::ErrorKind::Interrupted {
-                    return Err(Error::invalid(format!("ros2: poll: {e}")));
-                }
-            }
-            let scans = take_all(&scan_sub, &c.scan_topic);
-            let odoms = take_all(&odom_sub, &c.odom_topic);
-            let bumps = bumper_sub.as_ref().map(|b| take_all(b, &c.bumper_topic)).unwrap_or_default();
-            let goals = goal_sub.as_ref().map(|g| take_all(g, &c.goal_topic)).unwrap_or_default();
-            let now = Instant::now();
-            if !scans.is_empty() {
-                last_scan_at = Some(now);
-            }
-            if !odoms.is_empty() {
-                last_odom_at = Some(now);
-            }
-            let mut rep = report.lock().expect("not poisoned");
-            for s in scans {
-                rep.scan.received += 1;
-                let checked = scan_order
-                    .check(s.header.stamp)
-                    .and_then(|()| laser::resample(&s, mounting, scan_stamp.stamp(devices::monotonic_ns())));
-                match checked {
-                    Ok(scan) => {
-                        laser_out.publish(&scan)?;
-                        rep.scan.forwarded += 1;
+        // The loop, whose error (a bus that failed) also stops the command thread.
+        let forward_sensors = || -> Result<()> {
+            let mut events = Events::with_capacity(16);
+            let mounting = Mounting { yaw_rad: c.laser_yaw_rad };
+            let r = settings.robot;
+            let mut travel = WheelTravel::new(r.wheel_base_m, r.max_v_mps, r.max_omega_radps);
+            let (mut scan_order, mut odom_order) = (StampOrder::default(), StampOrder::default());
+            let (mut scan_stamp, mut odom_stamp, mut bumper_stamp) =
+                (MonotonicStamper::default(), MonotonicStamper::default(), MonotonicStamper::default());
+            let mut contacts = 0u32;
+            let mut last_odom = None;
+            let (mut last_scan_at, mut last_odom_at) = (None, None);
+            let mut in_contact = false;
+            let mut on_ready = Some(on_ready);
+            let timeout = Duration::from_secs_f64(c.discovery_timeout_s);
+            let mut next_discovery_check = begun + timeout;
+            let status_period = (c.status_period_s > 0.0).then(|| Duration::from_secs_f64(c.status_period_s));
+            let mut next_status = status_period.map(|p| begun + p);
+            while !stop.load(Ordering::Relaxed) && !commands.is_finished() {
+                if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(100))) {
+                    if e.kind() != std::io::ErrorKind::Interrupted {
+                        return Err(Error::invalid(format!("ros2: poll: {e}")));
                     }
-                    Err(reason) => rep.scan.refuse(reason),
                 }
-            }
-            for o in odoms {
-                rep.odom.received += 1;
-                let taken = odom_order.check(o.header.stamp).and_then(|()| travel.take(&o));
-                if taken.is_ok() {
-                    let p = o.pose.pose;
-                    last_odom =
-                        Some((o.header.stamp, (p.position.x, p.position.y, p.orientation.yaw_rad().unwrap_or(0.0))));
+                let scans = take_all(&scan_sub, &c.scan_topic);
+                let odoms = take_all(&odom_sub, &c.odom_topic);
+                let bumps = bumper_sub.as_ref().map(|b| take_all(b, &c.bumper_topic)).unwrap_or_default();
+                let goals = goal_sub.as_ref().map(|g| take_all(g, &c.goal_topic)).unwrap_or_default();
+                let now = Instant::now();
+                if !scans.is_empty() {
+                    last_scan_at = Some(now);
                 }
-                match taken {
-                    Ok(Travel::Wheels { left_m, right_m }) => {
-                        let stamp_ns = odom_stamp.stamp(devices::monotonic_ns());
-                        encoders_out.publish(&WheelEncoders { stamp_ns, left_m, right_m })?;
-                        rep.odom.forwarded += 1;
+                if !odoms.is_empty() {
+                    last_odom_at = Some(now);
+                }
+                let mut rep = report.lock().expect("not poisoned");
+                for s in scans {
+                    rep.scan.received += 1;
+                    let checked = scan_order
+                        .check(s.header.stamp)
+                        .and_then(|()| laser::resample(&s, mounting, scan_stamp.stamp(devices::monotonic_ns())));
+                    match checked {
+                        Ok(scan) => {
+                            laser_out.publish(&scan)?;
+                            rep.scan.forwarded += 1;
+                        }
+                        Err(reason) => rep.scan.refuse(reason),
                     }
-                    Ok(Travel::Jump { left_m, right_m, moved_m, turned_rad, dt_s }) => {
-                        rep.odom_jumps += 1;
-                        if rep.odom_jumps == 1 || rep.odom_jumps.is_multiple_of(100) {
-                            tracing::warn!(
+                }
+                for o in odoms {
+                    rep.odom.received += 1;
+                    let taken = odom_order.check(o.header.stamp).and_then(|()| travel.take(&o));
+                    if taken.is_ok() {
+                        let p = o.pose.pose;
+                        last_odom = Some((
+                            o.header.stamp,
+                            (p.position.x, p.position.y, p.orientation.yaw_rad().unwrap_or(0.0)),
+                        ));
+                    }
+                    match taken {
+                        Ok(Travel::Wheels { left_m, right_m }) => {
+                            let stamp_ns = odom_stamp.stamp(devices::monotonic_ns());
+                            encoders_out.publish(&WheelEncoders { stamp_ns, left_m, right_m })?;
+                            rep.odom.forwarded += 1;
+                        }
+                        Ok(Travel::Jump { left_m, right_m, moved_m, turned_rad, dt_s }) => {
+                            rep.odom_jumps += 1;
+                            if rep.odom_jumps == 1 || rep.odom_jumps.is_multiple_of(100) {
+                                tracing::warn!(
                                 topic = c.odom_topic,
                                 "the pose jumped {moved_m:.3} m and {turned_rad:.3} rad in {dt_s:.3} s: taken as no \
                                  motion (re-based)"
                             );
-                        }
-                        let stamp_ns = odom_stamp.stamp(devices::monotonic_ns());
-                        encoders_out.publish(&WheelEncoders { stamp_ns, left_m, right_m })?;
-                        rep.odom.forwarded += 1;
-                    }
-                    Err(reason) => rep.odom.refuse(reason),
-                }
-            }
-            if let (Some(out), Some(counts)) = (bumper_out.as_ref(), rep.bumper.as_mut()) {
-                for b in bumps {
-                    counts.received += 1;
-                    // std_msgs/Bool has no stamp: arrival order is the order.
-                    if b.data && !in_contact {
-                        contacts += 1;
-                    }
-                    in_contact = b.data;
-                    let stamp_ns = bumper_stamp.stamp(devices::monotonic_ns());
-                    out.publish(&Bumper { stamp_ns, contact: b.data as u32, contacts, x_m: 0.0, y_m: 0.0 })?;
-                    counts.forwarded += 1;
-                }
-            }
-            for g in goals {
-                let Some(counts) = rep.goals.as_mut() else { break };
-                counts.received += 1;
-                match goal_point(&g, &c.map_frame) {
-                    Ok((x, y)) => {
-                        // robeld answers at once; still, not on the thread that forwards the sensors.
-                        let (socket, report) = (settings.socket.clone(), report.clone());
-                        scope.spawn(move || {
-                            let sent = navigate(&socket, x, y);
-                            let mut rep = report.lock().expect("not poisoned");
-                            let counts = rep.goals.as_mut().expect("goals counted");
-                            match sent {
-                                Ok(task) => {
-                                    tracing::info!("goal ({x:.2}, {y:.2}): robeld's task {task}");
-                                    counts.forwarded += 1;
-                                }
-                                Err(reason) => counts.refuse(format!("goal ({x:.2}, {y:.2}): {reason}")),
                             }
-                        });
-                    }
-                    Err(reason) => counts.refuse(reason),
-                }
-            }
-            citizen.step(last_odom)?;
-            rep.robel = citizen.counts.clone();
-            if rep.scan.forwarded > 0 && rep.odom.forwarded > 0 {
-                if let Some(f) = on_ready.take() {
-                    f();
-                }
-            }
-            let now = Instant::now();
-            if now >= next_discovery_check {
-                next_discovery_check = now + timeout;
-                let mut silent = Vec::new();
-                if rep.scan.received == 0 {
-                    silent.push((describe::<msgs::LaserScan>(&c.scan_topic, c.scan_reliability), &c.scan_topic));
-                }
-                if rep.odom.received == 0 {
-                    silent.push((describe::<msgs::Odometry>(&c.odom_topic, c.odom_reliability), &c.odom_topic));
-                }
-                for (counts, last) in [(&rep.scan, last_scan_at), (&rep.odom, last_odom_at)] {
-                    if let Some(at) = last.filter(|at| now.duration_since(*at) >= timeout) {
-                        tracing::warn!(
-                            "nothing on {} for {:.1} s ({} received before): has the robot's driver stopped?",
-                            counts.topic,
-                            now.duration_since(at).as_secs_f64(),
-                            counts.received
-                        );
+                            let stamp_ns = odom_stamp.stamp(devices::monotonic_ns());
+                            encoders_out.publish(&WheelEncoders { stamp_ns, left_m, right_m })?;
+                            rep.odom.forwarded += 1;
+                        }
+                        Err(reason) => rep.odom.refuse(reason),
                     }
                 }
-                if !silent.is_empty() {
-                    let what: Vec<String> = silent
-                        .iter()
-                        .map(|(d, t)| format!("{d}: {} publisher(s) discovered", node.publisher_count(t)))
-                        .collect();
-                    tracing::error!(
+                if let (Some(out), Some(counts)) = (bumper_out.as_ref(), rep.bumper.as_mut()) {
+                    for b in bumps {
+                        counts.received += 1;
+                        // std_msgs/Bool has no stamp: arrival order is the order.
+                        if b.data && !in_contact {
+                            contacts += 1;
+                        }
+                        in_contact = b.data;
+                        let stamp_ns = bumper_stamp.stamp(devices::monotonic_ns());
+                        out.publish(&Bumper { stamp_ns, contact: b.data as u32, contacts, x_m: 0.0, y_m: 0.0 })?;
+                        counts.forwarded += 1;
+                    }
+                }
+                for g in goals {
+                    let Some(counts) = rep.goals.as_mut() else { break };
+                    counts.received += 1;
+                    match goal_point(&g, &c.map_frame) {
+                        Ok((x, y)) => {
+                            // robeld answers at once; still, not on the thread that forwards the sensors.
+                            let (socket, report) = (settings.socket.clone(), report.clone());
+                            scope.spawn(move || {
+                                let sent = navigate(&socket, x, y);
+                                let mut rep = report.lock().expect("not poisoned");
+                                let counts = rep.goals.as_mut().expect("goals counted");
+                                match sent {
+                                    Ok(task) => {
+                                        tracing::info!("goal ({x:.2}, {y:.2}): robeld's task {task}");
+                                        counts.forwarded += 1;
+                                    }
+                                    Err(reason) => counts.refuse(format!("goal ({x:.2}, {y:.2}): {reason}")),
+                                }
+                            });
+                        }
+                        Err(reason) => counts.refuse(reason),
+                    }
+                }
+                citizen.step(last_odom)?;
+                rep.robel = citizen.counts.clone();
+                if rep.scan.forwarded > 0 && rep.odom.forwarded > 0 {
+                    if let Some(f) = on_ready.take() {
+                        f();
+                    }
+                }
+                let now = Instant::now();
+                if now >= next_discovery_check {
+                    next_discovery_check = now + timeout;
+                    let mut silent = Vec::new();
+                    if rep.scan.received == 0 {
+                        silent.push((describe::<msgs::LaserScan>(&c.scan_topic, c.scan_reliability), &c.scan_topic));
+                    }
+                    if rep.odom.received == 0 {
+                        silent.push((describe::<msgs::Odometry>(&c.odom_topic, c.odom_reliability), &c.odom_topic));
+                    }
+                    for (counts, last) in [(&rep.scan, last_scan_at), (&rep.odom, last_odom_at)] {
+                        if let Some(at) = last.filter(|at| now.duration_since(*at) >= timeout) {
+                            tracing::warn!(
+                                "nothing on {} for {:.1} s ({} received before): has the robot's driver stopped?",
+                                counts.topic,
+                                now.duration_since(at).as_secs_f64(),
+                                counts.received
+                            );
+                        }
+                    }
+                    if !silent.is_empty() {
+                        let what: Vec<String> = silent
+                            .iter()
+                            .map(|(d, t)| format!("{d}: {} publisher(s) discovered", node.publisher_count(t)))
+                            .collect();
+                        tracing::error!(
                         "no ROS 2 robot found: nothing received for {:.0} s on {} in domain {} (discovery range {}); \
                          is the robot's driver running, with the same ROS_DOMAIN_ID and ROS_LOCALHOST_ONLY / \
                          ROS_AUTOMATIC_DISCOVERY_RANGE? (a discovered publisher that sends nothing may have an \
@@ -403,18 +410,22 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
                         settings.domain,
                         range_name(settings.range)
                     );
+                    }
+                }
+                if let (Some(at), Some(p)) = (next_status, status_period) {
+                    if now >= at {
+                        next_status = Some(now + p);
+                        rep.seconds = begun.elapsed().as_secs_f64();
+                        tracing::info!("status: {}", serde_json::to_string(&*rep).unwrap_or_default());
+                    }
                 }
             }
-            if let (Some(at), Some(p)) = (next_status, status_period) {
-                if now >= at {
-                    next_status = Some(now + p);
-                    rep.seconds = begun.elapsed().as_secs_f64();
-                    tracing::info!("status: {}", serde_json::to_string(&*rep).unwrap_or_default());
-                }
-            }
-        }
+            Ok(())
+        };
+        let forwarded = forward_sensors();
         stop.store(true, Ordering::SeqCst);
-        commands.join().map_err(|_| Error::invalid("ros2: the /cmd_vel thread panicked"))?
+        let commanded = commands.join().map_err(|_| Error::invalid("ros2: the /cmd_vel thread panicked"))?;
+        forwarded.and(commanded)
     })?;
     let mut rep = report.lock().expect("not poisoned").clone();
     rep.seconds = begun.elapsed().as_secs_f64();
