@@ -1,8 +1,8 @@
 //! The bridge process's loop: ROS 2 topics in, robel device services out,
 //! and back. DDS → robel on the calling thread (a `mio` poll over the
-//! subscriptions): `/scan` through [`laser::resample`] to `device/laser`,
-//! `/odom` through [`WheelTravel`] to `device/encoders`, the bumper topic to
-//! `device/bumper`. robel → DDS on a thread of its own: `device/motors` to
+//! subscriptions): the sensors through [`Sensors`], goals to robeld
+//! ([`goals`](super::goals)), robel's pose and plan out through
+//! [`Citizen`]. robel → DDS on a thread of its own: `device/motors` to
 //! `/cmd_vel` under the [`CommandWatchdog`]. Every refusal is counted (and
 //! logged, the first and every hundredth) in the [`BridgeReport`]; nothing
 //! refused is forwarded.
@@ -15,18 +15,18 @@ use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Q
 use rustdds::mio1::{Events, Interest, Poll, Token};
 use serde::Serialize;
 
-use crate::bus::{devices, Bus, Publisher, Subscriber};
-use crate::data::{Bumper, LaserScan as RobelScan, SpeedRef, WheelEncoders};
+use crate::bus::{devices, Bus, Subscriber};
+use crate::data::SpeedRef;
 use crate::error::{Error, Result};
 
-use super::citizen::{Citizen, CitizenCounts, CitizenTopics};
+use super::citizen::{Citizen, CitizenTopics};
 use super::config::{DiscoveryRange, Reliability, Ros2Config};
 use super::goals::{goal_point, navigate};
-use super::laser::{self, Mounting};
+use super::laser::Mounting;
 use super::msgs::{self, MessageType, Twist};
-use super::odom::{Travel, WheelTravel};
 use super::participant::{participant, range_name};
-use super::stamps::{MonotonicStamper, StampOrder};
+use super::sensors::{SensorPorts, Sensors};
+use super::status::{BridgeReport, CommandCounts, TopicCounts};
 use super::watchdog::CommandWatchdog;
 
 /// The robot's geometry the bridge needs (robeld's world `[robot]`).
@@ -46,61 +46,6 @@ pub struct BridgeSettings {
     pub range: DiscoveryRange,
     /// robeld's command socket, for goals from `goal_topic`.
     pub socket: std::path::PathBuf,
-}
-
-/// The counts of one direction of one topic.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct TopicCounts {
-    pub topic: String,
-    pub received: u64,
-    pub forwarded: u64,
-    pub refused: u64,
-    /// Why the last refused message was refused.
-    pub last_refusal: Option<String>,
-}
-
-impl TopicCounts {
-    fn new(topic: &str) -> TopicCounts {
-        TopicCounts { topic: topic.to_string(), ..Default::default() }
-    }
-
-    /// Counts a refusal, logging the first and every hundredth.
-    fn refuse(&mut self, reason: String) {
-        self.refused += 1;
-        if self.refused == 1 || self.refused.is_multiple_of(100) {
-            tracing::warn!(topic = self.topic, refused = self.refused, "refused: {reason}");
-        }
-        self.last_refusal = Some(reason);
-    }
-}
-
-/// `/cmd_vel`'s counts.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct CommandCounts {
-    pub topic: String,
-    /// robel's motor commands published as Twists.
-    pub commands: u64,
-    /// Zero Twists the watchdog published.
-    pub watchdog_stops: u64,
-    pub publish_errors: u64,
-}
-
-/// What a bridge did; also its status while it runs.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct BridgeReport {
-    pub seconds: f64,
-    pub domain_id: u16,
-    pub discovery_range: String,
-    pub scan: TopicCounts,
-    pub odom: TopicCounts,
-    /// Odometry poses that jumped further than the base can move: re-based, not taken as motion.
-    pub odom_jumps: u64,
-    pub bumper: Option<TopicCounts>,
-    pub cmd_vel: CommandCounts,
-    /// What robel published on the ROS 2 side (pose, plan, `/tf`).
-    pub robel: CitizenCounts,
-    /// Goals: `forwarded` are the navigate requests robeld accepted.
-    pub goals: Option<TopicCounts>,
 }
 
 fn qos(reliability: Reliability, depth: usize) -> QosProfile {
@@ -211,10 +156,11 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
         CitizenTopics { map_frame: c.map_frame.clone(), odom_frame: c.odom_frame.clone() },
     )?;
 
-    let laser_out: Publisher<RobelScan> = bus.publisher_on(devices::LASER)?;
-    let encoders_out: Publisher<WheelEncoders> = bus.publisher_on(devices::ENCODERS)?;
-    let bumper_out: Option<Publisher<Bumper>> =
-        if bumper_sub.is_some() { Some(bus.publisher_on(devices::BUMPER)?) } else { None };
+    let ports = SensorPorts {
+        laser: bus.publisher_on(devices::LASER)?,
+        encoders: bus.publisher_on(devices::ENCODERS)?,
+        bumper: if bumper_sub.is_some() { Some(bus.publisher_on(devices::BUMPER)?) } else { None },
+    };
     let mut motors: Subscriber<SpeedRef> = bus.subscriber_on(devices::MOTORS)?;
     // A command left in the service's history by an earlier executive is not ours to forward.
     motors.drain(|_| {})?;
@@ -254,16 +200,8 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
         // The loop, whose error (a bus that failed) also stops the command thread.
         let forward_sensors = || -> Result<()> {
             let mut events = Events::with_capacity(16);
-            let mounting = Mounting { yaw_rad: c.laser_yaw_rad };
-            let r = settings.robot;
-            let mut travel = WheelTravel::new(r.wheel_base_m, r.max_v_mps, r.max_omega_radps);
-            let (mut scan_order, mut odom_order) = (StampOrder::default(), StampOrder::default());
-            let (mut scan_stamp, mut odom_stamp, mut bumper_stamp) =
-                (MonotonicStamper::default(), MonotonicStamper::default(), MonotonicStamper::default());
-            let mut contacts = 0u32;
-            let mut last_odom = None;
+            let mut sensors = Sensors::new(ports, Mounting { yaw_rad: c.laser_yaw_rad }, settings.robot);
             let (mut last_scan_at, mut last_odom_at) = (None, None);
-            let mut in_contact = false;
             let mut on_ready = Some(on_ready);
             let timeout = Duration::from_secs_f64(c.discovery_timeout_s);
             let mut next_discovery_check = begun + timeout;
@@ -287,62 +225,16 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
                     last_odom_at = Some(now);
                 }
                 let mut rep = report.lock().expect("not poisoned");
-                for s in scans {
-                    rep.scan.received += 1;
-                    let checked = scan_order
-                        .check(s.header.stamp)
-                        .and_then(|()| laser::resample(&s, mounting, scan_stamp.stamp(devices::monotonic_ns())));
-                    match checked {
-                        Ok(scan) => {
-                            laser_out.publish(&scan)?;
-                            rep.scan.forwarded += 1;
-                        }
-                        Err(reason) => rep.scan.refuse(reason),
-                    }
+                for s in &scans {
+                    sensors.scan(s, &mut rep.scan)?;
                 }
-                for o in odoms {
-                    rep.odom.received += 1;
-                    let taken = odom_order.check(o.header.stamp).and_then(|()| travel.take(&o));
-                    if taken.is_ok() {
-                        let p = o.pose.pose;
-                        last_odom = Some((
-                            o.header.stamp,
-                            (p.position.x, p.position.y, p.orientation.yaw_rad().unwrap_or(0.0)),
-                        ));
-                    }
-                    match taken {
-                        Ok(Travel::Wheels { left_m, right_m }) => {
-                            let stamp_ns = odom_stamp.stamp(devices::monotonic_ns());
-                            encoders_out.publish(&WheelEncoders { stamp_ns, left_m, right_m })?;
-                            rep.odom.forwarded += 1;
-                        }
-                        Ok(Travel::Jump { left_m, right_m, moved_m, turned_rad, dt_s }) => {
-                            rep.odom_jumps += 1;
-                            if rep.odom_jumps == 1 || rep.odom_jumps.is_multiple_of(100) {
-                                tracing::warn!(
-                                topic = c.odom_topic,
-                                "the pose jumped {moved_m:.3} m and {turned_rad:.3} rad in {dt_s:.3} s: taken as no \
-                                 motion (re-based)"
-                            );
-                            }
-                            let stamp_ns = odom_stamp.stamp(devices::monotonic_ns());
-                            encoders_out.publish(&WheelEncoders { stamp_ns, left_m, right_m })?;
-                            rep.odom.forwarded += 1;
-                        }
-                        Err(reason) => rep.odom.refuse(reason),
-                    }
+                for o in &odoms {
+                    sensors.odom(o, &mut rep.odom)?;
                 }
-                if let (Some(out), Some(counts)) = (bumper_out.as_ref(), rep.bumper.as_mut()) {
+                rep.odom_jumps = sensors.odom_jumps;
+                if let Some(counts) = rep.bumper.as_mut() {
                     for b in bumps {
-                        counts.received += 1;
-                        // std_msgs/Bool has no stamp: arrival order is the order.
-                        if b.data && !in_contact {
-                            contacts += 1;
-                        }
-                        in_contact = b.data;
-                        let stamp_ns = bumper_stamp.stamp(devices::monotonic_ns());
-                        out.publish(&Bumper { stamp_ns, contact: b.data as u32, contacts, x_m: 0.0, y_m: 0.0 })?;
-                        counts.forwarded += 1;
+                        sensors.bumper(b, counts)?;
                     }
                 }
                 for g in goals {
@@ -368,7 +260,7 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
                         Err(reason) => counts.refuse(reason),
                     }
                 }
-                citizen.step(last_odom)?;
+                citizen.step(sensors.last_odom)?;
                 rep.robel = citizen.counts.clone();
                 if rep.scan.forwarded > 0 && rep.odom.forwarded > 0 {
                     if let Some(f) = on_ready.take() {
@@ -378,39 +270,8 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
                 let now = Instant::now();
                 if now >= next_discovery_check {
                     next_discovery_check = now + timeout;
-                    let mut silent = Vec::new();
-                    if rep.scan.received == 0 {
-                        silent.push((describe::<msgs::LaserScan>(&c.scan_topic, c.scan_reliability), &c.scan_topic));
-                    }
-                    if rep.odom.received == 0 {
-                        silent.push((describe::<msgs::Odometry>(&c.odom_topic, c.odom_reliability), &c.odom_topic));
-                    }
-                    for (counts, last) in [(&rep.scan, last_scan_at), (&rep.odom, last_odom_at)] {
-                        if let Some(at) = last.filter(|at| now.duration_since(*at) >= timeout) {
-                            tracing::warn!(
-                                "nothing on {} for {:.1} s ({} received before): has the robot's driver stopped?",
-                                counts.topic,
-                                now.duration_since(at).as_secs_f64(),
-                                counts.received
-                            );
-                        }
-                    }
-                    if !silent.is_empty() {
-                        let what: Vec<String> = silent
-                            .iter()
-                            .map(|(d, t)| format!("{d}: {} publisher(s) discovered", node.publisher_count(t)))
-                            .collect();
-                        tracing::error!(
-                        "no ROS 2 robot found: nothing received for {:.0} s on {} in domain {} (discovery range {}); \
-                         is the robot's driver running, with the same ROS_DOMAIN_ID and ROS_LOCALHOST_ONLY / \
-                         ROS_AUTOMATIC_DISCOVERY_RANGE? (a discovered publisher that sends nothing may have an \
-                         incompatible QoS: a reliable reader never matches a best-effort writer)",
-                        begun.elapsed().as_secs_f64(),
-                        what.join("; "),
-                        settings.domain,
-                        range_name(settings.range)
-                    );
-                    }
+                    let last_seen = [last_scan_at, last_odom_at];
+                    warn_of_silence(settings, &node, &rep, last_seen, now.duration_since(begun), timeout);
                 }
                 if let (Some(at), Some(p)) = (next_status, status_period) {
                     if now >= at {
@@ -431,6 +292,53 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
     rep.seconds = begun.elapsed().as_secs_f64();
     drop(node);
     Ok(rep)
+}
+
+/// After each discovery period: an error naming the sensor topics nothing
+/// ever came on (and how many publishers of each were discovered), a
+/// warning for each that went silent after its first messages.
+fn warn_of_silence(
+    settings: &BridgeSettings,
+    node: &Node,
+    rep: &BridgeReport,
+    last_seen: [Option<Instant>; 2],
+    running: Duration,
+    timeout: Duration,
+) {
+    let c = &settings.config;
+    let now = Instant::now();
+    for (counts, last) in [(&rep.scan, last_seen[0]), (&rep.odom, last_seen[1])] {
+        if let Some(at) = last.filter(|at| now.duration_since(*at) >= timeout) {
+            tracing::warn!(
+                "nothing on {} for {:.1} s ({} received before): has the robot's driver stopped?",
+                counts.topic,
+                now.duration_since(at).as_secs_f64(),
+                counts.received
+            );
+        }
+    }
+    let mut never = Vec::new();
+    if rep.scan.received == 0 {
+        never.push((describe::<msgs::LaserScan>(&c.scan_topic, c.scan_reliability), &c.scan_topic));
+    }
+    if rep.odom.received == 0 {
+        never.push((describe::<msgs::Odometry>(&c.odom_topic, c.odom_reliability), &c.odom_topic));
+    }
+    if never.is_empty() {
+        return;
+    }
+    let what: Vec<String> =
+        never.iter().map(|(d, t)| format!("{d}: {} publisher(s) discovered", node.publisher_count(t))).collect();
+    tracing::error!(
+        "no ROS 2 robot found: nothing received for {:.0} s on {} in domain {} (discovery range {}); is the robot's \
+         driver running, with the same ROS_DOMAIN_ID and ROS_LOCALHOST_ONLY / ROS_AUTOMATIC_DISCOVERY_RANGE? (a \
+         discovered publisher that sends nothing may have an incompatible QoS: a reliable reader never matches a \
+         best-effort writer)",
+        running.as_secs_f64(),
+        what.join("; "),
+        settings.domain,
+        range_name(settings.range)
+    );
 }
 
 /// robel's motor commands to `/cmd_vel` until `stop`, under the watchdog;

@@ -15,7 +15,9 @@
 //! | [`watchdog`] | robel's motor commands to `/cmd_vel`, a zero Twist on silence |
 //! | [`citizen`] | robel's pose estimate, plan and `map` → `odom` published on ROS 2 |
 //! | [`goals`] | `/goal_pose` → a `navigate` request on robeld's command socket |
-//! | [`bridge`] | the process's loop and its counts |
+//! | [`sensors`] | the sensor messages forwarded to the device services, one at a time |
+//! | [`status`] | the counts: received, forwarded, refused and why |
+//! | [`bridge`] | the process's loop |
 //!
 //! It imports `bus`, `data`, `error` and nothing above them (robeld is
 //! reached over its socket's protocol, not through `daemon`). docs/ros2.md
@@ -29,8 +31,11 @@ pub mod laser;
 pub mod msgs;
 pub mod odom;
 pub mod participant;
+pub mod sensors;
 pub mod stamps;
+pub mod status;
 pub mod watchdog;
 
-pub use bridge::{serve, BridgeReport, BridgeSettings, RobotGeometry};
+pub use bridge::{serve, BridgeSettings, RobotGeometry};
 pub use config::Ros2Config;
+pub use status::BridgeReport;
