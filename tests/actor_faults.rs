@@ -365,6 +365,11 @@ fn the_learning_controller_recovers_from_each_failed_motion_generator_and_reache
     let control = robel::control::ControlConfig::default();
     let sigma = robel::supervisor::SigmaStore::open(dir.path(), &names, &control).unwrap();
     let mut controller = robel::supervisor::LearningController::new(sigma, control, 1);
+    // When both failures come from one control state, the recovery rule
+    // (`unfailed`) has nothing left there; the budget (as `experiment
+    // compare` gives every policy) then restarts the modality that failed
+    // least, so the controller goes back to a modality whose function failed.
+    let mut controller = robel::experiment::RecoveryBudget::new(&mut controller, 2, names.clone());
     // The motion generator of each modality panics at its 50th step, and is never restarted:
     // each failure fails the modality running at the time.
     let mut faults = FaultConfig::default();

@@ -228,6 +228,11 @@ fn robeld_drives_a_cyclone_dds_robot_to_a_goal_through_the_bridge() {
     let map_odom = pose["map_odom"].as_array().unwrap_or_else(|| panic!("no map -> odom on /tf: {pose}"));
     let (ox, oy) = (map_odom[0].as_f64().unwrap(), map_odom[1].as_f64().unwrap());
     assert!((ox - (START[0] - 2.0)).hypot(oy - START[1]) < 0.5, "map -> odom ({ox:.2}, {oy:.2})");
+    // and what it ran: the modality and the control state, from robeld's events
+    let modality = pose["robel_modality"].as_str().unwrap_or_else(|| panic!("no /robel/modality: {pose}"));
+    assert!(["M1", "M2"].contains(&modality), "/robel/modality {modality:?}");
+    let state = pose["robel_state"].as_str().unwrap_or_else(|| panic!("no /robel/control_state: {pose}"));
+    assert!(state.contains("clutter=") && state.contains("modality="), "/robel/control_state {state:?}");
 
     let status = c.request(json!({"cmd": "status"})).unwrap();
     for device in ["laser", "encoders", "bumper"] {
@@ -256,6 +261,8 @@ fn robeld_drives_a_cyclone_dds_robot_to_a_goal_through_the_bridge() {
         report["robel"]["poses"].as_u64().unwrap() > 10 && report["robel"]["plans"].as_u64().unwrap() >= 1,
         "{report}"
     );
+    let robel = &report["robel"];
+    assert!(robel["modalities"].as_u64().unwrap() >= 1 && robel["control_states"].as_u64().unwrap() >= 1, "{report}");
 }
 
 #[test]

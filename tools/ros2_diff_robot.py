@@ -16,8 +16,9 @@ reliable. A second DDS implementation to test robel's bridge against.
 On stdout, one JSON object a line: {"event": "ready"}, "pose" (2 Hz),
 "stop" / "move" when the commanded (v, w) becomes zero / non-zero, and
 "final" at SIGTERM or SIGINT (pose, counts). "pose" also
-gives what robel publishes about itself: its pose estimate (/robel/pose)
-and the map -> odom transform (/tf). "t" is CLOCK_MONOTONIC in
+gives what robel publishes about itself: its pose estimate (/robel/pose),
+the map -> odom transform (/tf), and the last modality and control state
+(/robel/modality, /robel/control_state). "t" is CLOCK_MONOTONIC in
 seconds. Needs `pip install cyclonedds`; loopback-only discovery comes
 from CYCLONEDDS_URI (see tests/ros2_bridge.rs).
 """
@@ -162,6 +163,11 @@ class Bool(IdlStruct, typename="std_msgs::msg::dds_::Bool_"):
     data: bool = False
 
 
+@dataclass
+class Text(IdlStruct, typename="std_msgs::msg::dds_::String_"):
+    data: str = ""
+
+
 def world_segments(path):
     """The wall segments of a robel world file: polylines and boxes."""
     with open(path, "rb") as f:
@@ -241,7 +247,9 @@ def main():
     # What robel publishes about itself: its pose estimate and map -> odom.
     robel_pose_r = DataReader(dp, Topic(dp, "rt/robel/pose", PoseWithCovarianceStamped), qos=sensor_qos)
     tf_r = DataReader(dp, Topic(dp, "rt/tf", TFMessage), qos=sensor_qos)
-    robel_pose = tf = None
+    modality_r = DataReader(dp, Topic(dp, "rt/robel/modality", Text), qos=command_qos)
+    state_r = DataReader(dp, Topic(dp, "rt/robel/control_state", Text), qos=command_qos)
+    robel_pose = tf = robel_modality = robel_state = None
     goal_w = DataWriter(dp, Topic(dp, "rt/goal_pose", PoseStamped), qos=command_qos) if args.goal else None
     next_goal = time.monotonic() + 1.0
 
@@ -285,6 +293,12 @@ def main():
         for p in robel_pose_r.take(N=100):
             if isinstance(p, PoseWithCovarianceStamped):
                 robel_pose = [p.pose.pose.position.x, p.pose.pose.position.y, yaw(p.pose.pose.orientation)]
+        for m in modality_r.take(N=100):
+            if isinstance(m, Text):
+                robel_modality = m.data
+        for m in state_r.take(N=100):
+            if isinstance(m, Text):
+                robel_state = m.data
         for m in tf_r.take(N=100):
             if isinstance(m, TFMessage):
                 for t in m.transforms:
@@ -348,7 +362,8 @@ def main():
             bumper_w.write(Bool(data=False))
         if now >= next_pose:
             next_pose += 0.5
-            say(event="pose", x=x, y=y, theta=th, v=v, w=w, robel_pose=robel_pose, map_odom=tf)
+            say(event="pose", x=x, y=y, theta=th, v=v, w=w, robel_pose=robel_pose, map_odom=tf,
+                robel_modality=robel_modality, robel_state=robel_state)
         time.sleep(max(0.0, tick - (time.monotonic() - now)))
     say(event="final", x=x, y=y, theta=th, **counts)
     return 0

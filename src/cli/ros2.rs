@@ -3,8 +3,6 @@
 //! SIGINT or SIGTERM (or `--seconds`). docs/ros2.md says how to run it.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
 
 use clap::{Args, Subcommand};
 
@@ -92,16 +90,7 @@ fn bridge(args: BridgeArgs) -> Result<i32> {
         config,
         socket: args.socket.clone().unwrap_or_else(crate::daemon::config::default_socket_path),
     };
-    let stop: &'static AtomicBool = super::interrupt::stop_flag();
-    if let Some(s) = args.seconds {
-        if !(s.is_finite() && s > 0.0) {
-            return Err(Error::invalid(format!("--seconds: expected a positive number, found {s}")));
-        }
-        std::thread::spawn(move || {
-            std::thread::sleep(Duration::from_secs_f64(s));
-            stop.store(true, Ordering::SeqCst);
-        });
-    }
+    let stop = super::interrupt::stop_flag_after(args.seconds)?;
     let prefix = instance_prefix(&args.instance);
     let bus = Bus::open(&args.instance, &prefix)?;
     let c = &settings.config;

@@ -4,7 +4,6 @@
 //! `robot.kind = "hardware"` drives it as it would drive a real robot.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -78,16 +77,7 @@ pub fn run(args: ServeArgs) -> Result<i32> {
         motor_timeout: Duration::from_millis(args.motor_timeout_ms.max(1)),
         ..BaseSettings::new(start, args.seed)
     };
-    let stop: &'static AtomicBool = super::interrupt::stop_flag();
-    if let Some(s) = args.seconds {
-        if !(s.is_finite() && s > 0.0) {
-            return Err(Error::invalid(format!("--seconds: expected a positive number, found {s}")));
-        }
-        std::thread::spawn(move || {
-            std::thread::sleep(Duration::from_secs_f64(s));
-            stop.store(true, Ordering::SeqCst);
-        });
-    }
+    let stop = super::interrupt::stop_flag_after(args.seconds)?;
     let prefix = instance_prefix(&args.instance);
     let bus = Bus::open(&args.instance, &prefix)?;
     let name = world.name.clone();

@@ -1,8 +1,9 @@
 //! The bridge process's loop: ROS 2 topics in, robel device services out,
 //! and back. DDS → robel on the calling thread (a `mio` poll over the
 //! subscriptions): the sensors through [`Sensors`], goals to robeld
-//! ([`goals`](super::goals)), robel's pose and plan out through
-//! [`Citizen`]. robel → DDS on a thread of its own: `device/motors` to
+//! ([`goals`](super::goals)), robel's pose, plan, modality and control
+//! state (followed on robeld's event stream by a thread of its own) out
+//! through [`Citizen`]. robel → DDS on a thread of its own: `device/motors` to
 //! `/cmd_vel` under the [`CommandWatchdog`]. Every refusal is counted (and
 //! logged, the first and every hundredth) in the [`BridgeReport`]; nothing
 //! refused is forwarded.
@@ -19,8 +20,9 @@ use crate::bus::{devices, Bus, Subscriber};
 use crate::data::SpeedRef;
 use crate::error::{Error, Result};
 
-use super::citizen::{Citizen, CitizenTopics};
+use super::citizen::{Citizen, CitizenTopics, ExecutivePublishers};
 use super::config::{DiscoveryRange, Reliability, Ros2Config};
+use super::executive_events::{follow, ExecutiveEvent};
 use super::goals::{goal_point, navigate};
 use super::laser::Mounting;
 use super::msgs::{self, MessageType, Twist};
@@ -148,11 +150,21 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
         .then(|| publisher(&mut node, &c.plan_topic, qos(Reliability::Reliable, 10)))
         .transpose()?;
     let tf_pub = c.publish_tf.then(|| publisher(&mut node, "/tf", qos(Reliability::Reliable, 100))).transpose()?;
+    let mut text_pub = |topic: &str| {
+        (!topic.is_empty())
+            .then(|| publisher::<msgs::Text>(&mut node, topic, qos(Reliability::Reliable, 10)))
+            .transpose()
+    };
+    let executive_pubs = ExecutivePublishers {
+        modality: text_pub(&c.modality_topic)?,
+        control_state: text_pub(&c.control_state_topic)?,
+    };
     let mut citizen = Citizen::new(
         bus,
         pose_pub,
         plan_pub,
         tf_pub,
+        executive_pubs,
         CitizenTopics { map_frame: c.map_frame.clone(), odom_frame: c.odom_frame.clone() },
     )?;
 
@@ -196,6 +208,12 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
     std::thread::scope(|scope| -> Result<()> {
         let out_report = report.clone();
         let commands = scope.spawn(move || forward_commands(motors, cmd_pub, watchdog, stop, &out_report));
+        // robeld's modality switches and control-state changes, for the citizen to publish
+        let (executive_tx, executive_rx) = std::sync::mpsc::channel::<ExecutiveEvent>();
+        if citizen.follows_the_executive() {
+            let socket = settings.socket.clone();
+            scope.spawn(move || follow(&socket, stop, &executive_tx));
+        }
 
         // The loop, whose error (a bus that failed) also stops the command thread.
         let forward_sensors = || -> Result<()> {
@@ -261,6 +279,9 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
                     }
                 }
                 citizen.step(sensors.last_odom)?;
+                while let Ok(e) = executive_rx.try_recv() {
+                    citizen.executive(e)?;
+                }
                 rep.robel = citizen.counts.clone();
                 if rep.scan.forwarded > 0 && rep.odom.forwarded > 0 {
                     if let Some(f) = on_ready.take() {

@@ -7,16 +7,18 @@
 //! `base_link`). Stamps are the robot's clock: the stamp of the latest
 //! `/odom`, the time the base's frames are known at.
 //!
-//! Goals from `/goal_pose` are taken by [`goals`](super::goals); robel's modality
-//! and control state are not published (docs/ros2.md).
+//! robel's modality and control state ([`ExecutiveEvent`]s from robeld's
+//! event stream) go out as `std_msgs/String`, one message per change.
+//! Goals from `/goal_pose` are taken by [`goals`](super::goals).
 
 use crate::bus::{Bus, Subscriber};
 use crate::data::{PoseEstimate, Waypoints};
 use crate::error::{Error, Result};
 
+use super::executive_events::ExecutiveEvent;
 use super::msgs::{
-    Covariance6, Header, Path, Pose, PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, TfMessage,
-    Time, Transform, TransformStamped, Vector3,
+    Covariance6, Header, Path, Pose, PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, Text,
+    TfMessage, Time, Transform, TransformStamped, Vector3,
 };
 
 /// A planar pose: x (m), y (m), θ (rad).
@@ -55,12 +57,21 @@ pub struct CitizenTopics {
     pub odom_frame: String,
 }
 
+/// The publishers of robel's modality and control state (each optional).
+#[derive(Default)]
+pub struct ExecutivePublishers {
+    pub modality: Option<ros2_client::Publisher<Text>>,
+    pub control_state: Option<ros2_client::Publisher<Text>>,
+}
+
 /// What the citizen side has published.
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct CitizenCounts {
     pub poses: u64,
     pub plans: u64,
     pub transforms: u64,
+    pub modalities: u64,
+    pub control_states: u64,
 }
 
 /// Reads robel's pose and plan from the bus and publishes them on ROS 2.
@@ -70,6 +81,8 @@ pub struct Citizen {
     pose_out: Option<ros2_client::Publisher<PoseWithCovarianceStamped>>,
     plan_out: Option<ros2_client::Publisher<Path>>,
     tf_out: Option<ros2_client::Publisher<TfMessage>>,
+    modality_out: Option<ros2_client::Publisher<Text>>,
+    control_state_out: Option<ros2_client::Publisher<Text>>,
     topics: CitizenTopics,
     last_plan: Option<(u32, u32)>,
     pub counts: CitizenCounts,
@@ -81,6 +94,7 @@ impl Citizen {
         pose_out: Option<ros2_client::Publisher<PoseWithCovarianceStamped>>,
         plan_out: Option<ros2_client::Publisher<Path>>,
         tf_out: Option<ros2_client::Publisher<TfMessage>>,
+        executive_out: ExecutivePublishers,
         topics: CitizenTopics,
     ) -> Result<Citizen> {
         Ok(Citizen {
@@ -89,10 +103,31 @@ impl Citizen {
             pose_out,
             plan_out,
             tf_out,
+            modality_out: executive_out.modality,
+            control_state_out: executive_out.control_state,
             topics,
             last_plan: None,
             counts: CitizenCounts::default(),
         })
+    }
+
+    /// Publishes a modality switch or a control-state change.
+    pub fn executive(&mut self, event: ExecutiveEvent) -> Result<()> {
+        let (out, data, count) = match event {
+            ExecutiveEvent::Modality(m) => (&self.modality_out, m, &mut self.counts.modalities),
+            ExecutiveEvent::ControlState(k) => (&self.control_state_out, k, &mut self.counts.control_states),
+        };
+        if let Some(out) = out {
+            out.publish(Text { data })
+                .map_err(|e| Error::invalid(format!("ros2: cannot publish robel's modality or state: {e:?}")))?;
+            *count += 1;
+        }
+        Ok(())
+    }
+
+    /// Whether the modality or the control state is published (robeld's events are then followed).
+    pub fn follows_the_executive(&self) -> bool {
+        self.modality_out.is_some() || self.control_state_out.is_some()
     }
 
     /// Publishes what is new on robel's side; `odom` is the latest `/odom`

@@ -70,6 +70,12 @@ pub struct Ros2Config {
     pub pose_topic: String,
     /// robel's current plan (`nav_msgs/msg/Path`); empty: not published.
     pub plan_topic: String,
+    /// The modality robel runs (`std_msgs/msg/String`, on each switch, from
+    /// robeld's events); empty: not published.
+    pub modality_topic: String,
+    /// robel's control state, its key (`std_msgs/msg/String`, on each
+    /// change, from robeld's events); empty: not published.
+    pub control_state_topic: String,
     /// Goals (`geometry_msgs/msg/PoseStamped` in `map_frame`, as RViz2 sends them) become
     /// `navigate` requests to robeld; empty: not taken.
     pub goal_topic: String,
@@ -104,6 +110,8 @@ impl Default for Ros2Config {
             bumper_reliability: Reliability::BestEffort,
             pose_topic: "/robel/pose".into(),
             plan_topic: "/robel/plan".into(),
+            modality_topic: "/robel/modality".into(),
+            control_state_topic: "/robel/control_state".into(),
             goal_topic: "/goal_pose".into(),
             goal_reliability: Reliability::Reliable,
             publish_tf: true,

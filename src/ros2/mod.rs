@@ -15,6 +15,7 @@
 //! | [`watchdog`] | robel's motor commands to `/cmd_vel`, a zero Twist on silence |
 //! | [`citizen`] | robel's pose estimate, plan and `map` → `odom` published on ROS 2 |
 //! | [`goals`] | `/goal_pose` → a `navigate` request on robeld's command socket |
+//! | [`executive_events`] | robeld's modality switches and control-state changes, from its event stream |
 //! | [`sensors`] | the sensor messages forwarded to the device services, one at a time |
 //! | [`status`] | the counts: received, forwarded, refused and why |
 //! | [`bridge`] | the process's loop |
@@ -26,6 +27,7 @@
 pub mod bridge;
 pub mod citizen;
 pub mod config;
+pub mod executive_events;
 pub mod goals;
 pub mod laser;
 pub mod msgs;

@@ -201,6 +201,13 @@ pub struct Bool {
 }
 message_type!(Bool, "std_msgs", "Bool");
 
+/// `std_msgs/msg/String`: robel's modality and control state.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Text {
+    pub data: String,
+}
+message_type!(Text, "std_msgs", "String");
+
 /// `geometry_msgs/msg/PoseWithCovarianceStamped`: robel's pose estimate.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PoseWithCovarianceStamped {
