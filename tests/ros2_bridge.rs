@@ -123,7 +123,8 @@ fn start_bridge(dir: &Path, instance: &str, domain: u32, watchdog_ms: u64) -> Pr
     std::fs::write(
         &config,
         format!(
-            "[ros2]\nworld = \"{}\"\nbumper_topic = \"/bumper\"\ncmd_vel_watchdog_ms = {watchdog_ms}\n",
+            "[ros2]\nworld = \"{}\"\nbumper_topic = \"/bumper\"\ncmd_vel_watchdog_ms = {watchdog_ms}\n\
+             publish_odom_tf = true\n",
             world().display()
         ),
     )
@@ -228,6 +229,15 @@ fn robeld_drives_a_cyclone_dds_robot_to_a_goal_through_the_bridge() {
     let map_odom = pose["map_odom"].as_array().unwrap_or_else(|| panic!("no map -> odom on /tf: {pose}"));
     let (ox, oy) = (map_odom[0].as_f64().unwrap(), map_odom[1].as_f64().unwrap());
     assert!((ox - (START[0] - 2.0)).hypot(oy - START[1]) < 0.5, "map -> odom ({ox:.2}, {oy:.2})");
+    // odom -> base_link (from /odom) composed with map -> odom is where robel puts the robot
+    let odom_base = pose["odom_base"].as_array().unwrap_or_else(|| panic!("no odom -> base_link on /tf: {pose}"));
+    let (bx, by) = (odom_base[0].as_f64().unwrap(), odom_base[1].as_f64().unwrap());
+    let ot = map_odom[2].as_f64().unwrap();
+    let (mx, my) = (ox + ot.cos() * bx - ot.sin() * by, oy + ot.sin() * bx + ot.cos() * by);
+    assert!(
+        (mx - rx).hypot(my - ry) < 0.3,
+        "map -> odom -> base_link ({mx:.2}, {my:.2}), /robel/pose ({rx:.2}, {ry:.2})"
+    );
     // and what it ran: the modality and the control state, from robeld's events
     let modality = pose["robel_modality"].as_str().unwrap_or_else(|| panic!("no /robel/modality: {pose}"));
     assert!(["M1", "M2"].contains(&modality), "/robel/modality {modality:?}");

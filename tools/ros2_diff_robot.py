@@ -17,7 +17,7 @@ On stdout, one JSON object a line: {"event": "ready"}, "pose" (2 Hz),
 "stop" / "move" when the commanded (v, w) becomes zero / non-zero, and
 "final" at SIGTERM or SIGINT (pose, counts). "pose" also
 gives what robel publishes about itself: its pose estimate (/robel/pose),
-the map -> odom transform (/tf), and the last modality and control state
+the map -> odom and odom -> base_link transforms (/tf), and the last modality and control state
 (/robel/modality, /robel/control_state). "t" is CLOCK_MONOTONIC in
 seconds. Needs `pip install cyclonedds`; loopback-only discovery comes
 from CYCLONEDDS_URI (see tests/ros2_bridge.rs).
@@ -249,7 +249,7 @@ def main():
     tf_r = DataReader(dp, Topic(dp, "rt/tf", TFMessage), qos=sensor_qos)
     modality_r = DataReader(dp, Topic(dp, "rt/robel/modality", Text), qos=command_qos)
     state_r = DataReader(dp, Topic(dp, "rt/robel/control_state", Text), qos=command_qos)
-    robel_pose = tf = robel_modality = robel_state = None
+    robel_pose = tf = tf_base = robel_modality = robel_state = None
     goal_w = DataWriter(dp, Topic(dp, "rt/goal_pose", PoseStamped), qos=command_qos) if args.goal else None
     next_goal = time.monotonic() + 1.0
 
@@ -302,9 +302,11 @@ def main():
         for m in tf_r.take(N=100):
             if isinstance(m, TFMessage):
                 for t in m.transforms:
+                    tr = t.transform
                     if t.header.frame_id == "map" and t.child_frame_id == "odom":
-                        tr = t.transform
                         tf = [tr.translation.x, tr.translation.y, yaw(tr.rotation)]
+                    elif t.header.frame_id == "odom" and t.child_frame_id == "base_link":
+                        tf_base = [tr.translation.x, tr.translation.y, yaw(tr.rotation)]
         if goal_w is not None and not moving and counts["cmd_vel"] == 0 and now >= next_goal:
             next_goal = now + 2.0
             gx, gy = (float(v) for v in args.goal.split(","))
@@ -362,7 +364,7 @@ def main():
             bumper_w.write(Bool(data=False))
         if now >= next_pose:
             next_pose += 0.5
-            say(event="pose", x=x, y=y, theta=th, v=v, w=w, robel_pose=robel_pose, map_odom=tf,
+            say(event="pose", x=x, y=y, theta=th, v=v, w=w, robel_pose=robel_pose, map_odom=tf, odom_base=tf_base,
                 robel_modality=robel_modality, robel_state=robel_state)
         time.sleep(max(0.0, tick - (time.monotonic() - now)))
     say(event="final", x=x, y=y, theta=th, **counts)

@@ -149,7 +149,9 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
     let plan_pub = (!c.plan_topic.is_empty())
         .then(|| publisher(&mut node, &c.plan_topic, qos(Reliability::Reliable, 10)))
         .transpose()?;
-    let tf_pub = c.publish_tf.then(|| publisher(&mut node, "/tf", qos(Reliability::Reliable, 100))).transpose()?;
+    let tf_pub = (c.publish_tf || c.publish_odom_tf)
+        .then(|| publisher(&mut node, "/tf", qos(Reliability::Reliable, 100)))
+        .transpose()?;
     let mut text_pub = |topic: &str| {
         (!topic.is_empty())
             .then(|| publisher::<msgs::Text>(&mut node, topic, qos(Reliability::Reliable, 10)))
@@ -165,7 +167,12 @@ pub fn serve(settings: &BridgeSettings, bus: &Bus, stop: &AtomicBool, on_ready: 
         plan_pub,
         tf_pub,
         executive_pubs,
-        CitizenTopics { map_frame: c.map_frame.clone(), odom_frame: c.odom_frame.clone() },
+        CitizenTopics {
+            map_frame: c.map_frame.clone(),
+            odom_frame: c.odom_frame.clone(),
+            map_odom: c.publish_tf,
+            base_frame: c.publish_odom_tf.then(|| c.base_frame.clone()),
+        },
     )?;
 
     let ports = SensorPorts {

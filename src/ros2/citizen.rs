@@ -4,7 +4,7 @@
 //! plan (`datum waypoints`) as `nav_msgs/Path`, and the `map` → `odom`
 //! transform on `/tf` that puts the base's odometry frame where robel's
 //! localization says the robot is (the base's driver publishes `odom` →
-//! `base_link`). Stamps are the robot's clock: the stamp of the latest
+//! `base_link`, or, with `publish_odom_tf`, the bridge from `/odom`). Stamps are the robot's clock: the stamp of the latest
 //! `/odom`, the time the base's frames are known at.
 //!
 //! robel's modality and control state ([`ExecutiveEvent`]s from robeld's
@@ -55,6 +55,10 @@ fn pose(x: f64, y: f64, theta: f64) -> Pose {
 pub struct CitizenTopics {
     pub map_frame: String,
     pub odom_frame: String,
+    /// Publish `map` → `odom` (robel as the robot's localizer).
+    pub map_odom: bool,
+    /// Publish `odom` → this frame from `/odom` (None: the base's driver does).
+    pub base_frame: Option<String>,
 }
 
 /// The publishers of robel's modality and control state (each optional).
@@ -85,6 +89,7 @@ pub struct Citizen {
     control_state_out: Option<ros2_client::Publisher<Text>>,
     topics: CitizenTopics,
     last_plan: Option<(u32, u32)>,
+    last_odom_stamp: Option<Time>,
     pub counts: CitizenCounts,
 }
 
@@ -107,6 +112,7 @@ impl Citizen {
             control_state_out: executive_out.control_state,
             topics,
             last_plan: None,
+            last_odom_stamp: None,
             counts: CitizenCounts::default(),
         })
     }
@@ -149,12 +155,26 @@ impl Citizen {
                     .map_err(|e| err("the pose", format!("{e:?}")))?;
                 self.counts.poses += 1;
             }
-            if let Some(out) = &self.tf_out {
+            if let (Some(out), true) = (&self.tf_out, self.topics.map_odom) {
                 let (x, y, t) = map_to_odom(map_base, odom_base);
                 let transform = Transform { translation: Vector3 { x, y, z: 0.0 }, rotation: Quaternion::from_yaw(t) };
                 let tf = TransformStamped {
                     header: header(&self.topics.map_frame),
                     child_frame_id: self.topics.odom_frame.clone(),
+                    transform,
+                };
+                out.publish(TfMessage { transforms: vec![tf] }).map_err(|e| err("/tf", format!("{e:?}")))?;
+                self.counts.transforms += 1;
+            }
+        }
+        if let (Some(base), Some(out)) = (&self.topics.base_frame, &self.tf_out) {
+            if self.last_odom_stamp != Some(stamp) {
+                self.last_odom_stamp = Some(stamp);
+                let (x, y, t) = odom_base;
+                let transform = Transform { translation: Vector3 { x, y, z: 0.0 }, rotation: Quaternion::from_yaw(t) };
+                let tf = TransformStamped {
+                    header: header(&self.topics.odom_frame),
+                    child_frame_id: base.clone(),
                     transform,
                 };
                 out.publish(TfMessage { transforms: vec![tf] }).map_err(|e| err("/tf", format!("{e:?}")))?;

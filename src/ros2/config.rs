@@ -82,6 +82,10 @@ pub struct Ros2Config {
     pub goal_reliability: Reliability,
     /// Publish `map_frame` → `odom_frame` on `/tf` (robel as the robot's localizer).
     pub publish_tf: bool,
+    /// Publish `odom_frame` → `base_frame` on `/tf` from `/odom` (for a base
+    /// whose driver does not; most do, hence off).
+    pub publish_odom_tf: bool,
+    pub base_frame: String,
     pub map_frame: String,
     pub odom_frame: String,
     /// Nothing on the sensor topics after this long: an error naming them (repeated each period).
@@ -115,6 +119,8 @@ impl Default for Ros2Config {
             goal_topic: "/goal_pose".into(),
             goal_reliability: Reliability::Reliable,
             publish_tf: true,
+            publish_odom_tf: false,
+            base_frame: "base_link".into(),
             map_frame: "map".into(),
             odom_frame: "odom".into(),
             discovery_timeout_s: 10.0,
