@@ -128,11 +128,11 @@ pub struct Running<'a> {
 }
 
 /// Applies the minimum run (`min_run_s`) to `decision`: a modality that has
-/// run less than that is kept, whatever the decision wanted. Frequent
-/// switches cost more than the time lost to a slightly worse modality: each
-/// restarts the modality's functions (a plan is lost, a band rebuilt), and a
-/// modality that never runs `min_charged_attempt_s` is never charged for
-/// its failures, so Σ could not learn that it fails.
+/// run less than that is kept, whatever the decision wanted: each switch
+/// restarts the modality's functions (a plan is lost, a band rebuilt), and
+/// with a grace period (`min_charged_attempt_s` > 0) a modality that never
+/// runs that long is never charged for its failures. Off by default: it
+/// measured worse than switching freely (docs/control.md).
 pub fn hold(decision: Decision, running: Option<Running<'_>>, config: &ControlConfig) -> Decision {
     match running {
         Some(r) if r.modality != decision.modality && r.running_s < config.min_run_s => Decision {

@@ -385,11 +385,12 @@ fn forward_commands(
             report.lock().expect("not poisoned").cmd_vel.publish_errors += 1;
         }
     };
+    let mut commands = Vec::new();
     while !stop.load(Ordering::Relaxed) {
         let now = devices::monotonic_ns();
         let wait = watchdog.time_left_ns(now).map_or(Duration::from_millis(50), Duration::from_nanos);
         motors.wait(wait.min(Duration::from_millis(50)));
-        let mut commands = Vec::new();
+        commands.clear();
         motors.drain(|c| commands.push(*c))?;
         let now = devices::monotonic_ns();
         for c in &commands {

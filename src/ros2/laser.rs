@@ -28,12 +28,6 @@ pub struct Mounting {
     pub yaw_rad: f64,
 }
 
-/// robel's laser layout: beam `i` at `-π/2 + i·π/360`.
-fn robel_angle(i: usize) -> f64 {
-    let d = RobelScan::default();
-    d.angle_min_rad as f64 + i as f64 * d.angle_increment_rad as f64
-}
-
 /// Resamples `scan` onto robel's layout, stamped `stamp_ns`; `Err` names
 /// the field that makes it no fan.
 pub fn resample(scan: &LaserScan, mounting: Mounting, stamp_ns: u64) -> Result<RobelScan, String> {
@@ -67,9 +61,9 @@ pub fn resample(scan: &LaserScan, mounting: Mounting, stamp_ns: u64) -> Result<R
     let turn = std::f64::consts::TAU / step;
     let mut out = RobelScan { stamp_ns, range_max_m: scan.range_max, ..RobelScan::default() };
     let mut covered = 0;
-    for (i, r) in out.ranges_m.iter_mut().enumerate() {
+    for i in 0..LASER_BEAMS {
         // How many ROS steps past the first ROS beam robel's bearing lies, in [−½, turn − ½).
-        let rel = (robel_angle(i) - mounting.yaw_rad - min) * inc.signum();
+        let rel = (out.angle_rad(i) - mounting.yaw_rad - min) * inc.signum();
         let mut steps = rel.rem_euclid(std::f64::consts::TAU) / step;
         if steps >= turn - 0.5 {
             steps -= turn;
@@ -77,12 +71,12 @@ pub fn resample(scan: &LaserScan, mounting: Mounting, stamp_ns: u64) -> Result<R
         let k = steps.round().max(0.0) as usize;
         let k = if k == n && n as f64 >= turn - 1.0 { 0 } else { k };
         if k >= n {
-            *r = f32::INFINITY;
+            out.ranges_m[i] = f32::INFINITY;
             continue;
         }
         covered += 1;
         let v = scan.ranges[k];
-        *r = if v.is_finite() && v >= range_min && v <= scan.range_max { v } else { f32::INFINITY };
+        out.ranges_m[i] = if v.is_finite() && v >= range_min && v <= scan.range_max { v } else { f32::INFINITY };
     }
     if covered == 0 {
         return Err(format!(
