@@ -7,7 +7,8 @@
 //! [`synth`] → [`control`] → [`cli`]. [`mcap`] (the file format) imports
 //! nothing; [`record`] (bus traffic as MCAP), [`external`] (devices
 //! served by other processes) and [`ros2`] (a ROS 2 robot as such a
-//! process) sit on [`bus`] and [`data`].
+//! process) sit on [`bus`] and [`data`]. [`fleet`] (robots sharing Σ over
+//! zenoh) sits on [`control`], below [`supervisor`].
 
 pub mod actor;
 pub mod bench;
@@ -21,6 +22,7 @@ pub mod device;
 pub mod error;
 pub mod experiment;
 pub mod external;
+pub mod fleet;
 pub mod htn;
 pub mod map;
 pub mod mcap;

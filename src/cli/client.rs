@@ -11,6 +11,7 @@
 //! robel force-modality M2 ; robel force-modality --policy
 //! robel learning off
 //! robel automaton --export --file sigma.json
+//! robel fleet status
 //! robel subscribe
 //! ```
 
@@ -89,6 +90,11 @@ pub enum DaemonCommand {
     Explain(ClientOpts),
     /// Per-actor statistics.
     Actors(ClientOpts),
+    /// The fleet this robot shares Σ with (`[fleet]`, docs/fleet.md).
+    Fleet {
+        #[command(subcommand)]
+        command: FleetCommand,
+    },
     /// Stream events until interrupted (or `--count` events).
     Subscribe {
         /// Stop after this many events.
@@ -103,6 +109,14 @@ pub enum DaemonCommand {
     Shutdown(ClientOpts),
     /// Start robeld if none answers, navigate to each target, stream the events, print a summary.
     Demo(DemoArgs),
+}
+
+/// `robel fleet ...`.
+#[derive(Debug, Subcommand)]
+pub enum FleetCommand {
+    /// Peers seen, each one's last sequence number and lag, entries merged
+    /// and refused, whether this robot is connected.
+    Status(ClientOpts),
 }
 
 #[derive(Debug, Args)]
@@ -203,6 +217,7 @@ pub fn run(command: DaemonCommand) -> Result<i32> {
         DaemonCommand::Learning { switch, opts } => (opts, json!({"cmd": "learning", "on": switch == Switch::On})),
         DaemonCommand::Explain(o) => (o, json!({"cmd": "explain"})),
         DaemonCommand::Actors(o) => (o, json!({"cmd": "actors"})),
+        DaemonCommand::Fleet { command: FleetCommand::Status(o) } => (o, json!({"cmd": "fleet"})),
         DaemonCommand::Reload(o) => (o, json!({"cmd": "reload"})),
         DaemonCommand::Shutdown(o) => (o, json!({"cmd": "shutdown"})),
     };

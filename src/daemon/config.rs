@@ -40,6 +40,8 @@
 //! control_hz = 10.0
 //! [supervisor.outcome]                # goal_tolerance_m, no_progress_s, timeout_s, ...
 //! timeout_s = 240.0
+//! [fleet]                             # share Σ over zenoh: docs/fleet.md (off by default)
+//! enabled = false
 //! ```
 //!
 //! Unknown keys and bad values are errors naming the file, the line and the
@@ -84,6 +86,9 @@ pub struct Config {
     /// (`[supervisor]`, `[supervisor.outcome]`).
     #[serde(default)]
     pub supervisor: crate::supervisor::SupervisorConfig,
+    /// Sharing Σ with a fleet over zenoh (`[fleet]`, off by default; docs/fleet.md).
+    #[serde(default)]
+    pub fleet: crate::fleet::FleetConfig,
 }
 
 /// Which executive the daemon drives.
@@ -427,6 +432,7 @@ impl Config {
         let functions = crate::actor::Catalogue::load_dir(&r.functions_dir).ok();
         self.faults.check(functions.as_ref())?;
         self.control.validate().map_err(|e| format!("section [control]: {e}"))?;
+        self.fleet.check()?;
         check_supervisor(&self.supervisor)
     }
 
@@ -454,6 +460,9 @@ impl Config {
         }
         if self.supervisor != old.supervisor {
             keys.push("supervisor");
+        }
+        if self.fleet != old.fleet {
+            keys.push("fleet");
         }
         keys
     }

@@ -150,6 +150,10 @@ pub enum Event {
     ConfigReloaded { generation: u64 },
     /// A configuration reload was rejected; the old configuration is kept.
     ConfigRejected { reason: String },
+    /// A fleet peer's liveliness token appeared: it runs and is reachable.
+    FleetPeerJoined { robot: String },
+    /// A fleet peer's liveliness token went: it stopped, crashed or is cut off.
+    FleetPeerLost { robot: String },
     /// The daemon is stopping.
     ShuttingDown,
 }
@@ -183,6 +187,12 @@ pub trait Executive: Send {
 
     /// The control automaton: statistics, or its full JSON export.
     fn automaton(&mut self, view: AutomatonView) -> ExecResult<Value>;
+
+    /// The fleet as this robot sees it (`robel fleet status`): peers, their
+    /// last sequence numbers and lag, counts of what was refused.
+    fn fleet(&mut self) -> Value {
+        serde_json::json!({"enabled": false})
+    }
 
     /// Why the current modality was chosen: control state, candidate
     /// modalities with their expected costs, the route.

@@ -37,6 +37,7 @@ pub const COMMANDS: &[&str] = &[
     "automaton",
     "explain",
     "actors",
+    "fleet",
     "subscribe",
     "reload",
     "shutdown",
@@ -75,6 +76,8 @@ pub enum Request {
     Explain,
     /// Per-actor statistics.
     Actors,
+    /// The fleet: peers, their sequence numbers and lag, what was refused.
+    Fleet,
     /// Turn this connection into a stream of event lines (replies to further requests interleave).
     Subscribe,
     /// Reload and validate the configuration file, as SIGHUP does.
@@ -94,6 +97,7 @@ impl Request {
             | Request::Modalities
             | Request::Explain
             | Request::Actors
+            | Request::Fleet
             | Request::Subscribe
             | Request::Automaton { export: false, file: None } => Role::ReadOnly,
             _ => Role::Control,
@@ -113,6 +117,7 @@ impl Request {
             Request::Automaton { .. } => "automaton",
             Request::Explain => "explain",
             Request::Actors => "actors",
+            Request::Fleet => "fleet",
             Request::Subscribe => "subscribe",
             Request::Reload => "reload",
             Request::Shutdown => "shutdown",

@@ -297,6 +297,7 @@ async fn handle(daemon: &Daemon, line: &[u8], peer: &Peer) -> (String, After) {
         Request::Automaton { export, file } => automaton(daemon, &id, export, file).await,
         Request::Explain => host.call(|e| e.explain()).await.and_then(|r| r).map(|v| ok_with(&id, "explain", v)),
         Request::Actors => host.call(|e| e.actors()).await.map(|v| ok_with(&id, "actors", v)),
+        Request::Fleet => host.call(|e| e.fleet()).await.map(|v| ok_with(&id, "fleet", v)),
         Request::Subscribe => return (ok_with(&id, "subscribed", json!(true)), After::Subscribe),
         Request::Reload => daemon.reload().await.map(|g| ok_with(&id, "generation", json!(g))),
         Request::Shutdown => return (ok_with(&id, "stopping", json!(true)), After::Shutdown),

@@ -21,9 +21,10 @@ use super::executive::{AutomatonView, Event, ExecResult, Executive, NavTarget, O
 use super::protocol::{CommandError, ErrorCode};
 use crate::actor::{ActorFault, ActorGraph, ActorReport, Catalogue};
 use crate::clock::RealClock;
-use crate::control::{AutomatonFile, ControlConfig};
+use crate::control::{AutomatonFile, ControlConfig, PersistentAutomaton};
 use crate::data::Pose;
 use crate::external::DeviceMonitor;
+use crate::fleet::{FleetEvent, FleetLogs, FleetNode, FleetSigma, FLEET_DIR};
 use crate::modality::ModalitySet;
 use crate::sim::World;
 use crate::supervisor::{
@@ -78,10 +79,7 @@ impl Shared {
 
 /// The last transition made durable (0 for a Σ in memory).
 fn durable_seq(c: &LearningController) -> u64 {
-    match &c.sigma {
-        SigmaStore::Persistent(p) => p.last_seq(),
-        SigmaStore::Memory(_) => 0,
-    }
+    c.sigma.durable_seq()
 }
 
 /// After the controller ran: a record that failed is a learning error; a
@@ -116,6 +114,8 @@ pub struct SimExecutive {
     cancel: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
     next_task: u64,
+    /// The fleet node, when `[fleet]` is enabled.
+    fleet: Option<FleetNode>,
 }
 
 fn failed(e: impl std::fmt::Display) -> CommandError {
@@ -131,12 +131,38 @@ impl SimExecutive {
         let catalogue = Catalogue::load_dir(&config.functions_dir)?;
         let modalities = ModalitySet::load(&config.modalities_dir, &config.modalities)?;
         let control = daemon.control.clone();
-        let sigma = SigmaStore::open(
-            &config.resolved_state_dir().join(super::config::AUTOMATON_DIR),
-            &modalities.names(),
-            &control,
-        )?;
+        let state_dir = config.resolved_state_dir();
+        let automaton_dir = state_dir.join(super::config::AUTOMATON_DIR);
+        let (sigma, fleet_start) = if daemon.fleet.enabled {
+            let own = PersistentAutomaton::open(
+                &automaton_dir,
+                &modalities.names(),
+                control.failure_cost,
+                control.snapshot_every,
+            )?;
+            let robot = daemon.fleet.robot(&config.instance);
+            let logs = Arc::new(Mutex::new(FleetLogs::open(&state_dir.join(FLEET_DIR), robot)?));
+            let (outbox, published) = channel();
+            let sigma = FleetSigma::open(own, logs.clone(), daemon.fleet.own_weight.into(), outbox)?;
+            (SigmaStore::Fleet(sigma), Some((logs, published)))
+        } else {
+            (SigmaStore::open(&automaton_dir, &modalities.names(), &control)?, None)
+        };
         let controller = Arc::new(Mutex::new(LearningController::new(sigma, control, config.seed)));
+        let fleet = match fleet_start {
+            Some((logs, published)) => {
+                let merged_into = Arc::downgrade(&controller);
+                let sink: crate::fleet::Sink = Box::new(move |entries| {
+                    if let Some(c) = merged_into.upgrade() {
+                        if let SigmaStore::Fleet(f) = &mut c.lock().expect("not poisoned").sigma {
+                            f.absorb(entries);
+                        }
+                    }
+                });
+                Some(FleetNode::start(&daemon.fleet, logs, modalities.names(), published, sink)?)
+            }
+            None => None,
+        };
         let shared = Arc::new(Mutex::new(Shared { learning: true, ..Default::default() }));
         let start = match config.start_pose {
             Some([x, y, theta]) => Pose::new(x, y, theta),
@@ -177,6 +203,7 @@ impl SimExecutive {
             cancel,
             thread: Some(thread),
             next_task: 1,
+            fleet,
         })
     }
 
@@ -554,6 +581,8 @@ impl Executive for SimExecutive {
                 "states": sigma.states().len(),
                 "transitions": sigma.edge_count(),
                 "observations": sigma.transition_count(),
+                "own_observations": c.sigma.own_automaton().transition_count(),
+                "fleet": matches!(c.sigma, SigmaStore::Fleet(_)),
                 "failure_cost": c.config.failure_cost,
             })),
             AutomatonView::Export => {
@@ -581,7 +610,21 @@ impl Executive for SimExecutive {
     }
 
     fn poll_events(&mut self) -> Vec<Event> {
-        std::mem::take(&mut self.shared.lock().expect("not poisoned").events)
+        let mut events = std::mem::take(&mut self.shared.lock().expect("not poisoned").events);
+        if let Some(node) = &self.fleet {
+            events.extend(node.take_events().into_iter().map(|e| match e {
+                FleetEvent::PeerJoined { robot } => Event::FleetPeerJoined { robot },
+                FleetEvent::PeerLost { robot } => Event::FleetPeerLost { robot },
+            }));
+        }
+        events
+    }
+
+    fn fleet(&mut self) -> Value {
+        match &self.fleet {
+            Some(node) => node.status(),
+            None => json!({"enabled": false}),
+        }
     }
 
     /// The robot runs on its own thread; ticks only refresh the status

@@ -23,12 +23,15 @@ use crate::control::{
     Traversal,
 };
 use crate::error::Result;
+use crate::fleet::FleetSigma;
 use crate::rng::Rng;
 
-/// Σ in memory, or backed by a journal and snapshots on disk.
+/// Σ in memory, or backed by a journal and snapshots on disk, or that and
+/// shared with a fleet (the controller then decides on the merged Σ).
 pub enum SigmaStore {
     Memory(Automaton),
     Persistent(PersistentAutomaton),
+    Fleet(FleetSigma),
 }
 
 impl SigmaStore {
@@ -49,6 +52,24 @@ impl SigmaStore {
         match self {
             SigmaStore::Memory(a) => a,
             SigmaStore::Persistent(p) => p.automaton(),
+            SigmaStore::Fleet(f) => f.automaton(),
+        }
+    }
+
+    /// This robot's own Σ (the merged one's own part, in a fleet).
+    pub fn own_automaton(&self) -> &Automaton {
+        match self {
+            SigmaStore::Fleet(f) => f.own().automaton(),
+            other => other.automaton(),
+        }
+    }
+
+    /// The last transition made durable (0 for a Σ in memory).
+    pub fn durable_seq(&self) -> u64 {
+        match self {
+            SigmaStore::Memory(_) => 0,
+            SigmaStore::Persistent(p) => p.last_seq(),
+            SigmaStore::Fleet(f) => f.own().last_seq(),
         }
     }
 
@@ -57,6 +78,7 @@ impl SigmaStore {
         match self {
             SigmaStore::Memory(a) => a.record(from, modality, to, cost),
             SigmaStore::Persistent(p) => p.record(from, modality, to, cost).map(|_| ()),
+            SigmaStore::Fleet(f) => f.record(from, modality, to, cost),
         }
     }
 
@@ -65,6 +87,7 @@ impl SigmaStore {
         match self {
             SigmaStore::Memory(_) => Ok(()),
             SigmaStore::Persistent(p) => p.snapshot(),
+            SigmaStore::Fleet(f) => f.snapshot(),
         }
     }
 }
