@@ -11,7 +11,7 @@ use crate::control::{AutomatonFile, ControlConfig};
 use crate::error::{Error, Result};
 use crate::experiment::compare::{self, CompareReport, CompareSetup, Variant, VariantRun};
 use crate::experiment::paper::{self, paper_phases, ExperimentSetup, NavPlots, Phase};
-use crate::experiment::{compare_figures, figures, summary};
+use crate::experiment::{compare_figures, figures, fleet, summary};
 use crate::sim::World;
 use crate::supervisor::{load_modalities, world_path};
 
@@ -83,6 +83,19 @@ pub enum Which {
         #[arg(long, default_value_t = 5)]
         recoveries: usize,
     },
+    /// Fleet learning: R robots learn the paper's phase 1 in the open hall
+    /// together over zenoh (peers on 127.0.0.1), beside one robot alone on
+    /// the same total number of navigations; OUT/seedN/{fleet/rK,single}/.
+    Fleet {
+        #[command(flatten)]
+        common: Common,
+        /// Robots in the fleet.
+        #[arg(long, default_value_t = 3)]
+        robots: usize,
+        /// Navigations of each fleet robot (the single robot makes ROBOTS times as many).
+        #[arg(long, default_value_t = 30)]
+        navigations: usize,
+    },
     /// Paired comparison: per seed, one planned list of navigations driven by
     /// each modality alone, random switching, the learned controller (frozen
     /// and adapting from --automaton, empty, learned in the world with
@@ -134,6 +147,7 @@ pub fn run(args: ExperimentArgs) -> Result<i32> {
         Which::Paper { common, counts } => run_paper(common, counts),
         Which::Portability { common, learn, test, recoveries } => run_portability(common, learn, test, recoveries),
         Which::Compare(args) => run_compare(args),
+        Which::Fleet { common, robots, navigations } => run_fleet(common, robots, navigations),
     }
 }
 
@@ -195,6 +209,71 @@ fn run_paper(c: Common, counts: Vec<usize>) -> Result<i32> {
             s.phase3_navigations,
             s.reached,
             s.navigations
+        );
+    }
+    Ok(0)
+}
+
+fn run_fleet(c: Common, robots: usize, navigations: usize) -> Result<i32> {
+    if !(1..=16).contains(&robots) || navigations == 0 {
+        return Err(Error::invalid(format!(
+            "--robots: expected 1 to 16, found {robots}; --navigations: at least 1, found {navigations}"
+        )));
+    }
+    let setup = fleet::FleetSetup {
+        world: World::load(&c.config_dir.join("worlds/open_hall.toml"))?,
+        catalogue: Catalogue::load_dir(&c.sm_dir)?,
+        modalities: load_modalities(&c.modalities_dir, &["M1".to_string(), "M2".to_string()])?,
+        control: control_config(&c)?,
+        robots,
+        navigations,
+        out: c.out.clone(),
+    };
+    let started = Instant::now();
+    let mut reports = Vec::new();
+    // one seed at a time: a fleet already runs a thread per robot
+    for seed in c.seed..c.seed + c.seeds.max(1) {
+        let report = fleet::run_seed(&setup, seed)?;
+        fleet::write_figure(&c.out.join(format!("seed{seed}")), &report)?;
+        if !c.json {
+            eprintln!("seed {seed}: {:.1} s", report.wall_s);
+        }
+        reports.push(report);
+    }
+    let path = c.out.join("fleet.json");
+    std::fs::write(&path, to_json(&reports)?).map_err(|e| Error::file(&path, format!("cannot write: {e}")))?;
+    if c.json {
+        println!("{}", to_json(&reports)?);
+        return Ok(0);
+    }
+    let settled = |r: &fleet::RobotRun| r.settled_at.map_or("never".to_string(), |n| n.to_string());
+    println!(
+        "fleet experiment: {robots} robots x {navigations} navigations in the open hall vs one robot x {}, {} seed(s), \
+         {:.1} s wall; output in {}",
+        robots * navigations,
+        reports.len(),
+        started.elapsed().as_secs_f64(),
+        c.out.display()
+    );
+    println!("π's M1 share in open states stays >= {:.0} % from navigation ... (of that robot)", 100.0 * fleet::SETTLED_SHARE);
+    println!("| seed | fleet robots: settled at | fleet: failures (before settled) | fleet: reached | single: settled at | single: failures (before settled) | single: reached | merged Σ equal |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for r in &reports {
+        let sum = |f: fn(&fleet::RobotRun) -> usize| r.fleet.iter().map(f).sum::<usize>();
+        println!(
+            "| {} | {} | {} ({}) | {}/{} | {} | {} ({}) | {}/{} | {} |",
+            r.seed,
+            r.fleet.iter().map(settled).collect::<Vec<_>>().join(", "),
+            sum(|x| x.failures),
+            sum(|x| x.failures_before_settled),
+            sum(|x| x.reached),
+            sum(|x| x.navigations),
+            settled(&r.single),
+            r.single.failures,
+            r.single.failures_before_settled,
+            r.single.reached,
+            r.single.navigations,
+            if r.merged_equal { "yes" } else { "NO" },
         );
     }
     Ok(0)

@@ -151,14 +151,10 @@ impl SimExecutive {
         let controller = Arc::new(Mutex::new(LearningController::new(sigma, control, config.seed)));
         let fleet = match fleet_start {
             Some((logs, published)) => {
-                let merged_into = Arc::downgrade(&controller);
-                let sink: crate::fleet::Sink = Box::new(move |entries| {
-                    if let Some(c) = merged_into.upgrade() {
-                        if let SigmaStore::Fleet(f) = &mut c.lock().expect("not poisoned").sigma {
-                            f.absorb(entries);
-                        }
-                    }
-                });
+                let sink = match &controller.lock().expect("not poisoned").sigma {
+                    SigmaStore::Fleet(f) => f.sink(),
+                    _ => unreachable!("a fleet robot's Σ is a fleet Σ"),
+                };
                 Some(FleetNode::start(&daemon.fleet, logs, modalities.names(), published, sink)?)
             }
             None => None,
@@ -573,7 +569,8 @@ impl Executive for SimExecutive {
     }
 
     fn automaton(&mut self, view: AutomatonView) -> ExecResult<Value> {
-        let c = self.controller.lock().expect("not poisoned");
+        let mut c = self.controller.lock().expect("not poisoned");
+        c.sigma.sync();
         let sigma = c.sigma.automaton();
         match view {
             AutomatonView::Stats => Ok(json!({
@@ -631,6 +628,15 @@ impl Executive for SimExecutive {
     /// snapshot and forward events.
     fn tick_period(&self) -> Option<Duration> {
         Some(Duration::from_millis(200))
+    }
+
+    /// Merges what the fleet sent while the robot is idle (a navigating
+    /// controller merges it before each decision itself).
+    fn tick(&mut self) -> ExecResult<()> {
+        if self.fleet.is_some() {
+            self.controller.lock().expect("not poisoned").sigma.sync();
+        }
+        Ok(())
     }
 
     fn reconfigure(&mut self, robot: &RobotConfig) -> ExecResult<()> {

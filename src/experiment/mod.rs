@@ -1,11 +1,13 @@
 //! Experiments on the simulated robot: the paper's learning experiment
 //! (section 4.2), the portability of a learned automaton, paired
-//! comparisons of modality choosers on planned navigations, their figures.
+//! comparisons of modality choosers on planned navigations, a fleet learning
+//! together over zenoh, their figures.
 
 pub mod chart;
 pub mod compare;
 pub mod compare_figures;
 pub mod figures;
+pub mod fleet;
 pub mod navigations;
 pub mod paper;
 mod random_switching;

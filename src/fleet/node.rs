@@ -182,6 +182,11 @@ impl FleetNode {
         v
     }
 
+    /// How many peers' liveliness tokens are seen.
+    pub fn peers_alive(&self) -> usize {
+        self.intake.status().peers.values().filter(|p| p.alive).count()
+    }
+
     /// Peers joined and lost since the last call.
     pub fn take_events(&self) -> Vec<FleetEvent> {
         self.intake.take_events()

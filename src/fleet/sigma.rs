@@ -7,12 +7,16 @@
 //! to the journal, then published: a kill between the two writes leaves it
 //! in the fleet log only, and [`FleetSigma::open`] replays it into the
 //! journal (the log entry carries the journal's sequence number). Peers'
-//! entries reach [`FleetSigma::absorb`] after they are durable in their log.
+//! entries, durable in their logs, wait in an inbox ([`FleetSigma::sink`],
+//! filled by the fleet node's threads) until the owner of Σ merges them
+//! ([`FleetSigma::sync`]: the controller before each decision, the daemon
+//! on its ticks), so Σ is only ever changed by the one thread that owns it.
 
 use std::sync::mpsc::Sender;
 use std::sync::{Arc, Mutex};
 
 use super::entry::FleetEntry;
+use super::intake::Sink;
 use super::log::FleetLogs;
 use crate::control::{Automaton, PersistentAutomaton, Successor};
 use crate::{Error, Result};
@@ -26,6 +30,8 @@ pub struct FleetSigma {
     logs: Arc<Mutex<FleetLogs>>,
     /// Own entries to publish (the fleet node sends them).
     outbox: Sender<FleetEntry>,
+    /// Peers' entries kept but not merged yet.
+    inbox: Arc<Mutex<Vec<FleetEntry>>>,
     /// Peers' entries merged since the open.
     absorbed: u64,
 }
@@ -65,7 +71,8 @@ impl FleetSigma {
                 }
             }
         }
-        Ok(FleetSigma { own, merged, own_weight: own_weight.max(1), logs, outbox, absorbed: 0 })
+        let inbox = Arc::new(Mutex::new(Vec::new()));
+        Ok(FleetSigma { own, merged, own_weight: own_weight.max(1), logs, outbox, inbox, absorbed: 0 })
     }
 
     /// The merged Σ: what the controller decides on.
@@ -115,6 +122,20 @@ impl FleetSigma {
         Ok(())
     }
 
+    /// Where the fleet node hands peers' entries (checked, and durable in
+    /// their logs) for the next [`FleetSigma::sync`].
+    pub fn sink(&self) -> Sink {
+        let inbox = self.inbox.clone();
+        Box::new(move |entries| inbox.lock().expect("not poisoned").extend_from_slice(entries))
+    }
+
+    /// Merges the entries waiting in the inbox; returns how many.
+    pub fn sync(&mut self) -> usize {
+        let waiting = std::mem::take(&mut *self.inbox.lock().expect("not poisoned"));
+        self.absorb(&waiting);
+        waiting.len()
+    }
+
     /// Merges peers' entries (checked, and durable in their logs).
     pub fn absorb(&mut self, entries: &[FleetEntry]) {
         for e in entries {
@@ -161,7 +182,9 @@ mod tests {
         assert_eq!((sent.robot.as_str(), sent.seq, sent.local_seq), ("me", 1, None));
         let peer = vec![entry("r2", 1, "s", "M1", Some("t"), 4.0), entry("r2", 2, "s", "M2", None, 1.0)];
         sigma.logs.lock().unwrap().log_mut("r2").unwrap().append(&peer).unwrap();
-        sigma.absorb(&peer);
+        (sigma.sink())(&peer);
+        assert_eq!(sigma.automaton().transition_count(), 2, "not merged before the sync");
+        assert_eq!(sigma.sync(), 2);
         let s = sigma.automaton().state_id("s").unwrap();
         let m1 = sigma.automaton().action(s, 0).unwrap();
         assert_eq!((m1.count, m1.outcomes[0].mean_cost), (3, 8.0), "own twice at 10 s, the peer's once at 4 s");

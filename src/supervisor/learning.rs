@@ -82,6 +82,15 @@ impl SigmaStore {
         }
     }
 
+    /// Merges what a fleet's peers sent since the last call (a fleet only);
+    /// returns how many transitions.
+    pub fn sync(&mut self) -> usize {
+        match self {
+            SigmaStore::Fleet(f) => f.sync(),
+            _ => 0,
+        }
+    }
+
     /// Writes a snapshot (persistent only).
     pub fn flush(&mut self) -> Result<()> {
         match self {
@@ -328,6 +337,8 @@ impl LearningController {
     /// Decides in `state`; `running` is the modality running and how long
     /// it has run, which the minimum run may keep.
     fn decide_in(&mut self, state: &str, obs: &Observation<'_>, running: Option<Running<'_>>) -> String {
+        // a fleet's latest experience counts in this decision
+        self.sigma.sync();
         if self.config.route_areas.is_none() {
             self.update_route(obs);
         }
@@ -459,6 +470,7 @@ impl ModalityPolicy for LearningController {
     }
 
     fn recover(&mut self, obs: &Observation<'_>, reason: &FailureReason) -> Option<String> {
+        self.sigma.sync();
         let mut charged = true;
         if let Some(c) = &self.current {
             let after_s = obs.now_ns.saturating_sub(c.entered_ns) as f64 * 1e-9;
