@@ -40,13 +40,8 @@ impl Robot {
         let dir = root_dir.join(name);
         std::fs::create_dir_all(dir.join("run")).unwrap();
         let instance = format!("fleet_{}_{name}", std::process::id());
-        let robot = Robot {
-            dir,
-            name: name.to_string(),
-            port: free_port(),
-            connect,
-            _guard: InstanceGuard::new(&instance),
-        };
+        let robot =
+            Robot { dir, name: name.to_string(), port: free_port(), connect, _guard: InstanceGuard::new(&instance) };
         let connect: Vec<String> = robot.connect.iter().map(|&p| endpoint(p)).collect();
         let text = format!(
             "[robot]\nkind = \"simulation\"\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\nmodalities = [\"M1\", \"M2\"]\n\
@@ -211,15 +206,53 @@ fn a_peer_sending_garbage_is_counted_and_never_merged() {
     loop {
         let f = fleet(&mut ca);
         let p = &f["peers"];
-        if p["good"]["merged"] == 1 && p["evil"]["rejected"] == 3 && p["jumpy"]["gaps"] == 1 && p["good"]["duplicates"] == 1 {
+        if p["good"]["merged"] == 1
+            && p["evil"]["rejected"] == 3
+            && p["jumpy"]["gaps"] == 1
+            && p["good"]["duplicates"] == 1
+        {
             break;
         }
         assert!(begun.elapsed() < Duration::from_secs(10), "not all counted: {f}");
         std::thread::sleep(Duration::from_millis(50));
     }
     let s = stats(&mut ca);
-    assert_eq!((s["observations"].as_u64(), s["own_observations"].as_u64()), (Some(1), Some(0)), "only good's entry: {s}");
+    assert_eq!(
+        (s["observations"].as_u64(), s["own_observations"].as_u64()),
+        (Some(1), Some(0)),
+        "only good's entry: {s}"
+    );
     assert!(a_proc.exited().is_none(), "robeld keeps running");
     assert!(fleet(&mut ca)["peers"]["evil"]["last_error"].as_str().unwrap().contains("other"), "{}", fleet(&mut ca));
     session.close().wait().unwrap();
+}
+
+#[test]
+fn the_fleet_experiment_ends_with_every_robot_holding_the_merged_counts() {
+    let out = tempfile::tempdir().unwrap();
+    let run = std::process::Command::new(daemon::ROBEL)
+        .current_dir(root())
+        .args(["experiment", "fleet", "--robots", "2", "--navigations", "3", "--seed", "4", "--json", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let reports: Value = serde_json::from_slice(&run.stdout).unwrap();
+    let r = &reports[0];
+    assert_eq!(r["seed"], 4);
+    assert_eq!(r["merged_equal"], true, "{r}");
+    let robots = r["fleet"].as_array().unwrap();
+    assert_eq!(robots.len(), 2);
+    let own: u64 = robots.iter().map(|x| x["own_observations"].as_u64().unwrap()).sum();
+    assert!(robots.iter().all(|x| x["observations"].as_u64() == Some(own) && x["navigations"] == 3), "{r}");
+    assert!(robots.iter().all(|x| x["own_observations"].as_u64().unwrap() > 0), "each robot learned: {r}");
+    assert_eq!(r["single"]["navigations"], 6, "the single robot makes as many navigations as the fleet");
+    for f in [
+        "seed4/fleet_m1_share.svg",
+        "seed4/fleet/r1/navigations.jsonl",
+        "seed4/fleet/r2/fleet/r1.jsonl",
+        "seed4/single/navigations.jsonl",
+    ] {
+        assert!(out.path().join(f).exists(), "{f}");
+    }
 }

@@ -255,20 +255,26 @@ fn run_fleet(c: Common, robots: usize, navigations: usize) -> Result<i32> {
         started.elapsed().as_secs_f64(),
         c.out.display()
     );
-    println!("π's M1 share in open states stays >= {:.0} % from navigation ... (of that robot)", 100.0 * fleet::SETTLED_SHARE);
-    println!("| seed | fleet robots: settled at | fleet: failures (before settled) | fleet: reached | single: settled at | single: failures (before settled) | single: reached | merged Σ equal |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!(
+        "π's M1 share in open states stays >= {:.0} % from navigation ... (of that robot)",
+        100.0 * fleet::SETTLED_SHARE
+    );
+    println!("| seed | fleet robots: settled at | fleet: M1 share, last 10 | fleet: failures (before settled) | fleet: reached | single: settled at | single: M1 share, last 10 | single: failures (before settled) | single: reached | merged Σ equal |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    let share = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{:.0} %", 100.0 * v));
     for r in &reports {
         let sum = |f: fn(&fleet::RobotRun) -> usize| r.fleet.iter().map(f).sum::<usize>();
         println!(
-            "| {} | {} | {} ({}) | {}/{} | {} | {} ({}) | {}/{} | {} |",
+            "| {} | {} | {} | {} ({}) | {}/{} | {} | {} | {} ({}) | {}/{} | {} |",
             r.seed,
             r.fleet.iter().map(settled).collect::<Vec<_>>().join(", "),
+            r.fleet.iter().map(|x| share(x.last10_m1_open_share)).collect::<Vec<_>>().join(", "),
             sum(|x| x.failures),
             sum(|x| x.failures_before_settled),
             sum(|x| x.reached),
             sum(|x| x.navigations),
             settled(&r.single),
+            share(r.single.last10_m1_open_share),
             r.single.failures,
             r.single.failures_before_settled,
             r.single.reached,

@@ -57,6 +57,9 @@ pub struct RobotRun {
     /// Σ's observations at the end: the merged Σ for a fleet robot.
     pub observations: u64,
     pub own_observations: u64,
+    /// π's M1 share in open states over the robot's last 10 navigations
+    /// (choices pooled), when π chose there.
+    pub last10_m1_open_share: Option<f64>,
     /// π's M1 share in open states, per navigation (None: π chose nothing there).
     pub m1_open_share: Vec<Option<f64>>,
 }
@@ -105,8 +108,20 @@ fn robot_run(robot: &str, records: &[NavRecord], controller: &LearningController
         failures_before_settled: records[..before].iter().map(|r| r.failures).sum(),
         observations: controller.sigma.automaton().transition_count(),
         own_observations: controller.sigma.own_automaton().transition_count(),
+        last10_m1_open_share: pooled_open_share(&records[records.len().saturating_sub(10)..], "M1"),
         m1_open_share: shares,
     }
+}
+
+/// [`open_share`] over several navigations' choices pooled.
+fn pooled_open_share(records: &[NavRecord], modality: &str) -> Option<f64> {
+    let (mut of, mut open) = (0u32, 0u32);
+    for r in records {
+        let get = |m: &std::collections::BTreeMap<String, u32>, k: &str| *m.get(k).unwrap_or(&0);
+        of += get(&r.policy_choices, modality) - get(&r.policy_choices_high_clutter, modality);
+        open += r.policy_choices.values().sum::<u32>() - r.policy_choices_high_clutter.values().sum::<u32>();
+    }
+    (open > 0).then(|| of as f64 / open as f64)
 }
 
 fn free_port() -> Result<u16> {
@@ -114,7 +129,13 @@ fn free_port() -> Result<u16> {
     Ok(l.local_addr().map_err(|e| Error::invalid(e.to_string()))?.port())
 }
 
-fn phase_setup(setup: &FleetSetup, navigations: usize, seed: u64, out: &Path, sigma: Option<SigmaStore>) -> ExperimentSetup {
+fn phase_setup(
+    setup: &FleetSetup,
+    navigations: usize,
+    seed: u64,
+    out: &Path,
+    sigma: Option<SigmaStore>,
+) -> ExperimentSetup {
     ExperimentSetup {
         phases: vec![Phase { world: setup.world.clone(), navigations }],
         catalogue: setup.catalogue.clone(),
@@ -130,7 +151,13 @@ fn phase_setup(setup: &FleetSetup, navigations: usize, seed: u64, out: &Path, si
 }
 
 /// Opens robot `k`'s Σ and zenoh node in `dir` (cleared first).
-fn fleet_robot(setup: &FleetSetup, fleet: &str, k: usize, ports: &[u16], dir: &Path) -> Result<(FleetSigma, FleetNode)> {
+fn fleet_robot(
+    setup: &FleetSetup,
+    fleet: &str,
+    k: usize,
+    ports: &[u16],
+    dir: &Path,
+) -> Result<(FleetSigma, FleetNode)> {
     if dir.exists() {
         std::fs::remove_dir_all(dir).map_err(|e| Error::file(dir, format!("cannot clear: {e}")))?;
     }
@@ -178,7 +205,10 @@ pub fn run_seed(setup: &FleetSetup, seed: u64) -> Result<FleetSeedReport> {
                 })
             })
             .collect();
-        handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(Error::invalid("a fleet robot panicked")))).collect()
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|_| Err(Error::invalid("a fleet robot panicked"))))
+            .collect()
     });
     let mut runs = Vec::new();
     for r in results {
@@ -242,7 +272,11 @@ pub fn write_figure(dir: &Path, report: &FleetSeedReport) -> Result<()> {
         .collect();
     series.push(series_of(&report.single, "single robot".into(), "#e63946"));
     let chart = LineChart {
-        title: format!("π's M1 share in open states, {} robots sharing vs one alone (seed {})", report.fleet.len(), report.seed),
+        title: format!(
+            "π's M1 share in open states, {} robots sharing vs one alone (seed {})",
+            report.fleet.len(),
+            report.seed
+        ),
         x_label: "navigation of the robot".into(),
         y_label: "% of π's choices".into(),
         series,

@@ -125,7 +125,9 @@ impl FleetConfig {
     /// The zenoh configuration of the session.
     pub fn zenoh(&self) -> Result<zenoh::Config, String> {
         let mut c = match &self.zenoh_config {
-            Some(p) => zenoh::Config::from_file(p).map_err(|e| format!("key 'fleet.zenoh_config': {}: {e}", p.display()))?,
+            Some(p) => {
+                zenoh::Config::from_file(p).map_err(|e| format!("key 'fleet.zenoh_config': {}: {e}", p.display()))?
+            }
             None => zenoh::Config::default(),
         };
         let mode = match self.mode {
@@ -142,7 +144,7 @@ impl FleetConfig {
         if !self.connect.is_empty() || self.zenoh_config.is_none() {
             set("connect/endpoints", json(&self.connect))?;
         }
-        set("scouting/multicast/enabled", json(&self.multicast_scouting))?;
+        set("scouting/multicast/enabled", json(self.multicast_scouting))?;
         Ok(c)
     }
 }

@@ -63,7 +63,7 @@ impl FleetEntry {
                 }
             }
         }
-        if !modalities.iter().any(|m| *m == self.modality) {
+        if !modalities.contains(&self.modality) {
             return Err(format!("modality: \"{}\" is not one of {}", self.modality, modalities.join(", ")));
         }
         self.successor().map_err(|e| format!("to: {e}"))?;
@@ -136,6 +136,9 @@ mod tests {
         let mut arrival_with_state = entry("r1", 1, "s", "M1", Some("t"), 1.0);
         arrival_with_state.arrived = true;
         bad(arrival_with_state, "to:");
-        assert!(serde_json::from_str::<FleetEntry>(r#"{"robot":"r1","seq":1,"from":"s","modality":"M1","to":null,"cost":1,"x":2}"#).is_err());
+        assert!(serde_json::from_str::<FleetEntry>(
+            r#"{"robot":"r1","seq":1,"from":"s","modality":"M1","to":null,"cost":1,"x":2}"#
+        )
+        .is_err());
     }
 }

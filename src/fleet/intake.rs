@@ -89,7 +89,12 @@ impl Intake {
             let held = logs.lock().expect("not poisoned");
             let peers = held
                 .peers()
-                .map(|l| (l.robot().to_string(), PeerStatus { last_seq: l.last_seq(), head: l.last_seq(), ..Default::default() }))
+                .map(|l| {
+                    (
+                        l.robot().to_string(),
+                        PeerStatus { last_seq: l.last_seq(), head: l.last_seq(), ..Default::default() },
+                    )
+                })
                 .collect();
             (held.own_robot().to_string(), FleetStatus { peers, ..Default::default() })
         };

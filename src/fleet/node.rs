@@ -72,7 +72,11 @@ impl FleetNode {
         let stop = Arc::new(AtomicBool::new(false));
         let zerr = |what: &str, e: zenoh::Error| Error::invalid(format!("fleet: cannot declare {what}: {e}"));
 
-        let token = session.liveliness().declare_token(keys.alive(&keys.own)).wait().map_err(|e| zerr("the liveliness token", e))?;
+        let token = session
+            .liveliness()
+            .declare_token(keys.alive(&keys.own))
+            .wait()
+            .map_err(|e| zerr("the liveliness token", e))?;
         let alive = session
             .liveliness()
             .declare_subscriber(keys.alive("*"))
@@ -339,7 +343,9 @@ fn catch_up(session: &zenoh::Session, intake: &Intake, keys: &Keys) -> std::resu
                     intake.garbage(Some(&source), "a log reply under another source's key");
                     continue;
                 }
-                progress += take_in(intake, from, &sample.payload().to_bytes(), |b| serde_json::from_slice::<Vec<FleetEntry>>(b));
+                progress += take_in(intake, from, &sample.payload().to_bytes(), |b| {
+                    serde_json::from_slice::<Vec<FleetEntry>>(b)
+                });
             }
         }
         if progress == 0 {
