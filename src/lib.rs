@@ -8,7 +8,9 @@
 //! nothing; [`record`] (bus traffic as MCAP), [`external`] (devices
 //! served by other processes) and [`ros2`] (a ROS 2 robot as such a
 //! process) sit on [`bus`] and [`data`]. [`fleet`] (robots sharing Σ over
-//! zenoh) sits on [`control`], below [`supervisor`].
+//! zenoh) sits on [`control`], below [`supervisor`]. [`shipped`] (the
+//! embedded default files and where data paths are found) imports only
+//! [`error`].
 
 pub mod actor;
 pub mod bench;
@@ -31,6 +33,7 @@ pub mod record;
 pub mod rng;
 pub mod ros2;
 pub mod sim;
+pub mod shipped;
 pub mod sm;
 pub mod supervisor;
 pub mod synth;

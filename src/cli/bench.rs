@@ -1,7 +1,7 @@
 //! `robel bench`: the runtime's benchmarks, each beside its baseline.
 //! Build with `--release` for meaningful numbers.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
 
@@ -157,8 +157,8 @@ pub enum Bench {
 fn setup(world: &str, modality: &str, seeds: Vec<u64>, processes: bool) -> Result<virtual_speed::SpeedSetup> {
     Ok(virtual_speed::SpeedSetup {
         world: World::load(&world_path(&PathBuf::from("config"), world))?,
-        catalogue: Catalogue::load_dir(&PathBuf::from("sm_functions"))?,
-        modalities: load_modalities(&PathBuf::from("modalities/handwritten"), &[modality.to_string()])?,
+        catalogue: Catalogue::load_dir(&crate::shipped::locate(Path::new("sm_functions")))?,
+        modalities: load_modalities(&crate::shipped::locate(Path::new("modalities/handwritten")), &[modality.to_string()])?,
         modality: modality.to_string(),
         seeds,
         processes,

@@ -368,7 +368,7 @@ fn demo(args: DemoArgs) -> Result<i32> {
     let mut commands = match Client::connect(&path) {
         Ok(c) => c,
         Err(_) => {
-            let child = start_robeld(&args.config, &path)?;
+            let child = start_robeld(&crate::shipped::locate(&args.config), &path)?;
             started = Some(child);
             wait_for_socket(&path, started.as_mut(), Duration::from_secs(30))?
         }

@@ -10,6 +10,7 @@ use clap::Args;
 use serde::Serialize;
 
 use super::sim::{start_and_goal, unique_prefix};
+use crate::shipped::locate;
 use crate::actor::Catalogue;
 use crate::bus::PrefixGuard;
 use crate::clock::VirtualClock;
@@ -58,11 +59,11 @@ pub struct Cell {
 }
 
 pub fn run(args: EvaluateArgs) -> Result<i32> {
-    let catalogue = Catalogue::load_dir(&args.sm_dir)?;
-    let modalities = load_modalities(&args.modalities_dir, &args.modalities)?;
+    let catalogue = Catalogue::load_dir(&locate(&args.sm_dir))?;
+    let modalities = load_modalities(&locate(&args.modalities_dir), &args.modalities)?;
     let mut jobs = Vec::new();
     for w in &args.worlds {
-        let world = World::load(&world_path(&args.config_dir, w))?;
+        let world = World::load(&world_path(&locate(&args.config_dir), w))?;
         for m in &args.modalities {
             for seed in 1..=args.seeds {
                 jobs.push((world.clone(), m.clone(), seed));
@@ -97,7 +98,7 @@ pub fn run(args: EvaluateArgs) -> Result<i32> {
     let results = results.into_inner().expect("not poisoned");
     let mut cells = Vec::new();
     for w in &args.worlds {
-        let wname = World::load(&world_path(&args.config_dir, w))?.name;
+        let wname = World::load(&world_path(&locate(&args.config_dir), w))?.name;
         for m in &args.modalities {
             let runs: Vec<&NavResult> =
                 results.iter().filter(|(a, b, _)| *a == wname && b == m).map(|r| &r.2).collect();

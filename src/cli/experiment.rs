@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use clap::{Args, Subcommand};
 
+use crate::shipped::locate;
 use crate::actor::Catalogue;
 use crate::control::{AutomatonFile, ControlConfig};
 use crate::error::{Error, Result};
@@ -155,9 +156,9 @@ fn run_paper(c: Common, counts: Vec<usize>) -> Result<i32> {
     let [a, b, d] = counts[..] else {
         return Err(Error::invalid(format!("--counts: expected three numbers, found {}", counts.len())));
     };
-    let phases = paper_phases(&c.config_dir, [a, b, d])?;
-    let catalogue = Catalogue::load_dir(&c.sm_dir)?;
-    let modalities = load_modalities(&c.modalities_dir, &["M1".to_string(), "M2".to_string()])?;
+    let phases = paper_phases(&locate(&c.config_dir), [a, b, d])?;
+    let catalogue = Catalogue::load_dir(&locate(&c.sm_dir))?;
+    let modalities = load_modalities(&locate(&c.modalities_dir), &["M1".to_string(), "M2".to_string()])?;
     let control = control_config(&c)?;
     let seeds: Vec<u64> = (c.seed..c.seed + c.seeds.max(1)).collect();
     let started = Instant::now();
@@ -221,9 +222,9 @@ fn run_fleet(c: Common, robots: usize, navigations: usize) -> Result<i32> {
         )));
     }
     let setup = fleet::FleetSetup {
-        world: World::load(&c.config_dir.join("worlds/open_hall.toml"))?,
-        catalogue: Catalogue::load_dir(&c.sm_dir)?,
-        modalities: load_modalities(&c.modalities_dir, &["M1".to_string(), "M2".to_string()])?,
+        world: World::load(&locate(&c.config_dir).join("worlds/open_hall.toml"))?,
+        catalogue: Catalogue::load_dir(&locate(&c.sm_dir))?,
+        modalities: load_modalities(&locate(&c.modalities_dir), &["M1".to_string(), "M2".to_string()])?,
         control: control_config(&c)?,
         robots,
         navigations,
@@ -317,10 +318,10 @@ struct PortabilityRow {
 /// list of building navigations per seed with the learned automaton frozen,
 /// adapting, and an empty one: every variant drives the same navigations.
 fn run_portability(c: Common, learn: usize, test: usize, recoveries: usize) -> Result<i32> {
-    let hall = World::load(&world_path(&c.config_dir, "open_hall"))?;
-    let building = World::load(&world_path(&c.config_dir, "building"))?;
-    let catalogue = Catalogue::load_dir(&c.sm_dir)?;
-    let modalities = load_modalities(&c.modalities_dir, &["M1".to_string(), "M2".to_string()])?;
+    let hall = World::load(&world_path(&locate(&c.config_dir), "open_hall"))?;
+    let building = World::load(&world_path(&locate(&c.config_dir), "building"))?;
+    let catalogue = Catalogue::load_dir(&locate(&c.sm_dir))?;
+    let modalities = load_modalities(&locate(&c.modalities_dir), &["M1".to_string(), "M2".to_string()])?;
     let control = control_config(&c)?;
     let seeds: Vec<u64> = (c.seed..c.seed + c.seeds.max(1)).collect();
     let one = |seed: u64| -> Result<Vec<PortabilityRow>> {
@@ -393,8 +394,8 @@ fn percent(x: Option<f64>) -> String {
 
 fn run_compare(a: CompareArgs) -> Result<i32> {
     let c = &a.common;
-    let catalogue = Catalogue::load_dir(&c.sm_dir)?;
-    let modalities = load_modalities(&c.modalities_dir, &a.modalities)?;
+    let catalogue = Catalogue::load_dir(&locate(&c.sm_dir))?;
+    let modalities = load_modalities(&locate(&c.modalities_dir), &a.modalities)?;
     let control = control_config(c)?;
     let automaton = match &a.automaton {
         Some(p) => {
@@ -414,7 +415,7 @@ fn run_compare(a: CompareArgs) -> Result<i32> {
         None => None,
     };
     let worlds: Vec<World> =
-        a.worlds.iter().map(|w| World::load(&world_path(&c.config_dir, w))).collect::<Result<_>>()?;
+        a.worlds.iter().map(|w| World::load(&world_path(&locate(&c.config_dir), w))).collect::<Result<_>>()?;
     let seeds: Vec<u64> = (c.seed..c.seed + c.seeds.max(1)).collect();
     let setup = CompareSetup {
         catalogue,

@@ -12,6 +12,7 @@ pub mod client;
 pub mod evaluate;
 pub mod experiment;
 pub mod htn;
+pub mod install;
 pub mod interrupt;
 pub mod mdp;
 pub mod record;
@@ -55,6 +56,12 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// A bridge between a ROS 2 robot's topics and robel's device services.
     Ros2(ros2::Ros2Args),
+    /// Write an editable copy of robel's shipped files (worlds, manifests, modalities, robeld.toml) to DIR.
+    Init(install::InitArgs),
+    /// Print shell completions for robel (or robeld).
+    Completions(install::CompletionsArgs),
+    /// Write the manual pages of robel, its subcommands and robeld.
+    Man(install::ManArgs),
     #[command(flatten)]
     Daemon(client::DaemonCommand),
 }
@@ -74,6 +81,9 @@ pub fn run(cli: Cli) -> crate::Result<i32> {
         Command::Replay(args) => replay::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Ros2(args) => ros2::run(args),
+        Command::Init(args) => install::init(args),
+        Command::Completions(args) => install::completions(args),
+        Command::Man(args) => install::man(args),
         Command::Daemon(c) => client::run(c),
     }
 }

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 
+use crate::shipped::locate;
 use crate::bus::{instance_prefix, Bus};
 use crate::error::{Error, Result};
 use crate::ros2::participant::range_name;
@@ -77,7 +78,7 @@ fn bridge(args: BridgeArgs) -> Result<i32> {
              into wheel travel with its robot.wheel_base_m, which must be the one robeld's odometry uses)",
         ));
     }
-    let world = World::load(&world_path(&args.config_dir, &config.world))?;
+    let world = World::load(&world_path(&locate(&args.config_dir), &config.world))?;
     let env = |k: &str| std::env::var(k).ok();
     let settings = BridgeSettings {
         domain: config.domain(&env)?,

@@ -6,6 +6,7 @@ use std::sync::atomic::AtomicBool;
 
 use clap::Args;
 
+use crate::shipped::locate;
 use crate::actor::{Catalogue, FaultConfig};
 use crate::clock::{RealClock, VirtualClock};
 use crate::data::Pose;
@@ -125,13 +126,13 @@ pub fn run(args: SimArgs) -> Result<i32> {
     if let Some(SimCommand::Serve(serve)) = args.serve {
         return super::sim_serve::run(*serve);
     }
-    let world = World::load(&world_path(&args.config_dir, &args.world))?;
-    let catalogue = Catalogue::load_dir(&args.sm_dir)?;
+    let world = World::load(&world_path(&locate(&args.config_dir), &args.world))?;
+    let catalogue = Catalogue::load_dir(&locate(&args.sm_dir))?;
     let faults = match &args.faults {
         Some(path) => FaultConfig::load(path, Some(&catalogue))?,
         None => FaultConfig::default(),
     };
-    let modalities = load_modalities(&args.modalities_dir, std::slice::from_ref(&args.modality))?;
+    let modalities = load_modalities(&locate(&args.modalities_dir), std::slice::from_ref(&args.modality))?;
     let (mut start, goal) = start_and_goal(&world, args.seed, args.start, args.goal);
     if let Some(h) = args.heading {
         if !h.is_finite() {

@@ -9,6 +9,7 @@ use std::time::Duration;
 
 use clap::Args;
 
+use crate::shipped::locate;
 use crate::bus::{instance_prefix, Bus};
 use crate::data::Pose;
 use crate::error::{Error, Result};
@@ -61,7 +62,7 @@ pub fn parse_pose(s: &str) -> std::result::Result<Pose, String> {
 }
 
 pub fn run(args: ServeArgs) -> Result<i32> {
-    let world = World::load(&world_path(&args.config_dir, &args.world))?;
+    let world = World::load(&world_path(&locate(&args.config_dir), &args.world))?;
     if !(args.encoders_hz.is_finite() && (1.0..=1000.0).contains(&args.encoders_hz)) {
         return Err(Error::invalid(format!("--encoders-hz: expected 1 to 1000, found {}", args.encoders_hz)));
     }

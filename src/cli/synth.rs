@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use serde_json::json;
 
+use crate::shipped::locate;
 use crate::actor::Catalogue;
 use crate::error::{Error, Result};
 use crate::htn::Domain;
@@ -45,8 +46,8 @@ pub struct SynthArgs {
 
 /// The synthesis domain; every task it uses must be defined.
 fn load_domain(path: Option<&Path>) -> Result<Domain> {
-    let default = Path::new("modalities/synthesis.shop");
-    let file = path.or(default.is_file().then_some(default));
+    let default = locate(Path::new("modalities/synthesis.shop"));
+    let file = path.or(default.is_file().then_some(default.as_path()));
     let domain = match file {
         Some(p) => Domain::load(p)?,
         None => builtin_domain()?,
@@ -67,8 +68,8 @@ fn write(path: &Path, text: &str) -> Result<()> {
 }
 
 pub fn run(a: SynthArgs) -> Result<i32> {
-    let catalogue = Catalogue::load_dir(&a.sm_dir)?;
-    let task = Task::load(&a.task)?;
+    let catalogue = Catalogue::load_dir(&locate(&a.sm_dir))?;
+    let task = Task::load(&locate(&a.task))?;
     let domain = load_domain(a.domain.as_deref())?;
     let synth = Synthesizer::new(&domain, &catalogue, &task)?;
     if a.count {

@@ -45,7 +45,9 @@
 //! ```
 //!
 //! Unknown keys and bad values are errors naming the file, the line and the
-//! key. Relative paths are relative to the daemon's working directory.
+//! key. Relative paths are relative to the daemon's working directory; one
+//! that does not exist there is looked for in the file's directory, then as
+//! [`crate::shipped`] says (so the defaults work from any directory).
 //! This module reads and checks; it opens no socket and loads no robot.
 
 use std::path::{Path, PathBuf};
@@ -152,6 +154,16 @@ impl RobotConfig {
     /// The state directory: `state_dir` if set, else `$STATE_DIRECTORY`
     /// (systemd's StateDirectory=), else `$XDG_STATE_HOME/robel/<instance>`,
     /// else `$HOME/.local/state/robel/<instance>`.
+    /// Finds the world, modality and manifest paths that do not exist as
+    /// given: in the configuration file's directory, then where
+    /// [`crate::shipped`] looks (the user's and the machine's copies, the
+    /// built-in one).
+    pub fn locate_files(&mut self, config_dir: &Path) {
+        for p in [&mut self.world, &mut self.modalities_dir, &mut self.functions_dir] {
+            *p = crate::shipped::locate_after(p, &[config_dir]);
+        }
+    }
+
     pub fn resolved_state_dir(&self) -> PathBuf {
         if !self.state_dir.as_os_str().is_empty() {
             return self.state_dir.clone();
@@ -372,7 +384,8 @@ impl Config {
     /// Reads and checks a configuration file; errors name the file and the key.
     pub fn load(path: &Path) -> Result<Config> {
         let text = read_file(path)?;
-        let config: Config = parse_toml(path, &text)?;
+        let mut config: Config = parse_toml(path, &text)?;
+        config.robot.locate_files(path.parent().unwrap_or(Path::new(".")));
         config.check().map_err(|m| Error::file(path, m))?;
         Ok(config)
     }

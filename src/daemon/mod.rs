@@ -13,6 +13,7 @@
 //!
 //! It does not run a robot: the robot comes in through [`executive::attach`].
 
+pub mod args;
 pub mod config;
 pub mod events;
 pub mod executive;

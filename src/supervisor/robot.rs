@@ -484,7 +484,7 @@ impl DeviceSource for RobotDevices {
 pub fn world_path(config_dir: &Path, world: &str) -> PathBuf {
     let p = PathBuf::from(world);
     if p.extension().is_some() || p.components().count() > 1 {
-        p
+        crate::shipped::locate(&p)
     } else {
         config_dir.join("worlds").join(format!("{world}.toml"))
     }
