@@ -26,7 +26,9 @@ fn main() {
         walk(&root.join(dir), &mut files);
     }
     files.sort();
-    let mut out = String::from("/// Every shipped file: its path under the data root, and its text.\npub static FILES: &[(&str, &str)] = &[\n");
+    let mut out = String::from(
+        "/// Every shipped file: its path under the data root, and its text.\npub static FILES: &[(&str, &str)] = &[\n",
+    );
     for f in &files {
         let rel = f.strip_prefix(&root).expect("walked under the root");
         out.push_str(&format!("    ({:?}, include_str!({:?})),\n", rel.to_string_lossy(), f.to_string_lossy()));

@@ -139,7 +139,13 @@ mod tests {
 
     #[test]
     fn the_defaults_are_shipped() {
-        for f in ["config/robeld.toml", "config/worlds/open_hall.toml", "modalities/synthesis.shop", "modalities/handwritten/M1.toml", "sm_functions/segment_loc.toml"] {
+        for f in [
+            "config/robeld.toml",
+            "config/worlds/open_hall.toml",
+            "modalities/synthesis.shop",
+            "modalities/handwritten/M1.toml",
+            "sm_functions/segment_loc.toml",
+        ] {
             assert!(file(f).is_some(), "{f} is not shipped");
         }
         assert!(ships(Path::new("sm_functions")) && ships(Path::new("modalities/handwritten/")));
@@ -151,7 +157,10 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let written = write_tree(dir.path(), false).unwrap();
         assert_eq!(written.len(), FILES.len());
-        assert_eq!(std::fs::read_to_string(dir.path().join("config/robeld.toml")).unwrap(), file("config/robeld.toml").unwrap());
+        assert_eq!(
+            std::fs::read_to_string(dir.path().join("config/robeld.toml")).unwrap(),
+            file("config/robeld.toml").unwrap()
+        );
         let e = write_tree(dir.path(), false).unwrap_err().to_string();
         assert!(e.contains("exists already"), "{e}");
         assert!(write_tree(dir.path(), true).is_ok());

@@ -158,7 +158,10 @@ fn setup(world: &str, modality: &str, seeds: Vec<u64>, processes: bool) -> Resul
     Ok(virtual_speed::SpeedSetup {
         world: World::load(&world_path(&PathBuf::from("config"), world))?,
         catalogue: Catalogue::load_dir(&crate::shipped::locate(Path::new("sm_functions")))?,
-        modalities: load_modalities(&crate::shipped::locate(Path::new("modalities/handwritten")), &[modality.to_string()])?,
+        modalities: load_modalities(
+            &crate::shipped::locate(Path::new("modalities/handwritten")),
+            &[modality.to_string()],
+        )?,
         modality: modality.to_string(),
         seeds,
         processes,

@@ -6,13 +6,13 @@ use std::time::Instant;
 
 use clap::{Args, Subcommand};
 
-use crate::shipped::locate;
 use crate::actor::Catalogue;
 use crate::control::{AutomatonFile, ControlConfig};
 use crate::error::{Error, Result};
 use crate::experiment::compare::{self, CompareReport, CompareSetup, Variant, VariantRun};
 use crate::experiment::paper::{self, paper_phases, ExperimentSetup, NavPlots, Phase};
 use crate::experiment::{compare_figures, figures, fleet, summary};
+use crate::shipped::locate;
 use crate::sim::World;
 use crate::supervisor::{load_modalities, world_path};
 

@@ -75,7 +75,10 @@ fn write_pages(dir: &Path, command: clap::Command) -> Result<usize> {
     std::fs::write(&path, page).map_err(|e| Error::file(&path, format!("cannot write: {e}")))?;
     let mut written = 1;
     for sub in command.get_subcommands() {
-        let sub = sub.clone().display_name(format!("{name}-{}", sub.get_name())).bin_name(format!("{name} {}", sub.get_name()));
+        let sub = sub
+            .clone()
+            .display_name(format!("{name}-{}", sub.get_name()))
+            .bin_name(format!("{name} {}", sub.get_name()));
         written += write_pages(dir, sub)?;
     }
     Ok(written)

@@ -6,11 +6,11 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 
-use crate::shipped::locate;
 use crate::bus::{instance_prefix, Bus};
 use crate::error::{Error, Result};
 use crate::ros2::participant::range_name;
 use crate::ros2::{serve, BridgeSettings, RobotGeometry, Ros2Config};
+use crate::shipped::locate;
 use crate::sim::World;
 use crate::supervisor::world_path;
 

@@ -6,13 +6,13 @@ use std::sync::atomic::AtomicBool;
 
 use clap::Args;
 
-use crate::shipped::locate;
 use crate::actor::{Catalogue, FaultConfig};
 use crate::clock::{RealClock, VirtualClock};
 use crate::data::Pose;
 use crate::error::{Error, Result};
 use crate::record::all_topics;
 use crate::rng::Rng;
+use crate::shipped::locate;
 use crate::sim::World;
 use crate::supervisor::{
     load_modalities, world_path, ClockMode, FixedModality, NavLog, RobotSetup, SimRobot, SupervisorConfig,

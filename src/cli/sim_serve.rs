@@ -9,10 +9,10 @@ use std::time::Duration;
 
 use clap::Args;
 
-use crate::shipped::locate;
 use crate::bus::{instance_prefix, Bus};
 use crate::data::Pose;
 use crate::error::{Error, Result};
+use crate::shipped::locate;
 use crate::sim::base::{serve, BaseSettings};
 use crate::sim::World;
 use crate::supervisor::world_path;

@@ -7,10 +7,10 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use serde_json::json;
 
-use crate::shipped::locate;
 use crate::actor::Catalogue;
 use crate::error::{Error, Result};
 use crate::htn::Domain;
+use crate::shipped::locate;
 use crate::synth::{builtin_domain, dot, rate, Synthesizer, Task};
 
 #[derive(Debug, Args)]
