@@ -97,3 +97,20 @@ fn robeld_runs_the_controller_and_supervisor_its_file_gives() {
     assert!(ended["message"].as_str().unwrap_or_default().contains("timeout"), "{ended}");
     assert!(ended["duration_s"].as_f64().unwrap() < 30.0, "{ended}");
 }
+
+#[test]
+fn journald_logging_without_a_journal_falls_back_to_stderr_and_says_so() {
+    if Path::new("/run/systemd/journal/socket").exists() {
+        return; // a journal is there: this machine would log to it
+    }
+    let instance = "t_daemon_journald";
+    let _guard = InstanceGuard::new(instance);
+    let dir = tempfile::tempdir().unwrap();
+    let config = write_config(dir.path(), instance, "[log]\nformat = \"journald\"\n");
+    let socket = dir.path().join("robeld.sock");
+    let robeld = start_robeld(&config, &socket, dir.path().join("robeld.log"));
+    let status = client(&socket).request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(status["ok"], true);
+    let log = robeld.log();
+    assert!(log.contains("no journal") && log.contains("ready on"), "{log}");
+}

@@ -278,7 +278,8 @@ fn sighup_applies_a_good_config_and_keeps_the_old_one_on_a_bad_one() {
 fn recv_text(sock: &UnixDatagram) -> String {
     let mut buf = [0u8; 4096];
     let n = sock.recv(&mut buf).expect("a notification before the timeout");
-    String::from_utf8_lossy(&buf[..n]).into_owned()
+    // one assignment per line; a final newline is allowed
+    String::from_utf8_lossy(&buf[..n]).trim_end_matches('\n').to_string()
 }
 
 #[test]
@@ -293,7 +294,9 @@ fn sd_notify_ready_watchdog_stopping_and_sigterm_exits_zero() {
     assert!(first.lines().any(|l| l == "READY=1"), "{first:?}");
     assert!(first.lines().any(|l| l.starts_with("STATUS=serving")), "{first:?}");
     let mut pings = 0;
+    let begun = Instant::now();
     while pings < 3 {
+        assert!(begun.elapsed() < Duration::from_secs(20), "3 watchdog pings within 20 s; {pings} seen");
         let m = recv_text(&notify);
         if m == "WATCHDOG=1" {
             pings += 1;
@@ -302,7 +305,9 @@ fn sd_notify_ready_watchdog_stopping_and_sigterm_exits_zero() {
     let s = d.client().request(json!({"cmd": "status"})).unwrap();
     assert_eq!(s["status"]["daemon"]["watchdog_s"], 0.2);
     d.signal("TERM");
+    let begun = Instant::now();
     loop {
+        assert!(begun.elapsed() < Duration::from_secs(20), "no STOPPING=1 within 20 s");
         let m = recv_text(&notify);
         if m.lines().any(|l| l == "STOPPING=1") {
             break;
@@ -322,7 +327,10 @@ fn sd_notify_reaches_an_abstract_socket_and_reload_is_announced() {
     let mut d = Robeld::start_with("", &[("NOTIFY_SOCKET", &format!("@{name}"))]);
     assert!(recv_text(&notify).contains("READY=1"));
     d.signal("HUP");
-    assert!(recv_text(&notify).contains("RELOADING=1"));
+    let reloading = recv_text(&notify);
+    // Type=notify-reload needs the clock's time with RELOADING=1
+    let usec = reloading.lines().find_map(|l| l.strip_prefix("MONOTONIC_USEC=")).and_then(|v| v.parse::<u64>().ok());
+    assert!(reloading.contains("RELOADING=1") && usec.is_some_and(|u| u > 0), "{reloading:?}");
     let after = recv_text(&notify);
     assert!(after.contains("READY=1") && after.contains("generation 1"), "{after:?}");
     d.signal("TERM");
@@ -649,4 +657,52 @@ fn learning_events_reach_subscribers_and_the_cli_prints_them() {
     let event: Value = serde_json::from_str(line.trim()).unwrap();
     assert_eq!((event["event"].as_str(), event["on"].as_bool()), (Some("learning_changed"), Some(false)));
     assert!(sub.wait().unwrap().success());
+}
+
+/// robeld started as systemd starts a socket-activated service: the
+/// listening socket as descriptor 3, `LISTEN_FDS=1`, `LISTEN_PID` its pid.
+#[test]
+fn socket_activation_serves_on_the_passed_socket_and_leaves_it_in_place() {
+    use std::os::fd::AsRawFd;
+    use std::os::unix::process::CommandExt;
+    let (dir, config) = Robeld::prepare("");
+    let passed = dir.path().join("activated.sock");
+    let listener = std::os::unix::net::UnixListener::bind(&passed).unwrap();
+    let fd = listener.as_raw_fd();
+    let mut cmd = Command::new("sh");
+    // exec keeps the shell's pid, so $$ is robeld's
+    cmd.args(["-c", "LISTEN_PID=$$ LISTEN_FDS=1 exec \"$0\" --config \"$1\"", ROBELD])
+        .arg(&config)
+        .env_remove("NOTIFY_SOCKET")
+        .env_remove("WATCHDOG_USEC")
+        .stderr(Stdio::null());
+    // SAFETY: dup2 is async-signal-safe; it runs in the child between fork and exec.
+    unsafe {
+        cmd.pre_exec(move || {
+            // dup2 onto itself keeps close-on-exec: clear it then
+            let ok = if fd == 3 { libc::fcntl(3, libc::F_SETFD, 0) >= 0 } else { libc::dup2(fd, 3) >= 0 };
+            if ok {
+                Ok(())
+            } else {
+                Err(std::io::Error::last_os_error())
+            }
+        });
+    }
+    let mut child = cmd.spawn().unwrap();
+    drop(listener);
+    let mut c = None;
+    let begun = Instant::now();
+    while c.is_none() {
+        assert!(child.try_wait().unwrap().is_none(), "robeld exited");
+        assert!(begun.elapsed() < Duration::from_secs(20), "robeld did not serve on the passed socket");
+        c = UnixStream::connect(&passed).ok();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut client = Client::connect(&passed).unwrap();
+    let status = client.request(json!({"cmd": "status"})).unwrap();
+    assert_eq!(status["status"]["daemon"]["socket"], passed.to_str().unwrap(), "{status}");
+    assert!(!dir.path().join("robeld.sock").exists(), "no socket of its own");
+    client.request(json!({"cmd": "shutdown"})).unwrap();
+    assert!(child.wait().unwrap().success());
+    assert!(passed.exists(), "the passed socket is systemd's: it stays");
 }

@@ -32,7 +32,7 @@
 //! [watchdog]
 //! enabled = true                      # ping systemd at half of $WATCHDOG_USEC
 //! [log]
-//! format = "text"                     # "text" | "json"
+//! format = "text"                     # "text" | "json" | "journald"
 //! level = "info"
 //! [control]                           # the learning controller: docs/control.md's keys
 //! failure_cost = 200.0
@@ -352,6 +352,10 @@ pub enum LogFormat {
     Text,
     /// One JSON object per line.
     Json,
+    /// Straight to the systemd journal (its native protocol): levels as
+    /// priorities, so `journalctl -p warning -u robeld` shows warnings and
+    /// errors; fields as journal fields.
+    Journald,
 }
 
 impl std::str::FromStr for LogFormat {
@@ -360,7 +364,8 @@ impl std::str::FromStr for LogFormat {
         match s {
             "text" => Ok(LogFormat::Text),
             "json" => Ok(LogFormat::Json),
-            _ => Err(format!("expected \"text\" or \"json\", found \"{s}\"")),
+            "journald" => Ok(LogFormat::Journald),
+            _ => Err(format!("expected \"text\", \"json\" or \"journald\", found \"{s}\"")),
         }
     }
 }

@@ -62,6 +62,34 @@ pub fn bind(path: &Path, group: &str) -> Result<UnixListener> {
     Ok(listener)
 }
 
+/// The listening socket systemd passed (socket activation, `robeld.socket`:
+/// `$LISTEN_FDS` / `$LISTEN_PID`), with its path; `None` when none was.
+/// More than one socket, or one that is not a listening Unix stream socket,
+/// is an error naming what was passed.
+pub fn inherited_listener() -> Result<Option<(UnixListener, std::path::PathBuf)>> {
+    use std::os::fd::FromRawFd;
+    let fds: Vec<i32> =
+        sd_notify::listen_fds().map_err(|e| Error::invalid(format!("socket activation: {e}")))?.collect();
+    let fd = match fds[..] {
+        [] => return Ok(None),
+        [fd] => fd,
+        _ => return Err(Error::invalid(format!(
+            "socket activation: systemd passed {} sockets; robeld listens on one (ListenStream= once in robeld.socket)",
+            fds.len()
+        ))),
+    };
+    // SAFETY: systemd hands this descriptor to the process, and nothing else here owns it.
+    let std_listener = unsafe { std::os::unix::net::UnixListener::from_raw_fd(fd) };
+    let path =
+        std_listener.local_addr().ok().and_then(|a| a.as_pathname().map(Path::to_path_buf)).ok_or_else(|| {
+            Error::invalid(format!("socket activation: descriptor {fd} is not a Unix socket with a path"))
+        })?;
+    std_listener.set_nonblocking(true).map_err(|e| Error::file(&path, format!("socket activation: {e}")))?;
+    let listener =
+        UnixListener::from_std(std_listener).map_err(|e| Error::file(&path, format!("socket activation: {e}")))?;
+    Ok(Some((listener, path)))
+}
+
 /// Accepts clients until the task is aborted. Beyond `socket.max_clients`,
 /// `socket.reserved_clients` more are accepted from root and the daemon's
 /// own uid only, so that they can always get in.

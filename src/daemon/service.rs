@@ -117,7 +117,7 @@ impl Daemon {
     /// published and shown in `status`.
     pub async fn reload(&self) -> Result<u64, CommandError> {
         let _serial = self.reload_lock.lock().await;
-        self.notifier.send("RELOADING=1\nSTATUS=reloading configuration");
+        self.notifier.reloading("reloading configuration");
         let path = self.config_path.clone();
         let loaded = match tokio::task::spawn_blocking(move || Config::load(&path)).await {
             Ok(r) => r.map_err(|e| e.to_string()),
@@ -148,7 +148,7 @@ impl Daemon {
                 r.pending_restart = pending;
                 info!("configuration {} reloaded (generation {})", self.config_path.display(), r.generation);
                 self.events.publish(&Event::ConfigReloaded { generation: r.generation });
-                self.notifier.send(&format!("READY=1\nSTATUS=serving; configuration generation {}", r.generation));
+                self.notifier.ready(&format!("serving; configuration generation {}", r.generation));
                 Ok(r.generation)
             }
             Err(reason) => {
@@ -156,7 +156,7 @@ impl Daemon {
                 self.reload.lock().unwrap_or_else(|p| p.into_inner()).last =
                     Some(json!({"ok": false, "at_uptime_s": at, "error": reason}));
                 self.events.publish(&Event::ConfigRejected { reason: reason.clone() });
-                self.notifier.send(&format!("READY=1\nSTATUS=serving; configuration rejected: {reason}"));
+                self.notifier.ready(&format!("serving; configuration rejected: {reason}"));
                 Err(CommandError::new(ErrorCode::ConfigRejected, reason))
             }
         };
@@ -198,7 +198,7 @@ async fn serve(options: Options, config: Config) -> i32 {
     let settings = Settings::new(config.clone());
     if let Err(e) = std::fs::create_dir_all(&settings.state_dir) {
         error!("state directory {}: {e}", settings.state_dir.display());
-        notifier.send(&format!("STATUS=state directory {}: {e}", settings.state_dir.display()));
+        notifier.status(&format!("state directory {}: {e}", settings.state_dir.display()));
         return 1;
     }
     // Held until serve returns: the daemon's life.
@@ -206,7 +206,7 @@ async fn serve(options: Options, config: Config) -> i32 {
         Ok(l) => l,
         Err(e) => {
             error!("{e}");
-            notifier.send(&format!("STATUS=cannot start: {e}"));
+            notifier.status(&format!("cannot start: {e}"));
             return 1;
         }
     };
@@ -214,7 +214,7 @@ async fn serve(options: Options, config: Config) -> i32 {
         Ok(e) => e,
         Err(e) => {
             error!("{e}");
-            notifier.send(&format!("STATUS=cannot start: {e}"));
+            notifier.status(&format!("cannot start: {e}"));
             return 1;
         }
     };
@@ -225,12 +225,23 @@ async fn serve(options: Options, config: Config) -> i32 {
             return 1;
         }
     };
-    let socket_path = config.socket.resolved_path();
-    let listener = match server::bind(&socket_path, &config.socket.group) {
+    // systemd's socket when activated by robeld.socket, else our own
+    let bound = match server::inherited_listener() {
+        Ok(Some((listener, path))) => {
+            info!("listening on {}, passed by systemd (socket activation)", path.display());
+            Ok((listener, path, true))
+        }
+        Ok(None) => {
+            let path = config.socket.resolved_path();
+            server::bind(&path, &config.socket.group).map(|l| (l, path, false))
+        }
+        Err(e) => Err(e),
+    };
+    let (listener, socket_path, activated) = match bound {
         Ok(l) => l,
         Err(e) => {
             error!("{e}");
-            notifier.send(&format!("STATUS=cannot listen: {e}"));
+            notifier.status(&format!("cannot listen: {e}"));
             let _ = host.shutdown().await;
             return 1;
         }
@@ -259,11 +270,7 @@ async fn serve(options: Options, config: Config) -> i32 {
         reload_lock: tokio::sync::Mutex::new(()),
     });
     let accept = tokio::spawn(server::accept_loop(listener, daemon.clone()));
-    daemon.notifier.send(&format!(
-        "READY=1\nSTATUS=serving on {}\nMAINPID={}",
-        socket_path.display(),
-        std::process::id()
-    ));
+    daemon.notifier.ready(&format!("serving on {}", socket_path.display()));
     // After READY=1: the watchdog's first ping is immediate and must not come first.
     if let Some(interval) = watchdog {
         tokio::spawn(keep_watchdog(daemon.clone(), interval));
@@ -284,15 +291,18 @@ async fn serve(options: Options, config: Config) -> i32 {
             why = daemon.host.stopped() => { error!("{why}; stopping"); code = 1; break; }
         }
     }
-    daemon.notifier.send("STOPPING=1\nSTATUS=stopping: robot stopped, flushing learned data");
+    daemon.notifier.stopping("stopping: robot stopped, flushing learned data");
     daemon.events.publish(&Event::ShuttingDown);
     accept.abort();
     if let Err(e) = daemon.host.shutdown().await {
         error!("stopping the executive: {}", e.message);
         code = 1;
     }
-    if let Err(e) = std::fs::remove_file(&socket_path) {
-        warn!("removing {}: {e}", socket_path.display());
+    // an activated socket is systemd's: it stays for the next start
+    if !activated {
+        if let Err(e) = std::fs::remove_file(&socket_path) {
+            warn!("removing {}: {e}", socket_path.display());
+        }
     }
     info!("robeld stopped");
     code
@@ -308,7 +318,7 @@ async fn keep_watchdog(daemon: Arc<Daemon>, interval: Duration) {
     loop {
         ticker.tick().await;
         match tokio::time::timeout(interval / 4, daemon.host.call(|_| ())).await {
-            Ok(Ok(())) => daemon.notifier.send("WATCHDOG=1"),
+            Ok(Ok(())) => daemon.notifier.watchdog(),
             Ok(Err(e)) => warn!("watchdog ping withheld: {}", e.message),
             Err(_) => warn!("watchdog ping withheld: the executive has not answered for {:?}", interval / 4),
         }
