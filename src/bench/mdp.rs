@@ -15,7 +15,9 @@
 //!   skipped with the reason when numpy or scipy is missing;
 //! - decisions ([`decide`]: route projection and focused solve) on a
 //!   generic Σ of `decision_states` states from random start states, with
-//!   the controller's default configuration.
+//!   the controller's default configuration, beside the same decisions by
+//!   the reference path ([`decide_reference`], the computation before the
+//!   indexed heap and the values-only solve), checked identical.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -26,8 +28,9 @@ use serde::Serialize;
 use super::percentiles_us;
 use crate::control::synthetic_generic::{generic_automaton, GenericSpec};
 use crate::control::{
-    decide, solve, solve_jacobi, solve_policy_iteration, solve_threads, AutomatonFile, ControlConfig, Learning, Mdp,
-    PolicyIterationCounts, Reason, Solution, SolveOptions, StateId, StrategyKind,
+    decide, decide_reference, solve, solve_jacobi, solve_policy_iteration, solve_threads, Automaton, AutomatonFile,
+    ControlConfig, Decision, Learning, Mdp, PolicyIterationCounts, Reason, Route, Solution, SolveOptions, StateId,
+    StrategyKind,
 };
 use crate::rng::Rng;
 use crate::{Error, Result};
@@ -90,6 +93,8 @@ pub struct NumpyTiming {
 /// Decisions on a generic Σ.
 #[derive(Debug, Clone, Serialize)]
 pub struct DecisionTiming {
+    /// `decide`, or `decide_reference`.
+    pub path: String,
     pub states: usize,
     pub decisions: usize,
     /// The first decision, which compiles Σ.
@@ -120,7 +125,17 @@ pub struct MdpBenchReport {
     pub numpy: NumpyTiming,
     /// numpy's solve alone over the whole `robel mdp solve` process (default method, best run).
     pub ratio_numpy_solve_to_process: Option<f64>,
+    pub decisions: DecisionsReport,
+}
+
+/// The decisions by [`decide`] and by [`decide_reference`] on the same Σ, from the same start states.
+#[derive(Debug, Clone, Serialize)]
+pub struct DecisionsReport {
+    pub reference: DecisionTiming,
     pub decision: DecisionTiming,
+    /// Decisions (the first included) equal between the two paths: modality, values and S_g.
+    pub identical: usize,
+    pub compared: usize,
 }
 
 pub fn run(opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) -> Result<MdpBenchReport> {
@@ -228,20 +243,7 @@ fn run_in(dir: &Path, opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) ->
         )),
     }
     let ratio = numpy.ran.then(|| numpy.solve_s / processes[0].best_s);
-    let decision = decisions(opts);
-    progress(&format!(
-        "decisions on a generic Σ of {} states: first {:.2} ms, then p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms \
-         ({} of {} by the policy, {:.0} states explored, {:.1} sweeps on average)",
-        decision.states,
-        decision.first_ms,
-        decision.p50_ms,
-        decision.p99_ms,
-        decision.max_ms,
-        decision.by_policy,
-        decision.decisions,
-        decision.mean_explored,
-        decision.mean_sweeps
-    ));
+    let decisions = decisions(opts, progress);
     Ok(MdpBenchReport {
         states,
         entries,
@@ -257,7 +259,7 @@ fn run_in(dir: &Path, opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) ->
         solves,
         numpy,
         ratio_numpy_solve_to_process: ratio,
-        decision,
+        decisions,
     })
 }
 
@@ -358,24 +360,59 @@ fn run_numpy(script: &Path, file: &Path, opts: &MdpBenchOptions, values_sum: f64
     timing
 }
 
-/// `decide` from random start states of a generic Σ, frozen (π, no exploration), default configuration.
-fn decisions(opts: &MdpBenchOptions) -> DecisionTiming {
+/// The decisions alone (`robel bench mdp --only-decisions`): [`decide_reference`] and [`decide`] from
+/// the same random start states of a generic Σ of `decision_states` states, each path on its own copy
+/// of Σ (its own compiled form and warm start), taking turns decision by decision so that both see the
+/// same load on the machine; printed through `progress`.
+pub fn decisions(opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) -> DecisionsReport {
     let spec = GenericSpec { states: opts.decision_states, ..opts.spec.clone() };
     let g = generic_automaton(&spec, &mut Rng::new(opts.seed, 1)).expect("a valid spec (checked above)");
     let config = ControlConfig::default();
-    let mut rng = Rng::new(opts.seed, 2);
+    let paths: [(&str, Decide); 2] = [("decide_reference", decide_reference), ("decide", decide)];
+    let sigmas = [g.sigma.clone(), g.sigma.clone()];
+    let mut rngs = [Rng::new(opts.seed, 2), Rng::new(opts.seed, 2)];
+    let mut nanos: [Vec<u64>; 2] = Default::default();
+    let mut made: [Vec<Decision>; 2] = Default::default();
     let n = g.sigma.states().len();
-    let one = |rng: &mut Rng| {
-        let s0 = g.sigma.state(rng.below(n) as StateId).key.clone();
-        let t = Instant::now();
-        let d = decide(&g.sigma, &s0, &g.route, StrategyKind::Normal, Learning::Frozen, &config, rng);
-        (t.elapsed().as_nanos() as u64, d)
-    };
-    let first_ms = one(&mut rng).0 as f64 / 1e6;
-    let (mut samples, mut by_policy, mut explored, mut sweeps) = (Vec::new(), 0, 0usize, 0usize);
-    for _ in 0..opts.decisions {
-        let (ns, d) = one(&mut rng);
-        samples.push(ns);
+    // the first decision of each path compiles Σ
+    for _ in 0..=opts.decisions {
+        for (p, (_, decide)) in paths.iter().enumerate() {
+            let rng = &mut rngs[p];
+            let s0 = sigmas[p].state(rng.below(n) as StateId).key.clone();
+            let t = Instant::now();
+            let d = decide(&sigmas[p], &s0, &g.route, StrategyKind::Normal, Learning::Frozen, &config, rng);
+            nanos[p].push(t.elapsed().as_nanos() as u64);
+            made[p].push(d);
+        }
+    }
+    let [reference, decision] = [0, 1].map(|p| timing(paths[p].0, n, &nanos[p], &made[p]));
+    let identical = made[0].iter().zip(&made[1]).filter(|(a, b)| a == b).count();
+    for d in [&reference, &decision] {
+        progress(&format!(
+            "decisions on a generic Σ of {} states by {}: first {:.2} ms, then p50 {:.2} ms, p99 {:.2} ms, \
+             max {:.2} ms ({} of {} by the policy, {:.0} states explored, {:.1} sweeps on average)",
+            d.states,
+            d.path,
+            d.first_ms,
+            d.p50_ms,
+            d.p99_ms,
+            d.max_ms,
+            d.by_policy,
+            d.decisions,
+            d.mean_explored,
+            d.mean_sweeps
+        ));
+    }
+    progress(&format!("decisions identical between the two paths: {identical} of {}", made[1].len()));
+    DecisionsReport { reference, decision, identical, compared: made[1].len() }
+}
+
+type Decide = fn(&Automaton, &str, &Route, StrategyKind, Learning, &ControlConfig, &mut Rng) -> Decision;
+
+/// The timings of one path's decisions (`nanos[0]`, `made[0]`: the first, which compiled Σ).
+fn timing(path: &str, states: usize, nanos: &[u64], made: &[Decision]) -> DecisionTiming {
+    let (mut by_policy, mut explored, mut sweeps) = (0, 0usize, 0usize);
+    for d in &made[1..] {
         match d.reason {
             Reason::Policy { explored: e, sweeps: s, .. } => {
                 by_policy += 1;
@@ -386,13 +423,15 @@ fn decisions(opts: &MdpBenchOptions) -> DecisionTiming {
             _ => {}
         }
     }
+    let mut samples = nanos[1..].to_vec();
     let max_ms = samples.iter().copied().max().unwrap_or(0) as f64 / 1e6;
     let (p50, p99) = percentiles_us(&mut samples);
-    let count = opts.decisions.max(1) as f64;
+    let count = samples.len().max(1) as f64;
     DecisionTiming {
-        states: n,
-        decisions: opts.decisions,
-        first_ms,
+        path: path.to_string(),
+        states,
+        decisions: samples.len(),
+        first_ms: nanos[0] as f64 / 1e6,
         p50_ms: p50 / 1e3,
         p99_ms: p99 / 1e3,
         max_ms,

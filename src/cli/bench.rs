@@ -136,6 +136,9 @@ pub enum Bench {
         decision_states: usize,
         #[arg(long, default_value_t = 300)]
         decisions: usize,
+        /// Only the decisions (by `decide` and by the reference path), not the solves.
+        #[arg(long)]
+        only_decisions: bool,
         /// The numpy/scipy baseline script.
         #[arg(long, default_value = "tools/mdp_numpy.py")]
         script: PathBuf,
@@ -314,6 +317,7 @@ pub fn run(args: BenchArgs) -> Result<i32> {
             runs,
             decision_states,
             decisions,
+            only_decisions,
             script,
         } => {
             let spec = crate::control::synthetic_generic::GenericSpec {
@@ -336,11 +340,19 @@ pub fn run(args: BenchArgs) -> Result<i32> {
                 script,
             };
             let json = args.json;
-            let r = mdp::run(&opts, &mut |line| {
+            let mut progress = |line: &str| {
                 if !json {
                     println!("{line}")
                 }
-            })?;
+            };
+            if only_decisions {
+                let r = mdp::decisions(&opts, &mut progress);
+                if json {
+                    print(true, &r, String::new())?;
+                }
+                return Ok(0);
+            }
+            let r = mdp::run(&opts, &mut progress)?;
             if json {
                 print(true, &r, String::new())?;
             } else {

@@ -127,13 +127,15 @@ pub struct StateEntry {
     pub actions: Vec<ActionStats>,
 }
 
-/// The whole of Σ compiled for value iteration (local index = state id), with its predecessors.
+/// The whole of Σ compiled for value iteration (local index = state id), with its predecessors
+/// and the states' colours (read by the route projection without touching the state entries).
 #[derive(Debug)]
 pub struct CompiledSigma {
     pub failure_cost: f64,
     pub discount: f64,
     pub mdp: Mdp,
     pub preds: Predecessors,
+    pub colours: Vec<Option<CellColour>>,
 }
 
 /// The last [`CompiledSigma`], dropped whenever Σ changes, and the values of
@@ -253,7 +255,8 @@ impl Automaton {
         let all: Vec<StateId> = (0..self.states.len() as StateId).collect();
         let mdp = Mdp::compile(self, &all, failure_cost, discount);
         let preds = Predecessors::of(&mdp);
-        let c = Arc::new(CompiledSigma { failure_cost, discount, mdp, preds });
+        let colours = self.states.iter().map(|s| s.colour).collect();
+        let c = Arc::new(CompiledSigma { failure_cost, discount, mdp, preds, colours });
         cache.compiled = Some(Arc::clone(&c));
         c
     }

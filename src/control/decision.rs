@@ -21,8 +21,8 @@
 use serde::Serialize;
 
 use super::{
-    expansion_choice, exploration_choice, find_proxy, key_modality, project_route_compiled, solve_from, Automaton,
-    ControlConfig, Exploration, Learning, ModalityId, Route, SolveOptions, StateId, StrategyKind,
+    expansion_choice, exploration_choice, find_proxy, key_modality, project_route_compiled, solve_values_from,
+    Automaton, ControlConfig, Exploration, Learning, Mdp, ModalityId, Route, SolveOptions, StateId, StrategyKind,
 };
 use crate::rng::Rng;
 
@@ -78,6 +78,25 @@ pub fn decide(
     learning: Learning,
     config: &ControlConfig,
     rng: &mut Rng,
+) -> Decision {
+    decide_with(sigma, s0, route, strategy, learning, config, rng, policy_decision)
+}
+
+/// How π(source) is computed: the modality, the reason and S_g ([`policy_decision`], or the reference
+/// path of [`super::decide_reference`]).
+pub(super) type PolicyDecision = fn(&Automaton, StateId, &Route, &ControlConfig) -> (String, Reason, Vec<String>);
+
+/// [`decide`] with π(source) computed by `policy_decision`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn decide_with(
+    sigma: &Automaton,
+    s0: &str,
+    route: &Route,
+    strategy: StrategyKind,
+    learning: Learning,
+    config: &ControlConfig,
+    rng: &mut Rng,
+    policy_decision: PolicyDecision,
 ) -> Decision {
     let name = |a: ModalityId| sigma.modality_name(a).to_string();
     // seen: Σ has an outcome from s0
@@ -158,35 +177,16 @@ fn policy_decision(
     route: &Route,
     config: &ControlConfig,
 ) -> (String, Reason, Vec<String>) {
-    let name = |a: ModalityId| sigma.modality_name(a).to_string();
     // Σ compiled once per (Σ, F, γ): repeated decisions between two records share it
     let compiled = sigma.compiled(config.failure_cost, config.discount);
     let mdp = &compiled.mdp;
-    let projection = project_route_compiled(sigma, mdp, source, route, config.route_cost_ratio);
+    let projection = project_route_compiled(&compiled, source, route, config.route_cost_ratio);
     let goals: Vec<String> = projection.goals.iter().map(|&g| sigma.state(g).key.clone()).collect();
-    let modality_values = |v: &[f64]| -> Vec<ModalityValue> {
-        mdp.actions(source as usize)
-            .map(|a| ModalityValue {
-                modality: name(mdp.action_modality[a]),
-                q: mdp.q_value(a, v),
-                samples: sigma.samples(source, mdp.action_modality[a]),
-            })
-            .collect()
-    };
-    let best = |values: &[ModalityValue]| -> String {
-        let mut best = &values[0];
-        for v in values {
-            if v.q < best.q {
-                best = v;
-            }
-        }
-        best.modality.clone()
-    };
     let arrivals_known = projection.explored.iter().any(|&s| mdp.state_exit[s as usize].is_finite());
     if projection.goals.is_empty() && !arrivals_known {
         // one-step look-ahead: successors valued 0, failure F (already in the constant)
         let zeros = vec![0.0; mdp.len()];
-        let values = modality_values(&zeros);
+        let values = modality_values(sigma, mdp, source, &zeros);
         let modality = best(&values);
         return (modality, Reason::NoGoal { values, explored: projection.explored.len() }, goals);
     }
@@ -198,18 +198,41 @@ fn policy_decision(
     // warm-started from the last decision's values: Σ and S_g change little between decisions
     let start = sigma.last_values();
     let options = SolveOptions::from_config(config);
-    let solution = solve_from(mdp, &compiled.preds, &projection.goals, Some(&active), &start, &options);
-    sigma.keep_values(&solution.values);
-    let values = modality_values(&solution.values);
+    // π is read at the source only: the values suffice
+    let solved = solve_values_from(mdp, &compiled.preds, &projection.goals, Some(&active), &start, &options);
+    sigma.keep_values(&solved.values);
+    let values = modality_values(sigma, mdp, source, &solved.values);
     let modality = best(&values);
     let reason = Reason::Policy {
-        value: solution.values[source as usize],
+        value: solved.values[source as usize],
         values,
         explored: projection.explored.len(),
-        sweeps: solution.sweeps,
-        converged: solution.converged,
+        sweeps: solved.sweeps,
+        converged: solved.converged,
     };
     (modality, reason, goals)
+}
+
+/// Q(source, a) given the values `v`, for each modality a tried in `source`.
+pub(super) fn modality_values(sigma: &Automaton, mdp: &Mdp, source: StateId, v: &[f64]) -> Vec<ModalityValue> {
+    mdp.actions(source as usize)
+        .map(|a| ModalityValue {
+            modality: sigma.modality_name(mdp.action_modality[a]).to_string(),
+            q: mdp.q_value(a, v),
+            samples: sigma.samples(source, mdp.action_modality[a]),
+        })
+        .collect()
+}
+
+/// The modality of the lowest Q (the first of equal ones).
+pub(super) fn best(values: &[ModalityValue]) -> String {
+    let mut best = &values[0];
+    for v in values {
+        if v.q < best.q {
+            best = v;
+        }
+    }
+    best.modality.clone()
 }
 
 #[cfg(test)]

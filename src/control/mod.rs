@@ -39,8 +39,10 @@ mod clutter;
 mod config;
 mod cost;
 mod decision;
+mod decision_reference;
 mod exchange;
 mod hysteresis;
+mod indexed_heap;
 mod journal;
 pub mod journal_repair;
 mod level;
@@ -67,6 +69,7 @@ pub use clutter::cluttering;
 pub use config::{ControlConfig, RecoveryRule, StrategyKind, Thresholds};
 pub use cost::{transition_cost, Traversal};
 pub use decision::{decide, hold, Decision, ModalityValue, Reason, Running};
+pub use decision_reference::decide_reference;
 pub use exchange::{json_error_message, write_atomically, AutomatonFile, TransitionEntry};
 pub use hysteresis::{level_with_hysteresis, Discretizer, Margins};
 pub use journal::{load_snapshot, scan, BadLine, JournalEntry, PersistentAutomaton, Scan, JOURNAL_FILE, SNAPSHOT_FILE};
@@ -75,7 +78,8 @@ pub use matching::{colour_runs, matches_route, ColourRun, MatchProgress};
 pub use mdp::Mdp;
 use ordered_cost::OrderedCost;
 pub use policy::{
-    distances_to_goals, solve, solve_from, solve_jacobi, solve_with, Predecessors, Solution, SolveOptions,
+    distances_to_goals, solve, solve_from, solve_jacobi, solve_values_from, solve_with, Predecessors, Solution,
+    SolveOptions, SolvedValues,
 };
 pub use policy_iteration::{solve_policy_iteration, solve_policy_iteration_from, PolicyIterationCounts};
 pub use projection::{project_route, project_route_compiled, Projection, NO_STATE};

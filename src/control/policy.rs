@@ -250,6 +250,37 @@ pub fn solve_from(
     start: &[f64],
     opts: &SolveOptions,
 ) -> Solution {
+    let SolvedValues { values, sweeps, converged } = solve_values_from(mdp, preds, goals, active, start, opts);
+    let mut is_goal = vec![false; mdp.len()];
+    for &g in goals {
+        is_goal[g as usize] = true;
+    }
+    let is_active = |s: usize| active.is_none_or(|a| a[s]);
+    let f = opts.failure_cost;
+    let policy =
+        (0..mdp.len()).map(|s| if is_goal[s] || !is_active(s) { None } else { backup(mdp, s, &values, f).1 }).collect();
+    Solution { values, policy, sweeps, converged }
+}
+
+/// The values of a solve, without the policy.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolvedValues {
+    pub values: Vec<f64>,
+    pub sweeps: usize,
+    pub converged: bool,
+}
+
+/// [`solve_from`] without the policy: the same values, sweeps and
+/// convergence. A decision needs π at one state only, read off the values,
+/// so it skips the backup of every state that the policy costs.
+pub fn solve_values_from(
+    mdp: &Mdp,
+    preds: &Predecessors,
+    goals: &[u32],
+    active: Option<&[bool]>,
+    start: &[f64],
+    opts: &SolveOptions,
+) -> SolvedValues {
     let n = mdp.len();
     let f = opts.failure_cost;
     let is_active = |s: usize| active.is_none_or(|a| a[s]);
@@ -290,9 +321,7 @@ pub fn solve_from(
         }
     }
     let (sweeps, converged) = sweep_in_order(mdp, preds, &sweep, &mut values, opts);
-    let policy =
-        (0..n).map(|s| if is_goal[s] || !is_active(s) { None } else { backup(mdp, s, &values, f).1 }).collect();
-    Solution { values, policy, sweeps, converged }
+    SolvedValues { values, sweeps, converged }
 }
 
 /// Breadth-first search backwards from the goals and exits over the active states: the order, and which were
@@ -340,6 +369,25 @@ fn breadth_first(
 /// Below this many tolerances of largest change, sweeps skip the states none of whose successors moved.
 const MARKING_BELOW: f64 = 1024.0;
 
+/// Which states of a sweep are dirty, and their changes accumulated since last marked.
+struct Marks {
+    /// The position of each state in the sweep (`u32::MAX` for others, never marked).
+    position: Vec<u32>,
+    /// By position in the sweep.
+    dirty: Vec<bool>,
+    pending: Vec<f64>,
+}
+
+impl Marks {
+    fn new(n: usize, sweep: &[u32]) -> Self {
+        let mut position = vec![u32::MAX; n];
+        for (i, &s) in sweep.iter().enumerate() {
+            position[s as usize] = i as u32;
+        }
+        Self { position, dirty: vec![true; sweep.len()], pending: vec![0.0; sweep.len()] }
+    }
+}
+
 /// Gauss–Seidel over the states `sweep`, in that order; the others keep their values.
 fn sweep_in_order(
     mdp: &Mdp,
@@ -349,15 +397,10 @@ fn sweep_in_order(
     opts: &SolveOptions,
 ) -> (usize, bool) {
     let (f, tol) = (opts.failure_cost, opts.tolerance);
-    // dirty[s] and pending[s] live at the position of s in `sweep`; other states are never marked
-    let mut position = vec![u32::MAX; mdp.len()];
-    for (i, &s) in sweep.iter().enumerate() {
-        position[s as usize] = i as u32;
-    }
     // full sweeps while the largest change is large; then only the states marked dirty
     let mut marking = false;
-    let mut dirty = vec![true; sweep.len()];
-    let mut pending = vec![0.0f64; sweep.len()];
+    // built when marking starts: most warm-started solves converge before
+    let mut marks: Option<Marks> = None;
     let (mut sweeps, mut converged) = (0, false);
     let mut split = SplitSweep::default();
     while sweeps < opts.max_sweeps {
@@ -371,6 +414,7 @@ fn sweep_in_order(
             marking = delta < tol * MARKING_BELOW;
             continue;
         }
+        let Marks { position, dirty, pending } = marks.get_or_insert_with(|| Marks::new(mdp.len(), sweep));
         sweeps += 1;
         let mut any = false;
         for (i, &s) in sweep.iter().enumerate() {

@@ -7,10 +7,9 @@
 //! included) matches σ_r with repetition factors and its cost is at least
 //! K · l_r; S_g is the set of such s ≠ s0.
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
-
-use super::{colour_runs, Automaton, MatchProgress, Mdp, OrderedCost, Route, StateId, Successor};
+use super::indexed_heap::IndexedHeap;
+use super::{colour_runs, Automaton, CompiledSigma, MatchProgress, Route, StateId, Successor};
+use crate::map::CellColour;
 
 /// Marks "no state" in parent arrays.
 pub const NO_STATE: StateId = StateId::MAX;
@@ -48,67 +47,94 @@ impl Projection {
 
 /// Moore–Dijkstra from `source` over Σ, then S_g for `route` with ratio `k` (K).
 pub fn project_route(sigma: &Automaton, source: StateId, route: &Route, k: f64) -> Projection {
-    project(sigma, source, route, k, |u, visit| {
-        for action in &sigma.state(u).actions {
-            for o in &action.outcomes {
-                if let Successor::State(v) = o.to {
-                    visit(v, o.mean_cost);
+    project(
+        sigma.states().len(),
+        |s| sigma.state(s).colour,
+        source,
+        route,
+        k,
+        |u, visit| {
+            for action in &sigma.state(u).actions {
+                for o in &action.outcomes {
+                    if let Successor::State(v) = o.to {
+                        visit(v, o.mean_cost);
+                    }
                 }
             }
-        }
-    })
+        },
+    )
 }
 
-/// [`project_route`] over Σ's compiled form (`mdp` compiled over all of Σ, in state order, as
-/// [`Automaton::compiled`] does): the same arcs but self-loops, which never shorten a path.
-pub fn project_route_compiled(sigma: &Automaton, mdp: &Mdp, source: StateId, route: &Route, k: f64) -> Projection {
-    debug_assert_eq!(mdp.len(), sigma.states().len());
-    project(sigma, source, route, k, |u, visit| {
-        let u = u as usize;
-        let edges = mdp.action_edges[mdp.state_actions[u] as usize] as usize
-            ..mdp.action_edges[mdp.state_actions[u + 1] as usize] as usize;
-        for (&v, &c) in mdp.edge_target[edges.clone()].iter().zip(&mdp.edge_cost[edges]) {
-            visit(v, c);
-        }
-    })
+/// [`project_route`] over Σ's compiled form ([`Automaton::compiled`]): the same
+/// arcs but self-loops, which never shorten a path, and the same result.
+pub fn project_route_compiled(compiled: &CompiledSigma, source: StateId, route: &Route, k: f64) -> Projection {
+    let mdp = &compiled.mdp;
+    project(
+        compiled.colours.len(),
+        |s| compiled.colours[s as usize],
+        source,
+        route,
+        k,
+        |u, visit| {
+            let u = u as usize;
+            let edges = mdp.action_edges[mdp.state_actions[u] as usize] as usize
+                ..mdp.action_edges[mdp.state_actions[u + 1] as usize] as usize;
+            for (&v, &c) in mdp.edge_target[edges.clone()].iter().zip(&mdp.edge_cost[edges]) {
+                visit(v, c);
+            }
+        },
+    )
 }
 
+/// Dijkstra over the `n` states from `source` along `arcs`, then S_g from the
+/// states' colours. Arc costs are finite and >= 0 (Σ refuses others), so a
+/// settled state is never improved again.
 fn project(
-    sigma: &Automaton,
+    n: usize,
+    colour: impl Fn(StateId) -> Option<CellColour>,
     source: StateId,
     route: &Route,
     k: f64,
     arcs: impl Fn(StateId, &mut dyn FnMut(StateId, f64)),
 ) -> Projection {
-    let n = sigma.states().len();
     let mut cost = vec![f64::INFINITY; n];
     let mut parent = vec![NO_STATE; n];
-    let mut settled = vec![false; n];
     let mut explored = Vec::new();
-    let mut heap = BinaryHeap::new();
+    let mut heap = IndexedHeap::new(n);
     cost[source as usize] = 0.0;
-    heap.push(Reverse((OrderedCost(0.0), source)));
-    while let Some(Reverse((OrderedCost(c), u))) = heap.pop() {
-        if settled[u as usize] {
-            continue;
-        }
-        settled[u as usize] = true;
+    heap.push_or_decrease(source, 0.0);
+    while let Some((c, u)) = heap.pop() {
         explored.push(u);
         arcs(u, &mut |v, w| {
             let nc = c + w;
             if nc < cost[v as usize] {
                 cost[v as usize] = nc;
                 parent[v as usize] = u;
-                heap.push(Reverse((OrderedCost(nc), v)));
+                heap.push_or_decrease(v, nc);
             }
         });
     }
+    let goals = goals_among(&explored, &cost, &parent, colour, source, route, k);
+    Projection { source, explored, cost, parent, goals }
+}
+
+/// S_g: the states of `explored` (in settling order, parents first) whose
+/// optimal path matches the route's colours and costs at least K · l_r.
+pub(super) fn goals_among(
+    explored: &[StateId],
+    cost: &[f64],
+    parent: &[StateId],
+    colour: impl Fn(StateId) -> Option<CellColour>,
+    source: StateId,
+    route: &Route,
+    k: f64,
+) -> Vec<StateId> {
     let runs = colour_runs(&route.colours);
     let threshold = k * route.length_m;
-    let mut progress: Vec<Option<MatchProgress>> = vec![None; n];
+    let mut progress: Vec<Option<MatchProgress>> = vec![None; cost.len()];
     let mut goals = Vec::new();
-    for &s in &explored {
-        let colour = sigma.state(s).colour;
+    for &s in explored {
+        let colour = colour(s);
         let p = if s == source {
             MatchProgress::start(&runs, colour)
         } else {
@@ -119,7 +145,7 @@ fn project(
             goals.push(s);
         }
     }
-    Projection { source, explored, cost, parent, goals }
+    goals
 }
 
 #[cfg(test)]
