@@ -18,7 +18,7 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
-use super::{key_colour, Mdp, Predecessors};
+use super::{key_colour, ForwardArcs, Mdp, Predecessors};
 use crate::map::CellColour;
 use crate::{Error, Result};
 
@@ -127,14 +127,16 @@ pub struct StateEntry {
     pub actions: Vec<ActionStats>,
 }
 
-/// The whole of Σ compiled for value iteration (local index = state id), with its predecessors
-/// and the states' colours (read by the route projection without touching the state entries).
+/// The whole of Σ compiled for value iteration (local index = state id), with its predecessors,
+/// and for the route projection its arcs and the states' colours (read without touching the
+/// state entries).
 #[derive(Debug)]
 pub struct CompiledSigma {
     pub failure_cost: f64,
     pub discount: f64,
     pub mdp: Mdp,
     pub preds: Predecessors,
+    pub arcs: ForwardArcs,
     pub colours: Vec<Option<CellColour>>,
 }
 
@@ -255,8 +257,9 @@ impl Automaton {
         let all: Vec<StateId> = (0..self.states.len() as StateId).collect();
         let mdp = Mdp::compile(self, &all, failure_cost, discount);
         let preds = Predecessors::of(&mdp);
+        let arcs = ForwardArcs::of(&mdp);
         let colours = self.states.iter().map(|s| s.colour).collect();
-        let c = Arc::new(CompiledSigma { failure_cost, discount, mdp, preds, colours });
+        let c = Arc::new(CompiledSigma { failure_cost, discount, mdp, preds, arcs, colours });
         cache.compiled = Some(Arc::clone(&c));
         c
     }
@@ -398,7 +401,13 @@ impl Automaton {
         // a known outcome changes only numbers: patch the compiled form in place
         let entry = &self.states[s as usize];
         if !(known
-            && self.compiled.patch(|c| c.mdp.patch_action(&mut c.preds, s, entry, a, c.failure_cost, c.discount)))
+            && self.compiled.patch(|c| {
+                let patched = c.mdp.patch_action(&mut c.preds, s, entry, a, c.failure_cost, c.discount);
+                if patched {
+                    c.arcs.refresh(&c.mdp, s);
+                }
+                patched
+            }))
         {
             self.compiled.clear();
         }

@@ -7,10 +7,13 @@
 //! ordered like `Reverse<(OrderedCost, StateId)>` in a `BinaryHeap`: the
 //! cheapest first, equal costs by the smaller state id, so a search pops the
 //! states in the same order as with the binary heap.
+//!
+//! A node is one `u128`, the cost's bits above the state id: costs are
+//! non-negative (never −0.0 or NaN: a path cost is +0.0 or a sum of arc costs
+//! >= 0), and such costs' bits order as `f64::total_cmp` orders the costs, so
+//! one integer comparison (without branches to mispredict) orders two nodes.
 
-use std::cmp::Ordering;
-
-use super::{OrderedCost, StateId};
+use super::StateId;
 
 /// Children per node: a shallower tree than a binary heap, and the four children share a cache line or two.
 const ARITY: usize = 4;
@@ -20,15 +23,21 @@ const ABSENT: u32 = u32::MAX;
 /// The heap over states `0..n`.
 #[derive(Debug, Clone, Default)]
 pub struct IndexedHeap {
-    /// (cost, state), a 4-ary min-heap.
-    nodes: Vec<(f64, StateId)>,
+    /// (cost bits << 32) | state, a 4-ary min-heap.
+    nodes: Vec<u128>,
     /// Where each state is in `nodes`, or [`ABSENT`].
     position: Vec<u32>,
 }
 
 #[inline]
-fn before(a: (f64, StateId), b: (f64, StateId)) -> bool {
-    (OrderedCost(a.0), a.1).cmp(&(OrderedCost(b.0), b.1)) == Ordering::Less
+fn node(cost: f64, s: StateId) -> u128 {
+    debug_assert!(cost >= 0.0 && cost.is_sign_positive(), "a cost below +0.0: {cost}");
+    (u128::from(cost.to_bits()) << 32) | u128::from(s)
+}
+
+#[inline]
+fn state(node: u128) -> StateId {
+    node as StateId
 }
 
 impl IndexedHeap {
@@ -40,42 +49,46 @@ impl IndexedHeap {
     /// Inserts `s` with `cost`, or lowers its cost to `cost` when it is in the
     /// heap already (`cost` must then not be higher than its current one).
     pub fn push_or_decrease(&mut self, s: StateId, cost: f64) {
+        let new = node(cost, s);
         let i = match self.position[s as usize] {
             ABSENT => {
-                self.nodes.push((cost, s));
+                self.nodes.push(new);
                 self.nodes.len() - 1
             }
             i => {
-                debug_assert!(!before(self.nodes[i as usize], (cost, s)), "a decrease-key that increases");
-                self.nodes[i as usize].0 = cost;
+                debug_assert!(new <= self.nodes[i as usize], "a decrease-key that increases");
                 i as usize
             }
         };
-        self.sift_up(i);
+        self.sift_up(i, new);
+    }
+
+    /// The cheapest state, left in the heap.
+    pub fn peek(&self) -> Option<StateId> {
+        self.nodes.first().map(|&n| state(n))
     }
 
     /// Removes and returns the cheapest (cost, state).
     pub fn pop(&mut self) -> Option<(f64, StateId)> {
         let top = *self.nodes.first()?;
-        self.position[top.1 as usize] = ABSENT;
+        self.position[state(top) as usize] = ABSENT;
         let last = self.nodes.pop().expect("not empty");
         if !self.nodes.is_empty() {
-            self.nodes[0] = last;
-            self.sift_down(0);
+            self.sift_down(last);
         }
-        Some(top)
+        Some((f64::from_bits((top >> 32) as u64), state(top)))
     }
 
-    fn place(&mut self, i: usize, node: (f64, StateId)) {
+    fn place(&mut self, i: usize, node: u128) {
         self.nodes[i] = node;
-        self.position[node.1 as usize] = i as u32;
+        self.position[state(node) as usize] = i as u32;
     }
 
-    fn sift_up(&mut self, mut i: usize) {
-        let node = self.nodes[i];
+    /// Moves `node`, bound for slot `i`, up to its place.
+    fn sift_up(&mut self, mut i: usize, node: u128) {
         while i > 0 {
             let parent = (i - 1) / ARITY;
-            if !before(node, self.nodes[parent]) {
+            if node >= self.nodes[parent] {
                 break;
             }
             self.place(i, self.nodes[parent]);
@@ -84,24 +97,26 @@ impl IndexedHeap {
         self.place(i, node);
     }
 
-    fn sift_down(&mut self, mut i: usize) {
-        let node = self.nodes[i];
+    /// Moves `node`, bound for the root, down to its place.
+    fn sift_down(&mut self, node: u128) {
         let n = self.nodes.len();
+        let mut i = 0;
         loop {
             let first = ARITY * i + 1;
             if first >= n {
                 break;
             }
-            let mut child = first;
+            let (mut child, mut least) = (first, self.nodes[first]);
             for c in first + 1..(first + ARITY).min(n) {
-                if before(self.nodes[c], self.nodes[child]) {
-                    child = c;
+                let x = self.nodes[c];
+                if x < least {
+                    (child, least) = (c, x);
                 }
             }
-            if !before(self.nodes[child], node) {
+            if least >= node {
                 break;
             }
-            self.place(i, self.nodes[child]);
+            self.place(i, least);
             i = child;
         }
         self.place(i, node);
@@ -111,6 +126,7 @@ impl IndexedHeap {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::OrderedCost;
     use crate::rng::Rng;
     use std::cmp::Reverse;
     use std::collections::BinaryHeap;

@@ -24,6 +24,7 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+use super::prefetch::{prefetch_backups, prefetch_predecessors};
 use super::split_sweep::{solve_threads, SplitSweep};
 use super::{Mdp, ModalityId, OrderedCost};
 
@@ -352,6 +353,7 @@ fn breadth_first(
     }
     let mut head = 0;
     while head < order.len() {
+        prefetch_predecessors(preds, &order, head);
         let u = order[head] as usize;
         head += 1;
         for slot in preds.range(u) {
@@ -455,7 +457,8 @@ fn sweep_in_order(
 /// One Gauss–Seidel backup of every state of `sweep`, in that order; the largest change.
 pub(super) fn full_sweep(mdp: &Mdp, sweep: &[u32], values: &mut [f64], f: f64) -> f64 {
     let mut delta: f64 = 0.0;
-    for &s in sweep {
+    for (i, &s) in sweep.iter().enumerate() {
+        prefetch_backups(mdp, sweep, i);
         let s = s as usize;
         let v = backup_value(mdp, s, values, f);
         delta = delta.max((v - values[s]).abs());

@@ -53,6 +53,7 @@ pub fn project_route(sigma: &Automaton, source: StateId, route: &Route, k: f64) 
         source,
         route,
         k,
+        |_| {},
         |u, visit| {
             for action in &sigma.state(u).actions {
                 for o in &action.outcomes {
@@ -68,19 +69,17 @@ pub fn project_route(sigma: &Automaton, source: StateId, route: &Route, k: f64) 
 /// [`project_route`] over Σ's compiled form ([`Automaton::compiled`]): the same
 /// arcs but self-loops, which never shorten a path, and the same result.
 pub fn project_route_compiled(compiled: &CompiledSigma, source: StateId, route: &Route, k: f64) -> Projection {
-    let mdp = &compiled.mdp;
+    let arcs = &compiled.arcs;
     project(
         compiled.colours.len(),
         |s| compiled.colours[s as usize],
         source,
         route,
         k,
+        |next| arcs.prefetch(next),
         |u, visit| {
-            let u = u as usize;
-            let edges = mdp.action_edges[mdp.state_actions[u] as usize] as usize
-                ..mdp.action_edges[mdp.state_actions[u + 1] as usize] as usize;
-            for (&v, &c) in mdp.edge_target[edges.clone()].iter().zip(&mdp.edge_cost[edges]) {
-                visit(v, c);
+            for arc in arcs.from(u) {
+                visit(arc.to, arc.cost);
             }
         },
     )
@@ -88,13 +87,15 @@ pub fn project_route_compiled(compiled: &CompiledSigma, source: StateId, route: 
 
 /// Dijkstra over the `n` states from `source` along `arcs`, then S_g from the
 /// states' colours. Arc costs are finite and >= 0 (Σ refuses others), so a
-/// settled state is never improved again.
+/// settled state is never improved again. `ahead(s)` is told the state
+/// likely settled next (the heap's top) while the current one is expanded.
 fn project(
     n: usize,
     colour: impl Fn(StateId) -> Option<CellColour>,
     source: StateId,
     route: &Route,
     k: f64,
+    ahead: impl Fn(StateId),
     arcs: impl Fn(StateId, &mut dyn FnMut(StateId, f64)),
 ) -> Projection {
     let mut cost = vec![f64::INFINITY; n];
@@ -104,6 +105,9 @@ fn project(
     cost[source as usize] = 0.0;
     heap.push_or_decrease(source, 0.0);
     while let Some((c, u)) = heap.pop() {
+        if let Some(next) = heap.peek() {
+            ahead(next);
+        }
         explored.push(u);
         arcs(u, &mut |v, w| {
             let nc = c + w;
