@@ -22,13 +22,38 @@ pub struct ForwardArcs {
     /// Arcs of state `s`: `start[s]..start[s + 1]`.
     start: Vec<u32>,
     arcs: Vec<ForwardArc>,
+    /// Bounds of the arcs' costs (the cheapest above 0), for the search's
+    /// queue: after [`ForwardArcs::refresh`] only bounds, maybe loose.
+    cheapest: f64,
+    dearest: f64,
 }
 
 impl ForwardArcs {
     pub fn of(mdp: &Mdp) -> Self {
         let start = mdp.state_actions.iter().map(|&a| mdp.action_edges[a as usize]).collect();
         let arcs = mdp.edge_target.iter().zip(&mdp.edge_cost).map(|(&to, &cost)| ForwardArc { to, cost }).collect();
-        Self { start, arcs }
+        let mut a = Self { start, arcs, cheapest: f64::INFINITY, dearest: 0.0 };
+        for &cost in &mdp.edge_cost {
+            a.widen(cost);
+        }
+        a
+    }
+
+    fn widen(&mut self, cost: f64) {
+        if cost > 0.0 {
+            self.cheapest = self.cheapest.min(cost);
+        }
+        self.dearest = self.dearest.max(cost);
+    }
+
+    /// The cheapest arc cost above 0 (∞ if none); a lower bound.
+    pub fn cheapest(&self) -> f64 {
+        self.cheapest
+    }
+
+    /// The dearest arc cost (0 if none); an upper bound.
+    pub fn dearest(&self) -> f64 {
+        self.dearest
     }
 
     /// The arcs of `s`.
@@ -39,8 +64,11 @@ impl ForwardArcs {
     /// Copies the costs of state `s`'s edges again, after [`Mdp::patch_action`] changed them.
     pub fn refresh(&mut self, mdp: &Mdp, s: StateId) {
         let range = self.start[s as usize] as usize..self.start[s as usize + 1] as usize;
-        for (arc, &cost) in self.arcs[range.clone()].iter_mut().zip(&mdp.edge_cost[range]) {
+        for (arc, &cost) in self.arcs[range.clone()].iter_mut().zip(&mdp.edge_cost[range.clone()]) {
             arc.cost = cost;
+        }
+        for &cost in &mdp.edge_cost[range] {
+            self.widen(cost);
         }
     }
 

@@ -35,6 +35,7 @@
 mod angular;
 mod automaton;
 mod backoff;
+mod bucket_queue;
 mod clutter;
 mod config;
 mod cost;
@@ -43,7 +44,6 @@ mod decision_reference;
 mod exchange;
 mod forward_arcs;
 mod hysteresis;
-mod indexed_heap;
 mod journal;
 pub mod journal_repair;
 mod level;

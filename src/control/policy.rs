@@ -458,7 +458,7 @@ fn sweep_in_order(
 pub(super) fn full_sweep(mdp: &Mdp, sweep: &[u32], values: &mut [f64], f: f64) -> f64 {
     let mut delta: f64 = 0.0;
     for (i, &s) in sweep.iter().enumerate() {
-        prefetch_backups(mdp, sweep, i);
+        prefetch_backups(mdp, values, sweep, i);
         let s = s as usize;
         let v = backup_value(mdp, s, values, f);
         delta = delta.max((v - values[s]).abs());

@@ -13,8 +13,10 @@
 
 use super::{Mdp, Predecessors};
 
-/// States between two levels of a hint chain: about the memory latency over one state's work.
+/// States between two levels of a hint chain in a sweep: about the memory latency over one backup.
 const AHEAD: usize = 4;
+/// The same for a breadth-first search, whose work per state is smaller.
+const AHEAD_SEARCH: usize = 8;
 
 /// Hints the CPU to bring the cache line holding `x` into the caches (nothing on other architectures).
 #[inline(always)]
@@ -37,23 +39,31 @@ fn prefetch_at<T>(xs: &[T], i: usize) {
 }
 
 /// Called before backing up `order[i]`: hints what the backups of the states
-/// 3, 2 and 1 × [`AHEAD`] positions later will read: their action range, then
-/// their actions (constants, edge ranges), then their edges.
+/// 4, 3, 2 and 1 × [`AHEAD`] positions later will read: their action range,
+/// then their actions (constants, edge ranges), then their edges, then the
+/// values of their successors.
 #[inline(always)]
-pub fn prefetch_backups(mdp: &Mdp, order: &[u32], i: usize) {
-    if let Some(&s) = order.get(i + 3 * AHEAD) {
+pub fn prefetch_backups(mdp: &Mdp, values: &[f64], order: &[u32], i: usize) {
+    if let Some(&s) = order.get(i + 4 * AHEAD) {
         prefetch(&mdp.state_actions[s as usize]);
     }
-    if let Some(&s) = order.get(i + 2 * AHEAD) {
+    if let Some(&s) = order.get(i + 3 * AHEAD) {
         let actions = mdp.actions(s as usize);
         prefetch_at(&mdp.action_constant, actions.start);
         prefetch_at(&mdp.action_constant, actions.end.wrapping_sub(1));
         prefetch_at(&mdp.action_edges, actions.start);
         prefetch_at(&mdp.action_edges, actions.end);
     }
-    if let Some(&s) = order.get(i + AHEAD) {
+    if let Some(&s) = order.get(i + 2 * AHEAD) {
         prefetch_edges(mdp, s as usize, &mdp.edge_weight);
         prefetch_edges(mdp, s as usize, &mdp.edge_target);
+    }
+    if let Some(&s) = order.get(i + AHEAD) {
+        let actions = mdp.actions(s as usize);
+        let edges = mdp.action_edges[actions.start] as usize..mdp.action_edges[actions.end] as usize;
+        for &t in &mdp.edge_target[edges] {
+            prefetch_at(values, t as usize);
+        }
     }
 }
 
@@ -70,17 +80,18 @@ fn prefetch_edges<T>(mdp: &Mdp, s: usize, per_edge: &[T]) {
 }
 
 /// Called before expanding `queue[head]` in a search over the predecessors:
-/// hints the predecessor range of the states 2 × [`AHEAD`] positions later,
-/// then the predecessors of those [`AHEAD`] later (when already queued).
+/// hints the predecessor range of the states 2 × [`AHEAD_SEARCH`] positions
+/// later, then the predecessors of those [`AHEAD_SEARCH`] later (when already queued).
 #[inline(always)]
 pub fn prefetch_predecessors(preds: &Predecessors, queue: &[u32], head: usize) {
-    if let Some(&t) = queue.get(head + 2 * AHEAD) {
+    if let Some(&t) = queue.get(head + 2 * AHEAD_SEARCH) {
         prefetch(&preds.start[t as usize]);
     }
-    if let Some(&t) = queue.get(head + AHEAD) {
+    if let Some(&t) = queue.get(head + AHEAD_SEARCH) {
         let range = preds.range(t as usize);
         if !range.is_empty() {
             prefetch_at(&preds.source, range.start);
+            prefetch_at(&preds.source, range.end - 1);
             prefetch_at(&preds.cost, range.start);
             prefetch_at(&preds.cost, range.end - 1);
         }

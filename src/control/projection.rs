@@ -7,7 +7,7 @@
 //! included) matches σ_r with repetition factors and its cost is at least
 //! K · l_r; S_g is the set of such s ≠ s0.
 
-use super::indexed_heap::IndexedHeap;
+use super::bucket_queue::BucketQueue;
 use super::{colour_runs, Automaton, CompiledSigma, MatchProgress, Route, StateId, Successor};
 use crate::map::CellColour;
 
@@ -47,12 +47,14 @@ impl Projection {
 
 /// Moore–Dijkstra from `source` over Σ, then S_g for `route` with ratio `k` (K).
 pub fn project_route(sigma: &Automaton, source: StateId, route: &Route, k: f64) -> Projection {
+    // one bucket: a binary heap
     project(
         sigma.states().len(),
         |s| sigma.state(s).colour,
         source,
         route,
         k,
+        BucketQueue::new(0.0, 0.0),
         |_| {},
         |u, visit| {
             for action in &sigma.state(u).actions {
@@ -76,6 +78,7 @@ pub fn project_route_compiled(compiled: &CompiledSigma, source: StateId, route: 
         source,
         route,
         k,
+        BucketQueue::new(arcs.cheapest(), arcs.dearest()),
         |next| arcs.prefetch(next),
         |u, visit| {
             for arc in arcs.from(u) {
@@ -87,34 +90,32 @@ pub fn project_route_compiled(compiled: &CompiledSigma, source: StateId, route: 
 
 /// Dijkstra over the `n` states from `source` along `arcs`, then S_g from the
 /// states' colours. Arc costs are finite and >= 0 (Σ refuses others), so a
-/// settled state is never improved again. `ahead(s)` is told the state
-/// likely settled next (the heap's top) while the current one is expanded.
+/// settled state is never improved again. `ahead(s)` is told the states
+/// settled soon (those of the queue's next bucket) before they are expanded.
+#[allow(clippy::too_many_arguments)]
 fn project(
     n: usize,
     colour: impl Fn(StateId) -> Option<CellColour>,
     source: StateId,
     route: &Route,
     k: f64,
-    ahead: impl Fn(StateId),
+    mut queue: BucketQueue,
+    mut ahead: impl FnMut(StateId),
     arcs: impl Fn(StateId, &mut dyn FnMut(StateId, f64)),
 ) -> Projection {
     let mut cost = vec![f64::INFINITY; n];
     let mut parent = vec![NO_STATE; n];
     let mut explored = Vec::new();
-    let mut heap = IndexedHeap::new(n);
     cost[source as usize] = 0.0;
-    heap.push_or_decrease(source, 0.0);
-    while let Some((c, u)) = heap.pop() {
-        if let Some(next) = heap.peek() {
-            ahead(next);
-        }
+    queue.push(source, 0.0);
+    while let Some((c, u)) = queue.pop(&cost, &mut ahead) {
         explored.push(u);
         arcs(u, &mut |v, w| {
             let nc = c + w;
             if nc < cost[v as usize] {
                 cost[v as usize] = nc;
                 parent[v as usize] = u;
-                heap.push_or_decrease(v, nc);
+                queue.push(v, nc);
             }
         });
     }

@@ -1,0 +1,182 @@
+//! The route projection's priority queue: buckets of cost width Δ, and a
+//! small binary heap for the current bucket only.
+//!
+//! A state enters the bucket ⌊cost / Δ⌋; the search pops from the binary
+//! heap of the current bucket and, when it is empty, moves the next
+//! non-empty bucket into it. With Δ at most the cheapest arc, a relaxation
+//! lands in a later bucket, so the heap holds only the states within Δ of
+//! the cheapest, a few hundred in a large Σ, instead of the whole frontier;
+//! appending to a bucket costs no comparison. A state relaxed into the
+//! current bucket (or an earlier one: an arc cheaper than Δ) goes straight
+//! into the heap, so Δ only changes how fast the queue is, never what it pops.
+//!
+//! The order is exact: the bucket index is non-decreasing in the cost, so
+//! every entry of the heap costs less than every entry of a later bucket, and
+//! within the heap entries pop by (cost, state id), as from a
+//! `BinaryHeap<Reverse<(OrderedCost, StateId)>>`: a search pops the states in
+//! the same order as with one binary heap. Entries superseded by a cheaper
+//! cost for the same state are skipped when popped (the caller's `cost`
+//! array says which cost is current).
+//!
+//! A heap entry is one `u128`, the cost's bits above the state id: costs are
+//! non-negative (never −0.0 or NaN: a path cost is +0.0 or a sum of arc costs
+//! >= 0), and such costs' bits order as `f64::total_cmp` orders the costs.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use super::StateId;
+
+/// At most this many buckets in the ring: Δ grows when the arcs' costs spread wider.
+const MAX_BUCKETS: usize = 1024;
+
+#[derive(Debug, Clone)]
+pub struct BucketQueue {
+    /// Δ (∞: one bucket, a plain binary heap).
+    width: f64,
+    /// Bucket `i` at `i % buckets.len()`, (cost, state); a slot may also hold
+    /// entries of a bucket one or more turns of the ring later.
+    buckets: Vec<Vec<(f64, StateId)>>,
+    /// The index of the bucket in `heap`.
+    index: u64,
+    /// Entries in `buckets`.
+    waiting: usize,
+    heap: BinaryHeap<Reverse<u128>>,
+}
+
+impl BucketQueue {
+    /// A queue for a search whose arcs cost between `cheapest` (> 0, or 0 when
+    /// there are free arcs) and `dearest`; any positive bounds give the same
+    /// order, only faster or slower.
+    pub fn new(cheapest: f64, dearest: f64) -> Self {
+        let width = if dearest > 0.0 && dearest.is_finite() {
+            // the live costs span [c, c + dearest]: about dearest / Δ buckets
+            let floor = dearest / (MAX_BUCKETS - 2) as f64;
+            if cheapest > floor {
+                cheapest
+            } else {
+                floor
+            }
+        } else {
+            f64::INFINITY
+        };
+        let count = if width.is_finite() { ((dearest / width) as usize + 2).min(MAX_BUCKETS) } else { 1 };
+        Self { width, buckets: vec![Vec::new(); count], index: 0, waiting: 0, heap: BinaryHeap::new() }
+    }
+
+    fn bucket(&self, cost: f64) -> u64 {
+        (cost / self.width) as u64
+    }
+
+    /// Adds `s` at `cost`.
+    pub fn push(&mut self, s: StateId, cost: f64) {
+        debug_assert!(cost >= 0.0 && cost.is_sign_positive(), "a cost below +0.0: {cost}");
+        let b = self.bucket(cost);
+        if b <= self.index {
+            self.heap.push(Reverse(node(cost, s)));
+        } else {
+            let slot = (b % self.buckets.len() as u64) as usize;
+            self.buckets[slot].push((cost, s));
+            self.waiting += 1;
+        }
+    }
+
+    /// Removes and returns the cheapest (cost, state) whose cost is still
+    /// `cost[state]`. `ahead(s)` is told each state of a bucket as the bucket
+    /// moves into the heap: the states popped next, soon to be expanded.
+    pub fn pop(&mut self, cost: &[f64], ahead: &mut impl FnMut(StateId)) -> Option<(f64, StateId)> {
+        loop {
+            while let Some(Reverse(n)) = self.heap.pop() {
+                let (c, s) = (f64::from_bits((n >> 32) as u64), n as StateId);
+                if c.to_bits() == cost[s as usize].to_bits() {
+                    return Some((c, s));
+                }
+            }
+            if self.waiting == 0 {
+                return None;
+            }
+            self.index += 1;
+            self.fill_heap(cost, ahead);
+        }
+    }
+
+    /// Moves the entries of bucket `index` from its slot into the heap (dropping superseded ones).
+    fn fill_heap(&mut self, cost: &[f64], ahead: &mut impl FnMut(StateId)) {
+        let slot = (self.index % self.buckets.len() as u64) as usize;
+        let mut entries = std::mem::take(&mut self.buckets[slot]);
+        let before = entries.len();
+        entries.retain(|&(c, s)| {
+            if self.bucket(c) > self.index {
+                return true; // a later turn of the ring
+            }
+            if c.to_bits() == cost[s as usize].to_bits() {
+                self.heap.push(Reverse(node(c, s)));
+                ahead(s);
+            }
+            false
+        });
+        self.waiting -= before - entries.len();
+        self.buckets[slot] = entries;
+    }
+}
+
+#[inline]
+fn node(cost: f64, s: StateId) -> u128 {
+    (u128::from(cost.to_bits()) << 32) | u128::from(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::OrderedCost;
+    use crate::rng::Rng;
+
+    /// A Dijkstra-like use (costs never below the last popped one) with many ties, against a binary heap.
+    #[test]
+    fn pops_in_the_binary_heaps_order() {
+        for (seed, (cheapest, dearest, step)) in
+            [(0.5, 20.0, 0.5), (0.0, 3.0, 0.5), (1e-6, 1e6, 7.0), (0.0, 0.0, 0.0), (3.0, 3.0, 1.0)]
+                .into_iter()
+                .enumerate()
+        {
+            let mut rng = Rng::new(seed as u64, 0);
+            let n = 400;
+            let mut queue = BucketQueue::new(cheapest, dearest);
+            let mut reference = BinaryHeap::new();
+            let mut cost = vec![f64::INFINITY; n];
+            let mut done = vec![false; n];
+            let mut last = 0.0;
+            let mut popped = 0;
+            for round in 0..30_000 {
+                if round % 3 == 0 {
+                    let got = queue.pop(&cost, &mut |_| {});
+                    let expected = loop {
+                        match reference.pop() {
+                            Some(Reverse((OrderedCost(c), s))) if !done[s as usize] && c == cost[s as usize] => {
+                                break Some((c, s));
+                            }
+                            Some(_) => continue,
+                            None => break None,
+                        }
+                    };
+                    assert_eq!(got, expected, "seed {seed}, round {round}");
+                    if let Some((c, s)) = got {
+                        done[s as usize] = true;
+                        last = c;
+                        popped += 1;
+                    }
+                    continue;
+                }
+                // an arc from the last popped state: at least `cheapest`, in multiples of `step`
+                let s = rng.below(n) as StateId;
+                let c = last + cheapest + (rng.below(8) as f64) * step;
+                if !done[s as usize] && c < cost[s as usize] {
+                    cost[s as usize] = c;
+                    queue.push(s, c);
+                    reference.push(Reverse((OrderedCost(c), s)));
+                }
+            }
+            assert!(popped > 300, "seed {seed}: {popped}");
+        }
+    }
+}
