@@ -102,6 +102,10 @@ pub struct DecisionTiming {
     pub p50_ms: f64,
     pub p99_ms: f64,
     pub max_ms: f64,
+    /// The same percentiles of the thread's CPU time: without the time the thread waited
+    /// for a core (the machine may be shared).
+    pub cpu_p50_ms: f64,
+    pub cpu_p99_ms: f64,
     /// Decisions by the policy (the others by the one-step look-ahead).
     pub by_policy: usize,
     pub mean_explored: f64,
@@ -362,8 +366,9 @@ fn run_numpy(script: &Path, file: &Path, opts: &MdpBenchOptions, values_sum: f64
 
 /// The decisions alone (`robel bench mdp --only-decisions`): [`decide_reference`] and [`decide`] from
 /// the same random start states of a generic Σ of `decision_states` states, each path on its own copy
-/// of Σ (its own compiled form and warm start), taking turns decision by decision so that both see the
-/// same load on the machine; printed through `progress`.
+/// of Σ (its own compiled form and warm start), taking turns by blocks of [`DECISION_BLOCK`] decisions
+/// so that both see the same load on the machine (a block keeps its path's Σ in the caches, as
+/// back-to-back decisions of one controller would); printed through `progress`.
 pub fn decisions(opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) -> DecisionsReport {
     let spec = GenericSpec { states: opts.decision_states, ..opts.spec.clone() };
     let g = generic_automaton(&spec, &mut Rng::new(opts.seed, 1)).expect("a valid spec (checked above)");
@@ -372,31 +377,39 @@ pub fn decisions(opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) -> Deci
     let sigmas = [g.sigma.clone(), g.sigma.clone()];
     let mut rngs = [Rng::new(opts.seed, 2), Rng::new(opts.seed, 2)];
     let mut nanos: [Vec<u64>; 2] = Default::default();
+    let mut cpu_nanos: [Vec<u64>; 2] = Default::default();
     let mut made: [Vec<Decision>; 2] = Default::default();
     let n = g.sigma.states().len();
     // the first decision of each path compiles Σ
-    for _ in 0..=opts.decisions {
+    let total = opts.decisions + 1;
+    for block in (0..total).step_by(DECISION_BLOCK) {
         for (p, (_, decide)) in paths.iter().enumerate() {
-            let rng = &mut rngs[p];
-            let s0 = sigmas[p].state(rng.below(n) as StateId).key.clone();
-            let t = Instant::now();
-            let d = decide(&sigmas[p], &s0, &g.route, StrategyKind::Normal, Learning::Frozen, &config, rng);
-            nanos[p].push(t.elapsed().as_nanos() as u64);
-            made[p].push(d);
+            for _ in block..(block + DECISION_BLOCK).min(total) {
+                let rng = &mut rngs[p];
+                let s0 = sigmas[p].state(rng.below(n) as StateId).key.clone();
+                let (t, cpu) = (Instant::now(), thread_cpu_ns());
+                let d = decide(&sigmas[p], &s0, &g.route, StrategyKind::Normal, Learning::Frozen, &config, rng);
+                nanos[p].push(t.elapsed().as_nanos() as u64);
+                cpu_nanos[p].push(thread_cpu_ns().saturating_sub(cpu));
+                made[p].push(d);
+            }
         }
     }
-    let [reference, decision] = [0, 1].map(|p| timing(paths[p].0, n, &nanos[p], &made[p]));
+    let [reference, decision] = [0, 1].map(|p| timing(paths[p].0, n, &nanos[p], &cpu_nanos[p], &made[p]));
     let identical = made[0].iter().zip(&made[1]).filter(|(a, b)| a == b).count();
     for d in [&reference, &decision] {
         progress(&format!(
             "decisions on a generic Σ of {} states by {}: first {:.2} ms, then p50 {:.2} ms, p99 {:.2} ms, \
-             max {:.2} ms ({} of {} by the policy, {:.0} states explored, {:.1} sweeps on average)",
+             max {:.2} ms (thread CPU time p50 {:.2} ms, p99 {:.2} ms; {} of {} by the policy, {:.0} states \
+             explored, {:.1} sweeps on average)",
             d.states,
             d.path,
             d.first_ms,
             d.p50_ms,
             d.p99_ms,
             d.max_ms,
+            d.cpu_p50_ms,
+            d.cpu_p99_ms,
             d.by_policy,
             d.decisions,
             d.mean_explored,
@@ -407,10 +420,23 @@ pub fn decisions(opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) -> Deci
     DecisionsReport { reference, decision, identical, compared: made[1].len() }
 }
 
+/// Decisions a path makes before the other takes its turn.
+const DECISION_BLOCK: usize = 25;
+
 type Decide = fn(&Automaton, &str, &Route, StrategyKind, Learning, &ControlConfig, &mut Rng) -> Decision;
 
-/// The timings of one path's decisions (`nanos[0]`, `made[0]`: the first, which compiled Σ).
-fn timing(path: &str, states: usize, nanos: &[u64], made: &[Decision]) -> DecisionTiming {
+/// The CPU time of the calling thread, ns (0 where it cannot be read).
+fn thread_cpu_ns() -> u64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes only the timespec it is given
+    if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) } != 0 {
+        return 0;
+    }
+    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
+}
+
+/// The timings of one path's decisions (`nanos[0]`, `cpu_nanos[0]`, `made[0]`: the first, which compiled Σ).
+fn timing(path: &str, states: usize, nanos: &[u64], cpu_nanos: &[u64], made: &[Decision]) -> DecisionTiming {
     let (mut by_policy, mut explored, mut sweeps) = (0, 0usize, 0usize);
     for d in &made[1..] {
         match d.reason {
@@ -427,6 +453,7 @@ fn timing(path: &str, states: usize, nanos: &[u64], made: &[Decision]) -> Decisi
     let max_ms = samples.iter().copied().max().unwrap_or(0) as f64 / 1e6;
     let (p50, p99) = percentiles_us(&mut samples);
     let count = samples.len().max(1) as f64;
+    let (cpu_p50, cpu_p99) = percentiles_us(&mut cpu_nanos[1..].to_vec());
     DecisionTiming {
         path: path.to_string(),
         states,
@@ -435,6 +462,8 @@ fn timing(path: &str, states: usize, nanos: &[u64], made: &[Decision]) -> Decisi
         p50_ms: p50 / 1e3,
         p99_ms: p99 / 1e3,
         max_ms,
+        cpu_p50_ms: cpu_p50 / 1e3,
+        cpu_p99_ms: cpu_p99 / 1e3,
         by_policy,
         mean_explored: explored as f64 / count,
         mean_sweeps: sweeps as f64 / by_policy.max(1) as f64,
