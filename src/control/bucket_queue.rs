@@ -1,26 +1,27 @@
-//! The route projection's priority queue: buckets of cost width Δ, and a
-//! small binary heap for the current bucket only.
+//! The route projection's priority queue: buckets of cost width Δ, the
+//! current one sorted.
 //!
-//! A state enters the bucket ⌊cost / Δ⌋; the search pops from the binary
-//! heap of the current bucket and, when it is empty, moves the next
-//! non-empty bucket into it. With Δ at most the cheapest arc, a relaxation
-//! lands in a later bucket, so the heap holds only the states within Δ of
-//! the cheapest, a few hundred in a large Σ, instead of the whole frontier;
-//! appending to a bucket costs no comparison. A state relaxed into the
-//! current bucket (or an earlier one: an arc cheaper than Δ) goes straight
-//! into the heap, so Δ only changes how fast the queue is, never what it pops.
+//! A state enters the bucket ⌊cost / Δ⌋. When the search has popped every
+//! state of the current bucket, the next non-empty bucket is sorted and
+//! becomes current; the search pops it in order, and so knows which states
+//! it expands next (see [`BucketQueue::upcoming`], for prefetching). With Δ
+//! at most the cheapest arc a relaxation lands in a later bucket; a state
+//! relaxed into the current bucket or an earlier one (an arc cheaper than Δ)
+//! goes into a small binary heap popped alongside the sorted bucket, so Δ
+//! only changes how fast the queue is, never what it pops.
 //!
 //! The order is exact: the bucket index is non-decreasing in the cost, so
-//! every entry of the heap costs less than every entry of a later bucket, and
-//! within the heap entries pop by (cost, state id), as from a
-//! `BinaryHeap<Reverse<(OrderedCost, StateId)>>`: a search pops the states in
-//! the same order as with one binary heap. Entries superseded by a cheaper
-//! cost for the same state are skipped when popped (the caller's `cost`
-//! array says which cost is current).
+//! every entry of the current bucket (and the heap) costs less than every
+//! entry of a later bucket, and the current entries pop by (cost, state id),
+//! as from a `BinaryHeap<Reverse<(OrderedCost, StateId)>>`: a search pops the
+//! states in the same order as with one binary heap. Entries superseded by a
+//! cheaper cost for the same state are skipped (the caller's `cost` array
+//! says which cost is current).
 //!
-//! A heap entry is one `u128`, the cost's bits above the state id: costs are
-//! non-negative (never −0.0 or NaN: a path cost is +0.0 or a sum of arc costs
-//! >= 0), and such costs' bits order as `f64::total_cmp` orders the costs.
+//! An entry of the current bucket is one `u128`, the cost's bits above the
+//! state id: costs are non-negative (never −0.0 or NaN: a path cost is +0.0
+//! or a sum of arc costs >= 0), and such costs' bits order as
+//! `f64::total_cmp` orders the costs.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -32,16 +33,20 @@ const MAX_BUCKETS: usize = 1024;
 
 #[derive(Debug, Clone)]
 pub struct BucketQueue {
-    /// Δ (∞: one bucket, a plain binary heap).
+    /// Δ (∞: one bucket, all in `late`: a plain binary heap).
     width: f64,
     /// Bucket `i` at `i % buckets.len()`, (cost, state); a slot may also hold
     /// entries of a bucket one or more turns of the ring later.
     buckets: Vec<Vec<(f64, StateId)>>,
-    /// The index of the bucket in `heap`.
-    index: u64,
     /// Entries in `buckets`.
     waiting: usize,
-    heap: BinaryHeap<Reverse<u128>>,
+    /// The index of the current bucket.
+    index: u64,
+    /// The current bucket, sorted, and the position of its next entry.
+    current: Vec<u128>,
+    next: usize,
+    /// Entries pushed into the current bucket (or an earlier one) once it was sorted.
+    late: BinaryHeap<Reverse<u128>>,
 }
 
 impl BucketQueue {
@@ -61,7 +66,15 @@ impl BucketQueue {
             f64::INFINITY
         };
         let count = if width.is_finite() { ((dearest / width) as usize + 2).min(MAX_BUCKETS) } else { 1 };
-        Self { width, buckets: vec![Vec::new(); count], index: 0, waiting: 0, heap: BinaryHeap::new() }
+        Self {
+            width,
+            buckets: vec![Vec::new(); count],
+            waiting: 0,
+            index: 0,
+            current: Vec::new(),
+            next: 0,
+            late: BinaryHeap::new(),
+        }
     }
 
     fn bucket(&self, cost: f64) -> u64 {
@@ -73,7 +86,7 @@ impl BucketQueue {
         debug_assert!(cost >= 0.0 && cost.is_sign_positive(), "a cost below +0.0: {cost}");
         let b = self.bucket(cost);
         if b <= self.index {
-            self.heap.push(Reverse(node(cost, s)));
+            self.late.push(Reverse(node(cost, s)));
         } else {
             let slot = (b % self.buckets.len() as u64) as usize;
             self.buckets[slot].push((cost, s));
@@ -81,42 +94,57 @@ impl BucketQueue {
         }
     }
 
-    /// Removes and returns the cheapest (cost, state) whose cost is still
-    /// `cost[state]`. `ahead(s)` is told each state of a bucket as the bucket
-    /// moves into the heap: the states popped next, soon to be expanded.
-    pub fn pop(&mut self, cost: &[f64], ahead: &mut impl FnMut(StateId)) -> Option<(f64, StateId)> {
+    /// Removes and returns the cheapest (cost, state) whose cost is still `cost[state]`.
+    pub fn pop(&mut self, cost: &[f64]) -> Option<(f64, StateId)> {
         loop {
-            while let Some(Reverse(n)) = self.heap.pop() {
-                let (c, s) = (f64::from_bits((n >> 32) as u64), n as StateId);
-                if c.to_bits() == cost[s as usize].to_bits() {
-                    return Some((c, s));
+            let sorted = self.current.get(self.next).copied();
+            let late = self.late.peek().map(|r| r.0);
+            let n = match (sorted, late) {
+                (Some(a), Some(b)) if b < a => self.late.pop().expect("peeked").0,
+                (Some(a), _) => {
+                    self.next += 1;
+                    a
                 }
+                (None, Some(_)) => self.late.pop().expect("peeked").0,
+                (None, None) if self.waiting == 0 => return None,
+                (None, None) => {
+                    self.index += 1;
+                    self.open_bucket(cost);
+                    continue;
+                }
+            };
+            let (c, s) = (f64::from_bits((n >> 32) as u64), n as StateId);
+            if c.to_bits() == cost[s as usize].to_bits() {
+                return Some((c, s));
             }
-            if self.waiting == 0 {
-                return None;
-            }
-            self.index += 1;
-            self.fill_heap(cost, ahead);
         }
     }
 
-    /// Moves the entries of bucket `index` from its slot into the heap (dropping superseded ones).
-    fn fill_heap(&mut self, cost: &[f64], ahead: &mut impl FnMut(StateId)) {
+    /// The state `k` places after the last popped in the current bucket's
+    /// order (maybe a superseded entry, maybe preceded by a late one).
+    pub fn upcoming(&self, k: usize) -> Option<StateId> {
+        self.current.get(self.next + k).map(|&n| n as StateId)
+    }
+
+    /// Makes bucket `index` current: its entries leave its slot (superseded ones are dropped) and are sorted.
+    fn open_bucket(&mut self, cost: &[f64]) {
         let slot = (self.index % self.buckets.len() as u64) as usize;
         let mut entries = std::mem::take(&mut self.buckets[slot]);
         let before = entries.len();
+        self.current.clear();
+        self.next = 0;
         entries.retain(|&(c, s)| {
             if self.bucket(c) > self.index {
                 return true; // a later turn of the ring
             }
             if c.to_bits() == cost[s as usize].to_bits() {
-                self.heap.push(Reverse(node(c, s)));
-                ahead(s);
+                self.current.push(node(c, s));
             }
             false
         });
         self.waiting -= before - entries.len();
         self.buckets[slot] = entries;
+        self.current.sort_unstable();
     }
 }
 
@@ -149,7 +177,7 @@ mod tests {
             let mut popped = 0;
             for round in 0..30_000 {
                 if round % 3 == 0 {
-                    let got = queue.pop(&cost, &mut |_| {});
+                    let got = queue.pop(&cost);
                     let expected = loop {
                         match reference.pop() {
                             Some(Reverse((OrderedCost(c), s))) if !done[s as usize] && c == cost[s as usize] => {

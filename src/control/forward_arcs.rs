@@ -72,7 +72,12 @@ impl ForwardArcs {
         }
     }
 
-    /// Hints the cache lines of the arcs of `s` (see [`super::prefetch`]).
+    /// Hints the cache line of where the arcs of `s` are (see [`super::prefetch`]).
+    pub fn prefetch_range(&self, s: StateId) {
+        prefetch(&self.start[s as usize]);
+    }
+
+    /// Hints the cache lines of the arcs of `s`.
     pub fn prefetch(&self, s: StateId) {
         let (first, end) = (self.start[s as usize] as usize, self.start[s as usize + 1] as usize);
         if first < end {

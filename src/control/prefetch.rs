@@ -1,7 +1,7 @@
 //! Software prefetching for the passes over a large Σ whose state order is
 //! known ahead but has no locality: the Gauss–Seidel sweeps (goal-distance
 //! order), the breadth-first search that orders them (its queue) and the
-//! route projection's Dijkstra (the heap's next state).
+//! route projection's Dijkstra (its queue's current bucket, sorted).
 //!
 //! In a Σ merged from many robots the successors of a state lie anywhere in
 //! the compiled arrays, so each state visited costs a chain of cache misses
@@ -15,8 +15,15 @@ use super::{Mdp, Predecessors};
 
 /// States between two levels of a hint chain in a sweep: about the memory latency over one backup.
 const AHEAD: usize = 4;
-/// The same for a breadth-first search, whose work per state is smaller.
-const AHEAD_SEARCH: usize = 8;
+/// The same for a search (breadth-first, or the projection's Dijkstra), whose work per state is smaller.
+pub const AHEAD_SEARCH: usize = 8;
+
+/// How far ahead a state is in a two-level hint chain: far, its range; near, what the range points to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ahead {
+    Far,
+    Near,
+}
 
 /// Hints the CPU to bring the cache line holding `x` into the caches (nothing on other architectures).
 #[inline(always)]

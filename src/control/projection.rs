@@ -8,6 +8,7 @@
 //! K · l_r; S_g is the set of such s ≠ s0.
 
 use super::bucket_queue::BucketQueue;
+use super::prefetch::{Ahead, AHEAD_SEARCH};
 use super::{colour_runs, Automaton, CompiledSigma, MatchProgress, Route, StateId, Successor};
 use crate::map::CellColour;
 
@@ -55,7 +56,7 @@ pub fn project_route(sigma: &Automaton, source: StateId, route: &Route, k: f64) 
         route,
         k,
         BucketQueue::new(0.0, 0.0),
-        |_| {},
+        |_, _| {},
         |u, visit| {
             for action in &sigma.state(u).actions {
                 for o in &action.outcomes {
@@ -79,7 +80,10 @@ pub fn project_route_compiled(compiled: &CompiledSigma, source: StateId, route: 
         route,
         k,
         BucketQueue::new(arcs.cheapest(), arcs.dearest()),
-        |next| arcs.prefetch(next),
+        |s, how| match how {
+            Ahead::Far => arcs.prefetch_range(s),
+            Ahead::Near => arcs.prefetch(s),
+        },
         |u, visit| {
             for arc in arcs.from(u) {
                 visit(arc.to, arc.cost);
@@ -90,8 +94,8 @@ pub fn project_route_compiled(compiled: &CompiledSigma, source: StateId, route: 
 
 /// Dijkstra over the `n` states from `source` along `arcs`, then S_g from the
 /// states' colours. Arc costs are finite and >= 0 (Σ refuses others), so a
-/// settled state is never improved again. `ahead(s)` is told the states
-/// settled soon (those of the queue's next bucket) before they are expanded.
+/// settled state is never improved again. `ahead(s, how)` is told the states
+/// expanded soon, far and near (see [`super::prefetch`]).
 #[allow(clippy::too_many_arguments)]
 fn project(
     n: usize,
@@ -100,7 +104,7 @@ fn project(
     route: &Route,
     k: f64,
     mut queue: BucketQueue,
-    mut ahead: impl FnMut(StateId),
+    ahead: impl Fn(StateId, Ahead),
     arcs: impl Fn(StateId, &mut dyn FnMut(StateId, f64)),
 ) -> Projection {
     let mut cost = vec![f64::INFINITY; n];
@@ -108,7 +112,13 @@ fn project(
     let mut explored = Vec::new();
     cost[source as usize] = 0.0;
     queue.push(source, 0.0);
-    while let Some((c, u)) = queue.pop(&cost, &mut ahead) {
+    while let Some((c, u)) = queue.pop(&cost) {
+        if let Some(s) = queue.upcoming(2 * AHEAD_SEARCH) {
+            ahead(s, Ahead::Far);
+        }
+        if let Some(s) = queue.upcoming(AHEAD_SEARCH) {
+            ahead(s, Ahead::Near);
+        }
         explored.push(u);
         arcs(u, &mut |v, w| {
             let nc = c + w;
