@@ -525,6 +525,12 @@ mod tests {
                 let fresh = Mdp::compile(&a, &all, 100.0, 0.9);
                 assert_eq!(c.mdp, fresh);
                 assert_eq!(c.preds, Predecessors::of(&fresh));
+                // the projection's arcs follow the patch; their cost bounds may be looser
+                let arcs = ForwardArcs::of(&fresh);
+                for s in 0..a.states().len() as StateId {
+                    assert_eq!(c.arcs.from(s), arcs.from(s));
+                }
+                assert!(c.arcs.cheapest() <= arcs.cheapest() && c.arcs.dearest() >= arcs.dearest());
             }
         }
         assert!(patched > 100, "most records hit a known outcome: {patched}");

@@ -1,18 +1,20 @@
-//! The decision as robel computed it before the route projection's indexed
-//! heap and the values-only focused solve: a Dijkstra search with a binary
-//! heap that keeps stale entries, and a solve that also backs up every state
-//! for a policy the decision does not read. Kept as the reference that tests
-//! and `robel bench mdp` compare [`super::decide`] with: the same decisions
-//! (modality, values, S_g), bit for bit.
+//! The decision as robel computed it before the work on a fleet's Σ: a
+//! Dijkstra search over the compiled edges with a binary heap that keeps
+//! stale entries, and the focused solve of [`super::solve_reference`], which
+//! also backs up every state for a policy the decision does not read; no
+//! prefetch hints. Kept as the reference that tests and `robel bench mdp`
+//! compare [`super::decide`] with: the same decisions (modality, values,
+//! S_g), bit for bit.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 use super::decision::{best, decide_with, modality_values};
 use super::projection::goals_among;
+use super::solve_reference::solve_from;
 use super::{
-    solve_from, Automaton, ControlConfig, Decision, Learning, Mdp, OrderedCost, Projection, Reason, Route,
-    SolveOptions, StateId, StrategyKind, NO_STATE,
+    Automaton, ControlConfig, Decision, Learning, Mdp, OrderedCost, Projection, Reason, Route, SolveOptions, StateId,
+    StrategyKind, NO_STATE,
 };
 use crate::rng::Rng;
 

@@ -56,6 +56,7 @@ mod prefetch;
 mod projection;
 mod recovery;
 mod route;
+mod solve_reference;
 mod split_sweep;
 mod state;
 mod strategy;

@@ -72,7 +72,7 @@ impl Solution {
 
 /// The best action of `s` and the new value (capped at F).
 #[inline]
-fn backup(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> (f64, Option<u32>) {
+pub(super) fn backup(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> (f64, Option<u32>) {
     let (mut best, mut arg) = (f64::INFINITY, None);
     for a in mdp.actions(s) {
         let q = mdp.q_value(a, v);
@@ -86,7 +86,7 @@ fn backup(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> (f64, Option<u32>) {
 
 /// The new value of `s` (capped at F).
 #[inline]
-fn backup_value(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> f64 {
+pub(super) fn backup_value(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> f64 {
     let mut best = f;
     for a in mdp.actions(s) {
         best = best.min(mdp.q_value(a, v));
@@ -140,7 +140,7 @@ pub fn distances_to_goals(mdp: &Mdp, goals: &[u32]) -> (Vec<f64>, Vec<u32>) {
     distances_over(mdp.len(), &Predecessors::of(mdp), goals, &mdp.state_exit, None)
 }
 
-fn distances_over(
+pub(super) fn distances_over(
     n: usize,
     preds: &Predecessors,
     goals: &[u32],
@@ -369,7 +369,7 @@ fn breadth_first(
 }
 
 /// Below this many tolerances of largest change, sweeps skip the states none of whose successors moved.
-const MARKING_BELOW: f64 = 1024.0;
+pub(super) const MARKING_BELOW: f64 = 1024.0;
 
 /// Which states of a sweep are dirty, and their changes accumulated since last marked.
 struct Marks {

@@ -6,6 +6,12 @@
 //! route(s0, s) holds when the optimal path's colour sequence (s0 and s
 //! included) matches σ_r with repetition factors and its cost is at least
 //! K · l_r; S_g is the set of such s ≠ s0.
+//!
+//! A decision projects over Σ's compiled form ([`project_route_compiled`]),
+//! whose arcs are laid out per state ([`super::ForwardArcs`]), with a bucket
+//! queue ([`BucketQueue`]) that pops in the order of one binary heap of
+//! (cost, state id): the settling order, the parents and S_g are those of the
+//! plain search (kept in [`super::decide_reference`]).
 
 use super::bucket_queue::BucketQueue;
 use super::prefetch::{Ahead, AHEAD_SEARCH};
