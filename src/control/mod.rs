@@ -35,11 +35,14 @@
 mod angular;
 mod automaton;
 mod backoff;
+mod bucket_queue;
 mod clutter;
 mod config;
 mod cost;
 mod decision;
+mod decision_reference;
 mod exchange;
+mod forward_arcs;
 mod hysteresis;
 mod journal;
 pub mod journal_repair;
@@ -49,9 +52,11 @@ mod mdp;
 mod ordered_cost;
 mod policy;
 mod policy_iteration;
+mod prefetch;
 mod projection;
 mod recovery;
 mod route;
+mod solve_reference;
 mod split_sweep;
 mod state;
 mod strategy;
@@ -67,7 +72,9 @@ pub use clutter::cluttering;
 pub use config::{ControlConfig, RecoveryRule, StrategyKind, Thresholds};
 pub use cost::{transition_cost, Traversal};
 pub use decision::{decide, hold, Decision, ModalityValue, Reason, Running};
+pub use decision_reference::decide_reference;
 pub use exchange::{json_error_message, write_atomically, AutomatonFile, TransitionEntry};
+pub use forward_arcs::{ForwardArc, ForwardArcs};
 pub use hysteresis::{level_with_hysteresis, Discretizer, Margins};
 pub use journal::{load_snapshot, scan, BadLine, JournalEntry, PersistentAutomaton, Scan, JOURNAL_FILE, SNAPSHOT_FILE};
 pub use level::Level;
@@ -75,7 +82,8 @@ pub use matching::{colour_runs, matches_route, ColourRun, MatchProgress};
 pub use mdp::Mdp;
 use ordered_cost::OrderedCost;
 pub use policy::{
-    distances_to_goals, solve, solve_from, solve_jacobi, solve_with, Predecessors, Solution, SolveOptions,
+    distances_to_goals, solve, solve_from, solve_jacobi, solve_values_from, solve_with, Predecessors, Solution,
+    SolveOptions, SolvedValues,
 };
 pub use policy_iteration::{solve_policy_iteration, solve_policy_iteration_from, PolicyIterationCounts};
 pub use projection::{project_route, project_route_compiled, Projection, NO_STATE};

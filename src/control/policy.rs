@@ -24,6 +24,7 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+use super::prefetch::{prefetch_backups, prefetch_predecessors};
 use super::split_sweep::{solve_threads, SplitSweep};
 use super::{Mdp, ModalityId, OrderedCost};
 
@@ -71,7 +72,7 @@ impl Solution {
 
 /// The best action of `s` and the new value (capped at F).
 #[inline]
-fn backup(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> (f64, Option<u32>) {
+pub(super) fn backup(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> (f64, Option<u32>) {
     let (mut best, mut arg) = (f64::INFINITY, None);
     for a in mdp.actions(s) {
         let q = mdp.q_value(a, v);
@@ -85,7 +86,7 @@ fn backup(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> (f64, Option<u32>) {
 
 /// The new value of `s` (capped at F).
 #[inline]
-fn backup_value(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> f64 {
+pub(super) fn backup_value(mdp: &Mdp, s: usize, v: &[f64], f: f64) -> f64 {
     let mut best = f;
     for a in mdp.actions(s) {
         best = best.min(mdp.q_value(a, v));
@@ -139,7 +140,7 @@ pub fn distances_to_goals(mdp: &Mdp, goals: &[u32]) -> (Vec<f64>, Vec<u32>) {
     distances_over(mdp.len(), &Predecessors::of(mdp), goals, &mdp.state_exit, None)
 }
 
-fn distances_over(
+pub(super) fn distances_over(
     n: usize,
     preds: &Predecessors,
     goals: &[u32],
@@ -250,6 +251,37 @@ pub fn solve_from(
     start: &[f64],
     opts: &SolveOptions,
 ) -> Solution {
+    let SolvedValues { values, sweeps, converged } = solve_values_from(mdp, preds, goals, active, start, opts);
+    let mut is_goal = vec![false; mdp.len()];
+    for &g in goals {
+        is_goal[g as usize] = true;
+    }
+    let is_active = |s: usize| active.is_none_or(|a| a[s]);
+    let f = opts.failure_cost;
+    let policy =
+        (0..mdp.len()).map(|s| if is_goal[s] || !is_active(s) { None } else { backup(mdp, s, &values, f).1 }).collect();
+    Solution { values, policy, sweeps, converged }
+}
+
+/// The values of a solve, without the policy.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolvedValues {
+    pub values: Vec<f64>,
+    pub sweeps: usize,
+    pub converged: bool,
+}
+
+/// [`solve_from`] without the policy: the same values, sweeps and
+/// convergence. A decision needs π at one state only, read off the values,
+/// so it skips the backup of every state that the policy costs.
+pub fn solve_values_from(
+    mdp: &Mdp,
+    preds: &Predecessors,
+    goals: &[u32],
+    active: Option<&[bool]>,
+    start: &[f64],
+    opts: &SolveOptions,
+) -> SolvedValues {
     let n = mdp.len();
     let f = opts.failure_cost;
     let is_active = |s: usize| active.is_none_or(|a| a[s]);
@@ -290,9 +322,7 @@ pub fn solve_from(
         }
     }
     let (sweeps, converged) = sweep_in_order(mdp, preds, &sweep, &mut values, opts);
-    let policy =
-        (0..n).map(|s| if is_goal[s] || !is_active(s) { None } else { backup(mdp, s, &values, f).1 }).collect();
-    Solution { values, policy, sweeps, converged }
+    SolvedValues { values, sweeps, converged }
 }
 
 /// Breadth-first search backwards from the goals and exits over the active states: the order, and which were
@@ -323,6 +353,7 @@ fn breadth_first(
     }
     let mut head = 0;
     while head < order.len() {
+        prefetch_predecessors(preds, &order, head);
         let u = order[head] as usize;
         head += 1;
         for slot in preds.range(u) {
@@ -338,7 +369,26 @@ fn breadth_first(
 }
 
 /// Below this many tolerances of largest change, sweeps skip the states none of whose successors moved.
-const MARKING_BELOW: f64 = 1024.0;
+pub(super) const MARKING_BELOW: f64 = 1024.0;
+
+/// Which states of a sweep are dirty, and their changes accumulated since last marked.
+struct Marks {
+    /// The position of each state in the sweep (`u32::MAX` for others, never marked).
+    position: Vec<u32>,
+    /// By position in the sweep.
+    dirty: Vec<bool>,
+    pending: Vec<f64>,
+}
+
+impl Marks {
+    fn new(n: usize, sweep: &[u32]) -> Self {
+        let mut position = vec![u32::MAX; n];
+        for (i, &s) in sweep.iter().enumerate() {
+            position[s as usize] = i as u32;
+        }
+        Self { position, dirty: vec![true; sweep.len()], pending: vec![0.0; sweep.len()] }
+    }
+}
 
 /// Gauss–Seidel over the states `sweep`, in that order; the others keep their values.
 fn sweep_in_order(
@@ -349,15 +399,10 @@ fn sweep_in_order(
     opts: &SolveOptions,
 ) -> (usize, bool) {
     let (f, tol) = (opts.failure_cost, opts.tolerance);
-    // dirty[s] and pending[s] live at the position of s in `sweep`; other states are never marked
-    let mut position = vec![u32::MAX; mdp.len()];
-    for (i, &s) in sweep.iter().enumerate() {
-        position[s as usize] = i as u32;
-    }
     // full sweeps while the largest change is large; then only the states marked dirty
     let mut marking = false;
-    let mut dirty = vec![true; sweep.len()];
-    let mut pending = vec![0.0f64; sweep.len()];
+    // built when marking starts: most warm-started solves converge before
+    let mut marks: Option<Marks> = None;
     let (mut sweeps, mut converged) = (0, false);
     let mut split = SplitSweep::default();
     while sweeps < opts.max_sweeps {
@@ -371,6 +416,7 @@ fn sweep_in_order(
             marking = delta < tol * MARKING_BELOW;
             continue;
         }
+        let Marks { position, dirty, pending } = marks.get_or_insert_with(|| Marks::new(mdp.len(), sweep));
         sweeps += 1;
         let mut any = false;
         for (i, &s) in sweep.iter().enumerate() {
@@ -411,7 +457,8 @@ fn sweep_in_order(
 /// One Gauss–Seidel backup of every state of `sweep`, in that order; the largest change.
 pub(super) fn full_sweep(mdp: &Mdp, sweep: &[u32], values: &mut [f64], f: f64) -> f64 {
     let mut delta: f64 = 0.0;
-    for &s in sweep {
+    for (i, &s) in sweep.iter().enumerate() {
+        prefetch_backups(mdp, values, sweep, i);
         let s = s as usize;
         let v = backup_value(mdp, s, values, f);
         delta = delta.max((v - values[s]).abs());
