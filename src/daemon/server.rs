@@ -73,10 +73,12 @@ pub fn inherited_listener() -> Result<Option<(UnixListener, std::path::PathBuf)>
     let fd = match fds[..] {
         [] => return Ok(None),
         [fd] => fd,
-        _ => return Err(Error::invalid(format!(
+        _ => {
+            return Err(Error::invalid(format!(
             "socket activation: systemd passed {} sockets; robeld listens on one (ListenStream= once in robeld.socket)",
             fds.len()
-        ))),
+        )))
+        }
     };
     // SAFETY: systemd hands this descriptor to the process, and nothing else here owns it.
     let std_listener = unsafe { std::os::unix::net::UnixListener::from_raw_fd(fd) };

@@ -297,17 +297,20 @@ fn answer_log(intake: &Intake, keys: &Keys, query: Query) {
     }
 }
 
+/// Asks every queryable of `selector` (every holder, not only the nearest),
+/// keeping every reply (several holders answer under different keys).
+fn query(
+    session: &zenoh::Session,
+    selector: String,
+) -> zenoh::Result<zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>> {
+    session.get(selector).target(QueryTarget::All).consolidation(ConsolidationMode::None).timeout(QUERY_TIMEOUT).wait()
+}
+
 /// One catch-up round: every holder's heads, then every source this robot
 /// lags behind on, until no reply brings anything new.
 fn catch_up(session: &zenoh::Session, intake: &Intake, keys: &Keys) -> std::result::Result<(), String> {
     let mut heads: BTreeMap<String, u64> = BTreeMap::new();
-    let replies = session
-        .get(keys.heads("*"))
-        .target(QueryTarget::All)
-        .consolidation(ConsolidationMode::None)
-        .timeout(QUERY_TIMEOUT)
-        .wait()
-        .map_err(|e| format!("heads query: {e}"))?;
+    let replies = query(session, keys.heads("*")).map_err(|e| format!("heads query: {e}"))?;
     while let Ok(reply) = replies.recv() {
         let Ok(sample) = reply.result() else { continue };
         let holder = keys.robot_of(sample.key_expr().as_str());
@@ -329,13 +332,7 @@ fn catch_up(session: &zenoh::Session, intake: &Intake, keys: &Keys) -> std::resu
         let mut progress = 0;
         for (source, after) in behind {
             let selector = format!("{}?after={after};limit={CATCH_UP_LIMIT}", keys.log(&source, "*"));
-            let replies = session
-                .get(selector)
-                .target(QueryTarget::All)
-                .consolidation(ConsolidationMode::None)
-                .timeout(QUERY_TIMEOUT)
-                .wait()
-                .map_err(|e| format!("log query for {source}: {e}"))?;
+            let replies = query(session, selector).map_err(|e| format!("log query for {source}: {e}"))?;
             while let Ok(reply) = replies.recv() {
                 let Ok(sample) = reply.result() else { continue };
                 let from = keys.source_of(sample.key_expr().as_str());
