@@ -86,6 +86,9 @@ fn a_short_learning_experiment_writes_its_records_automaton_and_figures() {
         robel(&["experiment", "paper", "--counts", "3,2,2", "--seed", "3", "--out", out.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     assert!(stdout.contains("| 3 |"), "{stdout}");
+    // stderr is a pipe here: one progress line per navigation, no carriage-return redraws
+    assert!(!err.contains('\r'), "{err:?}");
+    assert_eq!(err.lines().filter(|l| l.starts_with("navigations [")).count(), 7, "{err}");
     let lines: Vec<Value> = std::fs::read_to_string(out.join("navigations.jsonl"))
         .unwrap()
         .lines()

@@ -73,6 +73,7 @@ pub fn run(args: EvaluateArgs) -> Result<i32> {
     let results: Mutex<Vec<(String, String, NavResult)>> = Mutex::new(Vec::new());
     let next = Mutex::new(0usize);
     let first_error: Mutex<Option<Error>> = Mutex::new(None);
+    let progress = crate::experiment::progress::Progress::new("navigations", jobs.len() as u64);
     std::thread::scope(|scope| {
         for _ in 0..args.jobs.max(1) {
             scope.spawn(|| loop {
@@ -83,7 +84,11 @@ pub fn run(args: EvaluateArgs) -> Result<i32> {
                 };
                 let Some((world, modality, seed)) = jobs.get(i) else { break };
                 match one(world, &catalogue, &modalities, modality, *seed) {
-                    Ok(r) => results.lock().expect("not poisoned").push((world.name.clone(), modality.clone(), r)),
+                    Ok(r) => {
+                        let outcome = if r.reached { "reached" } else { "not reached" };
+                        progress.step(&format!("{} {modality} seed {seed}: {outcome}", world.name));
+                        results.lock().expect("not poisoned").push((world.name.clone(), modality.clone(), r))
+                    }
                     Err(e) => {
                         first_error.lock().expect("not poisoned").get_or_insert(e);
                         break;
@@ -92,6 +97,7 @@ pub fn run(args: EvaluateArgs) -> Result<i32> {
             });
         }
     });
+    progress.finish();
     if let Some(e) = first_error.into_inner().expect("not poisoned") {
         return Err(e);
     }

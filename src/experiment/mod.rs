@@ -10,6 +10,7 @@ pub mod figures;
 pub mod fleet;
 pub mod navigations;
 pub mod paper;
+pub mod progress;
 mod random_switching;
 mod recovery_budget;
 pub mod summary;

@@ -126,6 +126,7 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
         None => None,
     };
     let total: usize = setup.phases.iter().map(|p| p.navigations).sum();
+    let progress = setup.progress.then(|| super::progress::Progress::new("navigations", total as u64));
     let mut rng = Rng::new(setup.seed, 0xE4_9E);
     let mut records = Vec::with_capacity(total);
     let mut pose: Option<Pose> = None;
@@ -199,15 +200,15 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
                 let line = serde_json::to_string(&record).map_err(|e| Error::invalid(e.to_string()))?;
                 writeln!(f, "{line}").map_err(|e| Error::file(&*p, format!("cannot write: {e}")))?;
             }
-            if setup.progress {
-                progress_bar(n, total, &record);
+            if let Some(p) = &progress {
+                p.step(&progress_message(&record));
             }
             records.push(record);
         }
         pose = Some(robot.scoring_pose().expect("a simulated robot has a ground truth"));
     }
-    if setup.progress {
-        eprintln!();
+    if let Some(p) = &progress {
+        p.finish();
     }
     controller.sigma.flush()?;
     Ok((records, controller))
@@ -226,19 +227,15 @@ fn plot_navigation(out: &Path, r: &NavRecord, log: &NavLog, world: &World, start
     )
 }
 
-fn progress_bar(n: usize, total: usize, r: &NavRecord) {
-    let width = 40;
-    let done = n * width / total.max(1);
-    eprint!(
-        "\r[{}{}] {n}/{total} phase {} |S|={} transitions={} {}   ",
-        "#".repeat(done),
-        " ".repeat(width - done),
+/// What the progress shows of a navigation.
+fn progress_message(r: &NavRecord) -> String {
+    format!(
+        "phase {} |S|={} transitions={} {}",
         r.phase,
         r.states,
         r.transitions,
-        if r.reached { "reached" } else { "FAILED " }
-    );
-    let _ = std::io::stderr().flush();
+        if r.reached { "reached" } else { "FAILED" }
+    )
 }
 
 /// The share of M1 among π's choices in a navigation (None when π chose nothing).
