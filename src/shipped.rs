@@ -78,12 +78,13 @@ pub fn builtin_root() -> Result<PathBuf> {
         .or_else(|| env_dir("HOME").map(|h| h.join(".cache")))
         .unwrap_or_else(std::env::temp_dir)
         .join("robel");
-    let root = base.join(format!("builtin-{}-{:016x}", env!("CARGO_PKG_VERSION"), content_hash()));
+    let hash = content_hash();
+    let root = base.join(format!("builtin-{}-{hash:016x}", env!("CARGO_PKG_VERSION")));
     if root.is_dir() {
         return Ok(root);
     }
     // written beside it and renamed, so a reader never sees half a copy
-    let partial = base.join(format!(".builtin-{}-{}", std::process::id(), content_hash()));
+    let partial = base.join(format!(".builtin-{}-{hash:016x}", std::process::id()));
     write_tree(&partial, false)?;
     match std::fs::rename(&partial, &root) {
         Ok(()) => Ok(root),

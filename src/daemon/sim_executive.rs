@@ -77,15 +77,10 @@ impl Shared {
     }
 }
 
-/// The last transition made durable (0 for a Σ in memory).
-fn durable_seq(c: &LearningController) -> u64 {
-    c.sigma.durable_seq()
-}
-
 /// After the controller ran: a record that failed is a learning error; a
 /// transition made durable since the last failure means saving works again.
 fn note_saving(c: &mut LearningController, shared: &Mutex<Shared>) {
-    let seq = durable_seq(c);
+    let seq = c.sigma.durable_seq();
     let failed = c.last_error.take();
     let mut s = shared.lock().expect("not poisoned");
     match failed {
@@ -144,17 +139,14 @@ impl SimExecutive {
             let logs = Arc::new(Mutex::new(FleetLogs::open(&state_dir.join(FLEET_DIR), robot)?));
             let (outbox, published) = channel();
             let sigma = FleetSigma::open(own, logs.clone(), daemon.fleet.own_weight.into(), outbox)?;
-            (SigmaStore::Fleet(sigma), Some((logs, published)))
+            let sink = sigma.sink();
+            (SigmaStore::Fleet(sigma), Some((logs, published, sink)))
         } else {
             (SigmaStore::open(&automaton_dir, &modalities.names(), &control)?, None)
         };
         let controller = Arc::new(Mutex::new(LearningController::new(sigma, control, config.seed)));
         let fleet = match fleet_start {
-            Some((logs, published)) => {
-                let sink = match &controller.lock().expect("not poisoned").sigma {
-                    SigmaStore::Fleet(f) => f.sink(),
-                    _ => unreachable!("a fleet robot's Σ is a fleet Σ"),
-                };
+            Some((logs, published, sink)) => {
                 Some(FleetNode::start(&daemon.fleet, logs, modalities.names(), published, sink)?)
             }
             None => None,
@@ -309,7 +301,7 @@ fn robot_thread(
         let mut c = controller.lock().expect("not poisoned");
         note_saving(&mut c, &shared);
         let flushed = c.sigma.flush();
-        let seq = durable_seq(&c);
+        let seq = c.sigma.durable_seq();
         drop(c);
         let mut s = shared.lock().expect("not poisoned");
         match flushed {
@@ -663,7 +655,7 @@ impl Executive for SimExecutive {
     fn flush(&mut self) -> ExecResult<()> {
         let mut c = self.controller.lock().expect("not poisoned");
         let flushed = c.sigma.flush();
-        let seq = durable_seq(&c);
+        let seq = c.sigma.durable_seq();
         drop(c);
         let mut s = self.shared.lock().expect("not poisoned");
         match flushed {

@@ -77,11 +77,7 @@ pub struct FleetSeedReport {
 
 /// π's share of `modality` among its choices in states that are not high clutter.
 pub fn open_share(r: &NavRecord, modality: &str) -> Option<f64> {
-    let all: u32 = r.policy_choices.values().sum();
-    let high: u32 = r.policy_choices_high_clutter.values().sum();
-    let of = |m: &std::collections::BTreeMap<String, u32>| *m.get(modality).unwrap_or(&0);
-    let open = all - high;
-    (open > 0).then(|| (of(&r.policy_choices) - of(&r.policy_choices_high_clutter)) as f64 / open as f64)
+    pooled_open_share(std::slice::from_ref(r), modality)
 }
 
 /// The 1-based navigation from which every defined share is ≥ `threshold`;

@@ -119,7 +119,7 @@ impl SourceLog {
         if first >= self.offsets.len() || limit == 0 {
             return Ok(Vec::new());
         }
-        let last = (first + limit).min(self.offsets.len());
+        let last = first.saturating_add(limit).min(self.offsets.len());
         let start = self.offsets[first];
         let end = self.offsets.get(last).copied().unwrap_or(self.len);
         let mut buf = vec![0u8; (end - start) as usize];
