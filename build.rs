@@ -1,4 +1,4 @@
-//! Embeds the files robel ships (`config/`, `sm_functions/`, `modalities/`)
+//! Embeds the files robel ships (`config/`, `sm_functions/`, `modalities/`: TOML, SHOP and JSON files)
 //! in the binaries, so that an installed `robel` or `robeld` works from any
 //! directory (see src/shipped.rs, which says where they are looked up).
 
@@ -12,7 +12,7 @@ fn walk(dir: &Path, files: &mut Vec<PathBuf>) {
         let path = entry.path();
         if path.is_dir() {
             walk(&path, files);
-        } else if matches!(path.extension().and_then(|e| e.to_str()), Some("toml" | "shop")) {
+        } else if matches!(path.extension().and_then(|e| e.to_str()), Some("toml" | "shop" | "json")) {
             files.push(path);
         }
     }

@@ -46,7 +46,7 @@ pub struct Devices {
 
 /// Where a device's data come from: the simulator, or a separate process
 /// publishing on the device's iceoryx2 service (docs/devices.md).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum DeviceBinding {
     #[default]

@@ -35,7 +35,7 @@ use super::{Catalogue, Manifest, Mode, Restart, RestartPolicy};
 use crate::error::{parse_toml, read_file, Error, Result};
 
 /// The `[faults]` section.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct FaultConfig {
     pub restart: Restart,
@@ -70,7 +70,7 @@ impl Default for FaultConfig {
 }
 
 /// `[faults.actors.<function>]`: what differs from the defaults for one function.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ActorFaults {
     pub restart: Option<Restart>,
@@ -84,7 +84,7 @@ pub struct ActorFaults {
 /// `[faults.inject.<function>]`: faults the runtime injects into a function,
 /// at its n-th step counted over every instance of it (a restarted actor
 /// does not fault again at the same count).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Injection {
     /// That step panics.

@@ -19,7 +19,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Whether a failed actor is restarted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum Restart {
     /// A failure fails the actor's modality at once.
@@ -30,7 +30,7 @@ pub enum Restart {
 }
 
 /// One actor's restart policy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct RestartPolicy {
     pub restart: Restart,
     /// Restarts allowed from one start of the actor by the supervisor.

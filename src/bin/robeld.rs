@@ -1,5 +1,6 @@
 //! robeld: the robel daemon. `robeld [--config FILE] [--log-format text|json] [--socket PATH]`;
-//! `robeld --check-config FILE` checks a configuration and exits.
+//! `robeld --check-config FILE` checks a configuration and exits; `robeld --config-schema`
+//! prints the configuration's JSON Schema.
 
 use clap::Parser;
 use robel::daemon::args::RobeldArgs;
@@ -9,6 +10,10 @@ use robel::daemon::service::{run, Options};
 
 fn main() {
     let mut args = RobeldArgs::parse();
+    if args.config_schema {
+        print!("{}", robel::daemon::config_schema::config_schema_text());
+        return;
+    }
     // the default file is found wherever robel's files are (src/shipped.rs)
     args.config = robel::shipped::locate(&args.config);
     if let Some(path) = args.check_config {

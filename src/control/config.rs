@@ -12,7 +12,7 @@ use crate::{Error, Result};
 
 /// Two thresholds cutting a variable into three levels:
 /// `value < medium` is low, `medium <= value < high` is medium, `value >= high` is high.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Thresholds {
     pub medium: f64,
@@ -47,7 +47,7 @@ impl Thresholds {
 }
 
 /// How the controller picks a modality while it learns (paper section 3.3.3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum StrategyKind {
     /// A random modality is pursued until it succeeds or fails fatally, then another random one.
@@ -58,7 +58,7 @@ pub enum StrategyKind {
 }
 
 /// Which modalities recovery may retry from the parent state of a failure (paper section 3.3.2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum RecoveryRule {
     /// The paper's rule: only modalities never tried in that state of Σ. Once
@@ -73,7 +73,7 @@ pub enum RecoveryRule {
 }
 
 /// The controller's parameters. Defaults are those of [`ControlConfig::default`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControlConfig {
     /// Levels of the cluttering (weighted mean nearness, in [0, 1]).

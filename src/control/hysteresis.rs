@@ -15,7 +15,7 @@ use crate::{Error, Result};
 
 /// Hysteresis margins, one per discretized variable, in the variable's unit
 /// (0 = none: the plain thresholds).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Margins {
     pub clutter: f64,

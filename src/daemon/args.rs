@@ -1,5 +1,5 @@
 //! robeld's command line (`robeld [--config FILE] [--log-format text|json]
-//! [--socket PATH] [--check-config FILE]`), in the library so that `robel
+//! [--socket PATH] [--check-config FILE] [--config-schema]`), in the library so that `robel
 //! man` writes its manual page beside robel's.
 
 use std::path::PathBuf;
@@ -28,4 +28,8 @@ pub struct RobeldArgs {
     /// modalities it names), print what is wrong, and exit: 0 if it is good.
     #[arg(long, value_name = "FILE")]
     pub check_config: Option<PathBuf>,
+    /// Print the configuration's JSON Schema (the shipped
+    /// config/robeld.schema.json) and exit.
+    #[arg(long)]
+    pub config_schema: bool,
 }

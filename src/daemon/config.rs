@@ -64,7 +64,7 @@ pub const DEFAULT_CONFIG: &str = "config/robeld.toml";
 pub const AUTOMATON_DIR: &str = "automaton";
 
 /// The whole configuration file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
     #[serde(default)]
@@ -94,7 +94,7 @@ pub struct Config {
 }
 
 /// Which executive the daemon drives.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum RobotKind {
     /// The simulated robot in `world`.
@@ -108,7 +108,7 @@ pub enum RobotKind {
 }
 
 /// What the executive is built from (`[robot]`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotConfig {
     pub kind: RobotKind,
@@ -192,7 +192,7 @@ impl RobotConfig {
 /// docs/devices.md). Absent: `sim`, or `external` when the robot is
 /// `hardware`. With a simulator only the laser may be external; a
 /// `hardware` robot has every device external.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct DevicesConfig {
     /// `external`: a driver process publishes scans on `robel/<instance>/device/laser`.
@@ -257,7 +257,7 @@ impl DevicesConfig {
 }
 
 /// The command socket (`[socket]`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct SocketConfig {
     /// The socket's path; empty: see [`default_socket_path`].
@@ -318,7 +318,7 @@ impl SocketConfig {
 /// in `allowed_gids` has the control role (every command); one listed in
 /// `read_only_uids` / `read_only_gids` the read-only role (status,
 /// version, modalities, explain, actors, automaton statistics, subscribe).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct AccessConfig {
     /// The control role; absent: root and the daemon's own uid.
@@ -330,7 +330,7 @@ pub struct AccessConfig {
 }
 
 /// The systemd watchdog (`[watchdog]`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct WatchdogConfig {
     /// Ping at half of `$WATCHDOG_USEC` when systemd asks for it.
@@ -344,7 +344,7 @@ impl Default for WatchdogConfig {
 }
 
 /// Log output format.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum LogFormat {
     /// Human-readable lines (without timestamps under journald).
@@ -371,7 +371,7 @@ impl std::str::FromStr for LogFormat {
 }
 
 /// Logging (`[log]`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct LogConfig {
     pub format: LogFormat,

@@ -2,7 +2,7 @@
 //! that owns the robot's executive and is controlled over a local command
 //! socket (JSON lines, `docs/protocol.md`).
 //!
-//! - [`config`]: the configuration file and its checks.
+//! - [`config`]: the configuration file and its checks; [`config_schema`]: its JSON Schema.
 //! - [`protocol`]: request parsing, reply and error formats; [`members`]: a request's members as written.
 //! - [`executive`]: the [`executive::Executive`] trait the daemon drives; [`idle`]: the daemon with no robot.
 //! - [`host`]: the executive's own thread; [`events`]: the event stream to subscribers.
@@ -15,6 +15,7 @@
 
 pub mod args;
 pub mod config;
+pub mod config_schema;
 pub mod events;
 pub mod executive;
 pub mod exports;

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use super::entry::check_name;
 
 /// The zenoh session's role.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum FleetMode {
     /// A peer of the others (a mesh, no router needed).
@@ -35,7 +35,7 @@ pub enum FleetMode {
 }
 
 /// `[fleet]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct FleetConfig {
     pub enabled: bool,

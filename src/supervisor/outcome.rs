@@ -56,7 +56,7 @@ pub enum Outcome {
 }
 
 /// Thresholds of the outcome detector. Durations in seconds of clock time.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutcomeConfig {
     /// Reached when the estimated pose is this close to the goal (metres),

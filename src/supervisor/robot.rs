@@ -83,7 +83,7 @@ impl RobotSetup {
 }
 
 /// The supervisor's settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct SupervisorConfig {
     /// Control steps per second.
