@@ -84,6 +84,37 @@ mod tests {
         assert_ne!(xs, (0..8).map(|_| c.next_u64()).collect::<Vec<_>>());
     }
 
+    /// The generator step is PCG-XSH-RR 64/32 exactly: seeded as the
+    /// reference `pcg32_srandom(42, 54)`, it yields the reference demo's
+    /// first outputs (pcg-random.org, pcg32-demo).
+    #[test]
+    fn step_is_the_reference_pcg32() {
+        let mut r = Rng { state: 0, inc: (54 << 1) | 1 };
+        r.next_u32();
+        r.state = r.state.wrapping_add(42);
+        r.next_u32();
+        let out: Vec<u32> = (0..6).map(|_| r.next_u32()).collect();
+        assert_eq!(out, [0xa15c02b7, 0x7b47f409, 0xba1d3330, 0x83d2f293, 0xbfa4784b, 0xcbed606e]);
+    }
+
+    /// Golden values: every recorded run (worlds drawn, navigations planned,
+    /// noise) depends on these sequences; a change here changes every run.
+    #[test]
+    fn golden_values_of_the_seeding_and_draws() {
+        let mut r = Rng::new(1, 0);
+        let out: Vec<u32> = (0..4).map(|_| r.next_u32()).collect();
+        assert_eq!(out, [0x384db351, 0x89d6e1d3, 0xbaed655a, 0x732d1985]);
+        let mut r = Rng::new(42, 7);
+        let out: Vec<u64> = (0..3).map(|_| r.next_u64()).collect();
+        assert_eq!(out, [0x72330121b795426c, 0x43ac29580985fb40, 0xe08c415b0c9a927e]);
+        let mut r = Rng::new(1, 0);
+        assert_eq!(r.uniform(), 0.2199356149738736);
+        assert_eq!(r.uniform(), 0.7301848741364448);
+        let mut r = Rng::new(3, 1);
+        let out: Vec<usize> = (0..8).map(|_| r.below(10)).collect();
+        assert_eq!(out, [9, 3, 0, 4, 7, 2, 3, 5]);
+    }
+
     #[test]
     fn uniform_and_gaussian_moments() {
         let mut r = Rng::new(1, 0);

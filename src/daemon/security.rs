@@ -126,21 +126,32 @@ pub fn peer_groups(fd: std::os::fd::RawFd) -> Vec<u32> {
     Vec::new()
 }
 
-/// A group name (looked up in /etc/group) or number, as a gid.
+/// A group name or number, as a gid. Names are looked up with
+/// `getgrnam_r`, so every NSS source (files, LDAP, systemd's dynamic users,
+/// ...) answers as it does for `chgrp`.
 pub fn resolve_group(group: &str) -> Result<u32, String> {
     if let Ok(n) = group.parse::<u32>() {
         return Ok(n);
     }
-    let text = std::fs::read_to_string("/etc/group").map_err(|e| format!("cannot read /etc/group: {e}"))?;
-    text.lines()
-        .filter_map(|l| {
-            let mut f = l.split(':');
-            let name = f.next()?;
-            let gid = f.nth(1)?.parse::<u32>().ok()?;
-            (name == group).then_some(gid)
-        })
-        .next()
-        .ok_or_else(|| format!("no group named \"{group}\" in /etc/group"))
+    let name = std::ffi::CString::new(group).map_err(|_| format!("group name \"{group}\" holds a NUL byte"))?;
+    let mut buf = vec![0 as libc::c_char; 1024];
+    loop {
+        // SAFETY: an all-zero `group` is a valid value to be overwritten.
+        let mut entry: libc::group = unsafe { std::mem::zeroed() };
+        let mut found: *mut libc::group = std::ptr::null_mut();
+        // SAFETY: every pointer is valid for the call; `buf` holds `buf.len()` bytes the
+        // call may fill, and `entry`'s strings point into it only while we read the gid.
+        let r = unsafe { libc::getgrnam_r(name.as_ptr(), &mut entry, buf.as_mut_ptr(), buf.len(), &mut found) };
+        match r {
+            0 if found.is_null() => return Err(format!("no group named \"{group}\"")),
+            0 => return Ok(entry.gr_gid),
+            libc::ERANGE if buf.len() < 1 << 20 => buf = vec![0; buf.len() * 4],
+            e => {
+                let err = std::io::Error::from_raw_os_error(e);
+                return Err(format!("cannot look up group \"{group}\": {err}"));
+            }
+        }
+    }
 }
 
 /// Refuses a socket directory another user could use to replace the
