@@ -2,15 +2,20 @@
 //! (modalities) from sensory-motor functions and learns from its own
 //! experience which one to use when.
 //!
-//! Modules, lower never importing higher: [`data`], [`map`], [`device`],
-//! [`error`] → [`actor`], [`modality`] → [`sim`], [`sm`] → [`htn`] →
-//! [`synth`] → [`control`] → [`cli`]. [`mcap`] (the file format) imports
-//! nothing; [`record`] (bus traffic as MCAP), [`external`] (devices
-//! served by other processes) and [`ros2`] (a ROS 2 robot as such a
-//! process) sit on [`bus`] and [`data`]. [`fleet`] (robots sharing Σ over
-//! zenoh) sits on [`control`], below [`supervisor`]. [`shipped`] (the
-//! embedded default files and where data paths are found) imports only
-//! [`error`].
+//! # Module map
+//!
+//! Layers, lowest first. A module imports only modules of lower layers
+//! (tests/module_map.rs checks every `crate::` path of the library's
+//! non-test code against this list):
+//!
+//! 0. [`error`], [`rng`], [`clock`], [`data`], [`map`], [`mcap`] — the error type, the deterministic RNG, clocks, the typed bus data, the topological map, the MCAP file format.
+//! 1. [`bus`], [`device`], [`shipped`], [`interrupt`], [`modality`], [`htn`], [`control`] — iceoryx2 services, device interfaces, the embedded default files, Ctrl-C as a flag, modality files, the HTN planner, the control automaton Σ and its MDP.
+//! 2. [`actor`], [`fleet`], [`ros2`] — sm functions as actors and their graph, Σ shared over zenoh, a ROS 2 robot as a base process.
+//! 3. [`sim`], [`sm`], [`external`], [`synth`] — the simulated robot, the sm functions, devices served by other processes, modality synthesis.
+//! 4. [`record`] — bus traffic recorded as MCAP (a recorder is an actor).
+//! 5. [`supervisor`] — a robot running modalities, switching with a policy.
+//! 6. [`bench`], [`daemon`], [`experiment`] — benchmarks, robeld, the experiments.
+//! 7. [`cli`] — the `robel` command line.
 
 pub mod actor;
 pub mod bench;
@@ -26,6 +31,7 @@ pub mod experiment;
 pub mod external;
 pub mod fleet;
 pub mod htn;
+pub mod interrupt;
 pub mod map;
 pub mod mcap;
 pub mod modality;

@@ -296,7 +296,7 @@ fn navigate(
     let catalogue = Catalogue::load_dir(&repo("sm_functions")).unwrap();
     let names: Vec<String> = modalities.iter().map(|m| m.to_string()).collect();
     let set: ModalitySet = load_modalities(&repo("modalities/handwritten"), &names).unwrap();
-    let (start, goal) = robel::cli::sim::start_and_goal(&world, 1, None, None);
+    let (start, goal) = robel::sim::draw::start_and_goal(&world, 1, None, None);
     let setup = RobotSetup { faults, ..RobotSetup::navigation(&world, &catalogue, &set, start, 1, "f", &p) };
     let mut robot = SimRobot::new(setup, ClockMode::Virtual(VirtualClock::new())).unwrap();
     let result = robot.navigate(goal, policy, &mut NavLog::new(), &AtomicBool::new(false)).unwrap();

@@ -14,7 +14,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use daemon::{client, free_point_near, root, start_robeld, wait_event, InstanceGuard, Process, ROBEL};
-use robel::cli::client::Client;
+use robel::daemon::client::Client;
 use serde_json::{json, Value};
 
 fn write_config(dir: &Path, instance: &str) -> std::path::PathBuf {

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use robel::cli::client::Client;
+use robel::daemon::client::Client;
 use robel::sim::World;
 use serde_json::{json, Value};
 

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use robel::cli::client::Client;
+use robel::daemon::client::Client;
 use serde_json::{json, Value};
 
 const ROBELD: &str = env!("CARGO_BIN_EXE_robeld");

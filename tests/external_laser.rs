@@ -36,7 +36,7 @@ fn setup(instance: &str, prefix: &str, devices: DeviceChoice) -> (RobotSetup, [f
     let world = World::load(&root().join("config/worlds/open_hall.toml")).unwrap();
     let catalogue = Catalogue::load_dir(&root().join("sm_functions")).unwrap();
     let modalities = load_modalities(&root().join("modalities/handwritten"), &["M1".to_string()]).unwrap();
-    let (start, goal) = robel::cli::sim::start_and_goal(&world, 3, None, None);
+    let (start, goal) = robel::sim::draw::start_and_goal(&world, 3, None, None);
     let mut s = RobotSetup::navigation(&world, &catalogue, &modalities, start, 3, instance, prefix);
     s.devices = devices;
     (s, goal)

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use daemon::{client, free_point_near, root, start_robeld, wait_event, InstanceGuard, Process};
-use robel::cli::client::Client;
+use robel::daemon::client::Client;
 use serde_json::{json, Value};
 use zenoh::Wait;
 

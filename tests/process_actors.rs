@@ -73,7 +73,7 @@ fn navigate_with(
     let catalogue = Catalogue::load_dir(sm_dir).unwrap();
     let names: Vec<String> = modalities.iter().map(|m| m.to_string()).collect();
     let set = load_modalities(&repo("modalities/handwritten"), &names).unwrap();
-    let (start, mut goal) = robel::cli::sim::start_and_goal(&world, 3, None, None);
+    let (start, mut goal) = robel::sim::draw::start_and_goal(&world, 3, None, None);
     if matches!(clock, ClockMode::Real(_)) {
         let (dx, dy) = (goal[0] - start.x_m, goal[1] - start.y_m);
         let d = dx.hypot(dy);
@@ -252,7 +252,7 @@ fn start_with_nd_exec(test: &str, exec: &str, extra: &str) -> String {
     let world = World::load(&repo("config/worlds/open_hall.toml")).unwrap();
     let catalogue = Catalogue::load_dir(dir.path()).unwrap();
     let set = load_modalities(&repo("modalities/handwritten"), &["M2".to_string()]).unwrap();
-    let (start, goal) = robel::cli::sim::start_and_goal(&world, 3, None, None);
+    let (start, goal) = robel::sim::draw::start_and_goal(&world, 3, None, None);
     let setup = RobotSetup::navigation(&world, &catalogue, &set, start, 3, &format!("tp{test}"), &p);
     let mut robot = SimRobot::new(setup, ClockMode::Virtual(VirtualClock::new())).unwrap();
     let r = robot.navigate(goal, &mut FixedModality::new("M2"), &mut NavLog::new(), &AtomicBool::new(false));

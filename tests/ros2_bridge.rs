@@ -181,7 +181,7 @@ fn write_robeld_config(dir: &Path, instance: &str) -> PathBuf {
     config
 }
 
-fn navigate(c: &mut robel::cli::client::Client, x: f64, y: f64) -> u64 {
+fn navigate(c: &mut robel::daemon::client::Client, x: f64, y: f64) -> u64 {
     let r = c.request(json!({"cmd": "navigate", "target": {"x_m": x, "y_m": y}})).unwrap();
     assert_eq!(r["ok"], true, "{r}");
     r["task"].as_u64().unwrap()

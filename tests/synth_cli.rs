@@ -52,7 +52,7 @@ fn written_modalities_load_and_validate_like_handwritten_ones() {
     let mut n = 0;
     for e in std::fs::read_dir(dir.path()).unwrap() {
         let m = Modality::load(&e.unwrap().path()).unwrap();
-        m.validate(&cat, &["goal".to_string()]).unwrap();
+        cat.check_modality(&m, &["goal".to_string()]).unwrap();
         assert_eq!(m.task, "navigate");
         assert!(m.parameters.is_empty());
         n += 1;

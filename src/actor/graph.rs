@@ -195,7 +195,7 @@ impl ActorGraph {
         factory: &mut dyn ActorFactory,
         now_ns: u64,
     ) -> Result<ModalityDiff> {
-        modality.validate(&self.catalogue, available)?;
+        self.catalogue.check_modality(modality, available)?;
         let d = diff(self.current.as_ref(), modality);
         for a in self.actors.iter_mut().filter(|a| d.stop.contains(a.name())) {
             a.stop(now_ns);

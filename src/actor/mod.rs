@@ -25,6 +25,7 @@ pub mod process;
 mod restart;
 mod stale;
 mod stats;
+mod wiring;
 mod worker;
 
 pub use executor::{run_lockstep, run_realtime, set_realtime_priority, ControlHook, LoopEnd};

@@ -82,7 +82,7 @@ impl HopReport {
 }
 
 fn prefix(tag: &str) -> String {
-    format!("robel_bench_{tag}_{}_", std::process::id())
+    crate::bus::unique_prefix(&format!("bench_{tag}"))
 }
 
 fn robel_round_trips(mode: WakeMode, hops: usize) -> Result<Vec<u64>> {

@@ -58,7 +58,7 @@ fn await_echo(mut ping: impl FnMut(u64) -> Result<bool>) -> Result<()> {
 }
 
 fn robel_round_trips(mode: WakeMode, hops: usize) -> Result<Vec<u64>> {
-    let p = format!("robel_bench_phop_{}_", std::process::id());
+    let p = crate::bus::unique_prefix("bench_phop");
     let _cleanup = crate::bus::PrefixGuard(p.clone());
     let bus = Bus::open("bench", &p)?;
     let ping = bus.publisher::<LaserScan>()?;
@@ -161,7 +161,7 @@ impl<O: ZeroCopySend + std::fmt::Debug + 'static, I: ZeroCopySend + std::fmt::De
 }
 
 fn raw_round_trips(mode: WakeMode, hops: usize) -> Result<Vec<u64>> {
-    let p = format!("robel_bench_prawhop_{}_", std::process::id());
+    let p = crate::bus::unique_prefix("bench_prawhop");
     let _cleanup = crate::bus::PrefixGuard(p.clone());
     let side = RawSide::<LaserScan, PoseEstimate>::open(&p, "raw/ping", "raw/pong")?;
     let mut child = spawn_echo(&p, true, mode)?;

@@ -15,10 +15,11 @@ use serde::Serialize;
 
 use super::percentiles_us;
 use crate::actor::ActorReport;
-use crate::cli::sim::{start_and_goal, unique_prefix};
+use crate::bus::unique_prefix;
 use crate::clock::RealClock;
 use crate::error::Result;
 use crate::rng::Rng;
+use crate::sim::draw::start_and_goal;
 use crate::supervisor::{ClockMode, FixedModality, NavLog, RobotSetup, SimRobot, SupervisorConfig};
 
 /// One half of the run.

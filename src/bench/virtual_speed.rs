@@ -10,9 +10,10 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::cli::sim::{start_and_goal, unique_prefix};
+use crate::bus::unique_prefix;
 use crate::clock::VirtualClock;
 use crate::error::Result;
+use crate::sim::draw::start_and_goal;
 use crate::supervisor::{ClockMode, FixedModality, NavLog, RobotSetup, SimRobot};
 
 #[derive(Debug, Clone, Serialize)]

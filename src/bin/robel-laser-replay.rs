@@ -11,10 +11,10 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use clap::Parser;
+use robel::bus::instance_prefix;
 use robel::bus::Bus;
-use robel::cli::interrupt::stop_flag;
-use robel::cli::record::instance_prefix;
 use robel::external::DEVICE_LASER;
+use robel::interrupt::stop_flag;
 use robel::record::{replay, Recording, ReplayOptions};
 
 #[derive(Debug, Parser)]

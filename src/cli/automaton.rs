@@ -119,11 +119,7 @@ fn locate(dir: &Path) -> (PathBuf, PathBuf) {
 pub fn run(args: AutomatonArgs) -> Result<i32> {
     match args.command {
         AutomatonCommand::Show { export, file, opts } => {
-            let mut request = serde_json::json!({"cmd": "automaton", "export": export});
-            if let Some(f) = file {
-                request["file"] = serde_json::json!(f);
-            }
-            super::client::request_and_print(&opts, request)
+            super::client::request_and_print(&opts, &crate::daemon::protocol::Request::Automaton { export, file })
         }
         AutomatonCommand::Check { dir } => {
             let (automaton, _) = locate(&dir);

@@ -15,8 +15,6 @@
 //! robel subscribe
 //! ```
 
-use std::io::{BufRead, BufReader, Write};
-use std::os::unix::net::UnixStream;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
@@ -24,7 +22,10 @@ use std::time::{Duration, Instant};
 use clap::{Args, Subcommand, ValueEnum};
 use serde_json::{json, Value};
 
+use crate::daemon::client::Client;
 use crate::daemon::config::default_socket_path;
+use crate::daemon::executive::NavTarget;
+use crate::daemon::protocol::Request;
 use crate::error::{Error, Result};
 
 /// Options every daemon subcommand takes.
@@ -134,71 +135,14 @@ pub struct DemoArgs {
     pub opts: ClientOpts,
 }
 
-/// A connection to robeld.
-pub struct Client {
-    reader: BufReader<UnixStream>,
-    writer: UnixStream,
-    next_id: u64,
-}
-
-impl Client {
-    /// Connects to the socket at `path`.
-    pub fn connect(path: &Path) -> Result<Client> {
-        let stream = UnixStream::connect(path).map_err(|e| {
-            Error::file(path, format!("cannot connect to robeld: {e} (is it running? `--socket` names another path)"))
-        })?;
-        let writer = stream.try_clone()?;
-        Ok(Client { reader: BufReader::new(stream), writer, next_id: 1 })
-    }
-
-    /// Sets how long a read may wait (None: forever).
-    pub fn set_timeout(&self, timeout: Option<Duration>) -> Result<()> {
-        Ok(self.writer.set_read_timeout(timeout)?)
-    }
-
-    /// Sends a request (an `id` is added) and returns its reply, skipping
-    /// event lines that arrive before it.
-    pub fn request(&mut self, mut request: Value) -> Result<Value> {
-        let id = self.next_id;
-        self.next_id += 1;
-        request["id"] = json!(id);
-        let mut line = request.to_string();
-        line.push('\n');
-        if let Err(e) = self.writer.write_all(line.as_bytes()) {
-            // A daemon that refuses the connection replies and closes before
-            // reading: its reply is still there to read.
-            if !matches!(e.kind(), std::io::ErrorKind::BrokenPipe | std::io::ErrorKind::ConnectionReset) {
-                return Err(e.into());
-            }
-        }
-        loop {
-            let v = self.read_line()?.ok_or_else(|| Error::invalid("robeld closed the connection"))?;
-            if v.get("ok").is_some() && (v.get("id") == Some(&json!(id)) || v.get("id").is_none()) {
-                return Ok(v);
-            }
-        }
-    }
-
-    /// The next line the daemon sends, parsed; `None` when it closed.
-    pub fn read_line(&mut self) -> Result<Option<Value>> {
-        let mut line = String::new();
-        if self.reader.read_line(&mut line)? == 0 {
-            return Ok(None);
-        }
-        serde_json::from_str(line.trim_end())
-            .map(Some)
-            .map_err(|e| Error::invalid(format!("robeld sent invalid JSON: {e}")))
-    }
-}
-
 /// A navigation target from the command line: `x,y` is a point, anything else a cell.
-pub fn target_of(text: &str) -> Value {
+pub fn target_of(text: &str) -> NavTarget {
     if let Some((x, y)) = text.split_once(',') {
-        if let (Ok(x), Ok(y)) = (x.trim().parse::<f64>(), y.trim().parse::<f64>()) {
-            return json!({"x_m": x, "y_m": y});
+        if let (Ok(x_m), Ok(y_m)) = (x.trim().parse::<f64>(), y.trim().parse::<f64>()) {
+            return NavTarget::Point { x_m, y_m };
         }
     }
-    json!(text)
+    NavTarget::Cell(text.to_string())
 }
 
 /// Runs a daemon subcommand; returns the exit code (1 when the daemon refused).
@@ -207,27 +151,27 @@ pub fn run(command: DaemonCommand) -> Result<i32> {
         DaemonCommand::Demo(args) => return demo(args),
         DaemonCommand::Subscribe { count, opts } => return subscribe(&opts, count),
         DaemonCommand::Status(o) => return status(&o),
-        DaemonCommand::Version(o) => (o, json!({"cmd": "version"})),
-        DaemonCommand::Navigate { target, opts } => (opts, json!({"cmd": "navigate", "target": target_of(&target)})),
-        DaemonCommand::Cancel(o) => (o, json!({"cmd": "cancel"})),
-        DaemonCommand::Modalities(o) => (o, json!({"cmd": "modalities"})),
+        DaemonCommand::Version(o) => (o, Request::Version),
+        DaemonCommand::Navigate { target, opts } => (opts, Request::Navigate { target: target_of(&target) }),
+        DaemonCommand::Cancel(o) => (o, Request::Cancel),
+        DaemonCommand::Modalities(o) => (o, Request::Modalities),
         DaemonCommand::ForceModality { name, policy, opts } => {
-            (opts, json!({"cmd": "force_modality", "name": if policy { None } else { name }}))
+            (opts, Request::ForceModality { name: if policy { None } else { name } })
         }
-        DaemonCommand::Learning { switch, opts } => (opts, json!({"cmd": "learning", "on": switch == Switch::On})),
-        DaemonCommand::Explain(o) => (o, json!({"cmd": "explain"})),
-        DaemonCommand::Actors(o) => (o, json!({"cmd": "actors"})),
-        DaemonCommand::Fleet { command: FleetCommand::Status(o) } => (o, json!({"cmd": "fleet"})),
-        DaemonCommand::Reload(o) => (o, json!({"cmd": "reload"})),
-        DaemonCommand::Shutdown(o) => (o, json!({"cmd": "shutdown"})),
+        DaemonCommand::Learning { switch, opts } => (opts, Request::Learning { on: switch == Switch::On }),
+        DaemonCommand::Explain(o) => (o, Request::Explain),
+        DaemonCommand::Actors(o) => (o, Request::Actors),
+        DaemonCommand::Fleet { command: FleetCommand::Status(o) } => (o, Request::Fleet),
+        DaemonCommand::Reload(o) => (o, Request::Reload),
+        DaemonCommand::Shutdown(o) => (o, Request::Shutdown),
     };
-    request_and_print(&opts, request)
+    request_and_print(&opts, &request)
 }
 
 /// Sends one request to robeld and prints the reply; exit code 1 when refused.
-pub fn request_and_print(opts: &ClientOpts, request: Value) -> Result<i32> {
+pub fn request_and_print(opts: &ClientOpts, request: &Request) -> Result<i32> {
     let mut client = Client::connect(&opts.path())?;
-    let reply = client.request(request)?;
+    let reply = client.send(request)?;
     if opts.json {
         println!("{reply}");
     } else {
@@ -244,7 +188,7 @@ pub const EXIT_NOT_SAVING: i32 = 3;
 /// reason on stderr) while learned data is not being saved.
 fn status(opts: &ClientOpts) -> Result<i32> {
     let mut client = Client::connect(&opts.path())?;
-    let reply = client.request(json!({"cmd": "status"}))?;
+    let reply = client.send(&Request::Status)?;
     if opts.json {
         println!("{reply}");
     } else {
@@ -264,7 +208,7 @@ fn status(opts: &ClientOpts) -> Result<i32> {
 
 fn subscribe(opts: &ClientOpts, count: Option<u64>) -> Result<i32> {
     let mut client = Client::connect(&opts.path())?;
-    let reply = client.request(json!({"cmd": "subscribe"}))?;
+    let reply = client.send(&Request::Subscribe)?;
     if reply["ok"] != json!(true) {
         print_human(&reply);
         return Ok(1);
@@ -375,7 +319,7 @@ fn demo(args: DemoArgs) -> Result<i32> {
     };
     let result = demo_session(&args, &path, &mut commands);
     if let Some(mut child) = started {
-        let _ = commands.request(json!({"cmd": "shutdown"}));
+        let _ = commands.send(&Request::Shutdown);
         let status = child.wait()?;
         println!("robeld stopped ({status})");
     }
@@ -384,10 +328,10 @@ fn demo(args: DemoArgs) -> Result<i32> {
 
 fn demo_session(args: &DemoArgs, path: &Path, commands: &mut Client) -> Result<i32> {
     let mut events = Client::connect(path)?;
-    if events.request(json!({"cmd": "subscribe"}))?["ok"] != json!(true) {
+    if events.send(&Request::Subscribe)?["ok"] != json!(true) {
         return Err(Error::invalid("robeld refused to stream events"));
     }
-    let status = commands.request(json!({"cmd": "status"}))?;
+    let status = commands.send(&Request::Status)?;
     let robot = &status["status"]["robot"];
     println!(
         "robeld {} on {}; robot attached: {}; modalities: {}",
@@ -407,7 +351,7 @@ fn demo_session(args: &DemoArgs, path: &Path, commands: &mut Client) -> Result<i
     let mut legs = Vec::new();
     for target in &targets {
         let begun = Instant::now();
-        let reply = commands.request(json!({"cmd": "navigate", "target": target_of(target)}))?;
+        let reply = commands.send(&Request::Navigate { target: target_of(target) })?;
         if reply["ok"] != json!(true) {
             let e = &reply["error"];
             println!("navigate {target}: refused: {}: {}", scalar(&e["code"]), scalar(&e["message"]));
@@ -428,7 +372,7 @@ fn demo_session(args: &DemoArgs, path: &Path, commands: &mut Client) -> Result<i
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
-                let _ = commands.request(json!({"cmd": "cancel"}));
+                let _ = commands.send(&Request::Cancel);
                 break;
             }
             events.set_timeout(Some(left))?;
@@ -513,9 +457,9 @@ mod tests {
 
     #[test]
     fn targets_are_points_or_cells() {
-        assert_eq!(target_of("1.5,-2"), json!({"x_m": 1.5, "y_m": -2.0}));
-        assert_eq!(target_of("corridor"), json!("corridor"));
-        assert_eq!(target_of("a,b"), json!("a,b"));
+        assert_eq!(serde_json::to_value(target_of("1.5,-2")).unwrap(), json!({"x_m": 1.5, "y_m": -2.0}));
+        assert_eq!(serde_json::to_value(target_of("corridor")).unwrap(), json!("corridor"));
+        assert_eq!(target_of("a,b"), NavTarget::Cell("a,b".into()));
     }
 
     #[test]

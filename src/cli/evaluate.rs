@@ -9,12 +9,13 @@ use std::sync::Mutex;
 use clap::Args;
 use serde::Serialize;
 
-use super::sim::{start_and_goal, unique_prefix};
 use crate::actor::Catalogue;
+use crate::bus::unique_prefix;
 use crate::bus::PrefixGuard;
 use crate::clock::VirtualClock;
 use crate::error::{Error, Result};
 use crate::shipped::locate;
+use crate::sim::draw::start_and_goal;
 use crate::sim::World;
 use crate::supervisor::{
     load_modalities, world_path, ClockMode, FixedModality, NavLog, NavResult, RobotSetup, SimRobot,

@@ -2,10 +2,6 @@
 
 use clap::{Parser, Subcommand};
 
-use crate::data::Pose;
-use crate::sim::plot::PlotData;
-use crate::supervisor::NavLog;
-
 pub mod automaton;
 pub mod bench;
 pub mod client;
@@ -13,7 +9,6 @@ pub mod evaluate;
 pub mod experiment;
 pub mod htn;
 pub mod install;
-pub mod interrupt;
 pub mod mdp;
 pub mod record;
 pub mod replay;
@@ -85,18 +80,5 @@ pub fn run(cli: Cli) -> crate::Result<i32> {
         Command::Completions(args) => install::completions(args),
         Command::Man(args) => install::man(args),
         Command::Daemon(c) => client::run(c),
-    }
-}
-
-/// The plot of a navigation log.
-pub fn plot_data(title: String, log: &NavLog, start: Pose, goal: [f64; 2]) -> PlotData {
-    PlotData {
-        title,
-        trajectory_true: log.truth.clone(),
-        trajectory_est: log.estimate.clone(),
-        planned: log.planned.clone(),
-        events: log.events.iter().map(|e| (e.x_m, e.y_m, format!("{} {}", e.kind, e.detail))).collect(),
-        start: Some([start.x_m, start.y_m]),
-        goal: Some(goal),
     }
 }

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use clap::Args;
 
-use crate::bus::Bus;
+use crate::bus::{instance_prefix, Bus};
 use crate::error::{Error, Result};
 use crate::record::{all_topics, Recorder};
 
@@ -34,11 +34,6 @@ pub struct RecordArgs {
     pub poll_ms: f64,
 }
 
-/// `robel_<instance>_`, the prefix robeld gives an instance.
-pub fn instance_prefix(instance: &str) -> String {
-    format!("robel_{instance}_")
-}
-
 pub fn run(args: RecordArgs) -> Result<i32> {
     if let Some(s) = args.seconds {
         if !(s.is_finite() && s > 0.0) {
@@ -48,7 +43,7 @@ pub fn run(args: RecordArgs) -> Result<i32> {
     if !(args.poll_ms.is_finite() && args.poll_ms > 0.0 && args.poll_ms <= 1000.0) {
         return Err(Error::invalid(format!("--poll-ms: expected 0 < ms <= 1000, found {}", args.poll_ms)));
     }
-    let stop = super::interrupt::stop_flag();
+    let stop = crate::interrupt::stop_flag();
     let prefix = args.prefix.clone().unwrap_or_else(|| instance_prefix(&args.instance));
     let bus = Bus::open(&args.instance, &prefix)?;
     let topics = if args.topics.is_empty() { all_topics() } else { args.topics.clone() };

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::record::instance_prefix;
+use crate::bus::instance_prefix;
 use crate::bus::Bus;
 use crate::error::{Error, Result};
 use crate::record::{replay, Recording, ReplayOptions};
@@ -89,7 +89,7 @@ pub fn run(args: ReplayArgs) -> Result<i32> {
         args.file.display(),
         if args.fast { ", as fast as possible" } else { "" }
     );
-    let summary = replay(&bus, &recording, &options, super::interrupt::stop_flag())?;
+    let summary = replay(&bus, &recording, &options, crate::interrupt::stop_flag())?;
     println!("{}", serde_json::to_string(&summary).map_err(|e| Error::invalid(e.to_string()))?);
     Ok(0)
 }

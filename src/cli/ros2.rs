@@ -91,7 +91,7 @@ fn bridge(args: BridgeArgs) -> Result<i32> {
         config,
         socket: args.socket.clone().unwrap_or_else(crate::daemon::config::default_socket_path),
     };
-    let stop = super::interrupt::stop_flag_after(args.seconds)?;
+    let stop = crate::interrupt::stop_flag_after(args.seconds)?;
     let prefix = instance_prefix(&args.instance);
     let bus = Bus::open(&args.instance, &prefix)?;
     let c = &settings.config;

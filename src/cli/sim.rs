@@ -8,11 +8,10 @@ use clap::Args;
 
 use crate::actor::{Catalogue, FaultConfig};
 use crate::clock::{RealClock, VirtualClock};
-use crate::data::Pose;
 use crate::error::{Error, Result};
 use crate::record::all_topics;
-use crate::rng::Rng;
 use crate::shipped::locate;
+use crate::sim::draw::start_and_goal;
 use crate::sim::World;
 use crate::supervisor::{
     load_modalities, world_path, ClockMode, FixedModality, NavLog, RobotSetup, SimRobot, SupervisorConfig,
@@ -97,31 +96,6 @@ pub fn parse_xy(s: &str) -> std::result::Result<[f64; 2], String> {
     }
 }
 
-/// Start and goal: given, or random free points drawn from the seed, at
-/// least a third of the world's diagonal apart.
-pub fn start_and_goal(world: &World, seed: u64, start: Option<[f64; 2]>, goal: Option<[f64; 2]>) -> (Pose, [f64; 2]) {
-    let mut rng = Rng::new(seed, 0x5747);
-    let b = world.map.bounds_m;
-    let min_gap = ((b[2] - b[0]).hypot(b[3] - b[1]) / 3.0).min(25.0);
-    let clearance = world.robot.radius_m + 0.5;
-    let s = start.unwrap_or_else(|| world.random_free_point(&mut rng, clearance));
-    let g = goal.unwrap_or_else(|| loop {
-        let g = world.random_free_point(&mut rng, clearance);
-        if (g[0] - s[0]).hypot(g[1] - s[1]) >= min_gap {
-            break g;
-        }
-    });
-    let heading = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
-    (Pose::new(s[0], s[1], heading), g)
-}
-
-/// A process-unique iceoryx2 prefix, so concurrent runs never collide.
-pub fn unique_prefix(tag: &str) -> String {
-    use std::sync::atomic::{AtomicU32, Ordering};
-    static N: AtomicU32 = AtomicU32::new(0);
-    format!("robel_{tag}_{}_{}_", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
-}
-
 pub fn run(args: SimArgs) -> Result<i32> {
     if let Some(SimCommand::Serve(serve)) = args.serve {
         return super::sim_serve::run(*serve);
@@ -142,8 +116,8 @@ pub fn run(args: SimArgs) -> Result<i32> {
     }
     let clock = if args.realtime { ClockMode::Real(RealClock::new()) } else { ClockMode::Virtual(VirtualClock::new()) };
     let prefix = match &args.instance {
-        Some(name) => super::record::instance_prefix(name),
-        None => unique_prefix("sim"),
+        Some(name) => crate::bus::instance_prefix(name),
+        None => crate::bus::unique_prefix("sim"),
     };
     let _cleanup = crate::bus::PrefixGuard(prefix.clone());
     let setup = RobotSetup {
@@ -201,7 +175,7 @@ pub fn run(args: SimArgs) -> Result<i32> {
     if let Some(path) = &args.plot {
         crate::sim::plot::write_svg(
             &world,
-            &super::plot_data(format!("{} — {} — seed {}", world.name, args.modality, args.seed), &log, start, goal),
+            &log.plot_data(format!("{} — {} — seed {}", world.name, args.modality, args.seed), start, goal),
             path,
         )?;
     }

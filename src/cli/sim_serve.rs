@@ -78,7 +78,7 @@ pub fn run(args: ServeArgs) -> Result<i32> {
         motor_timeout: Duration::from_millis(args.motor_timeout_ms.max(1)),
         ..BaseSettings::new(start, args.seed)
     };
-    let stop = super::interrupt::stop_flag_after(args.seconds)?;
+    let stop = crate::interrupt::stop_flag_after(args.seconds)?;
     let prefix = instance_prefix(&args.instance);
     let bus = Bus::open(&args.instance, &prefix)?;
     let name = world.name.clone();

@@ -184,7 +184,7 @@ impl RobotConfig {
 
     /// The iceoryx2 prefix for this instance (`robel_<instance>_`).
     pub fn bus_prefix(&self) -> String {
-        format!("robel_{}_", self.instance)
+        crate::bus::instance_prefix(&self.instance)
     }
 }
 

@@ -2,6 +2,7 @@
 //! that owns the robot's executive and is controlled over a local command
 //! socket (JSON lines, `docs/protocol.md`).
 //!
+//! - [`client`]: a connection to the socket, for `robel`, tests and tools.
 //! - [`config`]: the configuration file and its checks; [`config_schema`]: its JSON Schema.
 //! - [`protocol`]: request parsing, reply and error formats; [`members`]: a request's members as written.
 //! - [`executive`]: the [`executive::Executive`] trait the daemon drives; [`idle`]: the daemon with no robot.
@@ -14,6 +15,7 @@
 //! It does not run a robot: the robot comes in through [`executive::attach`].
 
 pub mod args;
+pub mod client;
 pub mod config;
 pub mod config_schema;
 pub mod events;

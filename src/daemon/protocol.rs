@@ -43,8 +43,8 @@ pub const COMMANDS: &[&str] = &[
     "shutdown",
 ];
 
-/// A parsed request.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+/// A request, as parsed by the daemon and written by [`super::client::Client::send`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "cmd", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Request {
     /// The daemon's and the protocol's versions.

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::data::Pose;
 use crate::rng::Rng;
-use crate::sim::World;
+use crate::sim::{draw, World};
 
 /// One navigation of a plan.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -47,17 +47,11 @@ pub fn plan(world: &World, seed: u64, stream: PlanStream, n: usize) -> Vec<Plann
         PlanStream::Learning => 0x1EA2,
     };
     let mut rng = Rng::new(seed, stream_id);
-    let clearance = world.robot.radius_m + 0.5;
     (0..n)
         .map(|_| {
-            let s = world.random_free_point(&mut rng, clearance);
-            let heading = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
-            let goal = loop {
-                let g = world.random_free_point(&mut rng, clearance);
-                if (g[0] - s[0]).hypot(g[1] - s[1]) >= MIN_GOAL_DISTANCE_M {
-                    break g;
-                }
-            };
+            let s = world.random_free_point(&mut rng, draw::clearance_m(world));
+            let heading = draw::heading(&mut rng);
+            let goal = draw::goal_from(world, &mut rng, s, MIN_GOAL_DISTANCE_M);
             PlannedNavigation { start: [s[0], s[1], heading], goal, sim_seed: rng.next_u64() }
         })
         .collect()

@@ -11,16 +11,16 @@ use std::sync::atomic::AtomicBool;
 
 use serde::Serialize;
 
+use super::navigations::MIN_GOAL_DISTANCE_M;
 use crate::actor::Catalogue;
-use crate::bus::PrefixGuard;
-use crate::cli::sim::unique_prefix;
+use crate::bus::{unique_prefix, PrefixGuard};
 use crate::clock::VirtualClock;
 use crate::control::{ControlConfig, StrategyKind};
 use crate::data::Pose;
 use crate::error::{Error, Result};
 use crate::modality::ModalitySet;
 use crate::rng::Rng;
-use crate::sim::World;
+use crate::sim::{draw, World};
 use crate::supervisor::{
     ClockMode, FailureEvent, LearningController, NavLog, RobotSetup, SigmaStore, SimRobot, SupervisorConfig,
 };
@@ -132,12 +132,12 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
     let mut pose: Option<Pose> = None;
     for (k, phase) in setup.phases.iter().enumerate() {
         let world = &phase.world;
-        let clearance = world.robot.radius_m + 0.5;
+        let clearance = draw::clearance_m(world);
         let start = match pose {
             Some(p) if world.is_free([p.x_m, p.y_m], clearance) => p,
             _ => {
                 let s = world.random_free_point(&mut rng, clearance);
-                Pose::new(s[0], s[1], rng.range(-std::f64::consts::PI, std::f64::consts::PI))
+                Pose::new(s[0], s[1], draw::heading(&mut rng))
             }
         };
         let prefix = unique_prefix("exp");
@@ -163,12 +163,7 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
             controller.strategy =
                 if n <= setup.expansion_navigations { StrategyKind::InitialExpansion } else { setup.control.strategy };
             let here = robot.scoring_pose().expect("a simulated robot has a ground truth");
-            let goal = loop {
-                let g = world.random_free_point(&mut rng, clearance);
-                if (g[0] - here.x_m).hypot(g[1] - here.y_m) >= 8.0 {
-                    break g;
-                }
-            };
+            let goal = draw::goal_from(world, &mut rng, [here.x_m, here.y_m], MIN_GOAL_DISTANCE_M);
             let start = robot.scoring_pose().expect("a simulated robot has a ground truth");
             let mut log = NavLog::new();
             let result = robot.navigate(goal, &mut controller, &mut log, &AtomicBool::new(false))?;
@@ -220,11 +215,7 @@ fn plot_navigation(out: &Path, r: &NavRecord, log: &NavLog, world: &World, start
     std::fs::create_dir_all(&dir).map_err(|e| Error::file(&dir, format!("cannot create: {e}")))?;
     let outcome = if r.reached { "reached" } else { "not reached" };
     let title = format!("navigation {} (phase {}, {}): {outcome}, {} failure(s)", r.n, r.phase, world.name, r.failures);
-    crate::sim::plot::write_svg(
-        world,
-        &crate::cli::plot_data(title, log, start, goal),
-        &dir.join(format!("n{:03}.svg", r.n)),
-    )
+    crate::sim::plot::write_svg(world, &log.plot_data(title, start, goal), &dir.join(format!("n{:03}.svg", r.n)))
 }
 
 /// What the progress shows of a navigation.

@@ -16,7 +16,6 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::actor::Catalogue;
 use crate::error::{parse_toml, read_file, Error, Result};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,36 +71,6 @@ impl Modality {
     /// The parameters for one function (empty if none).
     pub fn parameters_of(&self, function: &str) -> toml::Table {
         self.parameters.get(function).cloned().unwrap_or_default()
-    }
-
-    /// Checks the modality against the manifests: every producer exists and
-    /// produces its datum; every input of every function is produced in the
-    /// modality or `available` from the task; no device is claimed twice.
-    pub fn validate(&self, catalogue: &Catalogue, available: &[String]) -> Result<()> {
-        let err = |msg: String| Err(Error::invalid(format!("modality \"{}\": {msg}", self.name)));
-        for (datum, f) in &self.producers {
-            let Some(m) = catalogue.get(f) else {
-                return err(format!("producer of \"{datum}\" is \"{f}\", which has no manifest"));
-            };
-            if !m.produces.contains(datum) {
-                return err(format!("\"{f}\" is named producer of \"{datum}\" but its manifest does not produce it"));
-            }
-        }
-        let mut claimed: BTreeMap<&str, &str> = BTreeMap::new();
-        for f in self.functions() {
-            let m = catalogue.get(f).expect("checked above");
-            for d in &m.needs {
-                if !available.contains(d) && !self.producers.contains_key(d) {
-                    return err(format!("\"{f}\" needs \"{d}\", which no function of the modality produces"));
-                }
-            }
-            for dev in &m.resources.devices {
-                if let Some(other) = claimed.insert(dev, f) {
-                    return err(format!("device \"{dev}\" is claimed by both \"{other}\" and \"{f}\""));
-                }
-            }
-        }
-        Ok(())
     }
 }
 

@@ -27,6 +27,7 @@
 
 pub mod base;
 mod devices;
+pub mod draw;
 mod encoders;
 mod kinematics;
 mod laser;

@@ -3,6 +3,9 @@
 
 use serde::Serialize;
 
+use crate::data::Pose;
+use crate::sim::plot::PlotData;
+
 /// Something that happened during a navigation, where it happened.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct NavEvent {
@@ -31,6 +34,19 @@ const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
 impl NavLog {
     pub fn new() -> Self {
         Self { hash: FNV_OFFSET, ..Default::default() }
+    }
+
+    /// The plot of this navigation from `start` to `goal`, titled `title`.
+    pub fn plot_data(&self, title: String, start: Pose, goal: [f64; 2]) -> PlotData {
+        PlotData {
+            title,
+            trajectory_true: self.truth.clone(),
+            trajectory_est: self.estimate.clone(),
+            planned: self.planned.clone(),
+            events: self.events.iter().map(|e| (e.x_m, e.y_m, format!("{} {}", e.kind, e.detail))).collect(),
+            start: Some([start.x_m, start.y_m]),
+            goal: Some(goal),
+        }
     }
 
     /// Records the true and estimated pose at a control step.

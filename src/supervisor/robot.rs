@@ -194,7 +194,7 @@ impl SimRobot {
             devices,
         } = setup;
         for m in &modalities.modalities {
-            m.validate(&catalogue, &available)?;
+            catalogue.check_modality(m, &available)?;
         }
         faults.check(Some(&catalogue)).map_err(Error::invalid)?;
         let bus = Bus::open(&instance, &prefix)?;

@@ -11,7 +11,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use robel::bus::Bus;
-use robel::cli::client::Client;
+use robel::daemon::client::Client;
 use serde_json::Value;
 
 pub const ROBEL: &str = env!("CARGO_BIN_EXE_robel");

@@ -43,6 +43,14 @@ pub fn instance_prefix(instance: &str) -> String {
     format!("robel_{instance}_")
 }
 
+/// A process-unique iceoryx2 prefix, `robel_<tag>_<pid>_<n>_`, for a run that
+/// must never share services with another (experiments, benches, tests).
+pub fn unique_prefix(tag: &str) -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!("robel_{tag}_{}_{}_", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
+}
+
 /// The services of a robot's devices, under `robel/<instance>/`: what a
 /// base's drivers (or the simulator) serve and the driver sm functions
 /// (`sick`, `odometry`, `effector`) read and drive. A base's drivers stamp
