@@ -12,22 +12,12 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
-use daemon::{client, free_point_near, root, start_robeld, wait_event, InstanceGuard, ROBELD};
+use daemon::{client, free_point_near, start_robeld, wait_event, InstanceGuard, TestConfig, ROBELD};
 use serde_json::json;
 
+/// The simulated robot (seed 4) with `extra` sections.
 fn write_config(dir: &Path, instance: &str, extra: &str) -> PathBuf {
-    let text = format!(
-        "[robot]\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\nfunctions_dir = \"{f}\"\n\
-         instance = \"{instance}\"\nstate_dir = \"{d}/state\"\nseed = 4\n\
-         [socket]\npath = \"{d}/robeld.sock\"\n{extra}",
-        d = dir.display(),
-        w = root().join("config/worlds/open_hall.toml").display(),
-        m = root().join("modalities/handwritten").display(),
-        f = root().join("sm_functions").display(),
-    );
-    let config = dir.join("robeld.toml");
-    std::fs::write(&config, text).unwrap();
-    config
+    TestConfig { robot_keys: "seed = 4".into(), extra: extra.into(), ..TestConfig::new(dir, instance) }.write()
 }
 
 fn check_config(path: &Path) -> (bool, String) {
@@ -47,7 +37,12 @@ fn check_config_names_the_file_the_line_and_the_key() {
     let unknown = write_config(dir.path(), "cfgcheck", "[control]\nfailure_cost = 300.0\nfailure_cots = 1\n");
     let (ok, text) = check_config(&unknown);
     assert!(!ok);
-    assert!(text.contains("robeld.toml") && text.contains("line 12") && text.contains("failure_cots"), "{text}");
+    let written = std::fs::read_to_string(&unknown).unwrap();
+    let line = 1 + written.lines().position(|l| l.starts_with("failure_cots")).unwrap();
+    assert!(
+        text.contains("robeld.toml") && text.contains(&format!("line {line}")) && text.contains("failure_cots"),
+        "{text}"
+    );
 
     let negative = write_config(dir.path(), "cfgcheck", "[control]\nfailure_cost = -1.0\n");
     let (ok, text) = check_config(&negative);

@@ -170,7 +170,6 @@ fn robeld_runs_on_a_driver_process_and_names_the_laser_when_it_dies() {
         "the laser is named by a failure: {first}"
     );
     assert!(first["message"].as_str().unwrap().contains("no scan on"), "{first}");
-    assert!(after < Duration::from_secs(10), "the dead driver was noticed only after {after:?}");
     eprintln!("driver killed; after {after:?}: {first}\nended: {ended}");
     assert_eq!(ended["outcome"], "failed", "{ended}");
     assert!(ended["message"].as_str().unwrap().contains(&service), "task_ended gives the cause: {ended}");

@@ -13,25 +13,19 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use daemon::{client, free_point_near, root, start_robeld, wait_event, InstanceGuard, Process, ROBEL};
+use daemon::{client, free_point_near, root, start_robeld, wait_event, InstanceGuard, Process, TestConfig, ROBEL};
 use robel::daemon::client::Client;
 use serde_json::{json, Value};
 
+/// robeld driving a base served by other processes; its socket in `<dir>/run`.
 fn write_config(dir: &Path, instance: &str) -> std::path::PathBuf {
-    let text = format!(
-        "[robot]\nkind = \"hardware\"\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\nfunctions_dir = \"{f}\"\n\
-         instance = \"{instance}\"\nstate_dir = \"{d}/state\"\nseed = 3\n\
-         [robot.devices]\nexternal_timeout_s = 1.0\n\
-         [socket]\npath = \"{d}/run/robeld.sock\"\n",
-        d = dir.display(),
-        w = root().join("config/worlds/open_hall.toml").display(),
-        m = root().join("modalities/handwritten").display(),
-        f = root().join("sm_functions").display(),
-    );
-    std::fs::create_dir_all(dir.join("run")).unwrap();
-    let config = dir.join("robeld.toml");
-    std::fs::write(&config, text).unwrap();
-    config
+    TestConfig {
+        kind: "hardware".into(),
+        socket: dir.join("run/robeld.sock"),
+        robot_keys: "seed = 3\n[robot.devices]\nexternal_timeout_s = 1.0".into(),
+        ..TestConfig::new(dir, instance)
+    }
+    .write()
 }
 
 /// `robel sim serve` for `instance`, from the seed's start or from `start`.

@@ -4,108 +4,29 @@
 //! restarted daemon removes the dead instance's iceoryx2 resources and
 //! resumes with the transitions it had acknowledged.
 
-use std::os::unix::net::UnixStream;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+#[path = "common/daemon.rs"]
+mod daemon;
+
+use std::path::Path;
 use std::time::{Duration, Instant};
 
+use daemon::{client_within, free_point_near, start_robeld, Process, TestConfig};
 use robel::daemon::client::Client;
-use robel::sim::World;
-use serde_json::{json, Value};
+use serde_json::json;
 
-const ROBELD: &str = env!("CARGO_BIN_EXE_robeld");
-
-fn repo(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+/// robeld on the simulated robot in `dir` (its stderr in `<dir>/robeld<n>.log`).
+fn start(dir: &Path, instance: &str, n: u32) -> Process {
+    let config = TestConfig::new(dir, instance);
+    start_robeld(&config.write(), &config.socket, dir.join(format!("robeld{n}.log")))
 }
 
-struct Robeld {
-    child: Child,
-    socket: PathBuf,
-}
-
-fn write_config(dir: &Path, instance: &str) -> PathBuf {
-    let text = format!(
-        "socket.path = \"{d}/robeld.sock\"\n[robot]\nkind = \"simulation\"\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\n\
-         modalities = [\"M1\", \"M2\"]\nfunctions_dir = \"{f}\"\ninstance = \"{instance}\"\nstate_dir = \"{d}/state\"\n",
-        d = dir.display(),
-        w = repo("config/worlds/open_hall.toml").display(),
-        m = repo("modalities/handwritten").display(),
-        f = repo("sm_functions").display(),
-    );
-    let config = dir.join("robeld.toml");
-    std::fs::write(&config, text).unwrap();
-    config
-}
-
-impl Robeld {
-    fn start(dir: &Path, instance: &str) -> Robeld {
-        let config = write_config(dir, instance);
-        let child = Command::new(ROBELD)
-            .arg("--config")
-            .arg(&config)
-            .env_remove("NOTIFY_SOCKET")
-            .env_remove("WATCHDOG_USEC")
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        let socket = dir.join("robeld.sock");
-        let mut d = Robeld { child, socket };
-        let begun = Instant::now();
-        while UnixStream::connect(&d.socket).is_err() {
-            assert!(d.child.try_wait().unwrap().is_none(), "robeld exited before listening");
-            assert!(begun.elapsed() < Duration::from_secs(30), "robeld did not listen");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        d
-    }
-
-    fn client(&self) -> Client {
-        let c = Client::connect(&self.socket).unwrap();
-        c.set_timeout(Some(Duration::from_secs(120))).unwrap();
-        c
-    }
-
-    fn signal(&self, sig: &str) {
-        let ok = Command::new("kill").arg(format!("-{sig}")).arg(self.child.id().to_string()).status().unwrap();
-        assert!(ok.success());
-    }
-
-    fn wait_exit(&mut self) -> Option<i32> {
-        let begun = Instant::now();
-        loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                return s.code();
-            }
-            assert!(begun.elapsed() < Duration::from_secs(30), "robeld did not exit");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for Robeld {
-    fn drop(&mut self) {
-        if self.child.try_wait().ok().flatten().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
+fn connect(dir: &Path) -> Client {
+    client_within(&dir.join("robeld.sock"), Duration::from_secs(120))
 }
 
 /// A free point about 4 m from the robot.
-fn near_goal(client: &mut Client) -> Value {
-    let status = client.request(json!({"cmd": "status"})).unwrap();
-    let pose = &status["status"]["robot"]["pose"];
-    let (x, y) = (pose["x_m"].as_f64().unwrap(), pose["y_m"].as_f64().unwrap());
-    let world = World::load(&repo("config/worlds/open_hall.toml")).unwrap();
-    for k in 0..16 {
-        let a = k as f64 * std::f64::consts::PI / 8.0;
-        let g = [x + 4.0 * a.cos(), y + 4.0 * a.sin()];
-        if world.is_free(g, 0.8) {
-            return json!({"x_m": g[0], "y_m": g[1]});
-        }
-    }
-    panic!("no free point near ({x}, {y})");
+fn near_goal(client: &mut Client) -> serde_json::Value {
+    free_point_near(client, 4.0, 0.8)
 }
 
 fn automaton_observations(client: &mut Client) -> u64 {
@@ -125,10 +46,10 @@ fn shm_segments(prefix: &str) -> usize {
 fn navigates_learns_flushes_on_sigterm_and_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let instance = format!("tnav{}", std::process::id());
-    let mut d = Robeld::start(dir.path(), &instance);
-    let mut events = d.client();
+    let mut d = start(dir.path(), &instance, 1);
+    let mut events = connect(dir.path());
     assert_eq!(events.request(json!({"cmd": "subscribe"})).unwrap()["ok"], true);
-    let mut c = d.client();
+    let mut c = connect(dir.path());
     let target = near_goal(&mut c);
     let r = c.request(json!({"cmd": "navigate", "target": target})).unwrap();
     assert_eq!(r["ok"], true, "{r}");
@@ -156,12 +77,12 @@ fn navigates_learns_flushes_on_sigterm_and_resumes() {
     assert!(learned > 0, "the navigation taught the automaton something");
     drop((c, events));
 
-    d.signal("TERM");
-    assert_eq!(d.wait_exit(), Some(0));
+    d.signal(libc::SIGTERM);
+    assert_eq!(d.wait_exit(Duration::from_secs(30)).code(), Some(0), "{}", d.log());
     assert!(dir.path().join("state/automaton/automaton.json").exists(), "snapshot written on SIGTERM");
 
-    let d2 = Robeld::start(dir.path(), &instance);
-    let mut c = d2.client();
+    let _d2 = start(dir.path(), &instance, 2);
+    let mut c = connect(dir.path());
     assert_eq!(automaton_observations(&mut c), learned, "learned data intact after a restart");
 }
 
@@ -169,9 +90,9 @@ fn navigates_learns_flushes_on_sigterm_and_resumes() {
 fn after_kill_9_the_restarted_daemon_cleans_up_and_keeps_what_it_acknowledged() {
     let dir = tempfile::tempdir().unwrap();
     let instance = format!("tkill{}", std::process::id());
-    let prefix = format!("robel_{instance}_");
-    let mut d = Robeld::start(dir.path(), &instance);
-    let mut c = d.client();
+    let prefix = robel::bus::instance_prefix(&instance);
+    let mut d = start(dir.path(), &instance, 1);
+    let mut c = connect(dir.path());
     let target = near_goal(&mut c);
     assert_eq!(c.request(json!({"cmd": "navigate", "target": target})).unwrap()["ok"], true);
     // Let it learn a little, then read what it has made durable.
@@ -183,18 +104,17 @@ fn after_kill_9_the_restarted_daemon_cleans_up_and_keeps_what_it_acknowledged() 
     }
     assert!(acknowledged >= 1, "no transition learned within a minute");
     assert!(shm_segments(&prefix) > 0, "the running robot has iceoryx2 segments");
-    d.signal("KILL");
-    assert_eq!(d.wait_exit(), None, "killed by a signal");
+    d.signal(libc::SIGKILL);
+    assert_eq!(d.wait_exit(Duration::from_secs(30)).code(), None, "killed by a signal");
     drop(c);
 
-    let d2 = Robeld::start(dir.path(), &instance);
-    let mut c = d2.client();
+    let mut d2 = start(dir.path(), &instance, 2);
+    let mut c = connect(dir.path());
     assert!(automaton_observations(&mut c) >= acknowledged, "every acknowledged transition survived kill -9");
     let r = c.request(json!({"cmd": "shutdown"})).unwrap();
     assert_eq!(r["ok"], true, "{r}");
     drop(c);
-    drop(d2);
-    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(d2.wait_exit(Duration::from_secs(30)).code(), Some(0), "{}", d2.log());
     let _ = robel::bus::remove_unused_prefix(&prefix);
     assert_eq!(shm_segments(&prefix), 0, "no stale resources of the dead instance remain");
 }

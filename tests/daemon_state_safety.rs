@@ -9,109 +9,66 @@
 //! Every daemon has its own directory, socket and instance name (hence its
 //! own iceoryx2 prefix, `robel_<instance>_`).
 
-use std::os::unix::net::UnixStream;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+#[path = "common/daemon.rs"]
+mod daemon;
 
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use daemon::{client_within, robeld_command, wait_listening, Process, TestConfig, ROBEL};
 use robel::daemon::client::Client;
 use serde_json::{json, Value};
-
-const ROBELD: &str = env!("CARGO_BIN_EXE_robeld");
-const ROBEL: &str = env!("CARGO_BIN_EXE_robel");
 
 #[path = "common/tmpfs.rs"]
 mod tmpfs;
 
 fn repo(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+    daemon::root().join(p)
 }
 
-/// One robeld under test; its stderr goes to `<dir>/<name>.log`.
+/// One robeld under test: `<dir>/<name>.toml`, its socket `<dir>/<name>.sock`,
+/// its stderr in `<dir>/<name>.log`.
 struct Robeld {
-    child: Child,
+    process: Process,
     socket: PathBuf,
-    log: PathBuf,
-}
-
-/// A configuration in `dir` for `kind` ("simulation" or "none"), with its
-/// socket `<dir>/<name>.sock` and the state directory `state`.
-fn write_config(dir: &Path, name: &str, kind: &str, instance: &str, state: &Path) -> PathBuf {
-    let text = format!(
-        "socket.path = \"{d}/{name}.sock\"\n[robot]\nkind = \"{kind}\"\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\n\
-         modalities = [\"M1\", \"M2\"]\nfunctions_dir = \"{f}\"\ninstance = \"{instance}\"\nstate_dir = \"{s}\"\n",
-        d = dir.display(),
-        w = repo("config/worlds/open_hall.toml").display(),
-        m = repo("modalities/handwritten").display(),
-        f = repo("sm_functions").display(),
-        s = state.display(),
-    );
-    let config = dir.join(format!("{name}.toml"));
-    std::fs::write(&config, text).unwrap();
-    config
 }
 
 impl Robeld {
+    /// Starts robeld of `kind` ("simulation" or "none") on the state directory `state`, without waiting.
     fn spawn(dir: &Path, name: &str, kind: &str, instance: &str, state: &Path) -> Robeld {
-        let config = write_config(dir, name, kind, instance, state);
-        let log = dir.join(format!("{name}.log"));
-        let child = Command::new(ROBELD)
-            .arg("--config")
-            .arg(&config)
-            .env_remove("NOTIFY_SOCKET")
-            .env_remove("WATCHDOG_USEC")
-            .stderr(std::fs::File::create(&log).unwrap())
-            .spawn()
-            .unwrap();
-        Robeld { child, socket: dir.join(format!("{name}.sock")), log }
+        let config = TestConfig {
+            name: name.into(),
+            kind: kind.into(),
+            socket: dir.join(format!("{name}.sock")),
+            state: state.to_path_buf(),
+            ..TestConfig::new(dir, instance)
+        };
+        let process = Process::spawn(&mut robeld_command(&config.write()), dir.join(format!("{name}.log")));
+        Robeld { process, socket: config.socket }
     }
 
+    /// As [`Robeld::spawn`], and waits until it listens.
     fn start(dir: &Path, name: &str, kind: &str, instance: &str, state: &Path) -> Robeld {
         let mut d = Self::spawn(dir, name, kind, instance, state);
-        let begun = Instant::now();
-        while UnixStream::connect(&d.socket).is_err() {
-            if let Some(status) = d.child.try_wait().unwrap() {
-                panic!("robeld exited before listening ({status}): {}", d.log_text());
-            }
-            assert!(begun.elapsed() < Duration::from_secs(30), "robeld did not listen");
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        wait_listening(&mut d.process, &d.socket);
         d
     }
 
     fn client(&self) -> Client {
-        let c = Client::connect(&self.socket).unwrap();
-        c.set_timeout(Some(Duration::from_secs(120))).unwrap();
-        c
+        client_within(&self.socket, Duration::from_secs(120))
     }
 
     fn log_text(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
+        self.process.log()
     }
 
     fn kill9(&mut self) {
-        self.child.kill().unwrap();
-        self.child.wait().unwrap();
+        self.process.kill();
     }
 
     fn wait_exit(&mut self) -> Option<i32> {
-        let begun = Instant::now();
-        loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                return s.code();
-            }
-            assert!(begun.elapsed() < Duration::from_secs(30), "robeld did not exit");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for Robeld {
-    fn drop(&mut self) {
-        if self.child.try_wait().ok().flatten().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
+        self.process.wait_exit(Duration::from_secs(30)).code()
     }
 }
 
@@ -203,7 +160,7 @@ fn a_second_daemon_on_the_same_state_directory_is_refused_naming_the_first() {
     let mut second = Robeld::spawn(dir.path(), "b", "simulation", &instance("lock2"), &state);
     assert_eq!(second.wait_exit(), Some(1), "the second daemon refuses to start");
     let log = second.log_text();
-    assert!(log.contains(&format!("pid {}", first.child.id())), "names the holder: {log}");
+    assert!(log.contains(&format!("pid {}", first.process.child.id())), "names the holder: {log}");
     assert!(log.contains(&state.display().to_string()), "names the directory: {log}");
     assert!(!second.socket.exists(), "the second daemon never listened");
     let r = first.client().request(json!({"cmd": "status"})).unwrap();

@@ -13,9 +13,7 @@ use crate::record::all_topics;
 use crate::shipped::locate;
 use crate::sim::draw::start_and_goal;
 use crate::sim::World;
-use crate::supervisor::{
-    load_modalities, world_path, ClockMode, FixedModality, NavLog, RobotSetup, SimRobot, SupervisorConfig,
-};
+use crate::supervisor::{load_modalities, world_path, ClockMode, FixedModality, NavLog, RobotSetup, SimRobot};
 
 #[derive(Debug, Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -120,18 +118,10 @@ pub fn run(args: SimArgs) -> Result<i32> {
         None => crate::bus::unique_prefix("sim"),
     };
     let _cleanup = crate::bus::PrefixGuard(prefix.clone());
+    let instance = args.instance.clone().unwrap_or_else(|| "sim".into());
     let setup = RobotSetup {
-        world: world.clone(),
-        catalogue,
-        modalities,
-        available: vec!["goal".into()],
-        start,
-        seed: args.seed,
-        instance: args.instance.clone().unwrap_or_else(|| "sim".into()),
-        prefix: prefix.clone(),
-        supervisor: SupervisorConfig::default(),
         faults,
-        devices: Default::default(),
+        ..RobotSetup::navigation(&world, &catalogue, &modalities, start, args.seed, &instance, &prefix)
     };
     if !args.json {
         eprintln!(

@@ -265,7 +265,9 @@ mod tests {
             assert_eq!(host.call(|e| e.navigate(NavTarget::Cell("a".into()))).await.unwrap().unwrap(), want);
         }
         assert_eq!(host.snapshot()["calls"], 3);
+        let deadline = Instant::now() + Duration::from_secs(10);
         while host.snapshot()["ticks"].as_u64().unwrap_or(0) < 2 {
+            assert!(Instant::now() < deadline, "the executive did not tick twice within 10 s");
             tokio::time::sleep(Duration::from_millis(5)).await;
         }
         host.shutdown().await.unwrap();

@@ -157,17 +157,18 @@ impl SimExecutive {
             None => world.seeded_start(config.seed),
         };
         let setup = RobotSetup {
-            world: world.clone(),
-            catalogue,
-            modalities: modalities.clone(),
-            available: vec!["goal".into()],
-            start,
-            seed: config.seed,
-            instance: config.instance.clone(),
-            prefix: config.bus_prefix(),
             supervisor: daemon.supervisor.clone(),
             faults: daemon.faults.clone(),
             devices: config.devices.choice(config.kind),
+            ..RobotSetup::navigation(
+                &world,
+                &catalogue,
+                &modalities,
+                start,
+                config.seed,
+                &config.instance,
+                &config.bus_prefix(),
+            )
         };
         let (commands, receiver) = channel();
         let cancel = Arc::new(AtomicBool::new(false));

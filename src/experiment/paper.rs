@@ -21,9 +21,7 @@ use crate::error::{Error, Result};
 use crate::modality::ModalitySet;
 use crate::rng::Rng;
 use crate::sim::{draw, World};
-use crate::supervisor::{
-    ClockMode, FailureEvent, LearningController, NavLog, RobotSetup, SigmaStore, SimRobot, SupervisorConfig,
-};
+use crate::supervisor::{ClockMode, FailureEvent, LearningController, NavLog, RobotSetup, SigmaStore, SimRobot};
 
 /// One phase: a world and how many navigations.
 #[derive(Debug, Clone)]
@@ -143,19 +141,15 @@ fn run_with(setup: ExperimentSetup, learning: bool) -> Result<(Vec<NavRecord>, L
         let prefix = unique_prefix("exp");
         let _cleanup = PrefixGuard(prefix.clone());
         let mut robot = SimRobot::new(
-            RobotSetup {
-                world: world.clone(),
-                catalogue: setup.catalogue.clone(),
-                modalities: setup.modalities.clone(),
-                available: vec!["goal".into()],
+            RobotSetup::navigation(
+                world,
+                &setup.catalogue,
+                &setup.modalities,
                 start,
-                seed: setup.seed.wrapping_mul(31).wrapping_add(k as u64),
-                instance: "exp".into(),
-                prefix: prefix.clone(),
-                supervisor: SupervisorConfig::default(),
-                faults: Default::default(),
-                devices: Default::default(),
-            },
+                setup.seed.wrapping_mul(31).wrapping_add(k as u64),
+                "exp",
+                &prefix,
+            ),
             ClockMode::Virtual(VirtualClock::new()),
         )?;
         for _ in 0..phase.navigations {

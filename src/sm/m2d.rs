@@ -220,27 +220,9 @@ mod tests {
         let mut planner = Planner::new(Arc::new(map.clone()), 0.3, &M2dParams::default());
         let (start, goal) = ([2.0, 2.0], [38.5, 28.5]);
         let path = planner.plan(start, goal).expect("a path exists");
-        // Timing is reported, not asserted: min and median of repeated plans.
-        let mut times: Vec<std::time::Duration> = (0..15)
-            .map(|_| {
-                let t0 = std::time::Instant::now();
-                let again = planner.plan(start, goal);
-                let dt = t0.elapsed();
-                assert_eq!(again.as_deref(), Some(path.as_slice()));
-                dt
-            })
-            .collect();
-        times.sort();
-        eprintln!(
-            "m2d: 40x30 m hall, {} walls, grid {}x{}: plan min {:?}, median {:?}; {} cells expanded, {} waypoints",
-            map.walls.len(),
-            planner.grid().width(),
-            planner.grid().height(),
-            times[0],
-            times[times.len() / 2],
-            planner.astar.expanded,
-            path.len()
-        );
+        // A plan is a function of the map, start and goal: planning again gives the same path.
+        // (Planning time is measured by `robel bench route-distance`, not here.)
+        assert_eq!(planner.plan(start, goal).as_deref(), Some(path.as_slice()));
         check_path(&planner, &map, &path, start, goal);
         // Out of the office through its door (x in [0, 4], y = 8).
         assert!(path.iter().any(|p| p[0] > 1.4 && p[0] < 2.6 && (p[1] - 8.0).abs() < 0.5), "{path:?}");

@@ -31,7 +31,7 @@ pub struct InstanceGuard {
 
 impl InstanceGuard {
     pub fn new(instance: &str) -> InstanceGuard {
-        InstanceGuard { instance: instance.to_string(), prefix: format!("robel_{instance}_") }
+        InstanceGuard { instance: instance.to_string(), prefix: robel::bus::instance_prefix(instance) }
     }
 }
 
@@ -75,6 +75,12 @@ impl Process {
         }
     }
 
+    /// Sends `signal` (`libc::SIGTERM`, `libc::SIGHUP`, ...).
+    pub fn signal(&self, signal: i32) {
+        // SAFETY: plain syscall on the child's pid, which has not been reaped yet.
+        assert_eq!(unsafe { libc::kill(self.child.id() as i32, signal) }, 0, "kill({signal})");
+    }
+
     /// SIGKILL, and reaped.
     pub fn kill(&mut self) {
         let _ = self.child.kill();
@@ -100,18 +106,77 @@ impl Drop for Process {
     }
 }
 
-/// Starts robeld on `config` (whose socket is `socket`) and waits until it listens.
-pub fn start_robeld(config: &Path, socket: &Path, log: PathBuf) -> Process {
-    let mut robeld = Process::spawn(
-        Command::new(ROBELD)
-            .arg("--config")
-            .arg(config)
-            .env_remove("NOTIFY_SOCKET")
-            .env_remove("WATCHDOG_USEC")
-            .env_remove("RUST_LOG")
-            .stdout(Stdio::null()),
-        log,
-    );
+/// A robeld configuration for a test: the robot of `kind` in the open hall
+/// with the shipped manifests and handwritten modalities, the instance's
+/// own iceoryx2 prefix, `robot_keys` added to `[robot]` (sub-tables such as
+/// `[robot.devices]` last), and `extra` sections after `[socket]`.
+pub struct TestConfig {
+    pub dir: PathBuf,
+    /// The file is `<dir>/<name>.toml`.
+    pub name: String,
+    pub instance: String,
+    pub kind: String,
+    pub socket: PathBuf,
+    pub state: PathBuf,
+    pub robot_keys: String,
+    pub extra: String,
+}
+
+impl TestConfig {
+    /// The simulated robot, socket `<dir>/robeld.sock`, state `<dir>/state`.
+    pub fn new(dir: &Path, instance: &str) -> TestConfig {
+        TestConfig {
+            dir: dir.to_path_buf(),
+            name: "robeld".into(),
+            instance: instance.into(),
+            kind: "simulation".into(),
+            socket: dir.join("robeld.sock"),
+            state: dir.join("state"),
+            robot_keys: String::new(),
+            extra: String::new(),
+        }
+    }
+
+    /// Writes the file and returns its path.
+    pub fn write(&self) -> PathBuf {
+        let text = format!(
+            "[robot]\nkind = \"{kind}\"\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\nmodalities = [\"M1\", \"M2\"]\n\
+             functions_dir = \"{f}\"\ninstance = \"{instance}\"\nstate_dir = \"{s}\"\n{keys}\n\
+             [socket]\npath = \"{socket}\"\n{extra}",
+            kind = self.kind,
+            w = root().join("config/worlds/open_hall.toml").display(),
+            m = root().join("modalities/handwritten").display(),
+            f = root().join("sm_functions").display(),
+            instance = self.instance,
+            s = self.state.display(),
+            keys = self.robot_keys,
+            socket = self.socket.display(),
+            extra = self.extra,
+        );
+        if let Some(parent) = self.socket.parent() {
+            std::fs::create_dir_all(parent).unwrap();
+        }
+        let path = self.dir.join(format!("{}.toml", self.name));
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+}
+
+/// robeld on `config`, with no systemd or log settings inherited from the test's environment.
+pub fn robeld_command(config: &Path) -> Command {
+    let mut command = Command::new(ROBELD);
+    command
+        .arg("--config")
+        .arg(config)
+        .env_remove("NOTIFY_SOCKET")
+        .env_remove("WATCHDOG_USEC")
+        .env_remove("RUST_LOG")
+        .stdout(Stdio::null());
+    command
+}
+
+/// Waits until a robeld process listens on `socket`; fails with its log if it exits first or takes over 60 s.
+pub fn wait_listening(robeld: &mut Process, socket: &Path) {
     let begun = Instant::now();
     while UnixStream::connect(socket).is_err() {
         if let Some(s) = robeld.exited() {
@@ -120,13 +185,24 @@ pub fn start_robeld(config: &Path, socket: &Path, log: PathBuf) -> Process {
         assert!(begun.elapsed() < Duration::from_secs(60), "robeld did not listen:\n{}", robeld.log());
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+/// Starts robeld on `config` (whose socket is `socket`) and waits until it listens.
+pub fn start_robeld(config: &Path, socket: &Path, log: PathBuf) -> Process {
+    let mut robeld = Process::spawn(&mut robeld_command(config), log);
+    wait_listening(&mut robeld, socket);
     robeld
 }
 
 /// A client of `socket` whose replies must come within 30 s.
 pub fn client(socket: &Path) -> Client {
+    client_within(socket, Duration::from_secs(30))
+}
+
+/// A client of `socket` whose replies must come within `within`.
+pub fn client_within(socket: &Path, within: Duration) -> Client {
     let c = Client::connect(socket).unwrap();
-    c.set_timeout(Some(Duration::from_secs(30))).unwrap();
+    c.set_timeout(Some(within)).unwrap();
     c
 }
 
