@@ -8,7 +8,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use robel::actor::{Catalogue, Manifest, Mode, Resources, Sync};
+use robel::actor::{Catalogue, InputSync, Manifest, Mode, Resources};
 use robel::rng::Rng;
 use robel::synth::{builtin_domain, layered, problem::micro_cores, Synthesizer, Task};
 
@@ -83,7 +83,7 @@ fn manifest(name: String, needs: Vec<String>, produces: Vec<String>, devices: Ve
         produces,
         mode: Mode::Cyclic,
         frequency_hz: Some(10.0),
-        sync: Sync::Asynchronous,
+        sync: InputSync::Asynchronous,
         resources: Resources { devices, cpu, memory_mb: None },
         inputs: Default::default(),
         exec: None,

@@ -406,7 +406,7 @@ impl ActorGraph {
         self.fixed
             .iter()
             .chain(&self.actors)
-            .filter(|a| a.is_running() && a.manifest.sync == super::Sync::Synchronous)
+            .filter(|a| a.is_running() && a.manifest.sync == super::InputSync::Synchronous)
             .flat_map(|a| a.input_fds())
             .collect()
     }
@@ -416,7 +416,7 @@ impl ActorGraph {
         self.fixed
             .iter()
             .chain(&self.actors)
-            .filter(|a| a.is_running() && a.manifest.sync == super::Sync::Synchronous)
+            .filter(|a| a.is_running() && a.manifest.sync == super::InputSync::Synchronous)
             .for_each(|a| a.drain_wakeups());
     }
 

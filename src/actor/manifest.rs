@@ -28,7 +28,7 @@ pub enum Mode {
 /// How a cyclic function relates to its inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
-pub enum Sync {
+pub enum InputSync {
     /// Runs at its own pace on whatever data is latest.
     #[default]
     Asynchronous,
@@ -110,7 +110,7 @@ pub struct Manifest {
     #[serde(default)]
     pub frequency_hz: Option<f64>,
     #[serde(default)]
-    pub sync: Sync,
+    pub sync: InputSync,
     #[serde(default)]
     pub resources: Resources,
     /// Per-input settings, keyed by datum (each must be in `needs`).

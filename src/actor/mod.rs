@@ -34,7 +34,7 @@ pub use fault_config::{ActorFaults, FaultConfig, Injection};
 pub use function::{InputSource, MemoryIo, OutputSink, SmFunction, StepIo};
 pub use graph::{data_flow_order, ActorFactory, ActorGraph, StepOrder};
 pub use inject::FaultInjector;
-pub use manifest::{Catalogue, InputSpec, Manifest, Mode, OnStop, ProcessSettings, Resources, Sync};
+pub use manifest::{Catalogue, InputSpec, InputSync, Manifest, Mode, OnStop, ProcessSettings, Resources};
 pub use ported::Actor;
 pub use restart::{Restart, RestartPolicy};
 pub use stale::InputWatch;

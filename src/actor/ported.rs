@@ -10,7 +10,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::Duration;
 
 use super::worker::{Lent, StepJob, Worker};
-use super::{ActorFault, ActorStats, InputWatch, Manifest, Mode, RestartPolicy, SmFunction, StepIo, Sync};
+use super::{ActorFault, ActorStats, InputSync, InputWatch, Manifest, Mode, RestartPolicy, SmFunction, StepIo};
 use crate::bus::{input_port, output_port, Bus, InputPort, OutputPort, PortInputs, PortSink};
 use crate::error::{Error, Result};
 
@@ -292,8 +292,8 @@ impl Actor {
             return Ok(false);
         }
         match (self.manifest.mode, self.manifest.sync) {
-            (Mode::Cyclic, Sync::Asynchronous) => Ok(now_ns >= self.next_due_ns),
-            (Mode::Cyclic, Sync::Synchronous) => Ok(now_ns >= self.next_due_ns && self.refresh_inputs(now_ns)?),
+            (Mode::Cyclic, InputSync::Asynchronous) => Ok(now_ns >= self.next_due_ns),
+            (Mode::Cyclic, InputSync::Synchronous) => Ok(now_ns >= self.next_due_ns && self.refresh_inputs(now_ns)?),
             (Mode::OnRequest, _) => Ok(self.requested && now_ns >= self.next_due_ns),
         }
     }

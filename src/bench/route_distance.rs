@@ -10,7 +10,7 @@ use serde::Serialize;
 use super::percentiles_us;
 use crate::rng::Rng;
 use crate::sim::World;
-use crate::sm::grid_planner::{AStar, OccupancyGrid};
+use crate::sm::m2d::grid::{AStar, OccupancyGrid};
 use crate::supervisor::GoalDistanceField;
 
 /// The results for one world.

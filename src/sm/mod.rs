@@ -1,21 +1,20 @@
-//! The sm-function implementations, one file each, and the registry that
-//! creates one from its manifest and a modality's parameters.
+//! The sm-function implementations, one module each (a folder when the
+//! function has helpers of its own: `nd/diagram.rs`, `elastic_band/band.rs`,
+//! `m2d/grid.rs`, `segment_loc/lines.rs`), and the registry that creates one
+//! from its manifest and a modality's parameters. `obstacle_memory` is shared
+//! by ND and the elastic band.
 //!
-//! Each file holds the function's state, a pure core that turns inputs into
+//! Each function's module holds the function's state, a pure core that turns inputs into
 //! outputs (unit-tested beside it) and its [`SmFunction`] impl. Parameters
 //! come from the modality file (`[parameters.<function>]`); unknown keys are
 //! errors naming the function and the key.
 
-pub mod bubble_band;
 pub mod effector;
 pub mod elastic_band;
-pub mod grid_planner;
-pub mod line_extraction;
 pub mod m2d;
 #[cfg(test)]
 mod motion_scene;
 pub mod nd;
-pub mod nearness_diagram;
 pub mod obstacle_memory;
 pub mod odometry;
 pub mod segment_loc;

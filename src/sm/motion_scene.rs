@@ -196,7 +196,7 @@ pub fn drive(
             let mid = pose.theta_rad + 0.5 * w * h;
             pose.x_m += v * h * mid.cos();
             pose.y_m += v * h * mid.sin();
-            pose.theta_rad = crate::sm::nearness_diagram::wrap_angle(pose.theta_rad + w * h);
+            pose.theta_rad = crate::sm::nd::diagram::wrap_angle(pose.theta_rad + w * h);
             run.min_clearance_m = run.min_clearance_m.min(scene.clearance([pose.x_m, pose.y_m]) - robot.radius_m);
         }
         run.poses.push(pose);

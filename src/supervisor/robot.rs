@@ -27,7 +27,7 @@ use crate::sim::{Simulation, World, WorldActor};
 
 use crate::actor::process::Pacing;
 
-use crate::sm::grid_planner::OccupancyGrid;
+use crate::sm::m2d::grid::OccupancyGrid;
 
 use super::{
     DeviceSource, GoalDistanceField, ModalityPolicy, NavLog, NavigationHook, Outcome, OutcomeConfig, ProcessContext,

@@ -24,7 +24,7 @@ use std::collections::BinaryHeap;
 use std::sync::Arc;
 
 use crate::map::Map;
-use crate::sm::grid_planner::OccupancyGrid;
+use crate::sm::m2d::grid::OccupancyGrid;
 
 /// Cell size of the wavefront, metres.
 pub const RESOLUTION_M: f64 = 0.1;

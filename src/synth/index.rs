@@ -8,7 +8,7 @@
 use std::collections::{BTreeSet, HashMap};
 
 use super::Task;
-use crate::actor::{Catalogue, Mode, Sync};
+use crate::actor::{Catalogue, InputSync, Mode};
 
 /// "No producer" in a modality's row.
 pub const NO_PRODUCER: u32 = u32::MAX;
@@ -24,7 +24,7 @@ pub struct IndexedFunction {
     /// its own rate bound (Hz; infinite when it has none)
     pub own_rate: f64,
     pub mode: Mode,
-    pub sync: Sync,
+    pub sync: InputSync,
 }
 
 /// Functions, data and devices of one catalogue (and task) by id.

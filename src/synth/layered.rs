@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 
 use super::Task;
-use crate::actor::{Catalogue, Manifest, Mode, Resources, Sync};
+use crate::actor::{Catalogue, InputSync, Manifest, Mode, Resources};
 
 /// The shape of a layered catalogue.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -31,7 +31,7 @@ fn manifest(name: String, needs: Vec<String>, produces: Vec<String>) -> Manifest
         produces,
         mode: Mode::Cyclic,
         frequency_hz: Some(10.0),
-        sync: Sync::Asynchronous,
+        sync: InputSync::Asynchronous,
         resources: Resources { devices: Vec::new(), cpu: 0.01, memory_mb: None },
         inputs: Default::default(),
         exec: None,

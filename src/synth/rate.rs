@@ -19,7 +19,7 @@
 use std::collections::BTreeMap;
 
 use super::index::{CatalogueIndex, NO_PRODUCER};
-use crate::actor::{Catalogue, Mode, Sync};
+use crate::actor::{Catalogue, InputSync, Mode};
 
 /// Effective rate of each function (Hz; `f64::INFINITY` for on demand).
 /// A function the catalogue does not have runs on demand and limits nothing.
@@ -54,8 +54,8 @@ pub fn effective_rates_of(index: &CatalogueIndex, row: &[u32], functions: &[u32]
         for (k, &f) in functions.iter().enumerate() {
             let m = &index.functions[f as usize];
             let new = match (m.mode, m.sync) {
-                (Mode::Cyclic, Sync::Asynchronous) => m.own_rate,
-                (Mode::Cyclic, Sync::Synchronous) => {
+                (Mode::Cyclic, InputSync::Asynchronous) => m.own_rate,
+                (Mode::Cyclic, InputSync::Synchronous) => {
                     m.needs.iter().filter_map(|&d| at(row[d as usize])).map(|p| rates[p]).fold(m.own_rate, f64::min)
                 }
                 (Mode::OnRequest, _) => {
@@ -117,8 +117,8 @@ fn describe(catalogue: &Catalogue, f: &str, rate: f64) -> String {
     let Some(m) = catalogue.get(f) else { return f.to_string() };
     let kind = match (m.mode, m.sync) {
         (Mode::OnRequest, _) => "on request",
-        (Mode::Cyclic, Sync::Synchronous) => "synchronous",
-        (Mode::Cyclic, Sync::Asynchronous) => "asynchronous",
+        (Mode::Cyclic, InputSync::Synchronous) => "synchronous",
+        (Mode::Cyclic, InputSync::Asynchronous) => "asynchronous",
     };
     let cap = m.frequency_hz.map_or(String::new(), |h| format!(", {h} Hz own"));
     format!("{f} ({kind}{cap}) at {}", hz(rate))

@@ -22,7 +22,7 @@
 //! pushed through a wall cannot slide around it (the method's weakness).
 //!
 //! ```
-//! use robel::sm::bubble_band::{Band, BandConfig, ClearanceGrid};
+//! use robel::sm::elastic_band::band::{Band, BandConfig, ClearanceGrid};
 //! let grid = ClearanceGrid::new(&[[2.0, 1.0]], 0.3);
 //! let mut band = Band::new(BandConfig::default());
 //! band.reset(&grid, &[[0.0, 0.0], [4.0, 0.0]]);

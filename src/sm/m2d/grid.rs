@@ -10,7 +10,7 @@
 //!
 //! ```
 //! use robel::map::Segment;
-//! use robel::sm::grid_planner::{AStar, OccupancyGrid};
+//! use robel::sm::m2d::grid::{AStar, OccupancyGrid};
 //! let walls = [Segment::new([5.0, 0.0], [5.0, 8.0])];
 //! let grid = OccupancyGrid::from_walls(&walls, [0.0, 0.0, 10.0, 10.0], 0.1, 0.4);
 //! let mut astar = AStar::new();

@@ -11,7 +11,7 @@
 //! (`slip_var_m2_per_m`, `slip_var_rad2_per_rad`).
 //!
 //! **Correction.** Lines are extracted from the scan by split-and-merge and
-//! fitted in (α, r) with a covariance ([`line_extraction`]). For map line
+//! fitted in (α, r) with a covariance ([`lines`]). For map line
 //! (α_j, r_j) and pose (x, y, θ) the predicted observation is
 //! α̂ = α_j − θ, r̂ = r_j − (x cos α_j + y sin α_j), with Jacobian
 //! H = [[0, 0, −1], [−cos α_j, −sin α_j, 0]]; when r̂ < 0 (the robot on the
@@ -42,8 +42,10 @@ use crate::actor::{SmFunction, StepIo};
 use crate::data::{LaserScan, OdoPose, Pose, PoseCovariance, PoseEstimate, LASER_BEAMS};
 use crate::error::{Error, Result};
 use crate::map::{normalize_angle, Segment};
-use crate::sm::line_extraction::{self, LineExtractionParams, LineFeature};
+pub mod lines;
+
 use crate::sm::{parse_params, FunctionEnv};
+use lines::{LineExtractionParams, LineFeature};
 
 const NAME: &str = "segment_loc";
 
@@ -293,7 +295,7 @@ impl Localizer {
         }
         self.last_scan_ns = Some(scan.stamp_ns);
         let (points, spacing) = scan_points(scan);
-        let features = line_extraction::extract_lines(&points, &spacing, &self.params.extraction);
+        let features = lines::extract_lines(&points, &spacing, &self.params.extraction);
         let mut report = ScanReport { extracted: features.len(), valid_points: points.len(), ..Default::default() };
         let range_max = scan.range_max_m as f64;
         let near: Vec<usize> = (0..self.lines.len())

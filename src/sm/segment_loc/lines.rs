@@ -13,7 +13,7 @@
 //! a scan). This module does not match lines to a map (see `segment_loc`).
 //!
 //! ```
-//! use robel::sm::line_extraction::{extract_lines, LineExtractionParams};
+//! use robel::sm::segment_loc::lines::{extract_lines, LineExtractionParams};
 //! let pts: Vec<[f64; 2]> = (0..40).map(|i| [2.0, -1.0 + i as f64 * 0.05]).collect();
 //! let lines = extract_lines(&pts, &vec![0.01; 40], &LineExtractionParams::default());
 //! assert_eq!(lines.len(), 1);

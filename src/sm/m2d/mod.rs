@@ -21,8 +21,10 @@ use crate::actor::{SmFunction, StepIo};
 use crate::data::{Goal, PoseEstimate, Waypoints};
 use crate::error::{Error, Result};
 use crate::map::Map;
-use crate::sm::grid_planner::{AStar, OccupancyGrid};
+pub mod grid;
+
 use crate::sm::{parse_params, FunctionEnv};
+use grid::{AStar, OccupancyGrid};
 
 const NAME: &str = "m2d";
 

@@ -41,13 +41,15 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use serde::Deserialize;
 
-use super::nearness_diagram::{wrap_angle, ChosenValley, NearnessDiagram};
+pub mod diagram;
+
 use super::obstacle_memory::ObstacleMemory;
 use super::{parse_params, FunctionEnv};
 use crate::actor::{SmFunction, StepIo};
 use crate::data::{Goal, LaserScan, PoseEstimate, SpeedRef};
 use crate::device::RobotSpec;
 use crate::error::{Error, Result};
+use diagram::{wrap_angle, ChosenValley, NearnessDiagram};
 
 /// The function's name in manifests and modality files.
 pub const NAME: &str = "nd";

@@ -39,13 +39,15 @@
 
 use serde::Deserialize;
 
-use super::bubble_band::{Band, BandConfig, ClearanceGrid};
+pub mod band;
+
 use super::obstacle_memory::ObstacleMemory;
 use super::{parse_params, FunctionEnv};
 use crate::actor::{SmFunction, StepIo};
 use crate::data::{LaserScan, Pose, PoseEstimate, SpeedRef, Waypoints};
 use crate::device::RobotSpec;
 use crate::error::{Error, Result};
+use band::{Band, BandConfig, ClearanceGrid};
 
 /// The function's name in manifests and modality files.
 pub const NAME: &str = "elastic_band";

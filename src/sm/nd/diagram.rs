@@ -4,7 +4,7 @@
 //! valleys they bound, and the choice of the valley nearest to the goal.
 //!
 //! This module owns the perception half of ND; the situations, actions and
-//! speed laws live in [`super::nd`].
+//! speed laws live in [`super`].
 //!
 //! Sectors cover the full circle in the robot frame: sector `k` spans
 //! bearings `[-π + kΔ, -π + (k+1)Δ)` with `Δ = 2π / n`. The laser only sees
@@ -23,7 +23,7 @@
 //!
 //! ```
 //! use robel::data::LaserScan;
-//! use robel::sm::nearness_diagram::NearnessDiagram;
+//! use robel::sm::nd::diagram::NearnessDiagram;
 //! let scan = LaserScan::default(); // no return at all
 //! let nd = NearnessDiagram::from_scan(&scan, 144, 0.3);
 //! assert!(nd.discontinuities().is_empty());
@@ -96,7 +96,7 @@ impl NearnessDiagram {
     }
 
     /// As [`from_scan`](Self::from_scan), with obstacle points remembered
-    /// from earlier scans (robot frame, m; see [`super::obstacle_memory`]):
+    /// from earlier scans (robot frame, m; see [`crate::sm::obstacle_memory`]):
     /// they fill the sectors the laser does not see now.
     pub fn from_scan_and_memory(
         scan: &LaserScan,
