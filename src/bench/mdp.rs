@@ -17,7 +17,7 @@
 //!   generic Σ of `decision_states` states from random start states, with
 //!   the controller's default configuration, beside the same decisions by
 //!   the reference path ([`decide_reference`], the computation before the
-//!   indexed heap and the values-only solve), checked identical.
+//!   work on a fleet's Σ), checked identical.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -110,6 +110,18 @@ pub struct DecisionTiming {
     pub by_policy: usize,
     pub mean_explored: f64,
     pub mean_sweeps: f64,
+    /// For `decide`: in how many decisions the reachable states and the sweep plan were the last
+    /// decision's, and the mean number of states the search for S_g settled.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reused: Option<ReuseCounts>,
+}
+
+/// What `decide`'s decisions found kept from the one before (see `control::DecisionMemo`).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct ReuseCounts {
+    pub reach: usize,
+    pub plan: usize,
+    pub mean_settled: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -379,6 +391,7 @@ pub fn decisions(opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) -> Deci
     let mut nanos: [Vec<u64>; 2] = Default::default();
     let mut cpu_nanos: [Vec<u64>; 2] = Default::default();
     let mut made: [Vec<Decision>; 2] = Default::default();
+    let mut reused = ReuseCounts::default();
     let n = g.sigma.states().len();
     // the first decision of each path compiles Σ
     let total = opts.decisions + 1;
@@ -391,11 +404,20 @@ pub fn decisions(opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) -> Deci
                 let d = decide(&sigmas[p], &s0, &g.route, StrategyKind::Normal, Learning::Frozen, &config, rng);
                 nanos[p].push(t.elapsed().as_nanos() as u64);
                 cpu_nanos[p].push(thread_cpu_ns().saturating_sub(cpu));
+                if p == 1 && !made[p].is_empty() {
+                    let compiled = sigmas[p].compiled(config.failure_cost, config.discount);
+                    let last = compiled.memo.lock().map(|m| m.last).unwrap_or_default();
+                    reused.reach += usize::from(last.reach);
+                    reused.plan += usize::from(last.plan);
+                    reused.mean_settled += last.settled as f64;
+                }
                 made[p].push(d);
             }
         }
     }
-    let [reference, decision] = [0, 1].map(|p| timing(paths[p].0, n, &nanos[p], &cpu_nanos[p], &made[p]));
+    let [reference, mut decision] = [0, 1].map(|p| timing(paths[p].0, n, &nanos[p], &cpu_nanos[p], &made[p]));
+    reused.mean_settled /= opts.decisions.max(1) as f64;
+    decision.reused = Some(reused);
     let identical = made[0].iter().zip(&made[1]).filter(|(a, b)| a == b).count();
     for d in [&reference, &decision] {
         progress(&format!(
@@ -416,6 +438,11 @@ pub fn decisions(opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) -> Deci
             d.mean_sweeps
         ));
     }
+    progress(&format!(
+        "decide reused the reachable states in {} and the sweep plan in {} of {} decisions; its search for S_g \
+         settled {:.0} states on average",
+        reused.reach, reused.plan, opts.decisions, reused.mean_settled
+    ));
     progress(&format!("decisions identical between the two paths: {identical} of {}", made[1].len()));
     DecisionsReport { reference, decision, identical, compared: made[1].len() }
 }
@@ -467,5 +494,6 @@ fn timing(path: &str, states: usize, nanos: &[u64], cpu_nanos: &[u64], made: &[D
         by_policy,
         mean_explored: explored as f64 / count,
         mean_sweeps: sweeps as f64 / by_policy.max(1) as f64,
+        reused: None,
     }
 }

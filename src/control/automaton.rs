@@ -18,7 +18,7 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
-use super::{key_colour, ForwardArcs, Mdp, Predecessors};
+use super::{key_colour, DecisionMemo, ForwardArcs, Mdp, Predecessors};
 use crate::map::CellColour;
 use crate::{Error, Result};
 
@@ -138,6 +138,8 @@ pub struct CompiledSigma {
     pub preds: Predecessors,
     pub arcs: ForwardArcs,
     pub colours: Vec<Option<CellColour>>,
+    /// What decisions keep between them on this compiled form (see [`DecisionMemo`]).
+    pub memo: Mutex<DecisionMemo>,
 }
 
 /// The last [`CompiledSigma`], dropped whenever Σ changes, and the values of
@@ -259,7 +261,8 @@ impl Automaton {
         let preds = Predecessors::of(&mdp);
         let arcs = ForwardArcs::of(&mdp);
         let colours = self.states.iter().map(|s| s.colour).collect();
-        let c = Arc::new(CompiledSigma { failure_cost, discount, mdp, preds, arcs, colours });
+        let memo = Mutex::default();
+        let c = Arc::new(CompiledSigma { failure_cost, discount, mdp, preds, arcs, colours, memo });
         cache.compiled = Some(Arc::clone(&c));
         c
     }
@@ -275,6 +278,17 @@ impl Automaton {
         let mut cache = self.compiled.lock();
         cache.values.clear();
         cache.values.extend_from_slice(values);
+    }
+
+    /// [`Automaton::last_values`] without a copy: the kept values are taken
+    /// (none are left until [`Automaton::put_values`]).
+    pub fn take_values(&self) -> Vec<f64> {
+        std::mem::take(&mut self.compiled.lock().values)
+    }
+
+    /// [`Automaton::keep_values`] without a copy.
+    pub fn put_values(&self, values: Vec<f64>) {
+        self.compiled.lock().values = values;
     }
 
     /// The number of recorded transitions (the sum of all counts).
@@ -405,6 +419,7 @@ impl Automaton {
                 let patched = c.mdp.patch_action(&mut c.preds, s, entry, a, c.failure_cost, c.discount);
                 if patched {
                     c.arcs.refresh(&c.mdp, s);
+                    c.memo.get_mut().unwrap_or_else(|e| e.into_inner()).patched();
                 }
                 patched
             }))

@@ -54,6 +54,22 @@ impl BucketQueue {
     /// there are free arcs) and `dearest`; any positive bounds give the same
     /// order, only faster or slower.
     pub fn new(cheapest: f64, dearest: f64) -> Self {
+        let mut q = Self {
+            width: f64::INFINITY,
+            buckets: Vec::new(),
+            waiting: 0,
+            index: 0,
+            current: Vec::new(),
+            next: 0,
+            late: BinaryHeap::new(),
+        };
+        q.reset(cheapest, dearest);
+        q
+    }
+
+    /// Empties the queue for a new search with these bounds (see
+    /// [`BucketQueue::new`]), keeping its buffers' capacity.
+    pub fn reset(&mut self, cheapest: f64, dearest: f64) {
         let width = if dearest > 0.0 && dearest.is_finite() {
             // the live costs span [c, c + dearest]: about dearest / Δ buckets
             let floor = dearest / (MAX_BUCKETS - 2) as f64;
@@ -66,15 +82,14 @@ impl BucketQueue {
             f64::INFINITY
         };
         let count = if width.is_finite() { ((dearest / width) as usize + 2).min(MAX_BUCKETS) } else { 1 };
-        Self {
-            width,
-            buckets: vec![Vec::new(); count],
-            waiting: 0,
-            index: 0,
-            current: Vec::new(),
-            next: 0,
-            late: BinaryHeap::new(),
-        }
+        self.width = width;
+        self.buckets.resize_with(count, Vec::new);
+        self.buckets.iter_mut().for_each(Vec::clear);
+        self.waiting = 0;
+        self.index = 0;
+        self.current.clear();
+        self.next = 0;
+        self.late.clear();
     }
 
     fn bucket(&self, cost: f64) -> u64 {

@@ -20,9 +20,11 @@
 
 use serde::Serialize;
 
+use std::sync::TryLockError;
+
 use super::{
-    expansion_choice, exploration_choice, find_proxy, key_modality, project_route_compiled, solve_values_from,
-    Automaton, ControlConfig, Exploration, Learning, Mdp, ModalityId, Route, SolveOptions, StateId, StrategyKind,
+    expansion_choice, exploration_choice, find_proxy, key_modality, route_goals, Automaton, ControlConfig,
+    DecisionMemo, Exploration, Learning, Mdp, ModalityId, Reused, Route, SolveOptions, StateId, StrategyKind,
 };
 use crate::rng::Rng;
 
@@ -180,36 +182,49 @@ fn policy_decision(
     // Σ compiled once per (Σ, F, γ): repeated decisions between two records share it
     let compiled = sigma.compiled(config.failure_cost, config.discount);
     let mdp = &compiled.mdp;
-    let projection = project_route_compiled(&compiled, source, route, config.route_cost_ratio);
-    let goals: Vec<String> = projection.goals.iter().map(|&g| sigma.state(g).key.clone()).collect();
-    let arrivals_known = projection.explored.iter().any(|&s| mdp.state_exit[s as usize].is_finite());
-    if projection.goals.is_empty() && !arrivals_known {
+    // what the last decision on this compiled form kept; a decision made meanwhile on another thread
+    // computes it all again, and copies the warm start instead of taking it
+    let mut own = DecisionMemo::default();
+    let mut guard = match compiled.memo.try_lock() {
+        Ok(g) => Some(g),
+        Err(TryLockError::Poisoned(e)) => Some(e.into_inner()),
+        Err(TryLockError::WouldBlock) => None,
+    };
+    let held = guard.is_some();
+    let memo = guard.as_deref_mut().unwrap_or(&mut own);
+    // the solve is focused on the states reachable from the source (a closed subset)
+    let last_generation = memo.reach.generation();
+    let (generation, reach) = memo.reach.reach(&compiled.arcs, &mdp.state_exit, source);
+    let goal_ids = route_goals(&compiled, source, route, config.route_cost_ratio, &mut memo.search);
+    memo.last = Reused { reach: generation == last_generation, plan: false, settled: memo.search.settled };
+    let goals: Vec<String> = goal_ids.iter().map(|&g| sigma.state(g).key.clone()).collect();
+    if goal_ids.is_empty() && !reach.arrivals_known {
         // one-step look-ahead: successors valued 0, failure F (already in the constant)
         let zeros = vec![0.0; mdp.len()];
         let values = modality_values(sigma, mdp, source, &zeros);
         let modality = best(&values);
-        return (modality, Reason::NoGoal { values, explored: projection.explored.len() }, goals);
+        return (modality, Reason::NoGoal { values, explored: reach.count }, goals);
     }
-    // the solve is focused on the states reachable from the source (a closed subset)
-    let mut active = vec![false; mdp.len()];
-    for &s in &projection.explored {
-        active[s as usize] = true;
-    }
-    // warm-started from the last decision's values: Σ and S_g change little between decisions
-    let start = sigma.last_values();
+    let explored = reach.count;
     let options = SolveOptions::from_config(config);
-    // π is read at the source only: the values suffice
-    let solved = solve_values_from(mdp, &compiled.preds, &projection.goals, Some(&active), &start, &options);
-    sigma.keep_values(&solved.values);
-    let values = modality_values(sigma, mdp, source, &solved.values);
-    let modality = best(&values);
-    let reason = Reason::Policy {
-        value: solved.values[source as usize],
-        values,
-        explored: projection.explored.len(),
-        sweeps: solved.sweeps,
-        converged: solved.converged,
-    };
+    // the sweep order and start values: the last decision's when S_g and the reachable states are the same
+    let (reused, plan) = memo.plan.get(mdp, &compiled.preds, &goal_ids, &reach.active, generation, &options);
+    // warm-started from the last decision's values (Σ and S_g change little between decisions),
+    // solving into the spare buffer; π is read at the source only: the values suffice
+    memo.last.plan = reused;
+    let start = if held { sigma.take_values() } else { sigma.last_values() };
+    let mut values = std::mem::take(&mut memo.spare_values);
+    let (sweeps, converged) = plan.solve(mdp, &compiled.preds, &start, &mut values, &options);
+    let q = modality_values(sigma, mdp, source, &values);
+    let value = values[source as usize];
+    if held {
+        sigma.put_values(values);
+        memo.spare_values = start;
+    } else {
+        sigma.keep_values(&values);
+    }
+    let modality = best(&q);
+    let reason = Reason::Policy { value, values: q, explored, sweeps, converged };
     (modality, reason, goals)
 }
 

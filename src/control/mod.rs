@@ -40,6 +40,7 @@ mod clutter;
 mod config;
 mod cost;
 mod decision;
+mod decision_memo;
 mod decision_reference;
 mod exchange;
 mod forward_arcs;
@@ -54,6 +55,7 @@ mod policy;
 mod policy_iteration;
 mod prefetch;
 mod projection;
+mod reach;
 mod recovery;
 mod route;
 mod solve_reference;
@@ -72,6 +74,7 @@ pub use clutter::cluttering;
 pub use config::{ControlConfig, RecoveryRule, StrategyKind, Thresholds};
 pub use cost::{transition_cost, Traversal};
 pub use decision::{decide, hold, Decision, ModalityValue, Reason, Running};
+pub use decision_memo::{DecisionMemo, Reused};
 pub use decision_reference::decide_reference;
 pub use exchange::{json_error_message, write_atomically, AutomatonFile, TransitionEntry};
 pub use forward_arcs::{ForwardArc, ForwardArcs};
@@ -82,11 +85,12 @@ pub use matching::{colour_runs, matches_route, ColourRun, MatchProgress};
 pub use mdp::Mdp;
 use ordered_cost::OrderedCost;
 pub use policy::{
-    distances_to_goals, solve, solve_from, solve_jacobi, solve_values_from, solve_with, Predecessors, Solution,
-    SolveOptions, SolvedValues,
+    distances_to_goals, solve, solve_from, solve_jacobi, solve_values_from, solve_with, Predecessors, SearchScratch,
+    Solution, SolveOptions, SolvedValues, SweepPlan,
 };
 pub use policy_iteration::{solve_policy_iteration, solve_policy_iteration_from, PolicyIterationCounts};
-pub use projection::{project_route, project_route_compiled, Projection, NO_STATE};
+pub use projection::{project_route, route_goals, GoalSearch, Projection, NO_STATE};
+pub use reach::{components, Reach, ReachMemo};
 pub use recovery::{recover, Recovery, TaskHistory};
 pub use route::Route;
 pub use split_sweep::{solve_threads, SplitSweep, MIN_SPLIT_STATES};

@@ -282,51 +282,119 @@ pub fn solve_values_from(
     start: &[f64],
     opts: &SolveOptions,
 ) -> SolvedValues {
-    let n = mdp.len();
-    let f = opts.failure_cost;
-    let is_active = |s: usize| active.is_none_or(|a| a[s]);
-    let mut is_goal = vec![false; n];
-    for &g in goals {
-        is_goal[g as usize] = true;
-    }
-    let undiscounted = opts.discount >= 1.0;
-    let positive = mdp.action_constant.iter().all(|&c| c > 0.0);
-    let mut values = vec![f; n];
-    let mut tree_cost = Vec::new();
-    let (order, reached) = if positive {
-        let (order, reached, cost) = breadth_first(n, preds, goals, &mdp.state_exit, active);
-        tree_cost = cost;
-        (order, reached)
-    } else {
-        let (dist, order) = distances_over(n, preds, goals, &mdp.state_exit, active);
-        if undiscounted {
-            for &s in &order {
-                values[s as usize] = dist[s as usize].min(f);
-            }
-        }
-        let reached = dist.iter().map(|d| d.is_finite()).collect();
-        (order, reached)
-    };
-    if positive || !undiscounted {
-        for &s in &order {
-            let warm = start.get(s as usize).copied().filter(|v| (0.0..=f).contains(v));
-            let tree = tree_cost.get(s as usize).map(|c| c.min(f));
-            values[s as usize] = warm.or(tree).unwrap_or(0.0);
-        }
-    }
-    let mut sweep: Vec<u32> = order.into_iter().filter(|&s| !is_goal[s as usize]).collect();
-    if !undiscounted {
-        for s in (0..n).filter(|&s| is_active(s) && !reached[s]) {
-            values[s] = 0.0;
-            sweep.push(s as u32);
-        }
-    }
-    let (sweeps, converged) = sweep_in_order(mdp, preds, &sweep, &mut values, opts);
+    let plan = SweepPlan::new(mdp, preds, goals, active, opts);
+    let mut values = Vec::new();
+    let (sweeps, converged) = plan.solve(mdp, preds, start, &mut values, opts);
     SolvedValues { values, sweeps, converged }
 }
 
-/// Breadth-first search backwards from the goals and exits over the active states: the order, and which were
-/// reached.
+/// What a solve of [`solve_values_from`] computes before its sweeps: the
+/// sweep order and the start values. It depends on the goals and the active
+/// states, not on the warm start, so a decision keeps it while S_g and the
+/// reachable states stay the same (see [`super::DecisionMemo`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SweepPlan {
+    /// The goals it was made for.
+    pub goals: Vec<u32>,
+    /// The states reached from the goals, in search order, and the start of
+    /// each without a warm start (the same positions).
+    reached: Vec<u32>,
+    fallback: Vec<f64>,
+    /// Whether a warm start within [0, F] replaces the fallback.
+    warm: bool,
+    /// Active states no goal reaches, which start at 0 (γ < 1).
+    unreached: Vec<u32>,
+    /// The Gauss–Seidel order.
+    sweep: Vec<u32>,
+}
+
+impl SweepPlan {
+    pub fn new(mdp: &Mdp, preds: &Predecessors, goals: &[u32], active: Option<&[bool]>, opts: &SolveOptions) -> Self {
+        let mut plan = Self::default();
+        plan.remake(mdp, preds, goals, active, opts, &mut SearchScratch::default());
+        plan
+    }
+
+    /// Makes the plan again for `goals` in place, in its own buffers and `scratch`'s.
+    pub fn remake(
+        &mut self,
+        mdp: &Mdp,
+        preds: &Predecessors,
+        goals: &[u32],
+        active: Option<&[bool]>,
+        opts: &SolveOptions,
+        scratch: &mut SearchScratch,
+    ) {
+        let n = mdp.len();
+        let f = opts.failure_cost;
+        let undiscounted = opts.discount >= 1.0;
+        let positive = mdp.action_constant.iter().all(|&c| c > 0.0);
+        self.goals.clear();
+        self.goals.extend_from_slice(goals);
+        self.fallback.clear();
+        self.unreached.clear();
+        self.warm = positive || !undiscounted;
+        if positive {
+            breadth_first_into(preds, goals, &mdp.state_exit, active, scratch, &mut self.reached);
+            let cost = &scratch.tree_cost;
+            self.fallback.extend(self.reached.iter().map(|&s| cost[s as usize].min(f)));
+        } else {
+            let (dist, order) = distances_over(n, preds, goals, &mdp.state_exit, active);
+            // the lower bound for γ = 1; else 0 without a warm start
+            self.fallback.extend(order.iter().map(|&s| if undiscounted { dist[s as usize].min(f) } else { 0.0 }));
+            self.reached = order;
+        }
+        // scratch.seen marks the reached states (set by the search, or here)
+        if !positive {
+            scratch.seen.clear();
+            scratch.seen.resize(n, false);
+            self.reached.iter().for_each(|&s| scratch.seen[s as usize] = true);
+        }
+        let seen = &mut scratch.seen;
+        if !undiscounted {
+            let is_active = |s: usize| active.is_none_or(|a| a[s]);
+            self.unreached.extend((0..n as u32).filter(|&s| is_active(s as usize) && !seen[s as usize]));
+        }
+        // the sweep: the reached states but the goals, then the unreached ones
+        for &g in goals {
+            seen[g as usize] = false;
+        }
+        self.sweep.clear();
+        self.sweep.extend(self.reached.iter().copied().filter(|&s| seen[s as usize]));
+        self.sweep.extend_from_slice(&self.unreached);
+        // leave `seen` all false for the next search
+        for &s in &self.reached {
+            seen[s as usize] = false;
+        }
+    }
+
+    /// The solve from `start` (values by local index, maybe shorter, see
+    /// [`solve_from`]): the values replace the contents of `values`; the
+    /// sweeps and whether it converged.
+    pub fn solve(
+        &self,
+        mdp: &Mdp,
+        preds: &Predecessors,
+        start: &[f64],
+        values: &mut Vec<f64>,
+        opts: &SolveOptions,
+    ) -> (usize, bool) {
+        let f = opts.failure_cost;
+        values.clear();
+        values.resize(mdp.len(), f);
+        for (&s, &fallback) in self.reached.iter().zip(&self.fallback) {
+            let warm = start.get(s as usize).copied().filter(|v| self.warm && (0.0..=f).contains(v));
+            values[s as usize] = warm.unwrap_or(fallback);
+        }
+        for &s in &self.unreached {
+            values[s as usize] = 0.0;
+        }
+        sweep_in_order(mdp, preds, &self.sweep, values, opts)
+    }
+}
+
+/// Breadth-first search backwards from the goals and exits over the active states: the order, which were
+/// reached, and each reached state's cost along the search tree.
 fn breadth_first(
     n: usize,
     preds: &Predecessors,
@@ -334,9 +402,38 @@ fn breadth_first(
     exits: &[f64],
     active: Option<&[bool]>,
 ) -> (Vec<u32>, Vec<bool>, Vec<f64>) {
-    let mut seen = vec![false; n];
-    let mut tree_cost = vec![f64::INFINITY; n];
+    debug_assert_eq!(exits.len(), n);
+    let mut scratch = SearchScratch::default();
     let mut order = Vec::with_capacity(n);
+    breadth_first_into(preds, goals, exits, active, &mut scratch, &mut order);
+    (order, scratch.seen, scratch.tree_cost)
+}
+
+/// The arrays of [`breadth_first`], kept between searches: `seen` is all
+/// false before a search (the caller clears the marks it leaves), and
+/// `tree_cost` is read only where `seen`.
+#[derive(Debug, Clone, Default)]
+pub struct SearchScratch {
+    seen: Vec<bool>,
+    tree_cost: Vec<f64>,
+}
+
+/// [`breadth_first`] into `scratch` (which it leaves marked) and `order` (replaced).
+fn breadth_first_into(
+    preds: &Predecessors,
+    goals: &[u32],
+    exits: &[f64],
+    active: Option<&[bool]>,
+    scratch: &mut SearchScratch,
+    order: &mut Vec<u32>,
+) {
+    let n = exits.len();
+    if scratch.seen.len() != n || scratch.tree_cost.len() != n {
+        scratch.seen = vec![false; n];
+        scratch.tree_cost = vec![f64::INFINITY; n];
+    }
+    let SearchScratch { seen, tree_cost } = scratch;
+    order.clear();
     for &g in goals {
         if !seen[g as usize] {
             seen[g as usize] = true;
@@ -353,7 +450,7 @@ fn breadth_first(
     }
     let mut head = 0;
     while head < order.len() {
-        prefetch_predecessors(preds, &order, head);
+        prefetch_predecessors(preds, order, head);
         let u = order[head] as usize;
         head += 1;
         for slot in preds.range(u) {
@@ -365,7 +462,6 @@ fn breadth_first(
             }
         }
     }
-    (order, seen, tree_cost)
 }
 
 /// Below this many tolerances of largest change, sweeps skip the states none of whose successors moved.

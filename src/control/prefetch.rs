@@ -18,13 +18,6 @@ const AHEAD: usize = 4;
 /// The same for a search (breadth-first, or the projection's Dijkstra), whose work per state is smaller.
 pub const AHEAD_SEARCH: usize = 8;
 
-/// How far ahead a state is in a two-level hint chain: far, its range; near, what the range points to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Ahead {
-    Far,
-    Near,
-}
-
 /// Hints the CPU to bring the cache line holding `x` into the caches (nothing on other architectures).
 #[inline(always)]
 pub fn prefetch<T>(x: &T) {

@@ -7,14 +7,16 @@
 //! included) matches σ_r with repetition factors and its cost is at least
 //! K · l_r; S_g is the set of such s ≠ s0.
 //!
-//! A decision projects over Σ's compiled form ([`project_route_compiled`]),
-//! whose arcs are laid out per state ([`super::ForwardArcs`]), with a bucket
-//! queue ([`BucketQueue`]) that pops in the order of one binary heap of
-//! (cost, state id): the settling order, the parents and S_g are those of the
-//! plain search (kept in [`super::decide_reference`]).
+//! A decision finds S_g over Σ's compiled form ([`route_goals`]), whose
+//! arcs are laid out per state ([`super::ForwardArcs`]), with a bucket queue
+//! ([`BucketQueue`]) that pops in the order of one binary heap of (cost,
+//! state id): the settling order, the parents and S_g are those of the plain
+//! search (kept in [`super::decide_reference`]); it stops once no state left
+//! can follow the route. The states reachable from s0, over which the
+//! decision solves, come from [`super::ReachMemo`].
 
 use super::bucket_queue::BucketQueue;
-use super::prefetch::{Ahead, AHEAD_SEARCH};
+use super::prefetch::AHEAD_SEARCH;
 use super::{colour_runs, Automaton, CompiledSigma, MatchProgress, Route, StateId, Successor};
 use crate::map::CellColour;
 
@@ -62,7 +64,6 @@ pub fn project_route(sigma: &Automaton, source: StateId, route: &Route, k: f64) 
         route,
         k,
         BucketQueue::new(0.0, 0.0),
-        |_, _| {},
         |u, visit| {
             for action in &sigma.state(u).actions {
                 for o in &action.outcomes {
@@ -75,33 +76,119 @@ pub fn project_route(sigma: &Automaton, source: StateId, route: &Route, k: f64) 
     )
 }
 
-/// [`project_route`] over Σ's compiled form ([`Automaton::compiled`]): the same
-/// arcs but self-loops, which never shorten a path, and the same result.
-pub fn project_route_compiled(compiled: &CompiledSigma, source: StateId, route: &Route, k: f64) -> Projection {
+/// The scratch arrays of [`route_goals`], kept between decisions on one
+/// compiled form: sized once, and only the entries a search touched are reset.
+#[derive(Debug, Default)]
+pub struct GoalSearch {
+    cost: Vec<f64>,
+    parent: Vec<StateId>,
+    /// Of settled states.
+    progress: Vec<Option<MatchProgress>>,
+    /// Whether a queued state's parent so far follows the route.
+    following_parent: Vec<bool>,
+    /// States given a cost in this search.
+    touched: Vec<StateId>,
+    queue: Option<BucketQueue>,
+    /// States settled in the last search (for the bench's counts).
+    pub settled: usize,
+}
+
+/// S_g from `source`, as [`project_route`] finds it, over Σ's compiled form
+/// ([`Automaton::compiled`]): the same arcs but self-loops, which never
+/// shorten a path, searched in the same order, with a bucket queue.
+///
+/// The search stops once no state whose optimal path follows the route's
+/// colours can be settled any more: when no queued state has a following
+/// parent. A state settled later takes its parent among the states settled
+/// before it; a parent settled by now is, by then, its queued state's parent,
+/// which does not follow; a parent settled later does not follow either (by
+/// induction), and a state's progress extends its parent's. So S_g, which
+/// only holds states that follow the route, is complete, in settling order;
+/// when the source's colour does not start the route no state follows.
+pub fn route_goals(
+    compiled: &CompiledSigma,
+    source: StateId,
+    route: &Route,
+    k: f64,
+    scratch: &mut GoalSearch,
+) -> Vec<StateId> {
+    let runs = colour_runs(&route.colours);
+    let threshold = k * route.length_m;
+    let colour = |s: StateId| compiled.colours[s as usize];
+    let mut goals = Vec::new();
+    scratch.settled = 0;
+    let Some(start) = MatchProgress::start(&runs, colour(source)) else { return goals };
     let arcs = &compiled.arcs;
-    project(
-        compiled.colours.len(),
-        |s| compiled.colours[s as usize],
-        source,
-        route,
-        k,
-        BucketQueue::new(arcs.cheapest(), arcs.dearest()),
-        |s, how| match how {
-            Ahead::Far => arcs.prefetch_range(s),
-            Ahead::Near => arcs.prefetch(s),
-        },
-        |u, visit| {
-            for arc in arcs.from(u) {
-                visit(arc.to, arc.cost);
+    let n = compiled.colours.len();
+    let GoalSearch { cost, parent, progress, following_parent, touched, queue, settled } = scratch;
+    if cost.len() != n {
+        *cost = vec![f64::INFINITY; n];
+        *parent = vec![NO_STATE; n];
+        *progress = vec![None; n];
+        *following_parent = vec![false; n];
+    }
+    let queue = queue.get_or_insert_with(|| BucketQueue::new(0.0, 0.0));
+    queue.reset(arcs.cheapest(), arcs.dearest());
+    // queued states whose parent follows the route
+    let mut following = 0usize;
+    cost[source as usize] = 0.0;
+    touched.push(source);
+    queue.push(source, 0.0);
+    while let Some((c, u)) = queue.pop(cost) {
+        if let Some(s) = queue.upcoming(2 * AHEAD_SEARCH) {
+            arcs.prefetch_range(s);
+        }
+        if let Some(s) = queue.upcoming(AHEAD_SEARCH) {
+            arcs.prefetch(s);
+        }
+        *settled += 1;
+        let p = if u == source {
+            Some(start)
+        } else {
+            if std::mem::take(&mut following_parent[u as usize]) {
+                following -= 1;
             }
-        },
-    )
+            progress[parent[u as usize] as usize].and_then(|p| p.extend(&runs, colour(u)))
+        };
+        progress[u as usize] = p;
+        if u != source && p.is_some_and(|p| p.complete(&runs)) && c >= threshold {
+            goals.push(u);
+        }
+        for arc in arcs.from(u) {
+            let (v, nc) = (arc.to as usize, c + arc.cost);
+            if nc < cost[v] {
+                if cost[v] == f64::INFINITY {
+                    touched.push(arc.to);
+                }
+                cost[v] = nc;
+                parent[v] = u;
+                let follows = p.is_some();
+                if follows != following_parent[v] {
+                    following_parent[v] = follows;
+                    if follows {
+                        following += 1;
+                    } else {
+                        following -= 1;
+                    }
+                }
+                queue.push(arc.to, nc);
+            }
+        }
+        if following == 0 {
+            break;
+        }
+    }
+    for &s in touched.iter() {
+        cost[s as usize] = f64::INFINITY;
+        following_parent[s as usize] = false;
+    }
+    touched.clear();
+    goals
 }
 
 /// Dijkstra over the `n` states from `source` along `arcs`, then S_g from the
 /// states' colours. Arc costs are finite and >= 0 (Σ refuses others), so a
-/// settled state is never improved again. `ahead(s, how)` is told the states
-/// expanded soon, far and near (see [`super::prefetch`]).
+/// settled state is never improved again.
 #[allow(clippy::too_many_arguments)]
 fn project(
     n: usize,
@@ -110,7 +197,6 @@ fn project(
     route: &Route,
     k: f64,
     mut queue: BucketQueue,
-    ahead: impl Fn(StateId, Ahead),
     arcs: impl Fn(StateId, &mut dyn FnMut(StateId, f64)),
 ) -> Projection {
     let mut cost = vec![f64::INFINITY; n];
@@ -119,12 +205,6 @@ fn project(
     cost[source as usize] = 0.0;
     queue.push(source, 0.0);
     while let Some((c, u)) = queue.pop(&cost) {
-        if let Some(s) = queue.upcoming(2 * AHEAD_SEARCH) {
-            ahead(s, Ahead::Far);
-        }
-        if let Some(s) = queue.upcoming(AHEAD_SEARCH) {
-            ahead(s, Ahead::Near);
-        }
         explored.push(u);
         arcs(u, &mut |v, w| {
             let nc = c + w;
