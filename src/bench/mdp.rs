@@ -121,6 +121,8 @@ pub struct DecisionTiming {
 pub struct ReuseCounts {
     pub reach: usize,
     pub plan: usize,
+    /// Sweeps skipped: they would have changed no value.
+    pub sweep: usize,
     pub mean_settled: f64,
 }
 
@@ -409,6 +411,7 @@ pub fn decisions(opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) -> Deci
                     let last = compiled.memo.lock().map(|m| m.last).unwrap_or_default();
                     reused.reach += usize::from(last.reach);
                     reused.plan += usize::from(last.plan);
+                    reused.sweep += usize::from(last.sweep);
                     reused.mean_settled += last.settled as f64;
                 }
                 made[p].push(d);
@@ -439,9 +442,9 @@ pub fn decisions(opts: &MdpBenchOptions, progress: &mut dyn FnMut(&str)) -> Deci
         ));
     }
     progress(&format!(
-        "decide reused the reachable states in {} and the sweep plan in {} of {} decisions; its search for S_g \
-         settled {:.0} states on average",
-        reused.reach, reused.plan, opts.decisions, reused.mean_settled
+        "decide reused the reachable states in {}, the sweep plan in {} and skipped the sweep in {} of {} \
+         decisions; its search for S_g settled {:.0} states on average",
+        reused.reach, reused.plan, reused.sweep, opts.decisions, reused.mean_settled
     ));
     progress(&format!("decisions identical between the two paths: {identical} of {}", made[1].len()));
     DecisionsReport { reference, decision, identical, compared: made[1].len() }

@@ -196,7 +196,8 @@ fn policy_decision(
     let last_generation = memo.reach.generation();
     let (generation, reach) = memo.reach.reach(&compiled.arcs, &mdp.state_exit, source);
     let goal_ids = route_goals(&compiled, source, route, config.route_cost_ratio, &mut memo.search);
-    memo.last = Reused { reach: generation == last_generation, plan: false, settled: memo.search.settled };
+    memo.last =
+        Reused { reach: generation == last_generation, plan: false, sweep: false, settled: memo.search.settled };
     let goals: Vec<String> = goal_ids.iter().map(|&g| sigma.state(g).key.clone()).collect();
     if goal_ids.is_empty() && !reach.arrivals_known {
         // one-step look-ahead: successors valued 0, failure F (already in the constant)
@@ -214,7 +215,18 @@ fn policy_decision(
     memo.last.plan = reused;
     let start = if held { sigma.take_values() } else { sigma.last_values() };
     let mut values = std::mem::take(&mut memo.spare_values);
-    let (sweeps, converged) = plan.solve(mdp, &compiled.preds, &start, &mut values, &options);
+    plan.start_values(mdp.len(), &start, &mut values, &options);
+    // a sweep that would change nothing: its first full sweep's change is 0, below the tolerance
+    let unchanged = options.max_sweeps >= 1 && options.tolerance > 0.0 && memo.fixed.holds(&values, plan.swept());
+    let (sweeps, converged) = if unchanged {
+        (1, true)
+    } else {
+        memo.fixed.before(&values);
+        let solved = plan.sweep(mdp, &compiled.preds, &mut values, &options);
+        memo.fixed.after(&values, plan.swept());
+        solved
+    };
+    memo.last.sweep = unchanged;
     let q = modality_values(sigma, mdp, source, &values);
     let value = values[source as usize];
     if held {

@@ -379,9 +379,15 @@ impl SweepPlan {
         values: &mut Vec<f64>,
         opts: &SolveOptions,
     ) -> (usize, bool) {
+        self.start_values(mdp.len(), start, values, opts);
+        self.sweep(mdp, preds, values, opts)
+    }
+
+    /// The values [`SweepPlan::solve`] sweeps from, into `values`.
+    pub fn start_values(&self, n: usize, start: &[f64], values: &mut Vec<f64>, opts: &SolveOptions) {
         let f = opts.failure_cost;
         values.clear();
-        values.resize(mdp.len(), f);
+        values.resize(n, f);
         for (&s, &fallback) in self.reached.iter().zip(&self.fallback) {
             let warm = start.get(s as usize).copied().filter(|v| self.warm && (0.0..=f).contains(v));
             values[s as usize] = warm.unwrap_or(fallback);
@@ -389,7 +395,16 @@ impl SweepPlan {
         for &s in &self.unreached {
             values[s as usize] = 0.0;
         }
+    }
+
+    /// The sweeps of [`SweepPlan::solve`] from `values` (as [`SweepPlan::start_values`] left them).
+    pub fn sweep(&self, mdp: &Mdp, preds: &Predecessors, values: &mut [f64], opts: &SolveOptions) -> (usize, bool) {
         sweep_in_order(mdp, preds, &self.sweep, values, opts)
+    }
+
+    /// The states the sweeps back up, in order.
+    pub fn swept(&self) -> &[u32] {
+        &self.sweep
     }
 }
 
