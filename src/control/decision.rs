@@ -183,7 +183,8 @@ fn policy_decision(
     let compiled = sigma.compiled(config.failure_cost, config.discount);
     let mdp = &compiled.mdp;
     // what the last decision on this compiled form kept; a decision made meanwhile on another thread
-    // computes it all again, and copies the warm start instead of taking it
+    // computes it all again and copies the warm start (none while the holder has taken it: it then
+    // starts cold, to the same fixed point within the tolerance)
     let mut own = DecisionMemo::default();
     let mut guard = match compiled.memo.try_lock() {
         Ok(g) => Some(g),
