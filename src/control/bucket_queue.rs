@@ -13,7 +13,7 @@
 //! The order is exact: the bucket index is non-decreasing in the cost, so
 //! every entry of the current bucket (and the heap) costs less than every
 //! entry of a later bucket, and the current entries pop by (cost, state id),
-//! as from a `BinaryHeap<Reverse<(OrderedCost, StateId)>>`: a search pops the
+//! as from a `BinaryHeap<Reverse<(OrderedFloat, StateId)>>`: a search pops the
 //! states in the same order as with one binary heap. Entries superseded by a
 //! cheaper cost for the same state are skipped (the caller's `cost` array
 //! says which cost is current).
@@ -171,8 +171,8 @@ fn node(cost: f64, s: StateId) -> u128 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::OrderedCost;
     use crate::rng::Rng;
+    use ordered_float::OrderedFloat;
 
     /// A Dijkstra-like use (costs never below the last popped one) with many ties, against a binary heap.
     #[test]
@@ -195,7 +195,7 @@ mod tests {
                     let got = queue.pop(&cost);
                     let expected = loop {
                         match reference.pop() {
-                            Some(Reverse((OrderedCost(c), s))) if !done[s as usize] && c == cost[s as usize] => {
+                            Some(Reverse((OrderedFloat(c), s))) if !done[s as usize] && c == cost[s as usize] => {
                                 break Some((c, s));
                             }
                             Some(_) => continue,
@@ -216,7 +216,7 @@ mod tests {
                 if !done[s as usize] && c < cost[s as usize] {
                     cost[s as usize] = c;
                     queue.push(s, c);
-                    reference.push(Reverse((OrderedCost(c), s)));
+                    reference.push(Reverse((OrderedFloat(c), s)));
                 }
             }
             assert!(popped > 300, "seed {seed}: {popped}");

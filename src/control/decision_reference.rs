@@ -9,12 +9,14 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+use ordered_float::OrderedFloat;
+
 use super::decision::{best, decide_with, modality_values};
 use super::projection::goals_among;
 use super::solve_reference::solve_from;
 use super::{
-    Automaton, ControlConfig, Decision, Learning, Mdp, OrderedCost, Projection, Reason, Route, SolveOptions, StateId,
-    StrategyKind, NO_STATE,
+    Automaton, ControlConfig, Decision, Learning, Mdp, Projection, Reason, Route, SolveOptions, StateId, StrategyKind,
+    NO_STATE,
 };
 use crate::rng::Rng;
 
@@ -77,8 +79,8 @@ fn project(sigma: &Automaton, mdp: &Mdp, source: StateId, route: &Route, k: f64)
     let mut explored = Vec::new();
     let mut heap = BinaryHeap::new();
     cost[source as usize] = 0.0;
-    heap.push(Reverse((OrderedCost(0.0), source)));
-    while let Some(Reverse((OrderedCost(c), u))) = heap.pop() {
+    heap.push(Reverse((OrderedFloat(0.0), source)));
+    while let Some(Reverse((OrderedFloat(c), u))) = heap.pop() {
         if settled[u as usize] {
             continue;
         }
@@ -92,7 +94,7 @@ fn project(sigma: &Automaton, mdp: &Mdp, source: StateId, route: &Route, k: f64)
             if nc < cost[v as usize] {
                 cost[v as usize] = nc;
                 parent[v as usize] = u as StateId;
-                heap.push(Reverse((OrderedCost(nc), v)));
+                heap.push(Reverse((OrderedFloat(nc), v)));
             }
         }
     }

@@ -50,7 +50,6 @@ pub mod journal_repair;
 mod level;
 mod matching;
 mod mdp;
-mod ordered_cost;
 mod policy;
 mod policy_iteration;
 mod prefetch;
@@ -83,7 +82,6 @@ pub use journal::{load_snapshot, scan, BadLine, JournalEntry, PersistentAutomato
 pub use level::Level;
 pub use matching::{colour_runs, matches_route, ColourRun, MatchProgress};
 pub use mdp::Mdp;
-use ordered_cost::OrderedCost;
 pub use policy::{
     distances_to_goals, solve, solve_from, solve_jacobi, solve_values_from, solve_with, Predecessors, SearchScratch,
     Solution, SolveOptions, SolvedValues, SweepPlan,

@@ -24,9 +24,11 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+use ordered_float::OrderedFloat;
+
 use super::prefetch::{prefetch_backups, prefetch_predecessors};
 use super::split_sweep::{solve_threads, SplitSweep};
-use super::{Mdp, ModalityId, OrderedCost};
+use super::{Mdp, ModalityId};
 
 /// Parameters of a solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -152,16 +154,16 @@ pub(super) fn distances_over(
     let mut heap = BinaryHeap::with_capacity(goals.len().max(16));
     for &g in goals {
         dist[g as usize] = 0.0;
-        heap.push(Reverse((OrderedCost(0.0), g)));
+        heap.push(Reverse((OrderedFloat(0.0), g)));
     }
     for (s, &exit) in exits.iter().enumerate() {
         if exit < dist[s] && active.is_none_or(|a| a[s]) {
             dist[s] = exit;
-            heap.push(Reverse((OrderedCost(exit), s as u32)));
+            heap.push(Reverse((OrderedFloat(exit), s as u32)));
         }
     }
     let mut done = vec![false; n];
-    while let Some(Reverse((OrderedCost(d), u))) = heap.pop() {
+    while let Some(Reverse((OrderedFloat(d), u))) = heap.pop() {
         if done[u as usize] {
             continue;
         }
@@ -175,7 +177,7 @@ pub(super) fn distances_over(
             let nd = d + preds.cost[slot];
             if nd < dist[s] {
                 dist[s] = nd;
-                heap.push(Reverse((OrderedCost(nd), s as u32)));
+                heap.push(Reverse((OrderedFloat(nd), s as u32)));
             }
         }
     }

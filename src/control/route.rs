@@ -7,7 +7,8 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use super::OrderedCost;
+use ordered_float::OrderedFloat;
+
 use crate::map::{CellColour, Map, Topology};
 use crate::{Error, Result};
 
@@ -56,8 +57,8 @@ impl Route {
         let mut parent: Vec<Option<(usize, f64)>> = vec![None; n];
         let mut heap = BinaryHeap::new();
         cost[from] = 0.0;
-        heap.push(Reverse((OrderedCost(0.0), from)));
-        while let Some(Reverse((OrderedCost(c), u))) = heap.pop() {
+        heap.push(Reverse((OrderedFloat(0.0), from)));
+        while let Some(Reverse((OrderedFloat(c), u))) = heap.pop() {
             if c > cost[u] {
                 continue;
             }
@@ -68,7 +69,7 @@ impl Route {
                 if c + w < cost[v] {
                     cost[v] = c + w;
                     parent[v] = Some((u, len));
-                    heap.push(Reverse((OrderedCost(c + w), v)));
+                    heap.push(Reverse((OrderedFloat(c + w), v)));
                 }
             }
         }

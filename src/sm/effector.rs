@@ -15,10 +15,15 @@
 //! away and cannot ramp down any more).
 
 use crate::actor::{SmFunction, StepIo};
+use crate::data::Datum;
 use crate::data::{Motion, SpeedRef};
 use crate::device::{MotorDevice, RobotSpec};
 use crate::error::{Error, Result};
 use crate::sm::{parse_params, FunctionEnv};
+
+/// What this function's code reads and publishes (checked against its manifest by `sm::wiring`).
+pub const WIRING: super::wiring::Wiring =
+    super::wiring::Wiring { reads: &[<SpeedRef as Datum>::NAME], writes: &[<Motion as Datum>::NAME] };
 
 const NAME: &str = "effector";
 

@@ -19,6 +19,7 @@ pub mod obstacle_memory;
 pub mod odometry;
 pub mod segment_loc;
 pub mod sick;
+pub mod wiring;
 
 use std::sync::Arc;
 
@@ -41,6 +42,10 @@ pub struct FunctionEnv {
 
 /// Creates the sm function a manifest declares, with a modality's parameters.
 pub fn create(manifest: &Manifest, params: &toml::Table, env: &mut FunctionEnv) -> Result<Box<dyn SmFunction>> {
+    let wiring = wiring_of(&manifest.name).ok_or_else(|| {
+        Error::invalid(format!("sm function \"{}\" has no implementation in this build", manifest.name))
+    })?;
+    wiring::check(manifest, &wiring)?;
     match manifest.name.as_str() {
         "sick" => sick::create(params, env),
         "odometry" => odometry::create(params, env),
@@ -51,6 +56,20 @@ pub fn create(manifest: &Manifest, params: &toml::Table, env: &mut FunctionEnv) 
         elastic_band::NAME => elastic_band::create(params, env),
         _ => Err(Error::invalid(format!("sm function \"{}\" has no implementation in this build", manifest.name))),
     }
+}
+
+/// What a built-in function reads and writes; `None` for a name with no implementation.
+pub fn wiring_of(function: &str) -> Option<wiring::Wiring> {
+    Some(match function {
+        "sick" => sick::WIRING,
+        "odometry" => odometry::WIRING,
+        "segment_loc" => segment_loc::WIRING,
+        "m2d" => m2d::WIRING,
+        "effector" => effector::WIRING,
+        nd::NAME => nd::WIRING,
+        elastic_band::NAME => elastic_band::WIRING,
+        _ => return None,
+    })
 }
 
 /// Parses a function's parameter table into its typed parameters

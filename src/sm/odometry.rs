@@ -20,11 +20,15 @@
 use nalgebra::{Matrix2, Matrix3, Matrix3x2};
 
 use crate::actor::{SmFunction, StepIo};
+use crate::data::Datum;
 use crate::data::{OdoPose, Pose, PoseCovariance, PoseEstimate, WheelEncoders};
 use crate::device::EncoderDevice;
 use crate::error::{Error, Result};
 use crate::map::normalize_angle;
 use crate::sm::{parse_params, FunctionEnv};
+
+/// What this function's code reads and publishes (checked against its manifest by `sm::wiring`).
+pub const WIRING: super::wiring::Wiring = super::wiring::Wiring { reads: &[], writes: &[<OdoPose as Datum>::NAME] };
 
 const NAME: &str = "odometry";
 

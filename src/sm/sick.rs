@@ -20,10 +20,14 @@
 //! `laser_range_max_m` or to the `range_max_m` parameter when those are smaller.
 
 use crate::actor::{SmFunction, StepIo};
+use crate::data::Datum;
 use crate::data::LaserScan;
 use crate::device::LaserDevice;
 use crate::error::{Error, Result};
 use crate::sm::{parse_params, FunctionEnv};
+
+/// What this function's code reads and publishes (checked against its manifest by `sm::wiring`).
+pub const WIRING: super::wiring::Wiring = super::wiring::Wiring { reads: &[], writes: &[<LaserScan as Datum>::NAME] };
 
 const NAME: &str = "sick";
 

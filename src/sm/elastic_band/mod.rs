@@ -44,10 +44,17 @@ pub mod band;
 use super::obstacle_memory::ObstacleMemory;
 use super::{parse_params, FunctionEnv};
 use crate::actor::{SmFunction, StepIo};
+use crate::data::Datum;
 use crate::data::{LaserScan, Pose, PoseEstimate, SpeedRef, Waypoints};
 use crate::device::RobotSpec;
 use crate::error::{Error, Result};
 use band::{Band, BandConfig, ClearanceGrid};
+
+/// What this function's code reads and publishes (checked against its manifest by `sm::wiring`).
+pub const WIRING: crate::sm::wiring::Wiring = crate::sm::wiring::Wiring {
+    reads: &[<Waypoints as Datum>::NAME, <LaserScan as Datum>::NAME, <PoseEstimate as Datum>::NAME],
+    writes: &[<SpeedRef as Datum>::NAME],
+};
 
 /// The function's name in manifests and modality files.
 pub const NAME: &str = "elastic_band";

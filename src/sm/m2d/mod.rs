@@ -18,10 +18,17 @@
 use std::sync::Arc;
 
 use crate::actor::{SmFunction, StepIo};
+use crate::data::Datum;
 use crate::data::{Goal, PoseEstimate, Waypoints};
 use crate::error::{Error, Result};
 use crate::map::Map;
 pub mod grid;
+
+/// What this function's code reads and publishes (checked against its manifest by `sm::wiring`).
+pub const WIRING: crate::sm::wiring::Wiring = crate::sm::wiring::Wiring {
+    reads: &[<Goal as Datum>::NAME, <PoseEstimate as Datum>::NAME],
+    writes: &[<Waypoints as Datum>::NAME],
+};
 
 use crate::sm::{parse_params, FunctionEnv};
 use grid::{AStar, OccupancyGrid};

@@ -39,10 +39,17 @@
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix3, Vector3};
 
 use crate::actor::{SmFunction, StepIo};
+use crate::data::Datum;
 use crate::data::{LaserScan, OdoPose, Pose, PoseCovariance, PoseEstimate, LASER_BEAMS};
 use crate::error::{Error, Result};
 use crate::map::{normalize_angle, Segment};
 pub mod lines;
+
+/// What this function's code reads and publishes (checked against its manifest by `sm::wiring`).
+pub const WIRING: crate::sm::wiring::Wiring = crate::sm::wiring::Wiring {
+    reads: &[<LaserScan as Datum>::NAME, <OdoPose as Datum>::NAME],
+    writes: &[<PoseEstimate as Datum>::NAME],
+};
 
 use crate::sm::{parse_params, FunctionEnv};
 use lines::{LineExtractionParams, LineFeature};
