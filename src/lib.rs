@@ -4,10 +4,11 @@
 //!
 //! Modules, lower never importing higher: [`data`], [`map`], [`device`],
 //! [`error`] → [`actor`], [`modality`] → [`sim`], [`sm`] → [`htn`] →
-//! [`synth`] → [`control`] → [`cli`]. [`mcap`] (the file format) imports
-//! nothing; [`record`] (bus traffic as MCAP), [`external`] (devices
+//! [`synth`] → [`control`] → [`cli`]. [`record`] (bus traffic as MCAP
+//! files and Foxglove's live view), [`external`] (devices
 //! served by other processes) and [`ros2`] (a ROS 2 robot as such a
-//! process) sit on [`bus`] and [`data`]. [`fleet`] (robots sharing Σ over
+//! process) sit on [`bus`] and [`data`] ([`record`] also on [`map`], to
+//! draw it). [`fleet`] (robots sharing Σ over
 //! zenoh) sits on [`control`], below [`supervisor`]. [`shipped`] (the
 //! embedded default files and where data paths are found) imports only
 //! [`error`].
@@ -27,7 +28,6 @@ pub mod external;
 pub mod fleet;
 pub mod htn;
 pub mod map;
-pub mod mcap;
 pub mod modality;
 pub mod record;
 pub mod rng;

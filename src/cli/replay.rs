@@ -54,15 +54,14 @@ fn parse_remap(s: &str) -> std::result::Result<(String, String), String> {
 pub fn run(args: ReplayArgs) -> Result<i32> {
     let recording = Recording::open(&args.file)?;
     if args.info {
-        let stats = recording.file.statistics.clone().unwrap_or_default();
         let info = serde_json::json!({
             "file": args.file,
-            "library": recording.file.header.library,
-            "messages": recording.file.messages.len(),
-            "chunks": recording.file.chunk_count,
-            "start_ns": stats.message_start_time,
-            "end_ns": stats.message_end_time,
+            "library": recording.library,
+            "messages": recording.message_count,
+            "start_ns": recording.log_range.map(|r| r.0),
+            "end_ns": recording.log_range.map(|r| r.1),
             "topics": recording.topics(),
+            "other_topics": recording.other_topics(),
             "run": recording.run_metadata(),
         });
         println!("{info}");
@@ -85,7 +84,7 @@ pub fn run(args: ReplayArgs) -> Result<i32> {
     };
     eprintln!(
         "robel replay: {} message(s) from {} onto instance \"{instance}\" (prefix {prefix}){}",
-        recording.file.messages.len(),
+        recording.robel_messages(),
         args.file.display(),
         if args.fast { ", as fast as possible" } else { "" }
     );

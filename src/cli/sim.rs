@@ -10,7 +10,7 @@ use crate::actor::{Catalogue, FaultConfig};
 use crate::clock::{RealClock, VirtualClock};
 use crate::data::Pose;
 use crate::error::{Error, Result};
-use crate::record::all_topics;
+use crate::record::{all_topics, parse_listen, LiveServer, McapOutput, Output, Recorder};
 use crate::rng::Rng;
 use crate::shipped::locate;
 use crate::sim::World;
@@ -55,9 +55,14 @@ pub struct SimArgs {
     /// Record the run's bus traffic to this MCAP file (deterministic on the virtual clock).
     #[arg(long)]
     pub record: Option<PathBuf>,
-    /// Topics recorded with --record, comma-separated (default: every datum).
+    /// Topics recorded with --record and served with --foxglove, comma-separated (default: every datum).
     #[arg(long, value_delimiter = ',')]
     pub record_topics: Vec<String>,
+    /// Serve the run live to Foxglove on this address (HOST:PORT, e.g.
+    /// 127.0.0.1:8765; port 0 picks a free one): open ws://HOST:PORT in
+    /// Foxglove's "Foxglove WebSocket" connection. Needs --realtime.
+    #[arg(long, value_name = "HOST:PORT", requires = "realtime")]
+    pub foxglove: Option<String>,
     /// Bus instance name, prefix `robel_<instance>_`, so `robel record --instance` can attach
     /// (default: a private instance).
     #[arg(long)]
@@ -175,27 +180,49 @@ pub fn run(args: SimArgs) -> Result<i32> {
     let mut log = NavLog::new();
     let (result, actors, recorded) = {
         let mut robot = SimRobot::new(setup, clock)?;
-        let recorder = match &args.record {
-            Some(path) => {
-                let topics = if args.record_topics.is_empty() { all_topics() } else { args.record_topics.clone() };
-                let meta = BTreeMap::from([
-                    ("world".to_string(), world.name.clone()),
-                    ("modality".to_string(), args.modality.clone()),
-                    ("seed".to_string(), args.seed.to_string()),
-                    ("clock".to_string(), if args.realtime { "real" } else { "virtual" }.to_string()),
-                    ("start".to_string(), format!("{},{},{}", start.x_m, start.y_m, start.theta_rad)),
-                    ("goal".to_string(), format!("{},{}", goal[0], goal[1])),
-                ]);
-                Some(robot.record(path, &topics, &meta)?)
+        let live = match &args.foxglove {
+            Some(addr) => {
+                let server = std::sync::Arc::new(LiveServer::start(parse_listen("--foxglove", addr)?)?);
+                eprintln!(
+                    "robel sim: Foxglove live view on {} (Foxglove: Open connection, Foxglove WebSocket)",
+                    server.url()
+                );
+                Some(server)
             }
             None => None,
+        };
+        let mut outputs: Vec<Box<dyn Output>> = Vec::new();
+        if let Some(path) = &args.record {
+            let meta = BTreeMap::from([
+                ("instance".to_string(), robot.bus().instance().to_string()),
+                ("world".to_string(), world.name.clone()),
+                ("modality".to_string(), args.modality.clone()),
+                ("seed".to_string(), args.seed.to_string()),
+                ("clock".to_string(), if args.realtime { "real" } else { "virtual" }.to_string()),
+                ("start".to_string(), format!("{},{},{}", start.x_m, start.y_m, start.theta_rad)),
+                ("goal".to_string(), format!("{},{}", goal[0], goal[1])),
+            ]);
+            outputs.push(Box::new(McapOutput::create(path, &meta)?));
+        }
+        if let Some(server) = &live {
+            outputs.push(Box::new(server.output()));
+        }
+        let recorder = if outputs.is_empty() {
+            None
+        } else {
+            let topics = if args.record_topics.is_empty() { all_topics() } else { args.record_topics.clone() };
+            let mut recorder = Recorder::new(robot.bus(), &topics, outputs)?;
+            if let Some(path) = &args.record {
+                recorder.set_path(path);
+            }
+            Some(robot.add_recorder(recorder)?)
         };
         let mut policy = FixedModality::new(&args.modality);
         let result = robot.navigate(goal, &mut policy, &mut log, &AtomicBool::new(false))?;
         let recorded = recorder.map(|r| r.finish()).transpose()?;
         (result, robot.actor_reports(), recorded)
     };
-    if let Some(r) = &recorded {
+    if let (Some(r), Some(_)) = (&recorded, &args.record) {
         eprintln!("robel sim: recorded {} message(s) to {}", r.messages, r.path.display());
     }
     if let Some(path) = &args.plot {

@@ -1,49 +1,55 @@
-//! Recording bus traffic into an MCAP file: one channel per topic, every
-//! sample that arrives written as a JSON message (log time: when it was
-//! drained; publish time: its `stamp_ns`; sequence: its number on the topic).
+//! Recording bus traffic: one channel per topic, every sample that arrives
+//! written as a JSON message (log time: when it was drained; publish time:
+//! its `stamp_ns`; sequence: its number on the topic), and its drawing as
+//! Foxglove well-known messages on the [`scene`](super::scene) topics, to
+//! every [`Output`] (an MCAP file, a live server, or both).
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
+use foxglove::Schema;
 use serde::Serialize;
 
-use super::topics::{record_port, topic_schema, RecordPort};
+use super::output::{ChannelSpec, OutMessage, Output};
+use super::scene::SceneMessage;
+use super::topics::{record_port, topic_schema, RecordPort, Sample};
+use super::writer::McapOutput;
 use crate::actor::{Manifest, SmFunction, StepIo};
 use crate::bus::Bus;
 use crate::data::DATUM_NAMES;
 use crate::error::{Error, Result};
-use crate::mcap::Writer;
 
-/// The MCAP profile robel writes (none of the registered ones applies).
-pub const PROFILE: &str = "";
-/// The message encoding of every channel.
+/// The message encoding of robel's own channels.
 pub const MESSAGE_ENCODING: &str = "json";
-/// The schema encoding of every schema.
+/// The schema encoding of robel's own schemas.
 pub const SCHEMA_ENCODING: &str = "jsonschema";
-/// The name of the Metadata record that describes the run.
-pub const RUN_METADATA: &str = "robel.run";
 
 struct Topic {
     port: Box<dyn RecordPort>,
-    channel: u16,
-    sequence: u32,
+    channel: usize,
 }
 
 /// What a recording holds, for reports.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct RecordSummary {
+    /// The MCAP file, if one was written.
     pub path: PathBuf,
+    /// Bus samples recorded.
     pub messages: u64,
+    /// Bus samples per topic.
     pub per_topic: BTreeMap<String, u64>,
+    /// Foxglove well-known messages written besides (scans, poses, scenes).
+    pub scene_messages: u64,
 }
 
-/// Subscribes to topics of one bus and writes what arrives to an MCAP file.
+/// Subscribes to topics of one bus and sends what arrives to its outputs.
 pub struct Recorder {
-    writer: Writer<BufWriter<File>>,
+    outputs: Vec<Box<dyn Output>>,
     topics: Vec<Topic>,
+    /// Per channel (in declaration order): the next sequence number.
+    sequences: Vec<u32>,
+    scene_channels: BTreeMap<&'static str, usize>,
     summary: RecordSummary,
 }
 
@@ -53,77 +59,129 @@ pub fn all_topics() -> Vec<String> {
 }
 
 impl Recorder {
-    /// Creates `path` and subscribes to `topics` (datum names, or
-    /// `device/laser`) on `bus`. `metadata` goes into the `robel.run`
-    /// Metadata record, with the instance name.
+    /// Creates the MCAP file `path` and subscribes to `topics` (datum
+    /// names, or `device/laser`) on `bus`. `metadata` goes into the
+    /// `robel.run` Metadata record, with the instance name.
     pub fn create(path: &Path, bus: &Bus, topics: &[String], metadata: &BTreeMap<String, String>) -> Result<Recorder> {
+        let mut meta = metadata.clone();
+        meta.insert("instance".into(), bus.instance().to_string());
+        let file = McapOutput::create(path, &meta)?;
+        let mut r = Recorder::new(bus, topics, vec![Box::new(file)])?;
+        r.set_path(path);
+        Ok(r)
+    }
+
+    /// Names the MCAP file in the summary.
+    pub fn set_path(&mut self, path: &Path) {
+        self.summary.path = path.to_path_buf();
+    }
+
+    /// Subscribes to `topics` on `bus`, for `outputs`.
+    pub fn new(bus: &Bus, topics: &[String], outputs: Vec<Box<dyn Output>>) -> Result<Recorder> {
         if topics.is_empty() {
             return Err(Error::invalid("nothing to record: no topic given"));
         }
-        let io = |e: std::io::Error| Error::file(path, format!("cannot write: {e}"));
-        let file = File::create(path).map_err(io)?;
-        let mut writer =
-            Writer::new(BufWriter::new(file), PROFILE, concat!("robel ", env!("CARGO_PKG_VERSION"))).map_err(io)?;
-        let mut meta = metadata.clone();
-        meta.insert("instance".into(), bus.instance().to_string());
-        writer.write_metadata(RUN_METADATA, &meta).map_err(io)?;
-        let mut out = Vec::new();
-        let mut schemas: BTreeMap<String, u16> = BTreeMap::new();
+        let mut r = Recorder {
+            outputs,
+            topics: Vec::new(),
+            sequences: Vec::new(),
+            scene_channels: BTreeMap::new(),
+            summary: RecordSummary::default(),
+        };
         for topic in topics {
-            if out.iter().any(|t: &Topic| t.port.topic() == topic) {
+            if r.topics.iter().any(|t| t.port.topic() == topic) {
                 return Err(Error::invalid(format!("topic \"{topic}\" given twice")));
             }
             let port = record_port(bus, topic)?;
             let (name, schema) = topic_schema(topic)?;
-            let schema_id = match schemas.get(&name) {
-                Some(id) => *id,
-                None => {
-                    let text = serde_json::to_vec(&schema).expect("a JSON value serializes");
-                    let id = writer.add_schema(&name, SCHEMA_ENCODING, &text).map_err(io)?;
-                    schemas.insert(name, id);
-                    id
-                }
-            };
-            let channel_meta = BTreeMap::from([("service".to_string(), bus.service_name(topic))]);
-            let channel = writer.add_channel(schema_id, topic, MESSAGE_ENCODING, &channel_meta).map_err(io)?;
-            out.push(Topic { port, channel, sequence: 0 });
+            let text = serde_json::to_vec(&schema).expect("a JSON value serializes");
+            let channel = r.add_channel(ChannelSpec {
+                topic: topic.clone(),
+                message_encoding: MESSAGE_ENCODING.into(),
+                schema: Schema::new(name, SCHEMA_ENCODING, text),
+                metadata: BTreeMap::from([("service".to_string(), bus.service_name(topic))]),
+            })?;
+            r.topics.push(Topic { port, channel });
         }
-        let summary = RecordSummary { path: path.to_path_buf(), ..Default::default() };
-        Ok(Recorder { writer, topics: out, summary })
+        Ok(r)
+    }
+
+    fn add_channel(&mut self, spec: ChannelSpec) -> Result<usize> {
+        for o in &mut self.outputs {
+            o.add_channel(&spec)?;
+        }
+        self.sequences.push(0);
+        Ok(self.sequences.len() - 1)
+    }
+
+    fn scene_channel(&mut self, m: &SceneMessage) -> Result<usize> {
+        if let Some(c) = self.scene_channels.get(m.topic) {
+            return Ok(*c);
+        }
+        let c = self.add_channel(ChannelSpec {
+            topic: m.topic.to_string(),
+            message_encoding: m.message_encoding.clone(),
+            schema: m.schema.clone(),
+            metadata: BTreeMap::new(),
+        })?;
+        self.scene_channels.insert(m.topic, c);
+        Ok(c)
+    }
+
+    fn send(&mut self, channel: usize, log_time: u64, publish_time: u64, data: &[u8], fixed: bool) -> Result<()> {
+        let m = OutMessage { channel, sequence: self.sequences[channel], log_time, publish_time, data };
+        self.sequences[channel] = m.sequence.wrapping_add(1);
+        for o in &mut self.outputs {
+            if fixed {
+                o.write_static(&m)?;
+            } else {
+                o.write(&m)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes a drawing that does not change during the run (the map,
+    /// [`map_scene`](super::map_scene)), logged at `now_ns`.
+    pub fn write_static(&mut self, m: &SceneMessage, now_ns: u64) -> Result<()> {
+        let c = self.scene_channel(m)?;
+        self.send(c, now_ns, now_ns, &m.data, true)?;
+        self.summary.scene_messages += 1;
+        Ok(())
     }
 
     /// Writes every sample that arrived since the last poll, logged at `now_ns`; returns how many.
     pub fn poll(&mut self, now_ns: u64) -> Result<usize> {
         let mut total = 0;
-        for t in &mut self.topics {
-            let mut pending = Vec::new();
-            t.port.drain(&mut |stamp, data| pending.push((stamp, data)))?;
-            for (stamp, data) in pending {
-                self.writer
-                    .write_message(t.channel, t.sequence, now_ns, stamp, &data)
-                    .map_err(|e| Error::file(&self.summary.path, format!("cannot write: {e}")))?;
-                t.sequence = t.sequence.wrapping_add(1);
-                *self.summary.per_topic.entry(t.port.topic().to_string()).or_default() += 1;
-                self.summary.messages += 1;
-                total += 1;
+        let mut pending: Vec<(usize, Sample)> = Vec::new();
+        for (i, t) in self.topics.iter_mut().enumerate() {
+            t.port.drain(&mut |s| pending.push((i, s)))?;
+        }
+        for (i, s) in pending {
+            let channel = self.topics[i].channel;
+            self.send(channel, now_ns, s.stamp_ns, &s.json, false)?;
+            *self.summary.per_topic.entry(self.topics[i].port.topic().to_string()).or_default() += 1;
+            self.summary.messages += 1;
+            total += 1;
+            for m in &s.scene {
+                let c = self.scene_channel(m)?;
+                self.send(c, now_ns, s.stamp_ns, &m.data, false)?;
+                self.summary.scene_messages += 1;
             }
         }
         Ok(total)
     }
 
-    /// Messages written so far.
+    /// Bus samples recorded so far.
     pub fn messages(&self) -> u64 {
         self.summary.messages
     }
 
-    /// Writes the summary and the footer.
+    /// Completes every output (a file's summary and footer).
     pub fn finish(self) -> Result<RecordSummary> {
-        let path = self.summary.path.clone();
-        let out = self.writer.finish().map_err(|e| Error::file(&path, format!("cannot write: {e}")))?;
-        out.into_inner()
-            .map_err(|e| Error::file(&path, format!("cannot write: {}", e.error())))?
-            .sync_all()
-            .map_err(|e| Error::file(&path, format!("cannot write: {e}")))?;
+        for o in self.outputs {
+            o.finish()?;
+        }
         Ok(self.summary)
     }
 }

@@ -1,6 +1,12 @@
 //! Reading a recording back and publishing it through the bus at its
 //! recorded pace (or as fast as possible), so actors consume it as if the
 //! recorded producers were running.
+//!
+//! A recording is read twice, streamed both times ([`McapReader`]): once
+//! when it is opened, to check every record and every robel message, and
+//! once to replay. Channels of robel's topics (`laser_scan`, ...) are
+//! replayed; the others (Foxglove's drawings, other tools' topics) are
+//! skipped.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -9,81 +15,133 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use super::recorder::{MESSAGE_ENCODING, RUN_METADATA};
+use super::reader::{Channel, McapReader, Message};
+use super::recorder::MESSAGE_ENCODING;
 use super::topics::{check_message, replay_port, topic_datum, ReplayPort};
+use super::writer::RUN_METADATA;
 use crate::bus::Bus;
 use crate::error::{Error, Result};
-use crate::mcap::{McapFile, Message};
 
-/// A recording read from disk and checked: every channel has a known topic
-/// and the JSON encoding, every message decodes.
+/// A recording on disk, checked: every channel of a robel topic has the
+/// JSON encoding and every message on one decodes.
 #[derive(Debug, Clone)]
 pub struct Recording {
     pub path: PathBuf,
-    pub file: McapFile,
+    /// The Header's library (`robel 0.1.0`, or another tool's).
+    pub library: String,
+    /// Every channel of the file, robel's and others'.
+    pub channels: BTreeMap<u16, Channel>,
+    /// The Metadata records (name, entries).
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
+    /// Messages in the file, on any channel.
+    pub message_count: u64,
+    /// Messages per channel.
+    pub counts: BTreeMap<u16, u64>,
+    /// The first and last log times of robel messages.
+    pub log_range: Option<(u64, u64)>,
+}
+
+/// A message's place in errors: `message <sequence> on "<topic>"`.
+fn at(m: &Message, topic: &str) -> String {
+    format!("message {} on \"{topic}\" (log time {})", m.sequence, m.log_time)
 }
 
 impl Recording {
-    /// Reads and checks `path`; errors name the file, the byte offset and what is wrong.
+    /// Reads and checks `path`; errors name the file, where and what is wrong.
     pub fn open(path: &Path) -> Result<Recording> {
-        let bytes = std::fs::read(path).map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
-        let file = McapFile::parse(&bytes).map_err(|e| Error::file(path, e.to_string()))?;
-        let rec = Recording { path: path.to_path_buf(), file };
-        rec.check()?;
-        Ok(rec)
-    }
-
-    fn check(&self) -> Result<()> {
-        for ch in self.file.channels.values() {
+        let mut reader = McapReader::open(path)?;
+        let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
+        let mut message_count = 0;
+        let mut log_range: Option<(u64, u64)> = None;
+        while let Some(m) = reader.next_message()? {
+            message_count += 1;
+            *counts.entry(m.channel_id).or_default() += 1;
+            let ch = &reader.channels[&m.channel_id];
             if topic_datum(&ch.topic).is_none() {
-                return Err(Error::file(
-                    &self.path,
-                    format!("channel {} has topic \"{}\", which carries no robel message type", ch.id, ch.topic),
-                ));
+                continue;
             }
             if ch.message_encoding != MESSAGE_ENCODING {
                 return Err(Error::file(
-                    &self.path,
+                    path,
                     format!(
                         "channel {} (\"{}\"): message encoding \"{}\", expected \"{MESSAGE_ENCODING}\"",
                         ch.id, ch.topic, ch.message_encoding
                     ),
                 ));
             }
+            check_message(&ch.topic, &m.data).map_err(|e| Error::file(path, format!("{}: {e}", at(&m, &ch.topic))))?;
+            log_range = Some(match log_range {
+                None => (m.log_time, m.log_time),
+                Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
+            });
         }
-        for m in &self.file.messages {
-            let topic = self.topic_of(m);
-            check_message(topic, &m.data).map_err(|e| {
-                Error::file(&self.path, format!("offset {}: message {} on \"{topic}\": {e}", m.offset, m.sequence))
-            })?;
+        let rec = Recording {
+            path: path.to_path_buf(),
+            library: reader.library.clone(),
+            channels: reader.channels.clone(),
+            metadata: reader.metadata.clone(),
+            message_count,
+            counts,
+            log_range,
+        };
+        if message_count > 0 && log_range.is_none() {
+            let names: Vec<&str> = rec.channels.values().map(|c| c.topic.as_str()).collect();
+            return Err(Error::file(
+                path,
+                format!("no message on a robel topic (topics: {}); nothing to replay", names.join(", ")),
+            ));
         }
-        Ok(())
+        Ok(rec)
+    }
+
+    /// Every message in file order (robel writes in log-time order), streamed from the file.
+    pub fn messages(&self) -> Result<McapReader> {
+        McapReader::open(&self.path)
+    }
+
+    /// The messages on `topic`, in file order.
+    pub fn messages_on(&self, topic: &str) -> Result<Vec<Message>> {
+        let mut out = Vec::new();
+        for m in self.messages()? {
+            let m = m?;
+            if self.topic_of(&m) == topic {
+                out.push(m);
+            }
+        }
+        Ok(out)
     }
 
     /// The topic of a message of this recording.
     pub fn topic_of(&self, m: &Message) -> &str {
-        &self.file.channels[&m.channel_id].topic
-    }
-
-    /// The messages in log-time order (file order among equal times).
-    pub fn in_log_order(&self) -> Vec<&Message> {
-        let mut v: Vec<&Message> = self.file.messages.iter().collect();
-        v.sort_by_key(|m| m.log_time);
-        v
+        self.channels.get(&m.channel_id).map(|c| c.topic.as_str()).unwrap_or("")
     }
 
     /// The run's description (`robel.run` metadata), if recorded by robel.
     pub fn run_metadata(&self) -> Option<&BTreeMap<String, String>> {
-        self.file.metadata.iter().find(|m| m.name == RUN_METADATA).map(|m| &m.entries)
+        self.metadata.iter().find(|(name, _)| name == RUN_METADATA).map(|(_, m)| m)
     }
 
-    /// The topics recorded, with their message counts.
+    /// The robel topics recorded (those a replay publishes), with their message counts.
     pub fn topics(&self) -> BTreeMap<String, u64> {
-        let mut t: BTreeMap<String, u64> = self.file.channels.values().map(|c| (c.topic.clone(), 0)).collect();
-        for m in &self.file.messages {
-            *t.entry(self.topic_of(m).to_string()).or_default() += 1;
+        self.channel_counts(true)
+    }
+
+    /// The other topics (Foxglove's drawings, other tools'), with their message counts.
+    pub fn other_topics(&self) -> BTreeMap<String, u64> {
+        self.channel_counts(false)
+    }
+
+    fn channel_counts(&self, robel: bool) -> BTreeMap<String, u64> {
+        let mut t = BTreeMap::new();
+        for c in self.channels.values().filter(|c| topic_datum(&c.topic).is_some() == robel) {
+            *t.entry(c.topic.clone()).or_default() += self.counts.get(&c.id).copied().unwrap_or(0);
         }
         t
+    }
+
+    /// Messages on robel topics.
+    pub fn robel_messages(&self) -> u64 {
+        self.topics().values().sum()
     }
 }
 
@@ -159,6 +217,21 @@ impl<'a> Replayer<'a> {
         self.ports.contains_key(self.recording.topic_of(m))
     }
 
+    /// The first and last log times of the messages replayed (one pass over the file).
+    fn log_range(&self) -> Result<Option<(u64, u64, u64)>> {
+        let mut range: Option<(u64, u64, u64)> = None;
+        for m in self.recording.messages()? {
+            let m = m?;
+            if self.replays(&m) {
+                range = Some(match range {
+                    None => (m.log_time, m.log_time, 1),
+                    Some((a, b, n)) => (a.min(m.log_time), b.max(m.log_time), n + 1),
+                });
+            }
+        }
+        Ok(range)
+    }
+
     /// Whether every replayed topic has a subscriber.
     pub fn all_subscribed(&self) -> bool {
         self.ports.values().all(|p| p.subscriber_count() > 0)
@@ -169,12 +242,8 @@ impl<'a> Replayer<'a> {
     pub fn publish(&self, m: &Message, restamp: Option<u64>) -> Result<bool> {
         let topic = self.recording.topic_of(m);
         let Some(port) = self.ports.get(topic) else { return Ok(false) };
-        port.publish_json(&m.data, restamp).map_err(|e| {
-            Error::file(
-                &self.recording.path,
-                format!("offset {}: message {} on \"{topic}\": {e}", m.offset, m.sequence),
-            )
-        })?;
+        port.publish_json(&m.data, restamp)
+            .map_err(|e| Error::file(&self.recording.path, format!("{}: {e}", at(m, topic))))?;
         Ok(true)
     }
 }
@@ -182,8 +251,8 @@ impl<'a> Replayer<'a> {
 /// Publishes `recording` on `bus` (see [`ReplayOptions`]) until it ends or `stop` is set.
 pub fn replay(bus: &Bus, recording: &Recording, options: &ReplayOptions, stop: &AtomicBool) -> Result<ReplaySummary> {
     let replayer = Replayer::new(bus, recording, &options.topics, &options.remap)?;
-    let messages: Vec<&Message> = recording.in_log_order().into_iter().filter(|m| replayer.replays(m)).collect();
     let mut summary = ReplaySummary::default();
+    let Some((first, last, count)) = replayer.log_range()? else { return Ok(summary) };
     if options.wait_for_subscribers {
         while !replayer.all_subscribed() {
             if stop.load(Ordering::Relaxed) {
@@ -194,30 +263,31 @@ pub fn replay(bus: &Bus, recording: &Recording, options: &ReplayOptions, stop: &
         }
     }
     let started = Instant::now();
-    let span = match (messages.first(), messages.last()) {
-        (Some(a), Some(b)) => b.log_time - a.log_time,
-        _ => 0,
-    };
+    let span = last - first;
     // One mean period between loops, so a loop's first message does not go out with the previous loop's last.
-    let gap = if messages.len() > 1 { span / (messages.len() as u64 - 1) } else { 0 };
+    let gap = if count > 1 { span / (count - 1) } else { 0 };
     'outer: for lap in 0..options.loops.max(1) as u64 {
-        let Some(first) = messages.first() else { break };
         let lap_offset = lap * (span + gap);
-        for m in &messages {
+        for m in recording.messages()? {
+            let m = m?;
+            if !replayer.replays(&m) {
+                continue;
+            }
             if stop.load(Ordering::Relaxed) {
                 summary.stopped = true;
                 break 'outer;
             }
             if !options.fast {
-                let due = Duration::from_nanos(lap_offset + (m.log_time - first.log_time));
+                // Messages out of log-time order (other tools' files) go out as soon as they are read.
+                let due = Duration::from_nanos(lap_offset + m.log_time.saturating_sub(first));
                 let elapsed = started.elapsed();
                 if due > elapsed {
                     std::thread::sleep(due - elapsed);
                 }
             }
             let restamp = options.restamp.then(|| started.elapsed().as_nanos() as u64);
-            replayer.publish(m, restamp)?;
-            *summary.per_topic.entry(recording.topic_of(m).to_string()).or_default() += 1;
+            replayer.publish(&m, restamp)?;
+            *summary.per_topic.entry(recording.topic_of(&m).to_string()).or_default() += 1;
             summary.messages += 1;
         }
     }

@@ -1,5 +1,6 @@
 //! Recorded topics: which message type each topic carries, and type-erased
-//! ports that turn bus samples into JSON and JSON back into bus samples.
+//! ports that turn bus samples into JSON (and their Foxglove drawing, see
+//! [`scene`](super::scene)) and JSON back into bus samples.
 //!
 //! A topic is the part of the service name after `robel/<instance>/`: a
 //! datum name (`laser_scan`, `pose`, ...) or an external device's service
@@ -8,15 +9,27 @@
 use serde_json::Value;
 
 use super::json::JsonField;
+use super::scene::{SceneMessage, ToScene};
 use crate::bus::{Bus, Publisher, Subscriber};
 use crate::data::*;
 use crate::error::{Error, Result};
 
-/// Drains a topic's samples as (publish stamp ns, JSON bytes).
+/// One sample taken off the bus, encoded.
+#[derive(Debug, Clone)]
+pub struct Sample {
+    /// Its `stamp_ns`.
+    pub stamp_ns: u64,
+    /// Its JSON form.
+    pub json: Vec<u8>,
+    /// Its drawing in Foxglove's well-known messages (none for most types).
+    pub scene: Vec<SceneMessage>,
+}
+
+/// Drains a topic's samples.
 pub trait RecordPort: Send {
     fn topic(&self) -> &str;
     /// Every sample that arrived since the last call, oldest first.
-    fn drain(&mut self, each: &mut dyn FnMut(u64, Vec<u8>)) -> Result<usize>;
+    fn drain(&mut self, each: &mut dyn FnMut(Sample)) -> Result<usize>;
 }
 
 /// Publishes JSON-encoded messages of a topic.
@@ -34,12 +47,20 @@ struct Rec<T: Datum> {
     port: Subscriber<T>,
 }
 
-impl<T: Datum + JsonField> RecordPort for Rec<T> {
+impl<T: Datum + JsonField + ToScene> RecordPort for Rec<T> {
     fn topic(&self) -> &str {
         &self.topic
     }
-    fn drain(&mut self, each: &mut dyn FnMut(u64, Vec<u8>)) -> Result<usize> {
-        self.port.drain(|v| each(v.stamp_ns(), serde_json::to_vec(&v.to_json()).expect("a JSON value serializes")))
+    fn drain(&mut self, each: &mut dyn FnMut(Sample)) -> Result<usize> {
+        self.port.drain(|v| {
+            let mut scene = Vec::new();
+            v.scene(&mut scene);
+            each(Sample {
+                stamp_ns: v.stamp_ns(),
+                json: serde_json::to_vec(&v.to_json()).expect("a JSON value serializes"),
+                scene,
+            })
+        })
     }
 }
 
@@ -104,7 +125,7 @@ macro_rules! by_type {
     };
 }
 
-fn rec<T: Datum + JsonField>(bus: &Bus, topic: &str) -> Result<Box<dyn RecordPort>> {
+fn rec<T: Datum + JsonField + ToScene>(bus: &Bus, topic: &str) -> Result<Box<dyn RecordPort>> {
     Ok(Box::new(Rec::<T> { topic: topic.to_string(), port: bus.subscriber_on::<T>(topic)? }))
 }
 

@@ -22,7 +22,7 @@ use crate::error::{Error, Result};
 use crate::external::seam::DeviceSeams;
 use crate::external::{wait_for_laser_driver, ExternalBumper, ExternalEncoders, ExternalLaser, ExternalMotors};
 use crate::modality::ModalitySet;
-use crate::record::{recorder_manifest, Recorder, RecorderActor, SharedRecorder};
+use crate::record::{map_scene, recorder_manifest, Outline, Recorder, RecorderActor, SharedRecorder};
 use crate::sim::{Simulation, World, WorldActor};
 
 use crate::actor::process::Pacing;
@@ -404,7 +404,17 @@ impl SimRobot {
         topics: &[String],
         metadata: &std::collections::BTreeMap<String, String>,
     ) -> Result<SharedRecorder> {
-        let recorder = SharedRecorder::new(Recorder::create(path, &self.bus, topics, metadata)?);
+        let recorder = Recorder::create(path, &self.bus, topics, metadata)?;
+        self.add_recorder(recorder)
+    }
+
+    /// Runs `recorder` (built on [`SimRobot::bus`]) as an always-running
+    /// actor that drains the bus every tick, after writing the world's map
+    /// and obstacles to it once.
+    pub fn add_recorder(&mut self, mut recorder: Recorder) -> Result<SharedRecorder> {
+        let obstacles: Vec<Outline> = self.world.obstacles.iter().map(|o| outline(&o.shape)).collect();
+        recorder.write_static(&map_scene(self.clock.now_ns(), &self.world.map, &obstacles), self.clock.now_ns())?;
+        let recorder = SharedRecorder::new(recorder);
         let hz = 1.0 / self.config.tick_s.max(1e-4);
         let actor = Actor::new(
             &self.bus,
@@ -419,6 +429,24 @@ impl SimRobot {
     /// Per-actor statistics.
     pub fn actor_reports(&self) -> Vec<crate::actor::ActorReport> {
         self.graph.reports()
+    }
+}
+
+/// A shape's outline for drawing (a circle as a 32-gon).
+fn outline(shape: &crate::sim::Shape) -> Outline {
+    use crate::sim::Shape;
+    match shape {
+        Shape::Polyline(p) => Outline { points: p.clone(), closed: p.len() > 2 && p.first() == p.last() },
+        Shape::Polygon(p) => Outline { points: p.clone(), closed: true },
+        Shape::Circle { centre, radius_m } => Outline {
+            points: (0..32)
+                .map(|i| {
+                    let a = i as f64 * std::f64::consts::TAU / 32.0;
+                    [centre[0] + radius_m * a.cos(), centre[1] + radius_m * a.sin()]
+                })
+                .collect(),
+            closed: true,
+        },
     }
 }
 

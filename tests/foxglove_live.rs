@@ -1,0 +1,126 @@
+//! The live view: `robel sim --realtime --foxglove 127.0.0.1:0` serves
+//! Foxglove's WebSocket protocol (the SDK's server, subprotocol
+//! `foxglove.sdk.v1`); a client sees `/scan` advertised with the
+//! `foxglove.LaserScan` schema, subscribes, receives binary MessageData
+//! frames and decodes them: each is a scan the same run recorded, range
+//! for range. A bad address is refused naming the flag.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use foxglove::messages::LaserScan as FoxScan;
+use foxglove::Decode;
+use futures_util::{SinkExt, StreamExt};
+use robel::data::LaserScan;
+use robel::record::{decode, Recording};
+use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+use tokio_tungstenite::tungstenite::Message;
+
+struct Killed(Child);
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// The scans the client received: (subscription id, decoded scan).
+async fn receive_scans(url: &str, wanted: usize) -> Vec<(u32, FoxScan)> {
+    let mut request = url.into_client_request().unwrap();
+    request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let (mut ws, response) = tokio_tungstenite::connect_async(request).await.expect("connects");
+    assert_eq!(response.headers()["sec-websocket-protocol"], "foxglove.sdk.v1");
+    let mut scans = Vec::new();
+    let mut subscribed = false;
+    while scans.len() < wanted {
+        let msg = tokio::time::timeout(Duration::from_secs(20), ws.next()).await.expect("a message in time");
+        match msg.expect("the stream stays open").expect("a frame") {
+            Message::Text(text) => {
+                let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+                if v["op"] != "advertise" || subscribed {
+                    continue;
+                }
+                let Some(scan) = v["channels"].as_array().unwrap().iter().find(|c| c["topic"] == "/scan") else {
+                    continue;
+                };
+                assert_eq!(
+                    (scan["schemaName"].as_str(), scan["encoding"].as_str()),
+                    (Some("foxglove.LaserScan"), Some("protobuf")),
+                    "{scan}"
+                );
+                let sub = serde_json::json!({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": scan["id"]}]});
+                ws.send(Message::Text(sub.to_string().into())).await.unwrap();
+                subscribed = true;
+            }
+            Message::Binary(b) => {
+                // MessageData: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
+                assert_eq!(b[0], 1, "MessageData");
+                let id = u32::from_le_bytes(b[1..5].try_into().unwrap());
+                scans.push((id, FoxScan::decode(&b[13..]).expect("a foxglove.LaserScan")));
+            }
+            _ => {}
+        }
+    }
+    scans
+}
+
+#[test]
+fn a_client_subscribes_to_the_scan_and_decodes_what_was_published() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("live.mcap");
+    let child = Command::new(env!("CARGO_BIN_EXE_robel"))
+        .args(["sim", "--realtime", "--foxglove", "127.0.0.1:0", "--start", "5,5", "--goal", "8,5"])
+        .args(["--record-topics", "laser_scan,pose,ground_truth", "--record", file.to_str().unwrap()])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut child = Killed(child);
+    let mut stderr = BufReader::new(child.0.stderr.take().unwrap());
+    let mut url = None;
+    let mut line = String::new();
+    while url.is_none() && stderr.read_line(&mut line).unwrap() > 0 {
+        url = line.split_whitespace().find(|w| w.starts_with("ws://")).map(str::to_string);
+        line.clear();
+    }
+    let url = url.expect("robel sim prints the live view's URL");
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let scans = rt.block_on(receive_scans(&url, 3));
+    // Let the run end so that the file is complete, then compare.
+    std::thread::spawn(move || for _ in stderr.lines() {});
+    let status = child.0.wait().unwrap();
+    assert!(status.success(), "{status}");
+    let recorded: Vec<LaserScan> = Recording::open(&file)
+        .unwrap()
+        .messages_on("laser_scan")
+        .unwrap()
+        .iter()
+        .map(|m| decode(&m.data, None).unwrap())
+        .collect();
+    for (id, fox) in &scans {
+        assert_eq!(*id, 7);
+        assert_eq!((fox.frame_id.as_str(), fox.ranges.len()), ("base_link", robel::data::LASER_BEAMS));
+        let t = fox.timestamp.unwrap();
+        let stamp = t.sec() as u64 * 1_000_000_000 + t.nsec() as u64;
+        let scan = recorded.iter().find(|s| s.stamp_ns == stamp).expect("the scan was published and recorded");
+        for (i, r) in fox.ranges.iter().enumerate() {
+            let expected = if scan.has_return(i) { scan.ranges_m[i] as f64 } else { f64::INFINITY };
+            assert_eq!(*r, expected, "beam {i}");
+        }
+        assert_eq!(fox.start_angle, scan.angle_min_rad as f64);
+    }
+}
+
+#[test]
+fn a_bad_address_is_refused_naming_the_flag() {
+    let (code, _, err) = common::robel(&["sim", "--realtime", "--foxglove", "localhost:port"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--foxglove") && err.contains("localhost:port"), "{err}");
+    let (code, _, err) = common::robel(&["sim", "--foxglove", "127.0.0.1:8765"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--realtime"), "{err}");
+}
