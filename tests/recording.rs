@@ -252,10 +252,11 @@ with open(path, "rb") as f:
     for schema, channel, message in reader.iter_messages():
         counts[channel.topic] = counts.get(channel.topic, 0) + 1
     meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    library = reader.get_header().library
 with open(path, "rb") as f:
     records = sum(1 for _ in StreamReader(f, skip_magic=False, emit_chunks=False, validate_crcs=True).records)
 print(json.dumps({"schemas": schemas, "counts": counts, "meta": meta, "records": records,
-                  "library": reader.get_header().library, "compression": sorted({c.compression for c in summary.chunk_indexes})}))
+                  "library": library, "compression": sorted({c.compression for c in summary.chunk_indexes})}))
 "#;
     let out = Command::new(bin.join("python3")).arg("-c").arg(script).arg(&path).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

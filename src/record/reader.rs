@@ -59,6 +59,8 @@ impl McapReader {
         let file = File::open(path).map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
         let options = LinearReaderOptions::default()
             .with_validate_chunk_crcs(true)
+            // Before its records are yielded, so that a damaged chunk is reported as such.
+            .with_prevalidate_chunk_crcs(true)
             .with_validate_data_section_crc(true)
             .with_validate_summary_section_crc(true);
         Ok(McapReader {
@@ -148,13 +150,15 @@ impl McapReader {
                         0 => Default::default(),
                         id => match self.schemas.get(&id) {
                             Some(s) => s.clone(),
-                            None => return Err(Error::file(
-                                &self.path,
-                                format!(
+                            None => {
+                                return Err(Error::file(
+                                    &self.path,
+                                    format!(
                                     "near offset {}: channel {} (\"{}\") refers to schema {id}, not defined before it",
                                     self.offset, c.id, c.topic
                                 ),
-                            )),
+                                ))
+                            }
                         },
                     };
                     self.channels.insert(
