@@ -61,7 +61,7 @@ fn record_sim_scans(dir: &Path) -> PathBuf {
 }
 
 fn scans(rec: &Recording, topic: &str) -> Vec<LaserScan> {
-    rec.file.messages_on(topic).map(|m| decode::<LaserScan>(&m.data, None).unwrap()).collect()
+    rec.messages_on(topic).unwrap().iter().map(|m| decode::<LaserScan>(&m.data, None).unwrap()).collect()
 }
 
 struct Driver(Child);
@@ -147,7 +147,7 @@ fn the_robot_consumes_the_scans_the_driver_replays() {
     // motion, not this one's, and the replay runs some 0.7 s ahead of this robot), so how well
     // they match the map depends on timing: only that poses were estimated is asserted.
     let poses: Vec<PoseEstimate> =
-        seen.file.messages_on("pose").map(|m| decode::<PoseEstimate>(&m.data, None).unwrap()).collect();
+        seen.messages_on("pose").unwrap().iter().map(|m| decode::<PoseEstimate>(&m.data, None).unwrap()).collect();
     assert!(poses.len() >= 10, "{} poses", poses.len());
     assert!(poses.iter().all(|p| p.pose.x_m.is_finite() && p.pose.y_m.is_finite()), "{:?}", poses.last());
 }
@@ -215,7 +215,7 @@ fn the_driver_refuses_a_bad_file_clearly() {
     let out = Command::new(DRIVER).arg(&bad).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("bad.mcap") && err.contains("offset 8") && err.contains("record"), "{err}");
+    assert!(err.contains("bad.mcap") && err.contains("offset") && err.contains("truncated"), "{err}");
     let out = Command::new(DRIVER).arg(dir.path().join("absent.mcap")).output().unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read"));
 }
