@@ -54,6 +54,14 @@ fn check_config_names_the_file_the_line_and_the_key() {
     assert!(!ok);
     assert!(text.contains("failure_cost") && text.contains("-1"), "{text}");
 
+    let live = write_config(dir.path(), "cfgcheck", "[foxglove]\nlisten = \"127.0.0.1:8765\"\n");
+    let (ok, text) = check_config(&live);
+    assert!(ok, "{text}");
+    let live = write_config(dir.path(), "cfgcheck", "[foxglove]\nlisten = \"localhost\"\n");
+    let (ok, text) = check_config(&live);
+    assert!(!ok);
+    assert!(text.contains("robeld.toml") && text.contains("foxglove.listen") && text.contains("localhost"), "{text}");
+
     let outcome = write_config(dir.path(), "cfgcheck", "[supervisor.outcome]\ntimeout_s = 0.0\n");
     let (ok, text) = check_config(&outcome);
     assert!(!ok);

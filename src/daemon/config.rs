@@ -91,6 +91,9 @@ pub struct Config {
     /// Sharing Σ with a fleet over zenoh (`[fleet]`, off by default; docs/fleet.md).
     #[serde(default)]
     pub fleet: crate::fleet::FleetConfig,
+    /// The live view in Foxglove (`[foxglove] listen = "127.0.0.1:8765"`, off by default; docs/recording.md).
+    #[serde(default)]
+    pub foxglove: crate::record::FoxgloveConfig,
 }
 
 /// Which executive the daemon drives.
@@ -451,6 +454,7 @@ impl Config {
         self.faults.check(functions.as_ref())?;
         self.control.validate().map_err(|e| format!("section [control]: {e}"))?;
         self.fleet.check()?;
+        self.foxglove.check()?;
         check_supervisor(&self.supervisor)
     }
 
@@ -481,6 +485,9 @@ impl Config {
         }
         if self.fleet != old.fleet {
             keys.push("fleet");
+        }
+        if self.foxglove != old.foxglove {
+            keys.push("foxglove");
         }
         keys
     }

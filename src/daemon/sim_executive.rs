@@ -26,6 +26,7 @@ use crate::data::Pose;
 use crate::external::DeviceMonitor;
 use crate::fleet::{FleetEvent, FleetLogs, FleetNode, FleetSigma, FLEET_DIR};
 use crate::modality::ModalitySet;
+use crate::record::{all_topics, LiveServer, Recorder};
 use crate::sim::World;
 use crate::supervisor::{
     ClockMode, FailureReason, LearningController, ModalityPolicy, NavLog, NavResult, Observation, RobotSetup,
@@ -169,6 +170,7 @@ impl SimExecutive {
             faults: daemon.faults.clone(),
             devices: config.devices.choice(config.kind),
         };
+        let foxglove = daemon.foxglove.listen_addr()?;
         let (commands, receiver) = channel();
         let cancel = Arc::new(AtomicBool::new(false));
         let (ready_tx, ready_rx) = channel();
@@ -176,7 +178,7 @@ impl SimExecutive {
             let (shared, controller, cancel) = (shared.clone(), controller.clone(), cancel.clone());
             std::thread::Builder::new()
                 .name("robot".into())
-                .spawn(move || robot_thread(setup, receiver, shared, controller, cancel, ready_tx))?
+                .spawn(move || robot_thread(setup, foxglove, receiver, shared, controller, cancel, ready_tx))?
         };
         ready_rx.recv().map_err(|_| crate::Error::invalid("the robot thread ended before it was ready"))??;
         Ok(SimExecutive {
@@ -216,8 +218,19 @@ impl SimExecutive {
     }
 }
 
+/// Serves the robot's bus traffic live to Foxglove on `addr` (`[foxglove] listen`).
+fn serve_foxglove(robot: &mut SimRobot, addr: std::net::SocketAddr) -> crate::Result<()> {
+    let server = Arc::new(LiveServer::start(addr)?);
+    tracing::info!(url = server.url(), "Foxglove live view");
+    let outputs: Vec<Box<dyn crate::record::Output>> = vec![Box::new(server.output())];
+    let recorder = Recorder::new(robot.bus(), &all_topics(), outputs)?;
+    robot.add_recorder(recorder)?;
+    Ok(())
+}
+
 fn robot_thread(
     setup: RobotSetup,
+    foxglove: Option<std::net::SocketAddr>,
     commands: Receiver<Command>,
     shared: Arc<Mutex<Shared>>,
     controller: Arc<Mutex<LearningController>>,
@@ -227,6 +240,9 @@ fn robot_thread(
     let (start, choice) = (setup.start, setup.devices);
     let started = SimRobot::new(setup, ClockMode::Real(RealClock::new())).and_then(|mut r| {
         let monitor = if choice.any_external() { Some(DeviceMonitor::open(r.bus(), &choice)?) } else { None };
+        if let Some(addr) = foxglove {
+            serve_foxglove(&mut r, addr)?;
+        }
         // The pose is known before the daemon serves its first status.
         let t = r.scoring_pose().unwrap_or(start);
         shared.lock().expect("not poisoned").pose = Some([t.x_m, t.y_m, t.theta_rad]);

@@ -8,6 +8,7 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 
 use foxglove::{Context, PartialMetadata, RawChannel, WebSocketServer, WebSocketServerHandle};
+use serde::{Deserialize, Serialize};
 
 use super::output::{ChannelSpec, OutMessage, Output};
 use crate::error::{Error, Result};
@@ -22,6 +23,29 @@ pub fn parse_listen(what: &str, text: &str) -> Result<SocketAddr> {
             "{what}: expected an IP address and port such as 127.0.0.1:8765 (0 for any free port), found \"{text}\""
         ))
     })
+}
+
+/// robeld's `[foxglove]` section: the live view, off unless `listen` is set.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FoxgloveConfig {
+    /// `HOST:PORT` of the live server (e.g. `127.0.0.1:8765`).
+    pub listen: Option<String>,
+}
+
+impl FoxgloveConfig {
+    /// The address to listen on, if any; the error names the key.
+    pub fn listen_addr(&self) -> Result<Option<SocketAddr>> {
+        self.listen.as_deref().map(|l| parse_listen("key 'foxglove.listen'", l)).transpose()
+    }
+
+    /// Checks the address (for `robeld --check-config`).
+    pub fn check(&self) -> std::result::Result<(), String> {
+        self.listen_addr().map(|_| ()).map_err(|e| match e {
+            Error::Invalid(m) => m,
+            other => other.to_string(),
+        })
+    }
 }
 
 /// A running Foxglove WebSocket server with its own SDK context.

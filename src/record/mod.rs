@@ -32,7 +32,7 @@ mod topics;
 mod writer;
 
 pub use json::JsonField;
-pub use live::{parse_listen, LiveOutput, LiveServer};
+pub use live::{parse_listen, FoxgloveConfig, LiveOutput, LiveServer};
 pub use output::{ChannelSpec, OutMessage, Output};
 pub use reader::{Channel, McapReader, Message};
 pub use recorder::{

@@ -175,7 +175,7 @@ impl ToScene for Waypoints {
     fn scene(&self, out: &mut Vec<SceneMessage>) {
         let n = (self.len as usize).min(self.xy_m.len());
         let mut e = entity(self.stamp_ns, "plan");
-        let points = self.xy_m[..n].iter().map(|p| point([p[0] as f64, p[1] as f64], 0.02)).collect();
+        let points = self.xy_m[..n].iter().map(|p| point(*p, 0.02)).collect();
         e.lines.push(line(fg::line_primitive::Type::LineStrip, points, 0.05, colour(0.1, 0.4, 1.0, 1.0)));
         out.push(SceneMessage::new(PLAN_TOPIC, &fg::SceneUpdate { deletions: vec![], entities: vec![e] }));
     }
@@ -184,9 +184,9 @@ impl ToScene for Waypoints {
 impl ToScene for Goal {
     fn scene(&self, out: &mut Vec<SceneMessage>) {
         let mut e = entity(self.stamp_ns, "goal");
-        let d = (2.0 * self.tolerance_m as f64).max(0.1);
+        let d = (2.0 * self.tolerance_m).max(0.1);
         e.cylinders.push(fg::CylinderPrimitive {
-            pose: Some(planar_pose(&Pose::new(self.x_m as f64, self.y_m as f64, 0.0))),
+            pose: Some(planar_pose(&Pose::new(self.x_m, self.y_m, 0.0))),
             size: Some(fg::Vector3 { x: d, y: d, z: 0.02 }),
             bottom_scale: 1.0,
             top_scale: 1.0,
