@@ -3,9 +3,12 @@
 //! `foxglove.sdk.v1`); a client sees `/scan` advertised with the
 //! `foxglove.LaserScan` schema, subscribes, receives binary MessageData
 //! frames and decodes them: each is a scan the same run recorded, range
-//! for range. A bad address is refused naming the flag.
+//! for range. robeld with `[foxglove] listen` serves its robot the same
+//! way. A bad address is refused naming the flag.
 
 mod common;
+#[path = "common/daemon.rs"]
+mod daemon;
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
@@ -112,6 +115,48 @@ fn a_client_subscribes_to_the_scan_and_decodes_what_was_published() {
             assert_eq!(*r, expected, "beam {i}");
         }
         assert_eq!(fox.start_angle, scan.angle_min_rad as f64);
+    }
+}
+
+#[test]
+fn robeld_serves_its_robot_live_when_configured() {
+    let instance = "t_foxglove_live";
+    let _guard = daemon::InstanceGuard::new(instance);
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("robeld.toml");
+    let socket = dir.path().join("robeld.sock");
+    std::fs::write(
+        &config,
+        format!(
+            "[robot]\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\nfunctions_dir = \"{f}\"\n\
+             instance = \"{instance}\"\nstate_dir = \"{d}/state\"\nseed = 4\n\
+             [socket]\npath = \"{s}\"\n[foxglove]\nlisten = \"127.0.0.1:0\"\n",
+            d = dir.path().display(),
+            s = socket.display(),
+            w = daemon::root().join("config/worlds/open_hall.toml").display(),
+            m = daemon::root().join("modalities/handwritten").display(),
+            f = daemon::root().join("sm_functions").display(),
+        ),
+    )
+    .unwrap();
+    let log = dir.path().join("robeld.log");
+    let robeld = daemon::start_robeld(&config, &socket, log);
+    let text = robeld.log();
+    let url = text
+        .split("url=\"")
+        .nth(1)
+        .and_then(|rest| rest.split('"').next())
+        .unwrap_or_else(|| panic!("robeld logs the live view's URL:\n{text}"))
+        .to_string();
+    let mut c = daemon::client(&socket);
+    let target = daemon::free_point_near(&mut c, 6.0, 0.6);
+    let r = c.request(serde_json::json!({"cmd": "navigate", "target": target})).unwrap();
+    assert_eq!(r["ok"], true, "{r}");
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let scans = rt.block_on(receive_scans(&url, 2));
+    for (_, fox) in &scans {
+        assert_eq!((fox.frame_id.as_str(), fox.ranges.len()), ("base_link", robel::data::LASER_BEAMS));
+        assert!(fox.ranges.iter().any(|r| r.is_finite() && *r > 0.0), "some beam sees a wall");
     }
 }
 
