@@ -57,6 +57,8 @@ fn a_recorded_sim_run_is_complete_and_deterministic() {
         assert!(topics[t] > 0, "{t}: {topics:?}");
     }
     assert_eq!(rec.other_topics()["/scan"], topics["laser_scan"], "one drawing per scan");
+    assert_eq!(rec.other_topics()["/robel/actors"], 1, "the actors' statistics at the end");
+    assert!(rec.other_topics()["/robel/events"] >= 2, "the modality chosen, the goal reached");
     let all: Vec<Message> = rec.messages().unwrap().map(|m| m.unwrap()).collect();
     // Per topic: sequence numbers count up from 0, publish stamps never go back, log time >= stamp.
     for ch in rec.channels.values() {

@@ -86,6 +86,58 @@ pub enum SimCommand {
     Serve(Box<super::sim_serve::ServeArgs>),
 }
 
+/// Topic of the navigation's events (switches, failures, recoveries, the goal reached).
+pub const EVENTS_TOPIC: &str = "/robel/events";
+/// Topic of the actors' statistics at the end of the run.
+pub const ACTORS_TOPIC: &str = "/robel/actors";
+
+/// Writes the run's events and the actors' statistics as robel's own JSON
+/// messages, logged at the end of the run (`now_ns`); each event holds its
+/// time. The actors' step timings are wall-clock measures: left out on the
+/// virtual clock (`timings` false), so that the file stays a function of the seed.
+fn write_run_report(
+    r: &crate::record::SharedRecorder,
+    log: &NavLog,
+    actors: &[crate::actor::ActorReport],
+    now_ns: u64,
+    timings: bool,
+) -> Result<()> {
+    use crate::record::scene::SceneMessage;
+    use serde_json::json;
+    let (num, text) = (json!({"type": "number"}), json!({"type": "string"}));
+    let event_schema = json!({
+        "title": "robel.NavEvent", "type": "object",
+        "description": "Something that happened during the navigation: t_s seconds after its start, at (x_m, y_m); kind switch, failure, recovery or reached.",
+        "properties": {"t_s": num, "x_m": {"type": ["number", "null"]}, "y_m": {"type": ["number", "null"]}, "kind": text, "detail": text},
+        "required": ["t_s", "x_m", "y_m", "kind", "detail"],
+    });
+    for e in &log.events {
+        let value = serde_json::to_value(e).map_err(|e| Error::invalid(e.to_string()))?;
+        r.write_message(&SceneMessage::json(EVENTS_TOPIC, "robel.NavEvent", &event_schema, &value), now_ns)?;
+    }
+    let int = json!({"type": "integer", "minimum": 0});
+    let actor_schema = json!({
+        "title": "robel.ActorReports", "type": "object",
+        "description": "Per-actor statistics at the end of the run (as robel sim --actors prints them).",
+        "properties": {"actors": {"type": "array", "items": {"type": "object", "properties": {
+            "name": text, "running": {"type": "boolean"}, "frequency_hz": {"type": ["number", "null"]},
+            "ticks": int, "overruns": int, "errors": int, "restarts": int, "stale_inputs": int,
+            "step_p50_us": num, "step_p99_us": num, "start_jitter_p99_us": num,
+        }}}},
+        "required": ["actors"],
+    });
+    let mut list = serde_json::to_value(actors).map_err(|e| Error::invalid(e.to_string()))?;
+    if !timings {
+        for a in list.as_array_mut().into_iter().flatten().filter_map(|a| a.as_object_mut()) {
+            for k in ["step_p50_us", "step_p99_us", "start_jitter_p99_us"] {
+                a.remove(k);
+            }
+        }
+    }
+    let value = json!({"actors": list});
+    r.write_message(&SceneMessage::json(ACTORS_TOPIC, "robel.ActorReports", &actor_schema, &value), now_ns)
+}
+
 pub fn parse_xy(s: &str) -> std::result::Result<[f64; 2], String> {
     let parts: Vec<&str> = s.split(',').collect();
     match parts.as_slice() {
@@ -219,6 +271,9 @@ pub fn run(args: SimArgs) -> Result<i32> {
         };
         let mut policy = FixedModality::new(&args.modality);
         let result = robot.navigate(goal, &mut policy, &mut log, &AtomicBool::new(false))?;
+        if let Some(r) = &recorder {
+            write_run_report(r, &log, &robot.actor_reports(), robot.now_ns(), args.realtime)?;
+        }
         let recorded = recorder.map(|r| r.finish()).transpose()?;
         (result, robot.actor_reports(), recorded)
     };

@@ -150,6 +150,15 @@ impl Recorder {
         Ok(())
     }
 
+    /// Writes a message that is not a bus sample (robel's own reports, see
+    /// [`SceneMessage::json`]), logged and published at `now_ns`.
+    pub fn write_message(&mut self, m: &SceneMessage, now_ns: u64) -> Result<()> {
+        let c = self.scene_channel(m)?;
+        self.send(c, now_ns, now_ns, &m.data, false)?;
+        self.summary.scene_messages += 1;
+        Ok(())
+    }
+
     /// Writes every sample that arrived since the last poll, logged at `now_ns`; returns how many.
     pub fn poll(&mut self, now_ns: u64) -> Result<usize> {
         let mut total = 0;
@@ -200,6 +209,14 @@ impl SharedRecorder {
         match self.0.lock().unwrap_or_else(|p| p.into_inner()).as_mut() {
             Some(r) => r.poll(now_ns),
             None => Ok(0),
+        }
+    }
+
+    /// Writes a message that is not a bus sample ([`Recorder::write_message`]; nothing once finished).
+    pub fn write_message(&self, m: &SceneMessage, now_ns: u64) -> Result<()> {
+        match self.0.lock().unwrap_or_else(|p| p.into_inner()).as_mut() {
+            Some(r) => r.write_message(m, now_ns),
+            None => Ok(()),
         }
     }
 

@@ -69,6 +69,23 @@ impl SceneMessage {
     }
 }
 
+impl SceneMessage {
+    /// One of robel's own messages (not a bus sample): JSON `value` with
+    /// the JSON Schema `schema` named `schema_name`, on `topic`.
+    pub fn json(topic: &'static str, schema_name: &str, schema: &serde_json::Value, value: &serde_json::Value) -> Self {
+        SceneMessage {
+            topic,
+            schema: Schema::new(
+                schema_name,
+                "jsonschema",
+                serde_json::to_vec(schema).expect("a JSON value serializes"),
+            ),
+            message_encoding: "json".into(),
+            data: serde_json::to_vec(value).expect("a JSON value serializes"),
+        }
+    }
+}
+
 /// A datum's drawing, if it has one.
 pub trait ToScene {
     /// Appends the messages that draw `self`.
