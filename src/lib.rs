@@ -8,11 +8,11 @@
 //! (tests/module_map.rs checks every `crate::` path of the library's
 //! non-test code against this list):
 //!
-//! 0. [`error`], [`rng`], [`clock`], [`data`], [`map`], [`mcap`] — the error type, the deterministic RNG, clocks, the typed bus data, the topological map, the MCAP file format.
+//! 0. [`error`], [`rng`], [`clock`], [`data`], [`map`] — the error type, the deterministic RNG, clocks, the typed bus data, the topological map.
 //! 1. [`bus`], [`device`], [`shipped`], [`interrupt`], [`modality`], [`htn`], [`control`] — iceoryx2 services, device interfaces, the embedded default files, Ctrl-C as a flag, modality files, the HTN planner, the control automaton Σ and its MDP.
 //! 2. [`actor`], [`fleet`], [`ros2`] — sm functions as actors and their graph, Σ shared over zenoh, a ROS 2 robot as a base process.
 //! 3. [`sim`], [`sm`], [`external`], [`synth`] — the simulated robot, the sm functions, devices served by other processes, modality synthesis.
-//! 4. [`record`] — bus traffic recorded as MCAP (a recorder is an actor).
+//! 4. [`record`] — bus traffic recorded as MCAP and shown live in Foxglove (a recorder is an actor; the map is drawn).
 //! 5. [`supervisor`] — a robot running modalities, switching with a policy.
 //! 6. [`bench`], [`daemon`], [`experiment`] — benchmarks, robeld, the experiments.
 //! 7. [`cli`] — the `robel` command line.
@@ -33,7 +33,6 @@ pub mod fleet;
 pub mod htn;
 pub mod interrupt;
 pub mod map;
-pub mod mcap;
 pub mod modality;
 pub mod record;
 pub mod rng;

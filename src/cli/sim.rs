@@ -9,7 +9,7 @@ use clap::Args;
 use crate::actor::{Catalogue, FaultConfig};
 use crate::clock::{RealClock, VirtualClock};
 use crate::error::{Error, Result};
-use crate::record::all_topics;
+use crate::record::{all_topics, parse_listen, LiveServer, McapOutput, Output, Recorder};
 use crate::shipped::locate;
 use crate::sim::draw::start_and_goal;
 use crate::sim::World;
@@ -52,9 +52,14 @@ pub struct SimArgs {
     /// Record the run's bus traffic to this MCAP file (deterministic on the virtual clock).
     #[arg(long)]
     pub record: Option<PathBuf>,
-    /// Topics recorded with --record, comma-separated (default: every datum).
+    /// Topics recorded with --record and served with --foxglove, comma-separated (default: every datum).
     #[arg(long, value_delimiter = ',')]
     pub record_topics: Vec<String>,
+    /// Serve the run live to Foxglove on this address (HOST:PORT, e.g.
+    /// 127.0.0.1:8765; port 0 picks a free one): open ws://HOST:PORT in
+    /// Foxglove's "Foxglove WebSocket" connection. Needs --realtime.
+    #[arg(long, value_name = "HOST:PORT", requires = "realtime")]
+    pub foxglove: Option<String>,
     /// Bus instance name, prefix `robel_<instance>_`, so `robel record --instance` can attach
     /// (default: a private instance).
     #[arg(long)]
@@ -76,6 +81,58 @@ pub enum SimCommand {
     /// Run the simulator as a robot base: serve its device services on the real clock
     /// for a robeld with robot.kind = "hardware" (docs/devices.md).
     Serve(Box<super::sim_serve::ServeArgs>),
+}
+
+/// Topic of the navigation's events (switches, failures, recoveries, the goal reached).
+pub const EVENTS_TOPIC: &str = "/robel/events";
+/// Topic of the actors' statistics at the end of the run.
+pub const ACTORS_TOPIC: &str = "/robel/actors";
+
+/// Writes the run's events and the actors' statistics as robel's own JSON
+/// messages, logged at the end of the run (`now_ns`); each event holds its
+/// time. The actors' step timings are wall-clock measures: left out on the
+/// virtual clock (`timings` false), so that the file stays a function of the seed.
+fn write_run_report(
+    r: &crate::record::SharedRecorder,
+    log: &NavLog,
+    actors: &[crate::actor::ActorReport],
+    now_ns: u64,
+    timings: bool,
+) -> Result<()> {
+    use crate::record::scene::SceneMessage;
+    use serde_json::json;
+    let (num, text) = (json!({"type": "number"}), json!({"type": "string"}));
+    let event_schema = json!({
+        "title": "robel.NavEvent", "type": "object",
+        "description": "Something that happened during the navigation: t_s seconds after its start, at (x_m, y_m); kind switch, failure, recovery or reached.",
+        "properties": {"t_s": num, "x_m": {"type": ["number", "null"]}, "y_m": {"type": ["number", "null"]}, "kind": text, "detail": text},
+        "required": ["t_s", "x_m", "y_m", "kind", "detail"],
+    });
+    for e in &log.events {
+        let value = serde_json::to_value(e).map_err(|e| Error::invalid(e.to_string()))?;
+        r.write_message(&SceneMessage::json(EVENTS_TOPIC, "robel.NavEvent", &event_schema, &value), now_ns)?;
+    }
+    let int = json!({"type": "integer", "minimum": 0});
+    let actor_schema = json!({
+        "title": "robel.ActorReports", "type": "object",
+        "description": "Per-actor statistics at the end of the run (as robel sim --actors prints them).",
+        "properties": {"actors": {"type": "array", "items": {"type": "object", "properties": {
+            "name": text, "running": {"type": "boolean"}, "frequency_hz": {"type": ["number", "null"]},
+            "ticks": int, "overruns": int, "errors": int, "restarts": int, "stale_inputs": int,
+            "step_p50_us": num, "step_p99_us": num, "start_jitter_p99_us": num,
+        }}}},
+        "required": ["actors"],
+    });
+    let mut list = serde_json::to_value(actors).map_err(|e| Error::invalid(e.to_string()))?;
+    if !timings {
+        for a in list.as_array_mut().into_iter().flatten().filter_map(|a| a.as_object_mut()) {
+            for k in ["step_p50_us", "step_p99_us", "start_jitter_p99_us"] {
+                a.remove(k);
+            }
+        }
+    }
+    let value = json!({"actors": list});
+    r.write_message(&SceneMessage::json(ACTORS_TOPIC, "robel.ActorReports", &actor_schema, &value), now_ns)
 }
 
 pub fn parse_xy(s: &str) -> std::result::Result<[f64; 2], String> {
@@ -139,27 +196,52 @@ pub fn run(args: SimArgs) -> Result<i32> {
     let mut log = NavLog::new();
     let (result, actors, recorded) = {
         let mut robot = SimRobot::new(setup, clock)?;
-        let recorder = match &args.record {
-            Some(path) => {
-                let topics = if args.record_topics.is_empty() { all_topics() } else { args.record_topics.clone() };
-                let meta = BTreeMap::from([
-                    ("world".to_string(), world.name.clone()),
-                    ("modality".to_string(), args.modality.clone()),
-                    ("seed".to_string(), args.seed.to_string()),
-                    ("clock".to_string(), if args.realtime { "real" } else { "virtual" }.to_string()),
-                    ("start".to_string(), format!("{},{},{}", start.x_m, start.y_m, start.theta_rad)),
-                    ("goal".to_string(), format!("{},{}", goal[0], goal[1])),
-                ]);
-                Some(robot.record(path, &topics, &meta)?)
+        let live = match &args.foxglove {
+            Some(addr) => {
+                let server = std::sync::Arc::new(LiveServer::start(parse_listen("--foxglove", addr)?)?);
+                eprintln!(
+                    "robel sim: Foxglove live view on {} (Foxglove: Open connection, Foxglove WebSocket)",
+                    server.url()
+                );
+                Some(server)
             }
             None => None,
         };
+        let mut outputs: Vec<Box<dyn Output>> = Vec::new();
+        if let Some(path) = &args.record {
+            let meta = BTreeMap::from([
+                ("instance".to_string(), robot.bus().instance().to_string()),
+                ("world".to_string(), world.name.clone()),
+                ("modality".to_string(), args.modality.clone()),
+                ("seed".to_string(), args.seed.to_string()),
+                ("clock".to_string(), if args.realtime { "real" } else { "virtual" }.to_string()),
+                ("start".to_string(), format!("{},{},{}", start.x_m, start.y_m, start.theta_rad)),
+                ("goal".to_string(), format!("{},{}", goal[0], goal[1])),
+            ]);
+            outputs.push(Box::new(McapOutput::create(path, &meta)?));
+        }
+        if let Some(server) = &live {
+            outputs.push(Box::new(server.output()));
+        }
+        let recorder = if outputs.is_empty() {
+            None
+        } else {
+            let topics = if args.record_topics.is_empty() { all_topics() } else { args.record_topics.clone() };
+            let mut recorder = Recorder::new(robot.bus(), &topics, outputs)?;
+            if let Some(path) = &args.record {
+                recorder.set_path(path);
+            }
+            Some(robot.add_recorder(recorder)?)
+        };
         let mut policy = FixedModality::new(&args.modality);
         let result = robot.navigate(goal, &mut policy, &mut log, &AtomicBool::new(false))?;
+        if let Some(r) = &recorder {
+            write_run_report(r, &log, &robot.actor_reports(), robot.now_ns(), args.realtime)?;
+        }
         let recorded = recorder.map(|r| r.finish()).transpose()?;
         (result, robot.actor_reports(), recorded)
     };
-    if let Some(r) = &recorded {
+    if let (Some(r), Some(_)) = (&recorded, &args.record) {
         eprintln!("robel sim: recorded {} message(s) to {}", r.messages, r.path.display());
     }
     if let Some(path) = &args.plot {
