@@ -125,9 +125,10 @@ fn three_robots_share_transitions_catch_up_after_a_kill_and_a_late_start() {
     let a = Robot::new(tmp.path(), &fleet_name, "a", vec![]);
     let b = Robot::new(tmp.path(), &fleet_name, "b", vec![a.port]);
     let _a_proc = a.start();
+    // subscribed before B starts, so that B's joining is an event A's subscriber sees
+    let mut a_events = subscribed(&a.socket());
     let mut b_proc = b.start();
     let (mut ca, mut cb) = (client(&a.socket()), client(&b.socket()));
-    let mut a_events = subscribed(&a.socket());
     wait_alive(&mut ca, "b");
     wait_alive(&mut cb, "a");
     wait_event(&mut a_events, Duration::from_secs(5), |e| e["event"] == "fleet_peer_joined" && e["robot"] == "b");

@@ -22,9 +22,8 @@ use robel::record::{decode, Recording};
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 use tokio_tungstenite::tungstenite::Message;
 
-/// The two real-clock runs take turns: run side by side, the `robel sim`
-/// run's client was seen to get no scan before the run ended (cause not
-/// established).
+/// The two real-clock runs take turns, so that neither runs beside the
+/// other's robot on a 2-core machine.
 static ONE_RUN_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 struct Killed(Child);
@@ -76,7 +75,6 @@ async fn receive_scans(url: &str, wanted: usize) -> Vec<(u32, FoxScan)> {
 }
 
 #[test]
-#[ignore = "intermittent: the client sometimes receives no /scan before the run ends; run with --ignored"]
 fn a_client_subscribes_to_the_scan_and_decodes_what_was_published() {
     let _turn = ONE_RUN_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let dir = tempfile::tempdir().unwrap();
@@ -98,10 +96,11 @@ fn a_client_subscribes_to_the_scan_and_decodes_what_was_published() {
         line.clear();
     }
     let url = url.expect("robel sim prints the live view's URL");
+    // Drain robel sim's stderr from now on: a full pipe would block the run (and its scans).
+    std::thread::spawn(move || for _ in stderr.lines() {});
     let rt = tokio::runtime::Runtime::new().unwrap();
     let scans = rt.block_on(receive_scans(&url, 3));
     // Let the run end so that the file is complete, then compare.
-    std::thread::spawn(move || for _ in stderr.lines() {});
     let status = child.0.wait().unwrap();
     assert!(status.success(), "{status}");
     let recorded: Vec<LaserScan> = Recording::open(&file)
@@ -126,7 +125,6 @@ fn a_client_subscribes_to_the_scan_and_decodes_what_was_published() {
 }
 
 #[test]
-#[ignore = "intermittent: the client sometimes receives no /scan before the run ends; run with --ignored"]
 fn robeld_serves_its_robot_live_when_configured() {
     let _turn = ONE_RUN_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let instance = "t_foxglove_live";
