@@ -90,8 +90,9 @@ pub const ACTORS_TOPIC: &str = "/robel/actors";
 
 /// Writes the run's events and the actors' statistics as robel's own JSON
 /// messages, logged at the end of the run (`now_ns`); each event holds its
-/// time. The actors' step timings are wall-clock measures: left out on the
-/// virtual clock (`timings` false), so that the file stays a function of the seed.
+/// time. The actors' step timings and overruns are wall-clock measures: left
+/// out on the virtual clock (`timings` false), so that the file stays a
+/// function of the seed.
 fn write_run_report(
     r: &crate::record::SharedRecorder,
     log: &NavLog,
@@ -126,7 +127,7 @@ fn write_run_report(
     let mut list = serde_json::to_value(actors).map_err(|e| Error::invalid(e.to_string()))?;
     if !timings {
         for a in list.as_array_mut().into_iter().flatten().filter_map(|a| a.as_object_mut()) {
-            for k in ["step_p50_us", "step_p99_us", "start_jitter_p99_us"] {
+            for k in ["step_p50_us", "step_p99_us", "start_jitter_p99_us", "overruns"] {
                 a.remove(k);
             }
         }
