@@ -130,22 +130,12 @@ fn robeld_serves_its_robot_live_when_configured() {
     let instance = "t_foxglove_live";
     let _guard = daemon::InstanceGuard::new(instance);
     let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("robeld.toml");
-    let socket = dir.path().join("robeld.sock");
-    std::fs::write(
-        &config,
-        format!(
-            "[robot]\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\nfunctions_dir = \"{f}\"\n\
-             instance = \"{instance}\"\nstate_dir = \"{d}/state\"\nseed = 4\n\
-             [socket]\npath = \"{s}\"\n[foxglove]\nlisten = \"127.0.0.1:0\"\n",
-            d = dir.path().display(),
-            s = socket.display(),
-            w = daemon::root().join("config/worlds/open_hall.toml").display(),
-            m = daemon::root().join("modalities/handwritten").display(),
-            f = daemon::root().join("sm_functions").display(),
-        ),
-    )
-    .unwrap();
+    let test_config = daemon::TestConfig {
+        robot_keys: "seed = 4".into(),
+        extra: "[foxglove]\nlisten = \"127.0.0.1:0\"\n".into(),
+        ..daemon::TestConfig::new(dir.path(), instance)
+    };
+    let (config, socket) = (test_config.write(), test_config.socket.clone());
     let log = dir.path().join("robeld.log");
     let robeld = daemon::start_robeld(&config, &socket, log);
     let text = robeld.log();

@@ -20,12 +20,12 @@ mod function;
 mod graph;
 mod inject;
 mod manifest;
+mod modality_check;
 mod ported;
 pub mod process;
 mod restart;
 mod stale;
 mod stats;
-mod wiring;
 mod worker;
 
 pub use executor::{run_lockstep, run_realtime, set_realtime_priority, ControlHook, LoopEnd};

@@ -236,11 +236,12 @@ pub fn run(args: SimArgs) -> Result<i32> {
         };
         let mut policy = FixedModality::new(&args.modality);
         let result = robot.navigate(goal, &mut policy, &mut log, &AtomicBool::new(false))?;
+        let actors = robot.actor_reports();
         if let Some(r) = &recorder {
-            write_run_report(r, &log, &robot.actor_reports(), robot.now_ns(), args.realtime)?;
+            write_run_report(r, &log, &actors, robot.now_ns(), args.realtime)?;
         }
         let recorded = recorder.map(|r| r.finish()).transpose()?;
-        (result, robot.actor_reports(), recorded)
+        (result, actors, recorded)
     };
     if let (Some(r), Some(_)) = (&recorded, &args.record) {
         eprintln!("robel sim: recorded {} message(s) to {}", r.messages, r.path.display());

@@ -144,17 +144,18 @@ impl Recorder {
     /// Writes a drawing that does not change during the run (the map,
     /// [`map_scene`](super::map_scene)), logged at `now_ns`.
     pub fn write_static(&mut self, m: &SceneMessage, now_ns: u64) -> Result<()> {
-        let c = self.scene_channel(m)?;
-        self.send(c, now_ns, now_ns, &m.data, true)?;
-        self.summary.scene_messages += 1;
-        Ok(())
+        self.write_scene(m, now_ns, true)
     }
 
     /// Writes a message that is not a bus sample (robel's own reports, see
     /// [`SceneMessage::json`]), logged and published at `now_ns`.
     pub fn write_message(&mut self, m: &SceneMessage, now_ns: u64) -> Result<()> {
+        self.write_scene(m, now_ns, false)
+    }
+
+    fn write_scene(&mut self, m: &SceneMessage, now_ns: u64, fixed: bool) -> Result<()> {
         let c = self.scene_channel(m)?;
-        self.send(c, now_ns, now_ns, &m.data, false)?;
+        self.send(c, now_ns, now_ns, &m.data, fixed)?;
         self.summary.scene_messages += 1;
         Ok(())
     }

@@ -40,36 +40,36 @@ pub struct FunctionEnv {
     pub seed: u64,
 }
 
-/// Creates the sm function a manifest declares, with a modality's parameters.
+/// How a built-in function is created from a modality's parameters.
+type Create = fn(&toml::Table, &mut FunctionEnv) -> Result<Box<dyn SmFunction>>;
+
+/// The built-in functions: what each one's code reads and writes, and how it is created.
+fn builtin(function: &str) -> Option<(wiring::Wiring, Create)> {
+    Some(match function {
+        "sick" => (sick::WIRING, sick::create),
+        "odometry" => (odometry::WIRING, odometry::create),
+        "segment_loc" => (segment_loc::WIRING, segment_loc::create),
+        "m2d" => (m2d::WIRING, m2d::create),
+        "effector" => (effector::WIRING, effector::create),
+        nd::NAME => (nd::WIRING, nd::create),
+        elastic_band::NAME => (elastic_band::WIRING, elastic_band::create),
+        _ => return None,
+    })
+}
+
+/// Creates the sm function a manifest declares, with a modality's
+/// parameters, once its manifest is checked against its code ([`wiring`]).
 pub fn create(manifest: &Manifest, params: &toml::Table, env: &mut FunctionEnv) -> Result<Box<dyn SmFunction>> {
-    let wiring = wiring_of(&manifest.name).ok_or_else(|| {
+    let (wiring, create) = builtin(&manifest.name).ok_or_else(|| {
         Error::invalid(format!("sm function \"{}\" has no implementation in this build", manifest.name))
     })?;
     wiring::check(manifest, &wiring)?;
-    match manifest.name.as_str() {
-        "sick" => sick::create(params, env),
-        "odometry" => odometry::create(params, env),
-        "segment_loc" => segment_loc::create(params, env),
-        "m2d" => m2d::create(params, env),
-        "effector" => effector::create(params, env),
-        nd::NAME => nd::create(params, env),
-        elastic_band::NAME => elastic_band::create(params, env),
-        _ => Err(Error::invalid(format!("sm function \"{}\" has no implementation in this build", manifest.name))),
-    }
+    create(params, env)
 }
 
 /// What a built-in function reads and writes; `None` for a name with no implementation.
 pub fn wiring_of(function: &str) -> Option<wiring::Wiring> {
-    Some(match function {
-        "sick" => sick::WIRING,
-        "odometry" => odometry::WIRING,
-        "segment_loc" => segment_loc::WIRING,
-        "m2d" => m2d::WIRING,
-        "effector" => effector::WIRING,
-        nd::NAME => nd::WIRING,
-        elastic_band::NAME => elastic_band::WIRING,
-        _ => return None,
-    })
+    builtin(function).map(|(w, _)| w)
 }
 
 /// Parses a function's parameter table into its typed parameters
