@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use daemon::{client, free_point_near, root, start_robeld, InstanceGuard, Process, ROBEL};
+use daemon::{client, free_point_near, root, start_robeld, InstanceGuard, Process, TestConfig, ROBEL};
 use robel::bus::{Bus, PrefixGuard};
 use serde_json::{json, Value};
 
@@ -36,19 +36,12 @@ fn record_scans(dir: &Path) -> PathBuf {
 }
 
 fn write_config(dir: &Path, instance: &str) -> PathBuf {
-    let text = format!(
-        "[robot]\nkind = \"simulation\"\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\nfunctions_dir = \"{f}\"\n\
-         instance = \"{instance}\"\nstate_dir = \"{d}/state\"\n\
-         [robot.devices]\nlaser = \"external\"\nexternal_timeout_s = 1.0\n\
-         [socket]\npath = \"{d}/run/robeld.sock\"\n",
-        d = dir.display(),
-        w = root().join("config/worlds/open_hall.toml").display(),
-        m = root().join("modalities/handwritten").display(),
-        f = root().join("sm_functions").display(),
-    );
-    let config = dir.join("robeld.toml");
-    std::fs::write(&config, text).unwrap();
-    config
+    TestConfig {
+        socket: dir.join("run/robeld.sock"),
+        robot_keys: "[robot.devices]\nlaser = \"external\"\nexternal_timeout_s = 1.0\n".into(),
+        ..TestConfig::new(dir, instance)
+    }
+    .write()
 }
 
 fn actor<'a>(actors: &'a Value, name: &str) -> Option<&'a Value> {

@@ -93,7 +93,8 @@ fn robeld_drives_a_simulated_base_in_another_process_and_survives_its_death() {
         let target = free_point_near(&mut c, 6.0, 1.0);
         navigate(&mut c, target)
     };
-    std::thread::sleep(Duration::from_secs(2));
+    // Mid-navigation: once its first modality runs.
+    wait_event(&mut events, Duration::from_secs(20), |e| e["event"] == "modality_switched");
     base.kill();
     let missing = wait_event(&mut events, Duration::from_secs(20), |e| e["event"] == "device_missing");
     assert!(missing["message"].as_str().unwrap().contains(&format!("robel/{instance}/device/")), "{missing}");

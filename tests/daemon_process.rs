@@ -3,43 +3,47 @@
 //! attached (`robot.kind = "none"`), so what is exercised is the daemon:
 //! protocol, errors, reload, signals, sd_notify, peer credentials, limits.
 
+#[path = "common/daemon.rs"]
+mod daemon;
+
 use std::io::{BufRead, BufReader, Read, Write};
 use std::os::unix::fs::PermissionsExt;
 use std::os::unix::net::{UnixDatagram, UnixStream};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use daemon::{client_within, robeld_command, wait_listening, Process, TestConfig, ROBEL, ROBELD};
 use robel::daemon::client::Client;
 use serde_json::{json, Value};
 
-const ROBELD: &str = env!("CARGO_BIN_EXE_robeld");
-const ROBEL: &str = env!("CARGO_BIN_EXE_robel");
-
-/// One robeld under test.
+/// One robeld under test, with no robot attached.
 struct Robeld {
     dir: tempfile::TempDir,
-    child: Child,
+    process: Process,
     socket: PathBuf,
     config: PathBuf,
 }
 
-fn config_text(dir: &Path, extra: &str) -> String {
+/// The configuration of a robeld with no robot, its own modalities M1 and
+/// M2 and `top` keys (`socket.max_clients = 2`, ...), in `dir`.
+fn test_config(dir: &Path, top: &str) -> TestConfig {
     let name = dir.file_name().unwrap().to_string_lossy().replace('.', "_");
-    format!(
-        "{extra}\nsocket.path = \"{d}/robeld.sock\"\n[robot]\nkind = \"none\"\nmodalities_dir = \"{d}/modalities\"\n\
-         modalities = [\"M1\", \"M2\"]\ninstance = \"t{name}\"\nstate_dir = \"{d}/state\"\n",
-        d = dir.display()
-    )
+    TestConfig {
+        kind: "none".into(),
+        modalities_dir: dir.join("modalities"),
+        top: top.into(),
+        ..TestConfig::new(dir, &format!("t{name}"))
+    }
 }
 
 impl Robeld {
-    fn start(extra: &str) -> Robeld {
-        Self::start_with(extra, &[])
+    fn start(top: &str) -> Robeld {
+        Self::start_with(top, &[])
     }
 
     /// A fresh directory with modalities M1, M2 and a configuration file.
-    fn prepare(extra: &str) -> (tempfile::TempDir, PathBuf) {
+    fn prepare(top: &str) -> (tempfile::TempDir, PathBuf) {
         let dir = tempfile::tempdir().unwrap();
         std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
         std::fs::create_dir(dir.path().join("modalities")).unwrap();
@@ -47,67 +51,49 @@ impl Robeld {
             let text = format!("name = \"{name}\"\ndescription = \"test {name}\"\n[producers]\nmotion = \"effector\"\nspeed_ref = \"{speed}\"\n");
             std::fs::write(dir.path().join(format!("modalities/{name}.toml")), text).unwrap();
         }
-        let config = dir.path().join("robeld.toml");
-        std::fs::write(&config, config_text(dir.path(), extra)).unwrap();
+        let config = test_config(dir.path(), top).write();
         (dir, config)
     }
 
-    fn start_with(extra: &str, env: &[(&str, &str)]) -> Robeld {
-        let (dir, config) = Self::prepare(extra);
-        let mut cmd = Command::new(ROBELD);
-        cmd.arg("--config").arg(&config).env_remove("NOTIFY_SOCKET").env_remove("WATCHDOG_USEC").stderr(Stdio::null());
+    /// Started with `env` added to the environment (robeld_command removes
+    /// the test's own systemd variables first).
+    fn start_with(top: &str, env: &[(&str, &str)]) -> Robeld {
+        let (dir, config) = Self::prepare(top);
+        let mut command = robeld_command(&config);
         for (k, v) in env {
-            cmd.env(k, v);
+            command.env(k, v);
         }
-        let child = cmd.spawn().unwrap();
         let socket = dir.path().join("robeld.sock");
-        let mut d = Robeld { dir, child, socket, config };
-        d.wait_listening();
-        d
-    }
-
-    fn wait_listening(&mut self) {
-        let begun = Instant::now();
-        while UnixStream::connect(&self.socket).is_err() {
-            assert!(self.child.try_wait().unwrap().is_none(), "robeld exited before listening");
-            assert!(begun.elapsed() < Duration::from_secs(20), "robeld did not listen");
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        let mut process = Process::spawn(&mut command, dir.path().join("robeld.log"));
+        wait_listening(&mut process, &socket);
+        Robeld { dir, process, socket, config }
     }
 
     fn client(&self) -> Client {
-        let c = Client::connect(&self.socket).unwrap();
-        c.set_timeout(Some(Duration::from_secs(20))).unwrap();
-        c
+        client_within(&self.socket, Duration::from_secs(20))
     }
 
-    fn signal(&self, sig: &str) {
-        let ok = Command::new("kill").arg(format!("-{sig}")).arg(self.child.id().to_string()).status().unwrap();
-        assert!(ok.success());
+    fn pid(&self) -> u32 {
+        self.process.child.id()
     }
 
+    /// Waits for robeld to exit by itself; its exit code.
     fn wait_exit(&mut self) -> i32 {
-        let begun = Instant::now();
-        loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                return s.code().expect("robeld ended by a signal");
-            }
-            assert!(begun.elapsed() < Duration::from_secs(20), "robeld did not exit");
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        self.process.wait_exit(Duration::from_secs(20)).code().expect("robeld ended by a signal")
     }
 
-    fn rewrite_config(&self, extra: &str) {
-        std::fs::write(&self.config, config_text(self.dir.path(), extra)).unwrap();
+    /// Writes the configuration again with other `top` keys.
+    fn rewrite_config(&self, top: &str) {
+        std::fs::write(&self.config, test_config(self.dir.path(), top).text()).unwrap();
     }
-}
 
-impl Drop for Robeld {
-    fn drop(&mut self) {
-        if self.child.try_wait().ok().flatten().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
+    /// The configuration with another list of modalities.
+    fn rewrite_modalities(&self, modalities: &[&str]) {
+        let config = TestConfig {
+            modalities: modalities.iter().map(|m| m.to_string()).collect(),
+            ..test_config(self.dir.path(), "")
+        };
+        std::fs::write(&self.config, config.text()).unwrap();
     }
 }
 
@@ -139,7 +125,7 @@ fn status_and_every_request_answer() {
     let mut c = d.client();
     let s = c.request(json!({"cmd": "status"})).unwrap();
     assert_eq!(s["ok"], true);
-    assert_eq!(s["status"]["daemon"]["pid"], d.child.id());
+    assert_eq!(s["status"]["daemon"]["pid"], d.pid());
     assert_eq!(s["status"]["robot"]["modalities"], json!(["M1", "M2"]));
     assert_eq!(s["status"]["robot"]["attached"], false);
 
@@ -251,15 +237,15 @@ fn sighup_applies_a_good_config_and_keeps_the_old_one_on_a_bad_one() {
     assert_eq!(events.request(json!({"cmd": "subscribe"})).unwrap()["subscribed"], true);
     let mut c = d.client();
 
-    std::fs::write(&d.config, config_text(d.dir.path(), "").replace("[\"M1\", \"M2\"]", "[\"M2\"]")).unwrap();
-    d.signal("HUP");
+    d.rewrite_modalities(&["M2"]);
+    d.process.signal(libc::SIGHUP);
     assert_eq!(wait_event(&mut events, "config_reloaded")["generation"], 1);
     let s = c.request(json!({"cmd": "status"})).unwrap();
     assert_eq!(s["status"]["robot"]["modalities"], json!(["M2"]));
     assert_eq!(s["status"]["daemon"]["last_reload"]["ok"], true);
 
     d.rewrite_config("socket.max_lines = 3");
-    d.signal("HUP");
+    d.process.signal(libc::SIGHUP);
     let reason = wait_event(&mut events, "config_rejected")["reason"].as_str().unwrap().to_string();
     assert!(reason.contains("max_lines") && reason.contains("robeld.toml"), "{reason}");
     let s = c.request(json!({"cmd": "status"})).unwrap();
@@ -268,7 +254,7 @@ fn sighup_applies_a_good_config_and_keeps_the_old_one_on_a_bad_one() {
     assert_eq!(s["status"]["daemon"]["config_generation"], 1);
     assert_eq!(s["status"]["robot"]["modalities"], json!(["M2"]), "the old configuration is kept");
 
-    std::fs::write(&d.config, config_text(d.dir.path(), "").replace("\"M2\"]", "\"M7\"]")).unwrap();
+    d.rewrite_modalities(&["M1", "M7"]);
     let r = c.request(json!({"cmd": "reload"})).unwrap();
     assert_eq!(code(&r), "config_rejected");
     assert!(r["error"]["message"].as_str().unwrap().contains("M7.toml"), "{r}");
@@ -304,7 +290,7 @@ fn sd_notify_ready_watchdog_stopping_and_sigterm_exits_zero() {
     }
     let s = d.client().request(json!({"cmd": "status"})).unwrap();
     assert_eq!(s["status"]["daemon"]["watchdog_s"], 0.2);
-    d.signal("TERM");
+    d.process.signal(libc::SIGTERM);
     let begun = Instant::now();
     loop {
         assert!(begun.elapsed() < Duration::from_secs(20), "no STOPPING=1 within 20 s");
@@ -326,14 +312,14 @@ fn sd_notify_reaches_an_abstract_socket_and_reload_is_announced() {
     notify.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
     let mut d = Robeld::start_with("", &[("NOTIFY_SOCKET", &format!("@{name}"))]);
     assert!(recv_text(&notify).contains("READY=1"));
-    d.signal("HUP");
+    d.process.signal(libc::SIGHUP);
     let reloading = recv_text(&notify);
     // Type=notify-reload needs the clock's time with RELOADING=1
     let usec = reloading.lines().find_map(|l| l.strip_prefix("MONOTONIC_USEC=")).and_then(|v| v.parse::<u64>().ok());
     assert!(reloading.contains("RELOADING=1") && usec.is_some_and(|u| u > 0), "{reloading:?}");
     let after = recv_text(&notify);
     assert!(after.contains("READY=1") && after.contains("generation 1"), "{after:?}");
-    d.signal("TERM");
+    d.process.signal(libc::SIGTERM);
     assert!(recv_text(&notify).contains("STOPPING=1"));
     assert_eq!(d.wait_exit(), 0);
 }
@@ -576,7 +562,14 @@ fn a_client_that_never_reads_its_replies_is_closed() {
     while s.write_all(&line).is_ok() {
         assert!(begun.elapsed() < Duration::from_secs(20), "the daemon's replies never filled the socket");
     }
-    std::thread::sleep(Duration::from_secs(3));
+    // The daemon gives up on the blocked writes after its timeout and drops
+    // the connection: only the one asking is left.
+    let mut c = d.client();
+    let begun = Instant::now();
+    while c.request(json!({"cmd": "status"})).unwrap()["status"]["daemon"]["clients"].as_u64() != Some(1) {
+        assert!(begun.elapsed() < Duration::from_secs(20), "the blocked client was never dropped");
+        std::thread::sleep(Duration::from_millis(50));
+    }
     s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
     let mut rest = Vec::new();
     // Closed with replies unread: an end of stream, or a reset.

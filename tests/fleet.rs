@@ -13,7 +13,7 @@ use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use daemon::{client, free_point_near, root, start_robeld, wait_event, InstanceGuard, Process};
+use daemon::{client, free_point_near, root, start_robeld, wait_event, InstanceGuard, Process, TestConfig};
 use robel::daemon::client::Client;
 use serde_json::{json, Value};
 use zenoh::Wait;
@@ -43,20 +43,18 @@ impl Robot {
         let robot =
             Robot { dir, name: name.to_string(), port: free_port(), connect, _guard: InstanceGuard::new(&instance) };
         let connect: Vec<String> = robot.connect.iter().map(|&p| endpoint(p)).collect();
-        let text = format!(
-            "[robot]\nkind = \"simulation\"\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\nmodalities = [\"M1\", \"M2\"]\n\
-             functions_dir = \"{f}\"\ninstance = \"{instance}\"\nstate_dir = \"{d}/state\"\nseed = 5\n\
-             [socket]\npath = \"{d}/run/robeld.sock\"\n\
-             [fleet]\nenabled = true\nname = \"{fleet}\"\nrobot_id = \"{name}\"\nlisten = [\"{l}\"]\nconnect = {c}\n\
-             catch_up_interval_s = 0.5\n",
-            d = robot.dir.display(),
-            w = root().join("config/worlds/open_hall.toml").display(),
-            m = root().join("modalities/handwritten").display(),
-            f = root().join("sm_functions").display(),
-            l = endpoint(robot.port),
-            c = serde_json::to_string(&connect).unwrap(),
-        );
-        std::fs::write(robot.dir.join("robeld.toml"), text).unwrap();
+        TestConfig {
+            socket: robot.socket(),
+            robot_keys: "seed = 5".into(),
+            extra: format!(
+                "[fleet]\nenabled = true\nname = \"{fleet}\"\nrobot_id = \"{name}\"\nlisten = [\"{l}\"]\nconnect = {c}\n\
+                 catch_up_interval_s = 0.5\n",
+                l = endpoint(robot.port),
+                c = serde_json::to_string(&connect).unwrap(),
+            ),
+            ..TestConfig::new(&robot.dir, &instance)
+        }
+        .write();
         robot
     }
 

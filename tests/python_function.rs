@@ -160,24 +160,19 @@ fn the_python_helper_has_the_rust_message_layouts() {
     assert!(out.status.success(), "python: {}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
     let python: std::collections::BTreeMap<String, (String, usize, usize)> =
         serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}"));
-    let rust: std::collections::BTreeMap<String, (String, usize, usize)> = [
-        (LaserScan::NAME, layout::<LaserScan>()),
-        (WheelEncoders::NAME, layout::<WheelEncoders>()),
-        (OdoPose::NAME, layout::<OdoPose>()),
-        (PoseEstimate::NAME, layout::<PoseEstimate>()),
-        (SpeedRef::NAME, layout::<SpeedRef>()),
-        (Waypoints::NAME, layout::<Waypoints>()),
-        (Goal::NAME, layout::<Goal>()),
-        (Bumper::NAME, layout::<Bumper>()),
-        (Motion::NAME, layout::<Motion>()),
-        (GroundTruth::NAME, layout::<GroundTruth>()),
+    macro_rules! layouts {
+        ([$($t:ty = $name:literal),*]) => {
+            vec![$(($name, layout::<$t>()),)*]
+        };
+    }
+    let mut every: Vec<(&str, (String, usize, usize))> = robel_sm::for_each_datum!(layouts!());
+    every.extend([
         ("step_command", layout::<StepCommand>()),
         ("step_reply", layout::<StepReply>()),
         ("pose_", layout::<Pose>()),
-    ]
-    .into_iter()
-    .map(|(d, l)| (d.to_string(), l))
-    .collect();
+    ]);
+    let rust: std::collections::BTreeMap<String, (String, usize, usize)> =
+        every.into_iter().map(|(d, l)| (d.to_string(), l)).collect();
     assert_eq!(
         rust.keys().filter(|d| !d.ends_with('_') && !d.starts_with("step_")).count(),
         DATUM_NAMES.len(),

@@ -184,7 +184,12 @@ fn bad_files_are_refused_naming_the_offset() {
     w.finish().unwrap();
     drop(w);
     let e = Recording::open(&p).unwrap_err().to_string();
-    assert!(e.contains("field.mcap") && e.contains("speed_ref") && e.contains("v_mps: expected a number"), "{e}");
+    assert!(
+        e.contains("field.mcap")
+            && e.contains("speed_ref")
+            && e.contains("v_mps: invalid value: string \"fast\", expected a number"),
+        "{e}"
+    );
 }
 
 /// Another tool's file: lz4 chunks, a topic robel does not know, robel's topic among them.

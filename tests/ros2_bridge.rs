@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use daemon::{client, root, start_robeld, wait_event, InstanceGuard, Process, ROBEL};
+use daemon::{client, root, start_robeld, wait_event, InstanceGuard, Process, TestConfig, ROBEL};
 use serde_json::{json, Value};
 
 const START: [f64; 3] = [1.5, 1.5, 0.0];
@@ -162,23 +162,19 @@ fn bridge_report(dir: &Path, mut bridge: Process) -> Value {
 }
 
 fn write_robeld_config(dir: &Path, instance: &str) -> PathBuf {
-    let text = format!(
-        "[robot]\nkind = \"hardware\"\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\nfunctions_dir = \"{f}\"\n\
-         instance = \"{instance}\"\nstate_dir = \"{d}/state\"\nseed = 3\nstart_pose = [{x}, {y}, {t}]\n\
-         [robot.devices]\nexternal_timeout_s = 2.0\n\
-         [socket]\npath = \"{d}/run/robeld.sock\"\n",
-        d = dir.display(),
-        w = world().display(),
-        m = root().join("modalities/handwritten").display(),
-        f = root().join("sm_functions").display(),
-        x = START[0],
-        y = START[1],
-        t = START[2],
-    );
-    std::fs::create_dir_all(dir.join("run")).unwrap();
-    let config = dir.join("robeld.toml");
-    std::fs::write(&config, text).unwrap();
-    config
+    TestConfig {
+        kind: "hardware".into(),
+        world: world(),
+        socket: dir.join("run/robeld.sock"),
+        robot_keys: format!(
+            "seed = 3\nstart_pose = [{x}, {y}, {t}]\n[robot.devices]\nexternal_timeout_s = 2.0\n",
+            x = START[0],
+            y = START[1],
+            t = START[2]
+        ),
+        ..TestConfig::new(dir, instance)
+    }
+    .write()
 }
 
 fn navigate(c: &mut robel::daemon::client::Client, x: f64, y: f64) -> u64 {
@@ -210,8 +206,10 @@ fn robeld_drives_a_cyclone_dds_robot_to_a_goal_through_the_bridge() {
     assert_eq!(ended["outcome"], "arrived", "{ended}\n{}", logs());
 
     // The robot itself (its own integration of /cmd_vel, not robel's estimate) is at the goal.
-    std::thread::sleep(Duration::from_millis(700));
-    let pose = robot_events(d).into_iter().rev().find(|e| e["event"] == "pose").unwrap();
+    let arrived_s = robel::bus::devices::monotonic_ns() as f64 * 1e-9;
+    let pose = robot_wait(d, &robot, Duration::from_secs(10), |e| {
+        e["event"] == "pose" && e["t"].as_f64().unwrap_or(0.0) > arrived_s
+    });
     let (x, y) = (pose["x"].as_f64().unwrap(), pose["y"].as_f64().unwrap());
     assert!(
         (x - goal[0]).hypot(y - goal[1]) < 0.8,
@@ -292,9 +290,9 @@ fn the_bridge_stops_the_robot_when_robeld_is_killed() {
     // The robot sends a goal on /goal_pose, as RViz2 does: robel drives it
     // there; then robeld dies without a word.
     robot_wait(d, &robot, Duration::from_secs(30), |e| e["event"] == "move");
-    std::thread::sleep(Duration::from_millis(1500));
-    let moving = robot_events(d).into_iter().rev().find(|e| e["event"] == "pose").unwrap();
-    assert!(moving["v"].as_f64().unwrap() != 0.0 || moving["w"].as_f64().unwrap() != 0.0, "{moving}");
+    robot_wait(d, &robot, Duration::from_secs(30), |e| {
+        e["event"] == "pose" && (e["v"].as_f64().unwrap_or(0.0) != 0.0 || e["w"].as_f64().unwrap_or(0.0) != 0.0)
+    });
     let killed_s = robel::bus::devices::monotonic_ns() as f64 * 1e-9;
     robeld.kill();
 

@@ -19,7 +19,8 @@
 //!   every record and message; [`replay`] publishes it at its recorded
 //!   pace or as fast as possible.
 //!
-//! The JSON form of each datum is [`JsonField`].
+//! The JSON form of each datum is derived on the SDK's types; [`decode`],
+//! [`encode`] and [`schema`] wrap it for recordings.
 
 mod json;
 mod live;
@@ -31,7 +32,7 @@ pub mod scene;
 mod topics;
 mod writer;
 
-pub use json::JsonField;
+pub use json::{decode, encode, schema, JsonMessage};
 pub use live::{parse_listen, FoxgloveConfig, LiveOutput, LiveServer};
 pub use output::{ChannelSpec, OutMessage, Output};
 pub use reader::{Channel, McapReader, Message};
@@ -41,7 +42,5 @@ pub use recorder::{
 };
 pub use replay::{replay, Recording, ReplayOptions, ReplaySummary, Replayer};
 pub use scene::{map_scene, Outline};
-pub use topics::{
-    check_message, decode, record_port, replay_port, topic_datum, topic_schema, RecordPort, ReplayPort, Sample,
-};
+pub use topics::{check_message, record_port, replay_port, topic_datum, topic_schema, RecordPort, ReplayPort, Sample};
 pub use writer::{McapOutput, LIBRARY, PROFILE, RUN_METADATA};

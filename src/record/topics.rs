@@ -8,7 +8,7 @@
 
 use serde_json::Value;
 
-use super::json::JsonField;
+use super::json::{self, JsonMessage};
 use super::scene::{SceneMessage, ToScene};
 use crate::bus::{Bus, Publisher, Subscriber};
 use crate::data::*;
@@ -42,12 +42,12 @@ pub trait ReplayPort: Send {
     fn subscriber_count(&self) -> usize;
 }
 
-struct Rec<T: Datum> {
+struct Rec<T: JsonMessage> {
     topic: String,
     port: Subscriber<T>,
 }
 
-impl<T: Datum + JsonField + ToScene> RecordPort for Rec<T> {
+impl<T: JsonMessage + ToScene> RecordPort for Rec<T> {
     fn topic(&self) -> &str {
         &self.topic
     }
@@ -55,35 +55,22 @@ impl<T: Datum + JsonField + ToScene> RecordPort for Rec<T> {
         self.port.drain(|v| {
             let mut scene = Vec::new();
             v.scene(&mut scene);
-            each(Sample {
-                stamp_ns: v.stamp_ns(),
-                json: serde_json::to_vec(&v.to_json()).expect("a JSON value serializes"),
-                scene,
-            })
+            each(Sample { stamp_ns: v.stamp_ns(), json: json::encode(v), scene })
         })
     }
 }
 
-struct Rep<T: Datum> {
+struct Rep<T: JsonMessage> {
     topic: String,
     port: Publisher<T>,
 }
 
-/// Decodes a recorded message of type `T`.
-pub fn decode<T: JsonField>(data: &[u8], restamp: Option<u64>) -> std::result::Result<T, String> {
-    let mut v: Value = serde_json::from_slice(data).map_err(|e| format!("not JSON: {e}"))?;
-    if let (Some(t), Some(obj)) = (restamp, v.as_object_mut()) {
-        obj.insert("stamp_ns".into(), t.into());
-    }
-    T::from_json(&v, "")
-}
-
-impl<T: Datum + JsonField> ReplayPort for Rep<T> {
+impl<T: JsonMessage> ReplayPort for Rep<T> {
     fn topic(&self) -> &str {
         &self.topic
     }
     fn publish_json(&self, data: &[u8], restamp: Option<u64>) -> Result<()> {
-        let value: T = decode(data, restamp).map_err(Error::invalid)?;
+        let value: T = json::decode(data, restamp).map_err(Error::invalid)?;
         self.port.publish(&value)
     }
     fn subscriber_count(&self) -> usize {
@@ -107,39 +94,34 @@ fn unknown(topic: &str) -> Error {
     ))
 }
 
+/// `f::<T>(args)` for the message type `T` that `topic` carries.
 macro_rules! by_type {
-    ($topic:expr, $f:ident ( $($arg:expr),* )) => {
+    ($topic:expr, $f:ident $args:tt) => {
+        robel_sm::for_each_datum!(by_type!(@match $topic, $f $args,))
+    };
+    (@match $topic:expr, $f:ident $args:tt, [$($t:ty = $name:literal),*]) => {
         match topic_datum($topic) {
-            Some(LaserScan::NAME) => $f::<LaserScan>($($arg),*),
-            Some(WheelEncoders::NAME) => $f::<WheelEncoders>($($arg),*),
-            Some(OdoPose::NAME) => $f::<OdoPose>($($arg),*),
-            Some(PoseEstimate::NAME) => $f::<PoseEstimate>($($arg),*),
-            Some(SpeedRef::NAME) => $f::<SpeedRef>($($arg),*),
-            Some(Waypoints::NAME) => $f::<Waypoints>($($arg),*),
-            Some(Goal::NAME) => $f::<Goal>($($arg),*),
-            Some(Bumper::NAME) => $f::<Bumper>($($arg),*),
-            Some(Motion::NAME) => $f::<Motion>($($arg),*),
-            Some(GroundTruth::NAME) => $f::<GroundTruth>($($arg),*),
+            $(Some($name) => $f::<$t> $args,)*
             _ => Err(unknown($topic)),
         }
     };
 }
 
-fn rec<T: Datum + JsonField + ToScene>(bus: &Bus, topic: &str) -> Result<Box<dyn RecordPort>> {
+fn rec<T: JsonMessage + ToScene>(bus: &Bus, topic: &str) -> Result<Box<dyn RecordPort>> {
     Ok(Box::new(Rec::<T> { topic: topic.to_string(), port: bus.subscriber_on::<T>(topic)? }))
 }
 
-fn rep<T: Datum + JsonField>(bus: &Bus, topic: &str) -> Result<Box<dyn ReplayPort>> {
+fn rep<T: JsonMessage>(bus: &Bus, topic: &str) -> Result<Box<dyn ReplayPort>> {
     Ok(Box::new(Rep::<T> { topic: topic.to_string(), port: bus.publisher_on::<T>(topic)? }))
 }
 
-fn schema<T: Datum + JsonField>() -> Result<(String, Value)> {
-    let s = T::schema();
+fn schema<T: JsonMessage>() -> Result<(String, Value)> {
+    let s = json::schema::<T>();
     Ok((s["title"].as_str().unwrap_or(T::NAME).to_string(), s))
 }
 
-fn check<T: Datum + JsonField>(data: &[u8]) -> Result<()> {
-    decode::<T>(data, None).map(|_| ()).map_err(Error::invalid)
+fn check<T: JsonMessage>(data: &[u8]) -> Result<()> {
+    json::decode::<T>(data, None).map(|_| ()).map_err(Error::invalid)
 }
 
 /// A port that records `topic` from `bus`.

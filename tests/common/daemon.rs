@@ -106,18 +106,26 @@ impl Drop for Process {
     }
 }
 
-/// A robeld configuration for a test: the robot of `kind` in the open hall
-/// with the shipped manifests and handwritten modalities, the instance's
-/// own iceoryx2 prefix, `robot_keys` added to `[robot]` (sub-tables such as
-/// `[robot.devices]` last), and `extra` sections after `[socket]`.
+/// A robeld configuration for a test: the robot of `kind` in `world` (the
+/// open hall) with the shipped manifests and handwritten modalities, the
+/// instance's own iceoryx2 prefix. `top` holds dotted keys written before
+/// any table (`socket.max_clients = 2`, `access.allowed_uids = [1]`; the
+/// socket's path is one of them), `robot_keys` are added to `[robot]`
+/// (sub-tables such as `[robot.devices]` last), and `extra` sections come
+/// last.
 pub struct TestConfig {
     pub dir: PathBuf,
     /// The file is `<dir>/<name>.toml`.
     pub name: String,
     pub instance: String,
     pub kind: String,
+    pub world: PathBuf,
+    pub modalities_dir: PathBuf,
+    /// `robot.modalities`.
+    pub modalities: Vec<String>,
     pub socket: PathBuf,
     pub state: PathBuf,
+    pub top: String,
     pub robot_keys: String,
     pub extra: String,
 }
@@ -130,35 +138,49 @@ impl TestConfig {
             name: "robeld".into(),
             instance: instance.into(),
             kind: "simulation".into(),
+            world: root().join("config/worlds/open_hall.toml"),
+            modalities_dir: root().join("modalities/handwritten"),
+            modalities: vec!["M1".into(), "M2".into()],
             socket: dir.join("robeld.sock"),
             state: dir.join("state"),
+            top: String::new(),
             robot_keys: String::new(),
             extra: String::new(),
         }
     }
 
-    /// Writes the file and returns its path.
-    pub fn write(&self) -> PathBuf {
-        let text = format!(
-            "[robot]\nkind = \"{kind}\"\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\nmodalities = [\"M1\", \"M2\"]\n\
-             functions_dir = \"{f}\"\ninstance = \"{instance}\"\nstate_dir = \"{s}\"\n{keys}\n\
-             [socket]\npath = \"{socket}\"\n{extra}",
+    /// The file's text.
+    pub fn text(&self) -> String {
+        format!(
+            "{top}\nsocket.path = \"{socket}\"\n\
+             [robot]\nkind = \"{kind}\"\nworld = \"{w}\"\nmodalities_dir = \"{m}\"\nmodalities = {modalities}\n\
+             functions_dir = \"{f}\"\ninstance = \"{instance}\"\nstate_dir = \"{s}\"\n{keys}\n{extra}",
+            top = self.top,
+            socket = self.socket.display(),
             kind = self.kind,
-            w = root().join("config/worlds/open_hall.toml").display(),
-            m = root().join("modalities/handwritten").display(),
+            w = self.world.display(),
+            m = self.modalities_dir.display(),
+            modalities = serde_json::to_string(&self.modalities).unwrap(),
             f = root().join("sm_functions").display(),
             instance = self.instance,
             s = self.state.display(),
             keys = self.robot_keys,
-            socket = self.socket.display(),
             extra = self.extra,
-        );
+        )
+    }
+
+    /// `<dir>/<name>.toml`.
+    pub fn path(&self) -> PathBuf {
+        self.dir.join(format!("{}.toml", self.name))
+    }
+
+    /// Writes the file and returns its path.
+    pub fn write(&self) -> PathBuf {
         if let Some(parent) = self.socket.parent() {
             std::fs::create_dir_all(parent).unwrap();
         }
-        let path = self.dir.join(format!("{}.toml", self.name));
-        std::fs::write(&path, text).unwrap();
-        path
+        std::fs::write(self.path(), self.text()).unwrap();
+        self.path()
     }
 }
 

@@ -194,12 +194,11 @@ impl OutputSink for MemorySink<'_> {
 
 /// Copies a type-erased datum value into a box (datum types are `Copy`).
 fn clone_datum(value: &dyn Any) -> Option<Box<dyn Any + Send>> {
-    use crate::data::*;
     macro_rules! try_types {
-        ($($t:ty),*) => {
+        ([$($t:ty = $name:literal),*]) => {
             $(if let Some(v) = value.downcast_ref::<$t>() { return Some(Box::new(*v)); })*
         };
     }
-    try_types!(LaserScan, WheelEncoders, OdoPose, PoseEstimate, SpeedRef, Waypoints, Goal, Bumper, Motion, GroundTruth);
+    crate::for_each_datum!(try_types!());
     None
 }

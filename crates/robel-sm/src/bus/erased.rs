@@ -61,10 +61,11 @@ impl<T: Datum> OutputPort for Publisher<T> {
     }
 }
 
+/// `make::<T>(bus)` for the message type `T` whose datum name is `name`.
 macro_rules! by_datum_name {
-    ($name:expr, $bus:expr, $make:ident, $($t:ty),*) => {
+    ($name:expr, $bus:expr, $make:ident, [$($t:ty = $n:literal),*]) => {
         match $name {
-            $(n if n == <$t>::NAME => Some($make::<$t>($bus)),)*
+            $($n => Some($make::<$t>($bus)),)*
             _ => None,
         }
     };
@@ -84,40 +85,10 @@ fn unknown(datum: &str) -> Error {
 
 /// A subscriber for the datum named `datum`.
 pub fn input_port(bus: &Bus, datum: &str) -> Result<Box<dyn InputPort>> {
-    by_datum_name!(
-        datum,
-        bus,
-        make_input,
-        LaserScan,
-        WheelEncoders,
-        OdoPose,
-        PoseEstimate,
-        SpeedRef,
-        Waypoints,
-        Goal,
-        Bumper,
-        Motion,
-        GroundTruth
-    )
-    .ok_or_else(|| unknown(datum))?
+    crate::for_each_datum!(by_datum_name!(datum, bus, make_input,)).ok_or_else(|| unknown(datum))?
 }
 
 /// A publisher for the datum named `datum`.
 pub fn output_port(bus: &Bus, datum: &str) -> Result<Box<dyn OutputPort>> {
-    by_datum_name!(
-        datum,
-        bus,
-        make_output,
-        LaserScan,
-        WheelEncoders,
-        OdoPose,
-        PoseEstimate,
-        SpeedRef,
-        Waypoints,
-        Goal,
-        Bumper,
-        Motion,
-        GroundTruth
-    )
-    .ok_or_else(|| unknown(datum))?
+    crate::for_each_datum!(by_datum_name!(datum, bus, make_output,)).ok_or_else(|| unknown(datum))?
 }

@@ -1,6 +1,9 @@
 //! A planar laser range scan (SICK LMS-like: 180°, 0.5° steps).
 
-use super::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use super::{json_float, ZeroCopySend};
 
 /// Number of beams of a scan: 180° at 0.5° resolution, both ends included.
 pub const LASER_BEAMS: usize = 361;
@@ -9,15 +12,22 @@ pub const LASER_BEAMS: usize = 361;
 /// Beam `i` points at `angle_min_rad + i * angle_increment_rad`. A beam with
 /// no return holds a range greater than `range_max_m`; `valid_beams` counts
 /// the beams with a return. Datum `laser_scan`.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("robel::LaserScan")]
+#[serde(deny_unknown_fields)]
+#[schemars(title = "robel.LaserScan")]
 pub struct LaserScan {
     pub stamp_ns: u64,
+    #[serde(serialize_with = "json_float::ser", deserialize_with = "json_float::de")]
     pub angle_min_rad: f32,
+    #[serde(serialize_with = "json_float::ser", deserialize_with = "json_float::de")]
     pub angle_increment_rad: f32,
+    #[serde(serialize_with = "json_float::ser", deserialize_with = "json_float::de")]
     pub range_max_m: f32,
     pub valid_beams: u32,
+    #[serde(serialize_with = "json_float::ser", deserialize_with = "json_float::de")]
+    #[schemars(schema_with = "json_float::schema::<[f32; LASER_BEAMS]>")]
     pub ranges_m: [f32; LASER_BEAMS],
 }
 

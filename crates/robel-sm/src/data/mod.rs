@@ -6,12 +6,18 @@
 //! same layout. Every message carries `stamp_ns`, the time of the clock that
 //! produced it (virtual or real), in nanoseconds. Units are in field names.
 //!
-//! This module owns the layouts and the datum names; it imports nothing else
-//! from the crate.
+//! Every message also has a JSON form and a JSON Schema (serde and schemars
+//! derives; non-finite floats as strings, see [`json_float`]), for
+//! recordings and logs.
+//!
+//! This module owns the layouts, the datum names and the one list of
+//! message types ([`for_each_datum!`](crate::for_each_datum)); it imports
+//! nothing else from the crate.
 
 mod contact;
 mod datum;
 mod goal;
+pub mod json_float;
 mod laser;
 mod motion;
 mod odometry;

@@ -1,14 +1,22 @@
 //! Planar poses, with and without uncertainty.
 
-use super::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use super::{json_float, ZeroCopySend};
 
 /// A planar pose in the map frame: metres and radians (θ in (-π, π]).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("robel::Pose")]
+#[serde(deny_unknown_fields)]
+#[schemars(title = "robel.Pose")]
 pub struct Pose {
+    #[serde(serialize_with = "json_float::ser", deserialize_with = "json_float::de")]
     pub x_m: f64,
+    #[serde(serialize_with = "json_float::ser", deserialize_with = "json_float::de")]
     pub y_m: f64,
+    #[serde(serialize_with = "json_float::ser", deserialize_with = "json_float::de")]
     pub theta_rad: f64,
 }
 
@@ -26,13 +34,17 @@ impl Pose {
 /// A localizer's estimate: the pose, its 3x3 covariance over (x, y, θ) in
 /// row-major order (m², m·rad, rad²), and the localizer's own confidence in
 /// the estimate, in [0, 1]. Datum `pose`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("robel::PoseEstimate")]
+#[serde(deny_unknown_fields)]
+#[schemars(title = "robel.PoseEstimate")]
 pub struct PoseEstimate {
     pub stamp_ns: u64,
     pub pose: Pose,
+    #[serde(serialize_with = "json_float::ser", deserialize_with = "json_float::de")]
     pub covariance: [f64; 9],
+    #[serde(serialize_with = "json_float::ser", deserialize_with = "json_float::de")]
     pub confidence: f64,
 }
 
@@ -49,13 +61,17 @@ impl PoseEstimate {
 
 /// The simulator's true pose of the robot, for scoring and plots only:
 /// nothing in the control loop may read it. Datum `ground_truth`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("robel::GroundTruth")]
+#[serde(deny_unknown_fields)]
+#[schemars(title = "robel.GroundTruth")]
 pub struct GroundTruth {
     pub stamp_ns: u64,
     pub pose: Pose,
+    #[serde(serialize_with = "json_float::ser", deserialize_with = "json_float::de")]
     pub v_mps: f64,
+    #[serde(serialize_with = "json_float::ser", deserialize_with = "json_float::de")]
     pub omega_radps: f64,
 }
 

@@ -1,6 +1,9 @@
 //! A planned path as a fixed-capacity list of waypoints.
 
-use super::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use super::{json_float, ZeroCopySend};
 
 /// Largest number of waypoints a path carries.
 pub const WAYPOINTS_CAPACITY: usize = 64;
@@ -9,15 +12,19 @@ pub const WAYPOINTS_CAPACITY: usize = 64;
 /// Only the first `len` entries of `xy_m` are meaningful. `plan_id` changes
 /// with every new plan; `goal_id` is the [`Goal`](super::Goal) it leads to;
 /// `status` is 0 for a valid plan and 1 when no path exists. Datum `waypoints`.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("robel::Waypoints")]
+#[serde(deny_unknown_fields)]
+#[schemars(title = "robel.Waypoints")]
 pub struct Waypoints {
     pub stamp_ns: u64,
     pub plan_id: u32,
     pub status: u32,
     pub len: u32,
     pub goal_id: u32,
+    #[serde(serialize_with = "json_float::ser", deserialize_with = "json_float::de")]
+    #[schemars(schema_with = "json_float::schema::<[[f64; 2]; WAYPOINTS_CAPACITY]>")]
     pub xy_m: [[f64; 2]; WAYPOINTS_CAPACITY],
 }
 
