@@ -72,6 +72,16 @@ fn a_recorded_sim_run_is_complete_and_deterministic() {
         }
     }
     assert!(all.windows(2).all(|w| w[0].log_time <= w[1].log_time), "file order is log-time order");
+    // The events are logged when they happen: the first switch at the start, the arrival at the end.
+    let events_channel = rec.channels.values().find(|c| c.topic == "/robel/events").unwrap().id;
+    let events: Vec<&Message> = all.iter().filter(|m| m.channel_id == events_channel).collect();
+    let first: serde_json::Value = serde_json::from_slice(&events[0].data).unwrap();
+    let last: serde_json::Value = serde_json::from_slice(&events[events.len() - 1].data).unwrap();
+    assert_eq!((first["kind"].as_str(), last["kind"].as_str()), (Some("switch"), Some("reached")), "{first} {last}");
+    let (begun, ended) = (all[0].log_time, all[all.len() - 1].log_time);
+    assert!(events[0].log_time < begun + 1_000_000_000, "the first switch logged within 1 s of the start");
+    let arrival_ns = begun + (last["t_s"].as_f64().unwrap() * 1e9) as u64;
+    assert!(events[events.len() - 1].log_time.abs_diff(arrival_ns) < 1_000_000_000 && ended >= arrival_ns);
     let run = rec.run_metadata().unwrap();
     assert_eq!((run["seed"].as_str(), run["modality"].as_str(), run["clock"].as_str()), ("2", "M1", "virtual"));
 }

@@ -83,19 +83,17 @@ pub enum SimCommand {
     Serve(Box<super::sim_serve::ServeArgs>),
 }
 
-/// Topic of the navigation's events (switches, failures, recoveries, the goal reached).
-pub const EVENTS_TOPIC: &str = "/robel/events";
 /// Topic of the actors' statistics at the end of the run.
 pub const ACTORS_TOPIC: &str = "/robel/actors";
 
-/// Writes the run's events and the actors' statistics as robel's own JSON
-/// messages, logged at the end of the run (`now_ns`); each event holds its
-/// time. The actors' step timings and overruns are wall-clock measures: left
-/// out on the virtual clock (`timings` false), so that the file stays a
-/// function of the seed.
-fn write_run_report(
+/// Writes the actors' statistics as robel's own JSON message, logged at the
+/// end of the run (`now_ns`; the navigation's events went out as they
+/// happened, on [`EVENTS_TOPIC`](crate::supervisor::EVENTS_TOPIC)). The
+/// actors' step timings and overruns are wall-clock measures: left out on
+/// the virtual clock (`timings` false), so that the file stays a function
+/// of the seed.
+fn write_actor_report(
     r: &crate::record::SharedRecorder,
-    log: &NavLog,
     actors: &[crate::actor::ActorReport],
     now_ns: u64,
     timings: bool,
@@ -103,16 +101,6 @@ fn write_run_report(
     use crate::record::scene::SceneMessage;
     use serde_json::json;
     let (num, text) = (json!({"type": "number"}), json!({"type": "string"}));
-    let event_schema = json!({
-        "title": "robel.NavEvent", "type": "object",
-        "description": "Something that happened during the navigation: t_s seconds after its start, at (x_m, y_m); kind switch, failure, recovery or reached.",
-        "properties": {"t_s": num, "x_m": {"type": ["number", "null"]}, "y_m": {"type": ["number", "null"]}, "kind": text, "detail": text},
-        "required": ["t_s", "x_m", "y_m", "kind", "detail"],
-    });
-    for e in &log.events {
-        let value = serde_json::to_value(e).map_err(|e| Error::invalid(e.to_string()))?;
-        r.write_message(&SceneMessage::json(EVENTS_TOPIC, "robel.NavEvent", &event_schema, &value), now_ns)?;
-    }
     let int = json!({"type": "integer", "minimum": 0});
     let actor_schema = json!({
         "title": "robel.ActorReports", "type": "object",
@@ -238,7 +226,7 @@ pub fn run(args: SimArgs) -> Result<i32> {
         let result = robot.navigate(goal, &mut policy, &mut log, &AtomicBool::new(false))?;
         let actors = robot.actor_reports();
         if let Some(r) = &recorder {
-            write_run_report(r, &log, &actors, robot.now_ns(), args.realtime)?;
+            write_actor_report(r, &actors, robot.now_ns(), args.realtime)?;
         }
         let recorded = recorder.map(|r| r.finish()).transpose()?;
         (result, actors, recorded)

@@ -6,11 +6,15 @@ use serde::Serialize;
 use crate::data::Pose;
 use crate::sim::plot::PlotData;
 
-/// Something that happened during a navigation, where it happened.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+/// Something that happened during the navigation: `t_s` seconds after its
+/// start, at (`x_m`, `y_m`) (null when the robot had no estimate yet).
+#[derive(Debug, Clone, Serialize, PartialEq, schemars::JsonSchema)]
+#[schemars(title = "robel.NavEvent")]
 pub struct NavEvent {
     pub t_s: f64,
+    #[schemars(with = "Option<f64>")]
     pub x_m: f64,
+    #[schemars(with = "Option<f64>")]
     pub y_m: f64,
     /// `switch`, `failure`, `recovery`, `reached`.
     pub kind: String,

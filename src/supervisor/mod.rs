@@ -4,6 +4,7 @@
 //! robot's own signals, and recovers. [`SimRobot`] puts it together with
 //! the simulator for `robel sim`, the experiments and the daemon.
 
+mod event_topic;
 mod factory;
 mod learning;
 mod log;
@@ -14,6 +15,7 @@ mod ports;
 mod robot;
 mod route_distance;
 
+pub use event_topic::{send_events, EVENTS_TOPIC, EVENT_SCHEMA};
 pub use factory::{DeviceSource, ProcessContext, RobotFactory};
 pub use learning::{ChoiceCounts, ChosenBy, FailureEvent, LearningController, SigmaStore};
 pub use log::{NavEvent, NavLog};

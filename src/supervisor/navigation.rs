@@ -11,6 +11,7 @@ use crate::data::Goal;
 use crate::error::{Error, Result};
 use crate::map::Map;
 use crate::modality::ModalitySet;
+use crate::record::SharedRecorder;
 
 use std::sync::Arc;
 
@@ -46,6 +47,9 @@ pub struct NavigationHook<'a> {
     /// Log the pose estimate as the trajectory (a robot without a
     /// simulator has no ground truth).
     pub score_with_estimate: bool,
+    /// Where each event of the log is written as it happens.
+    pub event_recorders: Vec<SharedRecorder>,
+    events_sent: usize,
 }
 
 impl<'a> NavigationHook<'a> {
@@ -86,6 +90,8 @@ impl<'a> NavigationHook<'a> {
             modalities_used: Vec::new(),
             switches: 0,
             score_with_estimate: false,
+            event_recorders: Vec::new(),
+            events_sent: 0,
         }
     }
 
@@ -137,6 +143,29 @@ impl ControlHook for NavigationHook<'_> {
     }
 
     fn control(&mut self, now_ns: u64, graph: &mut ActorGraph) -> Result<LoopEnd> {
+        let end = self.control_step(now_ns, graph);
+        self.send_events(now_ns)?;
+        end
+    }
+
+    fn factory(&mut self) -> Option<&mut dyn ActorFactory> {
+        Some(&mut *self.factory)
+    }
+
+    fn actor_fault(&mut self, now_ns: u64, fault: ActorFault, graph: &mut ActorGraph) -> Result<()> {
+        let handled = self.handle_fault(now_ns, fault, graph);
+        self.send_events(now_ns)?;
+        handled
+    }
+}
+
+impl NavigationHook<'_> {
+    /// Writes the events logged since the last call to the event recorders.
+    fn send_events(&mut self, now_ns: u64) -> Result<()> {
+        super::send_events(&self.event_recorders, &self.log.events, &mut self.events_sent, now_ns)
+    }
+
+    fn control_step(&mut self, now_ns: u64, graph: &mut ActorGraph) -> Result<LoopEnd> {
         self.ports.refresh()?;
         self.policy.observe_actors(now_ns, graph);
         self.goal.stamp_ns = now_ns;
@@ -225,11 +254,7 @@ impl ControlHook for NavigationHook<'_> {
         }
     }
 
-    fn factory(&mut self) -> Option<&mut dyn ActorFactory> {
-        Some(&mut *self.factory)
-    }
-
-    fn actor_fault(&mut self, now_ns: u64, fault: ActorFault, _graph: &mut ActorGraph) -> Result<()> {
+    fn handle_fault(&mut self, now_ns: u64, fault: ActorFault, _graph: &mut ActorGraph) -> Result<()> {
         let kind = match &fault {
             ActorFault::Restarting { .. } => "actor_restarting",
             ActorFault::Restarted { .. } => "actor_restarted",

@@ -169,6 +169,8 @@ pub struct SimRobot {
     prefix: String,
     /// The map's grid for the goals' wavefronts (progress along the route).
     progress_grid: Arc<OccupancyGrid>,
+    /// The recorders added, which also get the navigations' events.
+    recorders: Vec<SharedRecorder>,
 }
 
 /// The world actor's manifest: the simulator publishes what a bumper driver
@@ -269,6 +271,7 @@ impl SimRobot {
             next_goal_id: 1,
             prefix,
             progress_grid,
+            recorders: Vec::new(),
         })
     }
 
@@ -352,6 +355,7 @@ impl SimRobot {
             field,
         );
         hook.score_with_estimate = self.sim.is_none();
+        hook.event_recorders = self.recorders.clone();
         match &self.clock {
             ClockMode::Virtual(clock) => {
                 let tick_ns = (self.config.tick_s * 1e9).round().max(1.0) as u64;
@@ -410,7 +414,8 @@ impl SimRobot {
 
     /// Runs `recorder` (built on [`SimRobot::bus`]) as an always-running
     /// actor that drains the bus every tick, after writing the world's map
-    /// and obstacles to it once.
+    /// and obstacles to it once; each navigation's events are written to it
+    /// as they happen ([`EVENTS_TOPIC`](super::EVENTS_TOPIC)).
     pub fn add_recorder(&mut self, mut recorder: Recorder) -> Result<SharedRecorder> {
         let obstacles: Vec<Outline> = self.world.obstacles.iter().map(|o| outline(&o.shape)).collect();
         recorder.write_static(&map_scene(self.clock.now_ns(), &self.world.map, &obstacles), self.clock.now_ns())?;
@@ -423,6 +428,7 @@ impl SimRobot {
             Box::new(RecorderActor(recorder.clone())),
         )?;
         self.graph.add_fixed(actor, self.clock.now_ns())?;
+        self.recorders.push(recorder.clone());
         Ok(recorder)
     }
 
