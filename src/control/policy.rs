@@ -397,6 +397,10 @@ impl SweepPlan {
         for &s in &self.unreached {
             values[s as usize] = 0.0;
         }
+        // a goal costs nothing more, whatever it was worth when it was not a goal
+        for &g in &self.goals {
+            values[g as usize] = 0.0;
+        }
     }
 
     /// The sweeps of [`SweepPlan::solve`] from `values` (as [`SweepPlan::start_values`] left them).
@@ -705,5 +709,27 @@ mod tests {
         }
         let from_solution = solve_from(&mdp, &preds, &[g], None, &cold.values, &opts());
         assert!(from_solution.sweeps < cold.sweeps, "{} vs {}", from_solution.sweeps, cold.sweeps);
+    }
+
+    #[test]
+    fn a_state_that_became_a_goal_starts_at_zero_from_a_warm_start() {
+        // t was worth 4 while g was the goal; with t the goal, s0 must see V(t) = 0, as from a cold start
+        let mut s = Automaton::new(vec!["M1".into(), "M2".into()]).unwrap();
+        s.add("s0", "M1", Successor::State("t"), 1, 2.0).unwrap();
+        s.add("s0", "M2", Successor::State("g"), 1, 3.0).unwrap();
+        s.add("t", "M1", Successor::State("g"), 1, 4.0).unwrap();
+        let all: Vec<StateId> = (0..3).collect();
+        let mdp = Mdp::compile(&s, &all, 100.0, 1.0);
+        let preds = Predecessors::of(&mdp);
+        let (s0, t, g) = (0usize, s.state_id("t").unwrap(), s.state_id("g").unwrap());
+        let before = solve_with(&mdp, &preds, &[g], None, &opts());
+        assert_eq!((before.values[s0], before.values[t as usize]), (3.0, 4.0));
+        let cold = solve_with(&mdp, &preds, &[t], None, &opts());
+        let warm = solve_from(&mdp, &preds, &[t], None, &before.values, &opts());
+        assert_eq!(warm.values[t as usize], 0.0, "a goal costs nothing more");
+        assert_eq!((warm.values[s0], cold.values[s0]), (2.0, 2.0));
+        assert_eq!(warm.modality(&mdp, s0), Some(0), "M1 reaches the new goal t");
+        let reference = crate::control::solve_reference::solve_from(&mdp, &preds, &[t], None, &before.values, &opts());
+        assert_eq!(reference.values, warm.values);
     }
 }

@@ -49,6 +49,9 @@ pub fn solve_from(
             values[s as usize] = warm.or(tree).unwrap_or(0.0);
         }
     }
+    for &g in goals {
+        values[g as usize] = 0.0;
+    }
     let mut sweep: Vec<u32> = order.into_iter().filter(|&s| !is_goal[s as usize]).collect();
     if !undiscounted {
         for s in (0..n).filter(|&s| is_active(s) && !reached[s]) {
