@@ -19,7 +19,8 @@
 //! between watchdog pings in each phase against the expected half interval
 //! (0.5 s) and the deadline (1 s: a gap over it is late). The load average
 //! (/proc/loadavg) is printed before and after: the numbers are only
-//! meaningful with it. Nothing is asserted about timings.
+//! meaningful with it. Nothing is asserted about timings. A load test, not
+//! a micro-benchmark: its own main, its percentiles `robel::stats`'s.
 //!
 //! Set `ROBEL_BENCH_SECONDS` to change the load duration (default 5).
 
@@ -191,7 +192,7 @@ fn load(d: &Daemon, seconds: f64) -> Load {
     let elapsed = begun.elapsed().as_secs_f64();
     let cpu = (cpu_ns(d.pid) - cpu0) as f64 / (elapsed * 1e9);
     latencies.sort_unstable();
-    let pct = |p: f64| latencies[((latencies.len() as f64 * p) as usize).min(latencies.len() - 1)] as f64 / 1e6;
+    let pct = |q: f64| robel::stats::quantile_of_sorted(&latencies, q).expect("status answered") as f64 / 1e6;
     Load {
         requests: latencies.len(),
         per_s: latencies.len() as f64 / elapsed,

@@ -8,7 +8,7 @@
 //! (tests/module_map.rs checks every `crate::` path of the library's
 //! non-test code against this list):
 //!
-//! 0. [`error`], [`rng`], [`clock`], [`data`], [`map`] — the error type, the deterministic RNG, clocks, the typed bus data, the topological map.
+//! 0. [`error`], [`rng`], [`clock`], [`data`], [`map`], [`stats`] — the error type, the deterministic RNG, clocks, the typed bus data, the topological map, percentiles of samples.
 //! 1. [`bus`], [`device`], [`shipped`], [`interrupt`], [`modality`], [`htn`], [`control`] — iceoryx2 services, device interfaces, the embedded default files, Ctrl-C as a flag, modality files, the HTN planner, the control automaton Σ and its MDP.
 //! 2. [`actor`], [`fleet`], [`ros2`] — sm functions as actors and their graph, Σ shared over zenoh, a ROS 2 robot as a base process.
 //! 3. [`sim`], [`sm`], [`external`], [`synth`] — the simulated robot, the sm functions, devices served by other processes, modality synthesis.
@@ -40,6 +40,7 @@ pub mod ros2;
 pub mod shipped;
 pub mod sim;
 pub mod sm;
+pub mod stats;
 pub mod supervisor;
 pub mod synth;
 

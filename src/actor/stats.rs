@@ -1,7 +1,9 @@
 //! Per-actor run-time statistics: ticks, overruns, errors, restarts, stale
 //! inputs, step time and start
 //! jitter percentiles. Samples are kept in a bounded ring so memory does not
-//! grow with run time; percentiles are computed on demand.
+//! grow with run time; percentiles are computed on demand by
+//! [`crate::stats::quantile`] over the exact samples (at 32 Ki samples a ring
+//! is small and exact, where a histogram would round).
 
 use serde::Serialize;
 
@@ -26,12 +28,7 @@ impl Samples {
 
     /// The `q`-quantile (0..=1) of the recorded samples, nanoseconds.
     pub fn quantile(&self, q: f64) -> u64 {
-        if self.ring.is_empty() {
-            return 0;
-        }
-        let mut v = self.ring.clone();
-        let k = ((v.len() - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize;
-        *v.select_nth_unstable(k).1
+        crate::stats::quantile(&mut self.ring.clone(), q).unwrap_or(0)
     }
 
     pub fn len(&self) -> usize {

@@ -13,11 +13,11 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 use serde::Serialize;
 
-use super::percentiles_us;
 use crate::actor::{Actor, Manifest, SmFunction, StepIo};
 use crate::bus::{Bus, InputPort, Wakeup};
 use crate::data::{LaserScan, PoseEstimate};
 use crate::error::{Error, Result};
+use crate::stats::p50_p99_us;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -66,8 +66,8 @@ impl HopReport {
     /// The hop (half the round trip) percentiles of both sides, nanosecond round trips in.
     pub fn from_round_trips(mode: WakeMode, hops: usize, mut robel: Vec<u64>, mut raw: Vec<u64>) -> HopReport {
         robel.iter_mut().chain(raw.iter_mut()).for_each(|rtt| *rtt /= 2);
-        let (rp50, rp99) = percentiles_us(&mut robel);
-        let (wp50, wp99) = percentiles_us(&mut raw);
+        let (rp50, rp99) = p50_p99_us(&mut robel);
+        let (wp50, wp99) = p50_p99_us(&mut raw);
         HopReport {
             mode,
             hops,

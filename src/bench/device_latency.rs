@@ -19,13 +19,13 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use super::percentiles_us;
 use crate::bus::{devices, Bus, PrefixGuard, Subscriber};
 use crate::clock::RealClock;
 use crate::data::{LaserScan, LASER_BEAMS};
 use crate::device::DeviceChoice;
 use crate::error::{Error, Result};
 use crate::rng::Rng;
+use crate::stats::p50_p99_us;
 use crate::supervisor::{ClockMode, FixedModality, NavLog, RobotSetup, SimRobot};
 
 #[derive(Debug, Clone, Serialize)]
@@ -131,8 +131,8 @@ pub fn run(setup: super::virtual_speed::SpeedSetup, seconds: f64) -> Result<Devi
         timer.join().ok();
         let (mut hops, mut latencies, unmatched, base_scans) =
             listener.join().map_err(|_| Error::invalid("the listener thread panicked"))??;
-        let (hop_p50_us, hop_p99_us) = percentiles_us(&mut hops);
-        let (device_to_actor_p50_us, device_to_actor_p99_us) = percentiles_us(&mut latencies);
+        let (hop_p50_us, hop_p99_us) = p50_p99_us(&mut hops);
+        let (device_to_actor_p50_us, device_to_actor_p99_us) = p50_p99_us(&mut latencies);
         Ok(DeviceLatencyReport {
             seconds: begun.elapsed().as_secs_f64(),
             navigations,

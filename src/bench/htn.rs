@@ -71,7 +71,7 @@ pub fn run(dir: &Path, repeat: u32, all_max: u64, line: &mut dyn FnMut(String)) 
             Ok(Row {
                 problem: label.clone(),
                 steps,
-                first_ms: times[times.len() / 2],
+                first_ms: crate::stats::quantile_of_sorted(&times, 0.5).expect("one run at least"),
                 plans: all.as_ref().ok().filter(|_| finite).map(|s| s.plans),
                 all_ms: finite.then_some(all_ms),
                 all_error: all.err().map(|e| e.to_string()),

@@ -25,7 +25,6 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::percentiles_us;
 use crate::control::synthetic_generic::{generic_automaton, GenericSpec};
 use crate::control::{
     decide, decide_reference, solve, solve_jacobi, solve_policy_iteration, solve_threads, Automaton, AutomatonFile,
@@ -33,6 +32,7 @@ use crate::control::{
     StrategyKind,
 };
 use crate::rng::Rng;
+use crate::stats::p50_p99_us;
 use crate::{Error, Result};
 
 /// What to measure.
@@ -309,7 +309,12 @@ fn time_process(exe: &Path, args: &[&str], runs: usize) -> Result<ProcessTiming>
     times.sort_by(f64::total_cmp);
     let command =
         format!("robel {}", args.iter().map(|a| a.rsplit('/').next().unwrap_or(a)).collect::<Vec<_>>().join(" "));
-    Ok(ProcessTiming { command, best_s: times[0], median_s: times[times.len() / 2], runs: times.len() })
+    Ok(ProcessTiming {
+        command,
+        best_s: times[0],
+        median_s: crate::stats::quantile_of_sorted(&times, 0.5).expect("one run at least"),
+        runs: times.len(),
+    })
 }
 
 /// `$ROBEL_BENCH_PYTHON`, else `.venv/bin/python3` if present, else `python3`.
@@ -481,9 +486,9 @@ fn timing(path: &str, states: usize, nanos: &[u64], cpu_nanos: &[u64], made: &[D
     }
     let mut samples = nanos[1..].to_vec();
     let max_ms = samples.iter().copied().max().unwrap_or(0) as f64 / 1e6;
-    let (p50, p99) = percentiles_us(&mut samples);
+    let (p50, p99) = p50_p99_us(&mut samples);
     let count = samples.len().max(1) as f64;
-    let (cpu_p50, cpu_p99) = percentiles_us(&mut cpu_nanos[1..].to_vec());
+    let (cpu_p50, cpu_p99) = p50_p99_us(&mut cpu_nanos[1..].to_vec());
     DecisionTiming {
         path: path.to_string(),
         states,

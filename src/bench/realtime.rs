@@ -13,13 +13,13 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use super::percentiles_us;
 use crate::actor::ActorReport;
 use crate::bus::unique_prefix;
 use crate::clock::RealClock;
 use crate::error::Result;
 use crate::rng::Rng;
 use crate::sim::draw::start_and_goal;
+use crate::stats::p50_p99_us;
 use crate::supervisor::{ClockMode, FixedModality, NavLog, RobotSetup, SimRobot, SupervisorConfig};
 
 /// One half of the run.
@@ -111,7 +111,7 @@ fn run_phase(
     };
     timer.join().ok();
     let mut late = baseline.join().unwrap_or_default();
-    let (p50, p99) = percentiles_us(&mut late);
+    let (p50, p99) = p50_p99_us(&mut late);
     Ok(RealtimePhase {
         step_workers,
         seconds,

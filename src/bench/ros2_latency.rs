@@ -16,13 +16,14 @@ use std::time::{Duration, Instant};
 use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
 use serde::Serialize;
 
-use super::{bus_hop, percentiles_us};
+use super::bus_hop;
 use crate::bus::{devices, Bus, PrefixGuard, Publisher, Subscriber};
 use crate::data::{LaserScan as RobelScan, SpeedRef};
 use crate::error::{Error, Result};
 use crate::ros2::config::DiscoveryRange;
 use crate::ros2::msgs::{self, MessageType, Time, Twist};
 use crate::ros2::participant::participant;
+use crate::stats::p50_p99_us;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Ros2LatencyReport {
@@ -194,8 +195,8 @@ pub fn run(seconds: f64, scan_hz: f64) -> Result<Ros2LatencyReport> {
         let elapsed = t0.elapsed().as_secs_f64();
         let cpu = cpu_seconds(bridge.id()) - cpu0;
         let (scans_received, commands_received) = (scan_lat.len(), command_lat.len());
-        let (scan_p50_us, scan_p99_us) = percentiles_us(&mut scan_lat);
-        let (command_p50_us, command_p99_us) = percentiles_us(&mut command_lat);
+        let (scan_p50_us, scan_p99_us) = p50_p99_us(&mut scan_lat);
+        let (command_p50_us, command_p99_us) = p50_p99_us(&mut command_lat);
         Ok(Ros2LatencyReport {
             seconds: elapsed,
             scan_hz,

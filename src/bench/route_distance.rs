@@ -7,10 +7,10 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::percentiles_us;
 use crate::rng::Rng;
 use crate::sim::World;
 use crate::sm::m2d::grid::{AStar, OccupancyGrid};
+use crate::stats::p50_p99_us;
 use crate::supervisor::GoalDistanceField;
 
 /// The results for one world.
@@ -56,9 +56,9 @@ pub fn run(world: &World, goals: usize) -> RouteDistanceReport {
         std::hint::black_box(astar.plan(&grid, start, goal));
         plan.push(t.elapsed().as_nanos() as u64);
     }
-    let (build_p50, build_p99) = percentiles_us(&mut build);
-    let (read_p50, read_p99) = percentiles_us(&mut read);
-    let (astar_p50, astar_p99) = percentiles_us(&mut plan);
+    let (build_p50, build_p99) = p50_p99_us(&mut build);
+    let (read_p50, read_p99) = p50_p99_us(&mut read);
+    let (astar_p50, astar_p99) = p50_p99_us(&mut plan);
     RouteDistanceReport {
         world: world.name.clone(),
         goals,
