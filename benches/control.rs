@@ -1,32 +1,45 @@
-//! Controller benchmarks (`cargo bench --bench control`), each beside a baseline in the same run:
+//! Controller micro-benchmarks on divan (`cargo bench --bench control`, a
+//! filter such as `-- decision` runs one group), each beside its baseline in
+//! the same run:
 //!
-//! 1. decision latency, observation → π(s0), on a synthetic Σ of 1,000 states
-//!    and 10,000 (s, a, s') entries: laser scan + pose → control variables →
+//! 1. `decision`: observation → π(s0) on a synthetic Σ of 1,000 states and
+//!    10,000 (s, a, s') entries: laser scan + pose → control variables →
 //!    control state → topological route → goal projection → focused, ordered
 //!    value iteration. Repeated decisions on an unchanged Σ share its compiled
-//!    form and warm-start from the last values; "right after a record" first
+//!    form and warm-start from the last values; `after_a_record` first
 //!    records a transition (a known outcome: the compiled form is patched in
-//!    place), as at a control-state change. Baseline: the same decision with plain Jacobi
-//!    value iteration over the whole automaton (no focus, no ordering).
-//! 2. `robel mdp solve` on a synthetic Σ of 100,000 states and 5 modalities:
-//!    ordered Gauss–Seidel vs plain Jacobi, plus the file parsing it needs
-//!    (borrowing parse vs the owned `AutomatonFile`).
-//! 3. (`route`) the per-control-step cost of the optional `route_areas`
+//!    place; the record is not timed), as at a control-state change.
+//!    Baseline: `baseline_whole_sigma_jacobi`, the same decision with plain
+//!    Jacobi value iteration over the whole automaton (no focus, no
+//!    ordering). The `step_*` benches split one decision into its parts.
+//! 2. `solve`: `robel mdp solve` on a synthetic Σ of 100,000 states and 5
+//!    modalities: ordered Gauss–Seidel (on the machine's threads and serial)
+//!    vs `baseline_jacobi`, plus the file parsing it needs (borrowing parse
+//!    vs `baseline_parse_owned`, the owned `AutomatonFile`).
+//! 3. `route`: the per-control-step cost of the optional `route_areas`
 //!    variable, a topological route from the pose to the goal in the
-//!    building world, beside the control variables observed at every step
-//!    anyway.
+//!    building world, beside `baseline_control_variables`, observed at every
+//!    step anyway.
+//!
+//! Times are wall time: on a shared machine they include waiting for a core.
 
-use std::collections::HashSet;
-use std::time::{Duration, Instant};
+use std::cell::RefCell;
+use std::path::Path;
+use std::sync::LazyLock;
 
-use robel::control::synthetic::{plain_key, synthetic_automaton, SyntheticSpec};
+use divan::Bencher;
+use robel::control::synthetic::{plain_key, synthetic_automaton, Synthetic, SyntheticSpec};
 use robel::control::{
-    decide, project_route, solve, solve_jacobi, AutomatonFile, ControlConfig, ControlState, ControlVariables, Learning,
-    Level, Mdp, Reason, Route, SolveOptions, StateId, StrategyKind,
+    decide, project_route, solve, solve_jacobi, Automaton, AutomatonFile, ControlConfig, ControlState,
+    ControlVariables, Learning, Level, Mdp, Reason, Route, SolveOptions, StateId, StrategyKind,
 };
 use robel::data::{LaserScan, Pose, PoseEstimate, LASER_BEAMS};
 use robel::map::{Cell, CellColour, Edge, Map, Segment, Topology};
 use robel::rng::Rng;
+
+fn main() {
+    divan::main();
+}
 
 fn rect(name: &str, colour: CellColour, x0: f64, y0: f64, x1: f64, y1: f64) -> Cell {
     Cell { name: name.into(), colour, polygon: vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]] }
@@ -86,179 +99,198 @@ fn scan(map: &Map, pose: &Pose) -> LaserScan {
     s
 }
 
-/// This thread's on-CPU time, ns (Linux schedstat, updated at scheduler ticks:
-/// meaningful for runs of many milliseconds). On a shared machine wall time
-/// includes waiting for a core; both are reported for the long solves.
-fn cpu_ns() -> u64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
-        .unwrap_or(0)
+/// The hall, the robot's pose and scan in it, and Σ of 1,000 states whose first is the observed one.
+struct DecisionFixture {
+    config: ControlConfig,
+    map: Map,
+    pose: PoseEstimate,
+    laser: LaserScan,
+    goal: (f64, f64),
+    sigma: Automaton,
+    s0: String,
 }
 
-fn percentile(sorted: &[Duration], p: f64) -> Duration {
-    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
-}
-
-fn report(name: &str, mut samples: Vec<Duration>) -> (Duration, Duration) {
-    samples.sort();
-    let (p50, p99) = (percentile(&samples, 0.5), percentile(&samples, 0.99));
-    println!("  {name:<44} p50 {:>9.1} µs   p99 {:>9.1} µs", p50.as_secs_f64() * 1e6, p99.as_secs_f64() * 1e6);
-    (p50, p99)
-}
-
-fn decision_latency() {
-    let config = ControlConfig::default();
-    let map = hall();
-    let pose = PoseEstimate {
-        pose: Pose::new(5.0, 15.0, 0.0),
-        covariance: [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.001],
-        confidence: 0.9,
-        ..Default::default()
-    };
-    let laser = scan(&map, &pose.pose);
-    let goal = (35.0, 15.0);
-    let observed = ControlState::from_variables(
-        &ControlVariables::observe(&laser, &pose, &map, Some("M1"), &config).expect("valid observation"),
-        &config,
-    );
-    // Σ: 1,000 control states along open area → door → corridor, 10,000 (s, a, s') entries
-    let spec = SyntheticSpec {
-        states: 1000,
-        modalities: 5,
-        edges: 10_000,
-        colours: vec![CellColour::OpenArea, CellColour::LargeDoor, CellColour::Corridor],
-        failure_rate: 0.15,
-    };
-    let mut used = HashSet::new();
-    let first = observed.key();
-    let key_of = |i: usize, colour: CellColour, rng: &mut Rng| -> String {
-        if i == 0 {
-            used.insert(first.clone());
-            return first.clone();
-        }
-        loop {
-            let level = |rng: &mut Rng| Level::ALL[rng.below(3)];
-            let s = ControlState {
-                clutter: level(rng),
-                angular: level(rng),
-                inaccuracy: level(rng),
-                confidence: level(rng),
-                unmapped: None,
-                route_areas: None,
-                colour: Some(colour),
-                modality: Some(format!("M{}", 1 + rng.below(5))),
-            };
-            if used.insert(s.key()) {
-                return s.key();
+impl DecisionFixture {
+    fn new() -> Self {
+        let config = ControlConfig::default();
+        let map = hall();
+        let pose = PoseEstimate {
+            pose: Pose::new(5.0, 15.0, 0.0),
+            covariance: [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.001],
+            confidence: 0.9,
+            ..Default::default()
+        };
+        let laser = scan(&map, &pose.pose);
+        let observed = ControlState::from_variables(
+            &ControlVariables::observe(&laser, &pose, &map, Some("M1"), &config).expect("valid observation"),
+            &config,
+        );
+        // Σ: 1,000 control states along open area → door → corridor, 10,000 (s, a, s') entries
+        let spec = SyntheticSpec {
+            states: 1000,
+            modalities: 5,
+            edges: 10_000,
+            colours: vec![CellColour::OpenArea, CellColour::LargeDoor, CellColour::Corridor],
+            failure_rate: 0.15,
+        };
+        let s0 = observed.key();
+        let mut used = std::collections::HashSet::new();
+        let key_of = |i: usize, colour: CellColour, rng: &mut Rng| -> String {
+            if i == 0 {
+                used.insert(s0.clone());
+                return s0.clone();
             }
-        }
-    };
-    let synthetic = synthetic_automaton(&spec, key_of, &mut Rng::new(42, 0)).expect("synthetic automaton");
-    let mut sigma = synthetic.sigma;
-    println!(
-        "decision latency: Σ with {} states, {} (s, a, s') entries, {} modalities; s0 = {}",
-        sigma.states().len(),
-        sigma.edge_count(),
-        sigma.modalities().len(),
-        first
-    );
-    let mut rng = Rng::new(7, 0);
-    let observe_and_decide = |rng: &mut Rng| {
-        let v = ControlVariables::observe(&laser, &pose, &map, Some("M1"), &config).expect("valid observation");
-        let s0 = ControlState::from_variables(&v, &config).key();
-        let route =
-            Route::between_points(&map, (pose.pose.x_m, pose.pose.y_m), goal).expect("route").expect("connected");
-        decide(&sigma, &s0, &route, StrategyKind::Normal, Learning::On, &config, rng)
-    };
-    let d = observe_and_decide(&mut rng);
-    match &d.reason {
-        Reason::Policy { value, explored, sweeps, .. } => println!(
-            "  π(s0) = {} (V = {value:.1}), |S_g| = {}, {explored} states explored, {sweeps} sweeps",
-            d.modality,
-            d.goals.len()
-        ),
-        r => panic!("the benchmark must reach the policy, got {r:?}"),
+            loop {
+                let level = |rng: &mut Rng| Level::ALL[rng.below(3)];
+                let s = ControlState {
+                    clutter: level(rng),
+                    angular: level(rng),
+                    inaccuracy: level(rng),
+                    confidence: level(rng),
+                    unmapped: None,
+                    route_areas: None,
+                    colour: Some(colour),
+                    modality: Some(format!("M{}", 1 + rng.below(5))),
+                };
+                if used.insert(s.key()) {
+                    return s.key();
+                }
+            }
+        };
+        let sigma = synthetic_automaton(&spec, key_of, &mut Rng::new(42, 0)).expect("synthetic automaton").sigma;
+        let fixture = Self { config, map, pose, laser, goal: (35.0, 15.0), sigma, s0 };
+        let d = fixture.observe_and_decide(&mut Rng::new(7, 0));
+        assert!(matches!(d.reason, Reason::Policy { .. }), "the benchmark must reach the policy, got {:?}", d.reason);
+        fixture
     }
-    let runs = 2000;
-    let mut ordered = Vec::with_capacity(runs);
-    for _ in 0..runs {
-        let t = Instant::now();
-        std::hint::black_box(observe_and_decide(&mut rng));
-        ordered.push(t.elapsed());
+
+    fn observe(&self) -> String {
+        let v = ControlVariables::observe(&self.laser, &self.pose, &self.map, Some("M1"), &self.config)
+            .expect("valid observation");
+        ControlState::from_variables(&v, &self.config).key()
     }
-    // after a record (the supervisor records a transition at each control-state change): Σ's compiled form patched
-    let s0_id = sigma.state_id(&first).expect("s0 in Σ");
-    let repeat = {
-        let action = &sigma.state(s0_id).actions[0];
-        let o = &action.outcomes[0];
-        (sigma.modality_name(action.modality).to_string(), o.to.map(|t| sigma.state(t).key.clone()), o.mean_cost)
-    };
-    let mut cold = Vec::with_capacity(runs / 4);
-    for _ in 0..runs / 4 {
-        sigma.record(&first, &repeat.0, repeat.1.as_ref().map(String::as_str), repeat.2).expect("record");
-        let t = Instant::now();
-        let v = ControlVariables::observe(&laser, &pose, &map, Some("M1"), &config).expect("valid observation");
-        let s0 = ControlState::from_variables(&v, &config).key();
-        let route =
-            Route::between_points(&map, (pose.pose.x_m, pose.pose.y_m), goal).expect("route").expect("connected");
-        std::hint::black_box(decide(&sigma, &s0, &route, StrategyKind::Normal, Learning::On, &config, &mut rng));
-        cold.push(t.elapsed());
+
+    fn route(&self) -> Route {
+        let from = (self.pose.pose.x_m, self.pose.pose.y_m);
+        Route::between_points(&self.map, from, self.goal).expect("route").expect("connected")
     }
-    // baseline: same observation and projection, then Jacobi over the whole automaton
-    let all: Vec<StateId> = (0..sigma.states().len() as StateId).collect();
-    let opts = SolveOptions::from_config(&config);
-    let mut jacobi = Vec::with_capacity(runs / 10);
-    let mut baseline_choice = String::new();
-    for _ in 0..runs / 10 {
-        let t = Instant::now();
-        let v = ControlVariables::observe(&laser, &pose, &map, Some("M1"), &config).expect("valid observation");
-        let s0 = sigma.state_id(&ControlState::from_variables(&v, &config).key()).expect("s0 in Σ");
-        let route =
-            Route::between_points(&map, (pose.pose.x_m, pose.pose.y_m), goal).expect("route").expect("connected");
-        let projection = project_route(&sigma, s0, &route, config.route_cost_ratio);
-        let mdp = Mdp::compile(&sigma, &all, config.failure_cost, config.discount);
-        let goals: Vec<u32> = projection.goals.clone();
-        let solution = solve_jacobi(&mdp, &goals, &opts);
-        baseline_choice = sigma.modality_name(solution.modality(&mdp, s0 as usize).expect("policy")).to_string();
-        jacobi.push(t.elapsed());
+
+    fn observe_and_decide(&self, rng: &mut Rng) -> robel::control::Decision {
+        let s0 = self.observe();
+        let route = self.route();
+        decide(&self.sigma, &s0, &route, StrategyKind::Normal, Learning::On, &self.config, rng)
     }
-    // where a decision's time goes (one run of each step)
-    let t = Instant::now();
-    let v = ControlVariables::observe(&laser, &pose, &map, Some("M1"), &config).expect("valid observation");
-    let s0 = sigma.state_id(&ControlState::from_variables(&v, &config).key()).expect("s0 in Σ");
-    let t_observe = t.elapsed();
-    let t = Instant::now();
-    let route = Route::between_points(&map, (pose.pose.x_m, pose.pose.y_m), goal).expect("route").expect("connected");
-    let t_route = t.elapsed();
-    let t = Instant::now();
-    let projection = project_route(&sigma, s0, &route, config.route_cost_ratio);
-    let t_project = t.elapsed();
-    let t = Instant::now();
-    let mdp = Mdp::compile(&sigma, &projection.explored, config.failure_cost, config.discount);
-    let t_compile = t.elapsed();
-    let local_goals: Vec<u32> = (0..projection.explored.len() as u32)
-        .filter(|&i| projection.goals.contains(&projection.explored[i as usize]))
-        .collect();
-    let t = Instant::now();
-    let solution = solve(&mdp, &local_goals, &opts);
-    let t_solve = t.elapsed();
-    println!(
-        "  one decision: observe {:.0} µs, route {:.0} µs, projection {:.0} µs, compile {:.0} µs, solve {:.0} µs ({} sweeps)",
-        t_observe.as_secs_f64() * 1e6,
-        t_route.as_secs_f64() * 1e6,
-        t_project.as_secs_f64() * 1e6,
-        t_compile.as_secs_f64() * 1e6,
-        t_solve.as_secs_f64() * 1e6,
-        solution.sweeps
-    );
-    report("decide (focused, ordered), wall", ordered);
-    report("decide right after a record, wall", cold);
-    report("baseline: whole-Σ Jacobi, wall", jacobi);
-    println!("  choices: decide {} / baseline {}", d.modality, baseline_choice);
+
+    /// The sorted state ids of what the decision's projection explored, and its goals among them.
+    fn projection(&self) -> (Vec<StateId>, Vec<u32>) {
+        let s0 = self.sigma.state_id(&self.s0).expect("s0 in Σ");
+        let projection = project_route(&self.sigma, s0, &self.route(), self.config.route_cost_ratio);
+        let local_goals = (0..projection.explored.len() as u32)
+            .filter(|&i| projection.goals.contains(&projection.explored[i as usize]))
+            .collect();
+        (projection.explored, local_goals)
+    }
 }
 
-fn mdp_solve() {
+#[divan::bench_group]
+mod decision {
+    use super::*;
+
+    /// Focused, ordered value iteration on an unchanged Σ (warm).
+    #[divan::bench]
+    fn focused_ordered(bencher: Bencher) {
+        let f = DecisionFixture::new();
+        let mut rng = Rng::new(7, 0);
+        bencher.bench_local(|| f.observe_and_decide(&mut rng));
+    }
+
+    /// The same, right after Σ recorded a known outcome of s0 (one record, untimed, before each decision).
+    #[divan::bench(sample_size = 1)]
+    fn after_a_record(bencher: Bencher) {
+        let f = RefCell::new(DecisionFixture::new());
+        let repeat = {
+            let f = f.borrow();
+            let s0 = f.sigma.state_id(&f.s0).expect("s0 in Σ");
+            let action = &f.sigma.state(s0).actions[0];
+            let o = &action.outcomes[0];
+            (
+                f.sigma.modality_name(action.modality).to_string(),
+                o.to.map(|t| f.sigma.state(t).key.clone()),
+                o.mean_cost,
+            )
+        };
+        let mut rng = Rng::new(7, 0);
+        bencher
+            .with_inputs(|| {
+                let mut f = f.borrow_mut();
+                let s0 = f.s0.clone();
+                f.sigma.record(&s0, &repeat.0, repeat.1.as_ref().map(String::as_str), repeat.2).expect("record");
+            })
+            .bench_local_values(|()| f.borrow().observe_and_decide(&mut rng));
+    }
+
+    /// Baseline: the same observation and projection, then Jacobi over the whole automaton.
+    #[divan::bench]
+    fn baseline_whole_sigma_jacobi(bencher: Bencher) {
+        let f = DecisionFixture::new();
+        let all: Vec<StateId> = (0..f.sigma.states().len() as StateId).collect();
+        let opts = SolveOptions::from_config(&f.config);
+        bencher.bench_local(|| {
+            let s0 = f.sigma.state_id(&f.observe()).expect("s0 in Σ");
+            let projection = project_route(&f.sigma, s0, &f.route(), f.config.route_cost_ratio);
+            let mdp = Mdp::compile(&f.sigma, &all, f.config.failure_cost, f.config.discount);
+            let solution = solve_jacobi(&mdp, &projection.goals, &opts);
+            solution.modality(&mdp, s0 as usize).expect("policy")
+        });
+    }
+
+    #[divan::bench]
+    fn step_observe(bencher: Bencher) {
+        let f = DecisionFixture::new();
+        bencher.bench_local(|| f.observe());
+    }
+
+    #[divan::bench]
+    fn step_route(bencher: Bencher) {
+        let f = DecisionFixture::new();
+        bencher.bench_local(|| f.route());
+    }
+
+    #[divan::bench]
+    fn step_projection(bencher: Bencher) {
+        let f = DecisionFixture::new();
+        let s0 = f.sigma.state_id(&f.s0).expect("s0 in Σ");
+        let route = f.route();
+        bencher.bench_local(|| project_route(&f.sigma, s0, &route, f.config.route_cost_ratio));
+    }
+
+    #[divan::bench]
+    fn step_compile_focused(bencher: Bencher) {
+        let f = DecisionFixture::new();
+        let (explored, _) = f.projection();
+        bencher.bench_local(|| Mdp::compile(&f.sigma, &explored, f.config.failure_cost, f.config.discount));
+    }
+
+    /// The focused solve from cold values (a decision warm-starts from the last one's).
+    #[divan::bench]
+    fn step_solve_focused(bencher: Bencher) {
+        let f = DecisionFixture::new();
+        let (explored, goals) = f.projection();
+        let mdp = Mdp::compile(&f.sigma, &explored, f.config.failure_cost, f.config.discount);
+        let opts = SolveOptions::from_config(&f.config);
+        bencher.bench_local(|| solve(&mdp, &goals, &opts));
+    }
+}
+
+/// Σ of 100,000 states compiled whole, its goals, and its JSON file (about 120 MB).
+struct SolveFixture {
+    synthetic: Synthetic,
+    mdp: Mdp,
+    json: String,
+    opts: SolveOptions,
+}
+
+static SOLVE: LazyLock<SolveFixture> = LazyLock::new(|| {
     let spec = SyntheticSpec {
         states: 100_000,
         modalities: 5,
@@ -266,135 +298,116 @@ fn mdp_solve() {
         colours: vec![CellColour::OpenArea, CellColour::LargeDoor, CellColour::Corridor, CellColour::OpenArea],
         failure_rate: 0.1,
     };
-    let t = Instant::now();
     let synthetic = synthetic_automaton(&spec, plain_key, &mut Rng::new(1, 0)).expect("synthetic automaton");
-    let sigma = synthetic.sigma;
-    println!(
-        "mdp solve: Σ with {} states, {} modalities, {} (s, a, s') entries, {} goals (generated in {:.0} ms)",
-        sigma.states().len(),
-        sigma.modalities().len(),
-        sigma.edge_count(),
-        synthetic.goals.len(),
-        t.elapsed().as_secs_f64() * 1e3
-    );
+    let sigma = &synthetic.sigma;
     let goal_keys: Vec<String> = synthetic.goals.iter().map(|&g| sigma.state(g).key.clone()).collect();
-    let json = serde_json::to_string(&AutomatonFile::from_automaton(&sigma, &goal_keys, 1000.0)).expect("json");
-    let t = Instant::now();
-    let file = AutomatonFile::parse(std::path::Path::new("bench.json"), &json).expect("parse");
-    let reread = file.to_automaton(std::path::Path::new("bench.json")).expect("import");
-    let parse = t.elapsed();
-    assert_eq!(reread.edge_count(), sigma.edge_count());
-    let t = Instant::now();
-    let (borrowed, _, _) = AutomatonFile::parse_automaton(std::path::Path::new("bench.json"), &json).expect("parse");
-    let parse_borrowed = t.elapsed();
-    assert!(borrowed == reread, "both parses give the same Σ");
-    let threads = robel::control::solve_threads(0);
-    let opts = SolveOptions { failure_cost: 1000.0, discount: 1.0, tolerance: 1e-9, max_sweeps: 100_000, threads };
-    let serial_opts = SolveOptions { threads: 1, ..opts };
+    let json = serde_json::to_string(&AutomatonFile::from_automaton(sigma, &goal_keys, 1000.0)).expect("json");
+    let opts = SolveOptions {
+        failure_cost: 1000.0,
+        discount: 1.0,
+        tolerance: 1e-9,
+        max_sweeps: 100_000,
+        threads: robel::control::solve_threads(0),
+    };
     let all: Vec<StateId> = (0..sigma.states().len() as StateId).collect();
-    let t = Instant::now();
-    let mdp = Mdp::compile(&sigma, &all, opts.failure_cost, opts.discount);
-    let compile = t.elapsed();
-    let t = Instant::now();
-    let (_, order) = robel::control::distances_to_goals(&mdp, &synthetic.goals);
-    println!(
-        "  backward Dijkstra from the goals (part of the solve): {:.1} ms, {} states reach a goal",
-        t.elapsed().as_secs_f64() * 1e3,
-        order.len()
-    );
-    let mut best_ordered = Duration::MAX;
-    let mut best_ordered_cpu = Duration::MAX;
-    let mut ordered = None;
-    for _ in 0..5 {
-        let c = cpu_ns();
-        let t = Instant::now();
-        let s = solve(&mdp, &synthetic.goals, &opts);
-        best_ordered = best_ordered.min(t.elapsed());
-        best_ordered_cpu = best_ordered_cpu.min(Duration::from_nanos(cpu_ns() - c));
-        ordered = Some(s);
+    let mdp = Mdp::compile(sigma, &all, opts.failure_cost, opts.discount);
+    SolveFixture { synthetic, mdp, json, opts }
+});
+
+const BENCH_FILE: &str = "bench.json";
+
+/// Each sample is one call: these take from milliseconds to half a second.
+#[divan::bench_group(sample_count = 5, sample_size = 1)]
+mod solve {
+    use super::*;
+
+    /// On `solve_threads(0)` threads (the machine's cores).
+    #[divan::bench]
+    fn ordered_gauss_seidel(bencher: Bencher) {
+        let f = &*SOLVE;
+        bencher.bench_local(|| solve(&f.mdp, &f.synthetic.goals, &f.opts));
     }
-    let ordered = ordered.expect("ran");
-    let mut best_serial = Duration::MAX;
-    let mut serial = None;
-    for _ in 0..5 {
-        let t = Instant::now();
-        let s = solve(&mdp, &synthetic.goals, &serial_opts);
-        best_serial = best_serial.min(t.elapsed());
-        serial = Some(s);
+
+    #[divan::bench]
+    fn ordered_gauss_seidel_serial(bencher: Bencher) {
+        let f = &*SOLVE;
+        let serial = SolveOptions { threads: 1, ..f.opts };
+        bencher.bench_local(|| solve(&f.mdp, &f.synthetic.goals, &serial));
     }
-    let serial = serial.expect("ran");
-    let serial_diff = ordered.values.iter().zip(&serial.values).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-    let c = cpu_ns();
-    let t = Instant::now();
-    let jacobi = solve_jacobi(&mdp, &synthetic.goals, &opts);
-    let jacobi_time = t.elapsed();
-    let jacobi_cpu = Duration::from_nanos(cpu_ns() - c);
-    let max_diff = ordered.values.iter().zip(&jacobi.values).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-    let same_policy = (0..mdp.len()).filter(|&s| ordered.policy[s] == jacobi.policy[s]).count();
-    println!(
-        "  JSON ({:.0} MB) parse + import: borrowing {:.0} ms (`mdp solve`), baseline owned {:.0} ms; compile to CSR {:.1} ms",
-        json.len() as f64 / 1e6,
-        parse_borrowed.as_secs_f64() * 1e3,
-        parse.as_secs_f64() * 1e3,
-        compile.as_secs_f64() * 1e3
-    );
-    println!(
-        "  ordered Gauss–Seidel, {threads} thread(s)    {:>8.1} ms wall, {:>8.1} ms on-CPU (this thread)  ({} sweeps, converged {})",
-        best_ordered.as_secs_f64() * 1e3,
-        best_ordered_cpu.as_secs_f64() * 1e3,
-        ordered.sweeps,
-        ordered.converged
-    );
-    println!(
-        "  same, serial (1 thread)                {:>8.1} ms wall                   ({} sweeps, converged {}); max |ΔV| {serial_diff:.1e}",
-        best_serial.as_secs_f64() * 1e3,
-        serial.sweeps,
-        serial.converged
-    );
-    println!(
-        "  baseline: Jacobi value iteration       {:>8.1} ms wall, {:>8.1} ms on-CPU (this thread)  ({} sweeps, converged {})",
-        jacobi_time.as_secs_f64() * 1e3,
-        jacobi_cpu.as_secs_f64() * 1e3,
-        jacobi.sweeps,
-        jacobi.converged
-    );
-    println!("  max |V_ordered − V_jacobi| = {max_diff:.2e}; same policy in {same_policy} of {} states", mdp.len());
+
+    #[divan::bench]
+    fn baseline_jacobi(bencher: Bencher) {
+        let f = &*SOLVE;
+        bencher.bench_local(|| solve_jacobi(&f.mdp, &f.synthetic.goals, &f.opts));
+    }
+
+    /// Backward Dijkstra from the goals (a part of the ordered solve).
+    #[divan::bench]
+    fn distances_to_goals(bencher: Bencher) {
+        let f = &*SOLVE;
+        bencher.bench_local(|| robel::control::distances_to_goals(&f.mdp, &f.synthetic.goals));
+    }
+
+    #[divan::bench]
+    fn compile_to_csr(bencher: Bencher) {
+        let f = &*SOLVE;
+        let all: Vec<StateId> = (0..f.synthetic.sigma.states().len() as StateId).collect();
+        bencher.bench_local(|| Mdp::compile(&f.synthetic.sigma, &all, f.opts.failure_cost, f.opts.discount));
+    }
+
+    /// The JSON file to Σ, borrowing from the text (what `robel mdp solve` does).
+    #[divan::bench]
+    fn parse_borrowing(bencher: Bencher) {
+        let f = &*SOLVE;
+        bencher.bench_local(|| AutomatonFile::parse_automaton(Path::new(BENCH_FILE), &f.json).expect("parse"));
+    }
+
+    /// Baseline: the owned `AutomatonFile`, then Σ from it.
+    #[divan::bench]
+    fn baseline_parse_owned(bencher: Bencher) {
+        let f = &*SOLVE;
+        bencher.bench_local(|| {
+            let file = AutomatonFile::parse(Path::new(BENCH_FILE), &f.json).expect("parse");
+            file.to_automaton(Path::new(BENCH_FILE)).expect("import")
+        });
+    }
 }
 
-fn route_per_step() {
-    let world = robel::sim::World::load(std::path::Path::new("config/worlds/building.toml")).expect("building world");
-    let map = &world.map;
-    let config = ControlConfig::default();
-    let pose = PoseEstimate { pose: Pose::new(5.0, 15.0, 0.0), confidence: 0.9, ..Default::default() };
-    let laser = scan(map, &pose.pose);
-    let goal = (25.0, 5.0); // an office across the corridor: five areas
-    let runs = 2000;
-    let mut observe = Vec::with_capacity(runs);
-    let mut route = Vec::with_capacity(runs);
-    for _ in 0..runs {
-        let t = Instant::now();
-        std::hint::black_box(ControlVariables::observe(&laser, &pose, map, Some("M1"), &config).expect("valid"));
-        observe.push(t.elapsed());
-        let t = Instant::now();
-        std::hint::black_box(Route::between_points(map, (5.0, 15.0), goal).expect("valid map"));
-        route.push(t.elapsed());
-    }
-    println!("per control step, building ({} cells), {runs} runs:", map.topology.cells.len());
-    report("control variables (baseline, every step)", observe);
-    report("route to the goal (route_areas on)", route);
+/// The building world (34 cells), the pose and its scan, the goal an office across the corridor (five areas).
+struct RouteFixture {
+    world: robel::sim::World,
+    config: ControlConfig,
+    pose: PoseEstimate,
+    laser: LaserScan,
 }
 
-/// `cargo bench --bench control [-- decision|solve|route]`: all parts, or those named.
-fn main() {
-    let only: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
-    let wanted = |name: &str| only.is_empty() || only.iter().any(|o| o == name);
-    if wanted("decision") {
-        decision_latency();
+impl RouteFixture {
+    fn new() -> Self {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/worlds/building.toml");
+        let world = robel::sim::World::load(&path).expect("building world");
+        let pose = PoseEstimate { pose: Pose::new(5.0, 15.0, 0.0), confidence: 0.9, ..Default::default() };
+        let laser = scan(&world.map, &pose.pose);
+        Self { world, config: ControlConfig::default(), pose, laser }
     }
-    if wanted("solve") {
-        mdp_solve();
+}
+
+#[divan::bench_group]
+mod route {
+    use super::*;
+
+    /// The `route_areas` variable: a route to the goal at every control step.
+    #[divan::bench]
+    fn route_to_the_goal(bencher: Bencher) {
+        let f = RouteFixture::new();
+        bencher.bench_local(|| Route::between_points(&f.world.map, (5.0, 15.0), (25.0, 5.0)).expect("valid map"));
     }
-    if wanted("route") {
-        route_per_step();
+
+    /// Baseline: the control variables, observed at every step anyway.
+    #[divan::bench]
+    fn baseline_control_variables(bencher: Bencher) {
+        let f = RouteFixture::new();
+        bencher.bench_local(|| {
+            ControlVariables::observe(&f.laser, &f.pose, &f.world.map, Some("M1"), &f.config).expect("valid")
+        });
     }
 }

@@ -1,5 +1,7 @@
 //! Modality synthesis throughput and memory: `cargo bench --bench synth`
 //! (the same benchmark as `robel bench synth`; see `robel::bench::synth`).
+//! A report of rates and peak memory per phase rather than timed calls, so
+//! its own main, not divan.
 
 fn main() {
     // `cargo bench --bench synth -- WORD` runs only the catalogues whose label contains WORD
