@@ -34,8 +34,8 @@ impl Drop for Killed {
     }
 }
 
-/// The scans the client received: (subscription id, decoded scan).
-async fn receive_scans(url: &str, wanted: usize) -> Vec<(u32, FoxScan)> {
+/// The scans the client received: (subscription id, decoded scan); why not, naming the step.
+async fn receive_scans(url: &str, wanted: usize) -> Result<Vec<(u32, FoxScan)>, String> {
     let mut request = url.into_client_request().unwrap();
     request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
     let (mut ws, response) = tokio_tungstenite::connect_async(request).await.expect("connects");
@@ -43,8 +43,11 @@ async fn receive_scans(url: &str, wanted: usize) -> Vec<(u32, FoxScan)> {
     let mut scans = Vec::new();
     let mut subscribed = false;
     while scans.len() < wanted {
-        let msg = tokio::time::timeout(Duration::from_secs(20), ws.next()).await.expect("a message in time");
-        match msg.expect("the stream stays open").expect("a frame") {
+        let msg = tokio::time::timeout(Duration::from_secs(20), ws.next())
+            .await
+            .map_err(|_| format!("no message within 20 s ({} scans so far)", scans.len()))?;
+        let frame = msg.ok_or_else(|| format!("the stream ended after {} scans", scans.len()))?;
+        match frame.map_err(|e| format!("a bad frame after {} scans: {e}", scans.len()))? {
             Message::Text(text) => {
                 let v: serde_json::Value = serde_json::from_str(&text).unwrap();
                 if v["op"] != "advertise" || subscribed {
@@ -71,7 +74,7 @@ async fn receive_scans(url: &str, wanted: usize) -> Vec<(u32, FoxScan)> {
             _ => {}
         }
     }
-    scans
+    Ok(scans)
 }
 
 #[test]
@@ -96,10 +99,20 @@ fn a_client_subscribes_to_the_scan_and_decodes_what_was_published() {
         line.clear();
     }
     let url = url.expect("robel sim prints the live view's URL");
-    // Drain robel sim's stderr from now on: a full pipe would block the run (and its scans).
-    std::thread::spawn(move || for _ in stderr.lines() {});
+    // Drain robel sim's stderr from now on (a full pipe would block the run
+    // and its scans), kept to explain a failure.
+    let log = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+    let kept = log.clone();
+    std::thread::spawn(move || {
+        for line in stderr.lines().map_while(Result::ok) {
+            kept.lock().unwrap().push_str(&(line + "\n"));
+        }
+    });
     let rt = tokio::runtime::Runtime::new().unwrap();
-    let scans = rt.block_on(receive_scans(&url, 3));
+    let scans = rt.block_on(receive_scans(&url, 3)).unwrap_or_else(|e| {
+        let status = child.0.try_wait().ok().flatten();
+        panic!("{e}; robel sim exited: {status:?}; its stderr:\n{}", log.lock().unwrap())
+    });
     // Let the run end so that the file is complete, then compare.
     let status = child.0.wait().unwrap();
     assert!(status.success(), "{status}");
@@ -150,7 +163,7 @@ fn robeld_serves_its_robot_live_when_configured() {
     let r = c.request(serde_json::json!({"cmd": "navigate", "target": target})).unwrap();
     assert_eq!(r["ok"], true, "{r}");
     let rt = tokio::runtime::Runtime::new().unwrap();
-    let scans = rt.block_on(receive_scans(&url, 1));
+    let scans = rt.block_on(receive_scans(&url, 1)).unwrap_or_else(|e| panic!("{e}; robeld:\n{}", robeld.log()));
     for (_, fox) in &scans {
         assert_eq!((fox.frame_id.as_str(), fox.ranges.len()), ("base_link", robel::data::LASER_BEAMS));
         assert!(fox.ranges.iter().any(|r| r.is_finite() && *r > 0.0), "some beam sees a wall");

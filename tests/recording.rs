@@ -47,13 +47,14 @@ fn a_recorded_sim_run_is_complete_and_deterministic() {
         ("/pose", "foxglove.PoseInFrame"),
         ("/pose_true", "foxglove.PoseInFrame"),
         ("/plan", "foxglove.SceneUpdate"),
+        ("/band", "foxglove.SceneUpdate"),
         ("/goal", "foxglove.SceneUpdate"),
         ("/map", "foxglove.SceneUpdate"),
     ] {
         assert_eq!(wk.get(t), Some(&s), "{wk:?}");
     }
     let topics = rec.topics();
-    for t in ["laser_scan", "pose", "odo_pose", "speed_ref", "motion", "ground_truth", "goal", "waypoints"] {
+    for t in ["laser_scan", "pose", "odo_pose", "speed_ref", "motion", "ground_truth", "goal", "waypoints", "band"] {
         assert!(topics[t] > 0, "{t}: {topics:?}");
     }
     assert_eq!(rec.other_topics()["/scan"], topics["laser_scan"], "one drawing per scan");
@@ -285,6 +286,7 @@ print(json.dumps({"schemas": schemas, "counts": counts, "meta": meta, "records":
         ("/pose", "foxglove.PoseInFrame"),
         ("/pose_true", "foxglove.PoseInFrame"),
         ("/plan", "foxglove.SceneUpdate"),
+        ("/band", "foxglove.SceneUpdate"),
         ("/map", "foxglove.SceneUpdate"),
     ] {
         assert_eq!(schemas[topic], serde_json::json!([name, "protobuf", "protobuf"]), "{topic}: {schemas}");

@@ -133,6 +133,24 @@ class GroundTruth(_Message):
         return "robel::GroundTruth"
 
 
+BAND_CAPACITY = 128
+
+
+class ElasticBand(_Message):
+    _fields_ = [
+        ("stamp_ns", ctypes.c_uint64),
+        ("plan_id", ctypes.c_uint32),
+        ("len", ctypes.c_uint32),
+        ("state", ctypes.c_uint32),
+        ("_pad", ctypes.c_uint32),
+        ("bubbles", (ctypes.c_double * 3) * BAND_CAPACITY),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "robel::ElasticBand"
+
+
 class Goal(_Message):
     _fields_ = [
         ("stamp_ns", ctypes.c_uint64),
@@ -296,6 +314,7 @@ DATUM_TYPES: dict[str, type] = {
     "bumper": Bumper,
     "motion": Motion,
     "ground_truth": GroundTruth,
+    "band": ElasticBand,
 }
 
 # The Rust layouts (size, alignment); checked at import so that a wrong field
@@ -305,6 +324,7 @@ _LAYOUTS = {
     LaserScan: (1472, 8),
     PoseEstimate: (112, 8),
     GroundTruth: (48, 8),
+    ElasticBand: (3096, 8),
     Goal: (40, 8),
     SpeedRef: (24, 8),
     WheelEncoders: (24, 8),

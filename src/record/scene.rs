@@ -35,6 +35,8 @@ pub const POSE_TOPIC: &str = "/pose";
 pub const TRUE_POSE_TOPIC: &str = "/pose_true";
 /// Topic of the plan.
 pub const PLAN_TOPIC: &str = "/plan";
+/// Topic of the elastic band.
+pub const BAND_TOPIC: &str = "/band";
 /// Topic of the goal.
 pub const GOAL_TOPIC: &str = "/goal";
 /// Topic of the map.
@@ -213,6 +215,28 @@ impl ToScene for Goal {
     }
 }
 
+impl ToScene for ElasticBand {
+    /// The band's centre line, and each bubble as a flat disc (red while the band is blocked).
+    fn scene(&self, out: &mut Vec<SceneMessage>) {
+        let bubbles = self.as_slice();
+        let mut e = entity(self.stamp_ns, "band");
+        let centre = bubbles.iter().map(|b| point([b[0], b[1]], 0.03)).collect();
+        e.lines.push(line(fg::line_primitive::Type::LineStrip, centre, 0.03, colour(1.0, 0.55, 0.0, 1.0)));
+        let (r, g) = if self.state == ElasticBand::STATE_BLOCKED { (0.9, 0.1) } else { (1.0, 0.7) };
+        for b in bubbles {
+            let d = 2.0 * b[2].max(0.0);
+            e.cylinders.push(fg::CylinderPrimitive {
+                pose: Some(planar_pose(&Pose::new(b[0], b[1], 0.0))),
+                size: Some(fg::Vector3 { x: d, y: d, z: 0.01 }),
+                bottom_scale: 1.0,
+                top_scale: 1.0,
+                color: colour(r, g, 0.1, 0.15),
+            });
+        }
+        out.push(SceneMessage::new(BAND_TOPIC, &fg::SceneUpdate { deletions: vec![], entities: vec![e] }));
+    }
+}
+
 impl ToScene for WheelEncoders {}
 impl ToScene for OdoPose {}
 impl ToScene for SpeedRef {}
@@ -310,5 +334,19 @@ mod tests {
         assert_eq!((tf.parent_frame_id.as_str(), tf.child_frame_id.as_str()), (MAP_FRAME, ROBOT_FRAME));
         let q = tf.rotation.unwrap();
         assert!((q.z - 0.5f64.sqrt()).abs() < 1e-12 && (q.w - 0.5f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_band_is_a_line_and_a_disc_per_bubble() {
+        let b = ElasticBand::from_bubbles(7, 3, ElasticBand::STATE_BLOCKED, &[[0.0, 0.0, 0.5], [1.0, 0.5, 0.25]]);
+        let mut out = Vec::new();
+        b.scene(&mut out);
+        assert_eq!((out.len(), out[0].topic, out[0].schema.name.as_str()), (1, BAND_TOPIC, "foxglove.SceneUpdate"));
+        let update = fg::SceneUpdate::decode(out[0].data.as_slice()).unwrap();
+        let e = &update.entities[0];
+        assert_eq!((e.id.as_str(), e.frame_id.as_str(), e.lines[0].points.len()), ("band", MAP_FRAME, 2));
+        let discs: Vec<f64> = e.cylinders.iter().map(|c| c.size.unwrap().x).collect();
+        assert_eq!(discs, [1.0, 0.5], "a disc of the bubble's diameter");
+        assert!(e.cylinders[0].color.unwrap().g < 0.5, "red while blocked");
     }
 }

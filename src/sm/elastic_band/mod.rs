@@ -45,7 +45,7 @@ use super::obstacle_memory::ObstacleMemory;
 use super::{parse_params, FunctionEnv};
 use crate::actor::{SmFunction, StepIo};
 use crate::data::Datum;
-use crate::data::{LaserScan, Pose, PoseEstimate, SpeedRef, Waypoints};
+use crate::data::{ElasticBand as BandMessage, LaserScan, Pose, PoseEstimate, SpeedRef, Waypoints};
 use crate::device::RobotSpec;
 use crate::error::{Error, Result};
 use band::{Band, BandConfig, ClearanceGrid};
@@ -53,7 +53,7 @@ use band::{Band, BandConfig, ClearanceGrid};
 /// What this function's code reads and publishes (checked against its manifest by `sm::wiring`).
 pub const WIRING: crate::sm::wiring::Wiring = crate::sm::wiring::Wiring {
     reads: &[<Waypoints as Datum>::NAME, <LaserScan as Datum>::NAME, <PoseEstimate as Datum>::NAME],
-    writes: &[<SpeedRef as Datum>::NAME],
+    writes: &[<SpeedRef as Datum>::NAME, <BandMessage as Datum>::NAME],
 };
 
 /// The function's name in manifests and modality files.
@@ -545,7 +545,24 @@ impl SmFunction for ElasticBand {
             self.state = state;
         }
         io.publish(SpeedRef { stamp_ns: io.now_ns(), v_mps: v, omega_radps: w });
+        io.publish(self.band_message(io.now_ns()));
         Ok(())
+    }
+}
+
+impl ElasticBand {
+    /// The band as it is after this step, for display (datum `band`).
+    fn band_message(&self, now_ns: u64) -> BandMessage {
+        let state = match self.state {
+            BandState::NoInput => BandMessage::STATE_NO_INPUT,
+            BandState::NoPlan => BandMessage::STATE_NO_PLAN,
+            BandState::Following => BandMessage::STATE_FOLLOWING,
+            BandState::Blocked => BandMessage::STATE_BLOCKED,
+            BandState::Arrived => BandMessage::STATE_ARRIVED,
+        };
+        let bubbles: Vec<[f64; 3]> = self.band.bubbles().iter().map(|b| [b.center[0], b.center[1], b.rho_m]).collect();
+        let plan_id = self.plan.as_ref().map_or(0, |p| p.plan_id);
+        BandMessage::from_bubbles(now_ns, plan_id, state, &bubbles)
     }
 }
 

@@ -38,7 +38,8 @@ macro_rules! for_each_datum {
             $crate::data::Goal = "goal",
             $crate::data::Bumper = "bumper",
             $crate::data::Motion = "motion",
-            $crate::data::GroundTruth = "ground_truth"
+            $crate::data::GroundTruth = "ground_truth",
+            $crate::data::ElasticBand = "band"
         ] }
     };
 }

@@ -14,6 +14,7 @@
 //! message types ([`for_each_datum!`](crate::for_each_datum)); it imports
 //! nothing else from the crate.
 
+mod band;
 mod contact;
 mod datum;
 mod goal;
@@ -25,6 +26,7 @@ mod pose;
 mod speed;
 mod waypoints;
 
+pub use band::{ElasticBand, BAND_CAPACITY};
 pub use contact::Bumper;
 pub use datum::{Datum, DATUM_NAMES};
 pub use goal::Goal;
@@ -59,5 +61,6 @@ mod layout_tests {
         assert_eq!((size_of::<Bumper>(), offset_of!(Bumper, x_m)), (32, 16));
         assert_eq!((size_of::<Motion>(), offset_of!(Motion, stale)), (32, 24));
         assert_eq!((size_of::<GroundTruth>(), offset_of!(GroundTruth, v_mps)), (48, 32));
+        assert_eq!((size_of::<ElasticBand>(), offset_of!(ElasticBand, bubbles)), (3096, 24));
     }
 }
