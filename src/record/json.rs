@@ -51,8 +51,9 @@ pub fn decode<T: JsonMessage>(data: &[u8], restamp: Option<u64>) -> std::result:
 }
 
 /// The JSON Schema of `T` (draft 2020-12, nested messages inlined): its
-/// title (`robel.LaserScan`) names the MCAP schema.
-pub fn schema<T: JsonMessage>() -> Value {
+/// title (`robel.LaserScan`) names the MCAP schema. For any recorded JSON
+/// message, a datum or robel's own (`robel.NavEvent`).
+pub fn schema<T: JsonSchema>() -> Value {
     let generator = SchemaSettings::draft2020_12().with(|s| s.inline_subschemas = true).into_generator();
     generator.into_root_schema_for::<T>().to_value()
 }

@@ -4,7 +4,8 @@
 //! recovery and arrival as it happens. The schema is derived from
 //! [`NavEvent`].
 
-use schemars::generate::SchemaSettings;
+use std::sync::OnceLock;
+
 use serde_json::Value;
 
 use super::NavEvent;
@@ -17,9 +18,10 @@ pub const EVENTS_TOPIC: &str = "/robel/events";
 /// Schema name of an event.
 pub const EVENT_SCHEMA: &str = "robel.NavEvent";
 
-fn event_schema() -> Value {
-    let generator = SchemaSettings::draft2020_12().into_generator();
-    generator.into_root_schema_for::<NavEvent>().to_value()
+/// The schema of [`NavEvent`], derived once.
+fn event_schema() -> &'static Value {
+    static SCHEMA: OnceLock<Value> = OnceLock::new();
+    SCHEMA.get_or_init(crate::record::schema::<NavEvent>)
 }
 
 /// Writes the events of `events` after the first `*sent` to `recorders`, at
@@ -32,7 +34,7 @@ pub fn send_events(recorders: &[SharedRecorder], events: &[NavEvent], sent: &mut
     let schema = event_schema();
     for e in &events[*sent..] {
         let value = serde_json::to_value(e).map_err(|e| Error::invalid(e.to_string()))?;
-        let message = SceneMessage::json(EVENTS_TOPIC, EVENT_SCHEMA, &schema, &value);
+        let message = SceneMessage::json(EVENTS_TOPIC, EVENT_SCHEMA, schema, &value);
         for r in recorders {
             r.write_message(&message, now_ns)?;
         }

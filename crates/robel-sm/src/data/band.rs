@@ -52,16 +52,7 @@ impl ElasticBand {
     /// keeping both ends.
     pub fn from_bubbles(stamp_ns: u64, plan_id: u32, state: u32, bubbles: &[[f64; 3]]) -> Self {
         let mut b = Self { stamp_ns, plan_id, state, ..Self::default() };
-        let n = bubbles.len();
-        if n <= BAND_CAPACITY {
-            b.bubbles[..n].copy_from_slice(bubbles);
-            b.len = n as u32;
-        } else {
-            for i in 0..BAND_CAPACITY {
-                b.bubbles[i] = bubbles[i * (n - 1) / (BAND_CAPACITY - 1)];
-            }
-            b.len = BAND_CAPACITY as u32;
-        }
+        b.len = super::thin_into(bubbles, &mut b.bubbles) as u32;
         b
     }
 }

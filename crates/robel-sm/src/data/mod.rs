@@ -39,6 +39,22 @@ pub use waypoints::{Waypoints, WAYPOINTS_CAPACITY};
 
 pub use iceoryx2::prelude::ZeroCopySend;
 
+/// Copies `src` into the front of `dst` and returns how many entries are
+/// used: all of `src` when it fits, else `dst.len()` entries taken evenly
+/// along it, both ends kept (a path or a band thinned to a message's
+/// fixed capacity).
+fn thin_into<T: Copy>(src: &[T], dst: &mut [T]) -> usize {
+    let (n, cap) = (src.len(), dst.len());
+    if n <= cap {
+        dst[..n].copy_from_slice(src);
+        return n;
+    }
+    for (i, d) in dst.iter_mut().enumerate() {
+        *d = src[i * (n - 1) / (cap - 1)];
+    }
+    cap
+}
+
 #[cfg(test)]
 mod layout_tests {
     //! The layouts documented in docs/devices.md ("Wire layout of every

@@ -47,17 +47,7 @@ impl Waypoints {
     /// dropped from the middle so the path keeps its final point.
     pub fn from_points(stamp_ns: u64, plan_id: u32, points: &[[f64; 2]]) -> Self {
         let mut w = Self { stamp_ns, plan_id, ..Self::default() };
-        let n = points.len();
-        if n <= WAYPOINTS_CAPACITY {
-            w.xy_m[..n].copy_from_slice(points);
-            w.len = n as u32;
-        } else {
-            for i in 0..WAYPOINTS_CAPACITY {
-                let j = i * (n - 1) / (WAYPOINTS_CAPACITY - 1);
-                w.xy_m[i] = points[j];
-            }
-            w.len = WAYPOINTS_CAPACITY as u32;
-        }
+        w.len = super::thin_into(points, &mut w.xy_m) as u32;
         w
     }
 }
