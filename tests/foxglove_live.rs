@@ -4,7 +4,8 @@
 //! `foxglove.LaserScan` schema, subscribes, receives binary MessageData
 //! frames and decodes them: each is a scan the same run recorded, range
 //! for range. robeld with `[foxglove] listen` serves its robot the same
-//! way. A bad address is refused naming the flag.
+//! way, with the controller's decisions on `/robel/decision`. A bad address
+//! is refused naming the flag.
 
 mod common;
 #[path = "common/daemon.rs"]
@@ -34,66 +35,97 @@ impl Drop for Killed {
     }
 }
 
-/// The scans a client received: (subscription id, decoded scan). A client
-/// that got no scan at all connects once more, the first failure printed
-/// (robeld's live view once gave a client nothing for 20 s in a full test
-/// run: not yet understood).
-async fn receive_scans(url: &str, wanted: usize) -> Result<Vec<(u32, FoxScan)>, String> {
-    match receive_scans_once(url, wanted).await {
-        Err(e) if e.contains("after 0 scans") || e.contains("(0 scans so far)") => {
-            eprintln!("live view: {e}; connecting again");
-            receive_scans_once(url, wanted).await.map_err(|again| format!("{e}; then, connected again: {again}"))
+type Socket = tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// A Foxglove WebSocket client subscribed to some topics.
+struct LiveClient {
+    ws: Socket,
+    /// Subscription id (the topic's index in the list subscribed to) → topic.
+    topics: Vec<String>,
+}
+
+impl LiveClient {
+    /// Connects to `url`, waits until every one of `topics` is advertised
+    /// (checking each advertised schema against `schemas`) and subscribes to
+    /// them, subscription id i for `topics[i]`.
+    async fn subscribe(url: &str, topics: &[(&str, &str, &str)]) -> Result<LiveClient, String> {
+        let mut request = url.into_client_request().unwrap();
+        request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+        let (ws, response) = tokio_tungstenite::connect_async(request).await.expect("connects");
+        assert_eq!(response.headers()["sec-websocket-protocol"], "foxglove.sdk.v1");
+        let mut client = LiveClient { ws, topics: topics.iter().map(|t| t.0.to_string()).collect() };
+        let mut ids = vec![None; topics.len()];
+        while ids.iter().any(Option::is_none) {
+            let Message::Text(text) = client.next_frame("the advertisements").await? else { continue };
+            let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+            if v["op"] != "advertise" {
+                continue;
+            }
+            for c in v["channels"].as_array().unwrap() {
+                if let Some(i) = topics.iter().position(|t| c["topic"] == t.0) {
+                    let (_, schema, encoding) = topics[i];
+                    assert_eq!(
+                        (c["schemaName"].as_str(), c["encoding"].as_str()),
+                        (Some(schema), Some(encoding)),
+                        "{c}"
+                    );
+                    ids[i] = Some(c["id"].clone());
+                }
+            }
         }
-        other => other,
+        let subscriptions: Vec<_> =
+            ids.iter().enumerate().map(|(i, id)| serde_json::json!({"id": i, "channelId": id})).collect();
+        let sub = serde_json::json!({"op": "subscribe", "subscriptions": subscriptions});
+        client.ws.send(Message::Text(sub.to_string().into())).await.unwrap();
+        Ok(client)
+    }
+
+    /// The next frame; a server's error status (a refused subscription) fails.
+    async fn next_frame(&mut self, waiting_for: &str) -> Result<Message, String> {
+        let msg = tokio::time::timeout(Duration::from_secs(20), self.ws.next())
+            .await
+            .map_err(|_| format!("no message within 20 s while waiting for {waiting_for}"))?;
+        let frame = msg.ok_or_else(|| format!("the stream ended while waiting for {waiting_for}"))?;
+        let frame = frame.map_err(|e| format!("a bad frame while waiting for {waiting_for}: {e}"))?;
+        if let Message::Text(text) = &frame {
+            let v: serde_json::Value = serde_json::from_str(text).unwrap();
+            if v["op"] == "status" && v["level"] != 0 {
+                return Err(format!("the server says {v} while waiting for {waiting_for}"));
+            }
+        }
+        Ok(frame)
+    }
+
+    /// The next message on a subscribed topic: (topic, payload).
+    async fn next_message(&mut self, waiting_for: &str) -> Result<(String, Vec<u8>), String> {
+        loop {
+            if let Message::Binary(b) = self.next_frame(waiting_for).await? {
+                // MessageData: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
+                assert_eq!(b[0], 1, "MessageData");
+                let id = u32::from_le_bytes(b[1..5].try_into().unwrap()) as usize;
+                return Ok((self.topics[id].clone(), b[13..].to_vec()));
+            }
+        }
     }
 }
 
-/// One client's scans; why none, naming the step.
-async fn receive_scans_once(url: &str, wanted: usize) -> Result<Vec<(u32, FoxScan)>, String> {
-    let mut request = url.into_client_request().unwrap();
-    request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
-    let (mut ws, response) = tokio_tungstenite::connect_async(request).await.expect("connects");
-    assert_eq!(response.headers()["sec-websocket-protocol"], "foxglove.sdk.v1");
+const SCAN: (&str, &str, &str) = ("/scan", "foxglove.LaserScan", "protobuf");
+const DECISION: (&str, &str, &str) = ("/robel/decision", "robel.Decision", "json");
+
+/// The first `wanted` scans a client received from `url`.
+async fn receive_scans(url: &str, wanted: usize) -> Result<Vec<FoxScan>, String> {
+    let mut client = LiveClient::subscribe(url, &[SCAN]).await?;
     let mut scans = Vec::new();
-    let mut subscribed = false;
     while scans.len() < wanted {
-        let msg = tokio::time::timeout(Duration::from_secs(20), ws.next())
-            .await
-            .map_err(|_| format!("no message within 20 s ({} scans so far)", scans.len()))?;
-        let frame = msg.ok_or_else(|| format!("the stream ended after {} scans", scans.len()))?;
-        match frame.map_err(|e| format!("a bad frame after {} scans: {e}", scans.len()))? {
-            Message::Text(text) => {
-                let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-                if v["op"] != "advertise" || subscribed {
-                    continue;
-                }
-                let Some(scan) = v["channels"].as_array().unwrap().iter().find(|c| c["topic"] == "/scan") else {
-                    continue;
-                };
-                assert_eq!(
-                    (scan["schemaName"].as_str(), scan["encoding"].as_str()),
-                    (Some("foxglove.LaserScan"), Some("protobuf")),
-                    "{scan}"
-                );
-                let sub = serde_json::json!({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": scan["id"]}]});
-                ws.send(Message::Text(sub.to_string().into())).await.unwrap();
-                subscribed = true;
-            }
-            Message::Binary(b) => {
-                // MessageData: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
-                assert_eq!(b[0], 1, "MessageData");
-                let id = u32::from_le_bytes(b[1..5].try_into().unwrap());
-                scans.push((id, FoxScan::decode(&b[13..]).expect("a foxglove.LaserScan")));
-            }
-            _ => {}
-        }
+        let (_, data) = client.next_message(&format!("scan {}", scans.len() + 1)).await?;
+        scans.push(FoxScan::decode(data.as_slice()).expect("a foxglove.LaserScan"));
     }
     Ok(scans)
 }
 
 /// `robel sim --realtime --foxglove` recording to `file`, and the first
 /// three scans a client received from it; why not, with robel sim's stderr.
-fn live_sim(file: &std::path::Path) -> Result<(Killed, Vec<(u32, FoxScan)>), String> {
+fn live_sim(file: &std::path::Path) -> Result<(Killed, Vec<FoxScan>), String> {
     let child = Command::new(env!("CARGO_BIN_EXE_robel"))
         .args(["sim", "--realtime", "--foxglove", "127.0.0.1:0", "--start", "5,5", "--goal", "14,5"])
         .args(["--record-topics", "laser_scan,pose,ground_truth", "--record", file.to_str().unwrap()])
@@ -121,7 +153,7 @@ fn live_sim(file: &std::path::Path) -> Result<(Killed, Vec<(u32, FoxScan)>), Str
         }
     });
     let rt = tokio::runtime::Runtime::new().unwrap();
-    match rt.block_on(receive_scans_once(&url, 3)) {
+    match rt.block_on(receive_scans(&url, 3)) {
         Ok(scans) => Ok((child, scans)),
         Err(e) => {
             std::thread::sleep(Duration::from_secs(1)); // what robel sim writes as it fails
@@ -136,16 +168,7 @@ fn a_client_subscribes_to_the_scan_and_decodes_what_was_published() {
     let _turn = ONE_RUN_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("live.mcap");
-    // A run whose client got no scan is run once more, its failure printed
-    // (seen about once in ten runs, the server gone before the first scan:
-    // not yet understood).
-    let (mut child, scans) = match live_sim(&file) {
-        Ok(run) => run,
-        Err(e) => {
-            eprintln!("robel sim's live view gave no scan ({e}); running it again");
-            live_sim(&file).unwrap_or_else(|again| panic!("{e}\nthen, run again: {again}"))
-        }
-    };
+    let (mut child, scans) = live_sim(&file).unwrap_or_else(|e| panic!("{e}"));
     // Let the run end so that the file is complete, then compare.
     let status = child.0.wait().unwrap();
     assert!(status.success(), "{status}");
@@ -156,8 +179,7 @@ fn a_client_subscribes_to_the_scan_and_decodes_what_was_published() {
         .iter()
         .map(|m| decode(&m.data, None).unwrap())
         .collect();
-    for (id, fox) in &scans {
-        assert_eq!(*id, 7);
+    for fox in &scans {
         assert_eq!((fox.frame_id.as_str(), fox.ranges.len()), ("base_link", robel::data::LASER_BEAMS));
         let t = fox.timestamp.unwrap();
         let stamp = t.sec() as u64 * 1_000_000_000 + t.nsec() as u64;
@@ -191,16 +213,40 @@ fn robeld_serves_its_robot_live_when_configured() {
         .and_then(|rest| rest.split('"').next())
         .unwrap_or_else(|| panic!("robeld logs the live view's URL:\n{text}"))
         .to_string();
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let fail = |e: String| -> ! { panic!("{e}; robeld:\n{}", robeld.log()) };
+    // Subscribed before the navigation starts, so its first decision is seen.
+    let mut live = rt.block_on(LiveClient::subscribe(&url, &[SCAN, DECISION])).unwrap_or_else(|e| fail(e));
     let mut c = daemon::client(&socket);
     let target = daemon::free_point_near(&mut c, 12.0, 0.6);
     let r = c.request(serde_json::json!({"cmd": "navigate", "target": target})).unwrap();
     assert_eq!(r["ok"], true, "{r}");
-    let rt = tokio::runtime::Runtime::new().unwrap();
-    let scans = rt.block_on(receive_scans(&url, 1)).unwrap_or_else(|e| panic!("{e}; robeld:\n{}", robeld.log()));
-    for (_, fox) in &scans {
-        assert_eq!((fox.frame_id.as_str(), fox.ranges.len()), ("base_link", robel::data::LASER_BEAMS));
-        assert!(fox.ranges.iter().any(|r| r.is_finite() && *r > 0.0), "some beam sees a wall");
+    let status = c.request(serde_json::json!({"cmd": "status"})).unwrap();
+    let modalities = status["status"]["robot"]["modalities"].as_array().cloned().unwrap_or_default();
+    assert!(!modalities.is_empty(), "{status}");
+    let (mut scans, mut decision) = (0, None);
+    while scans == 0 || decision.is_none() {
+        let (topic, data) = rt
+            .block_on(live.next_message(&format!("a scan and a decision ({scans} scans so far)")))
+            .unwrap_or_else(|e| fail(e));
+        if topic == SCAN.0 {
+            let fox = FoxScan::decode(data.as_slice()).expect("a foxglove.LaserScan");
+            assert_eq!((fox.frame_id.as_str(), fox.ranges.len()), ("base_link", robel::data::LASER_BEAMS));
+            assert!(fox.ranges.iter().any(|r| r.is_finite() && *r > 0.0), "some beam sees a wall");
+            scans += 1;
+        } else {
+            decision = Some(serde_json::from_slice::<serde_json::Value>(&data).expect("a decision is JSON"));
+        }
     }
+    // The navigation's first choice: π's decision in the start's control state.
+    let d = decision.unwrap();
+    assert_eq!(d["choice"]["made_by"], "decision", "{d}");
+    assert_eq!(d["state"], d["choice"]["state"], "{d}");
+    let modality = d["modality"].as_str().unwrap();
+    assert_eq!(modality, d["choice"]["modality"], "{d}");
+    assert!(modalities.iter().any(|m| m == modality), "{modality} not in {modalities:?}");
+    assert!(d["choice"]["reason"]["kind"].is_string(), "{d}");
+    assert!(d["t_s"].as_f64().is_some_and(|t| t >= 0.0), "{d}");
 }
 
 #[test]

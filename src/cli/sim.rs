@@ -186,14 +186,7 @@ pub fn run(args: SimArgs) -> Result<i32> {
     let (result, actors, recorded) = {
         let mut robot = SimRobot::new(setup, clock)?;
         let live = match &args.foxglove {
-            Some(addr) => {
-                let server = std::sync::Arc::new(LiveServer::start(parse_listen("--foxglove", addr)?)?);
-                eprintln!(
-                    "robel sim: Foxglove live view on {} (Foxglove: Open connection, Foxglove WebSocket)",
-                    server.url()
-                );
-                Some(server)
-            }
+            Some(addr) => Some(std::sync::Arc::new(LiveServer::start(parse_listen("--foxglove", addr)?)?)),
             None => None,
         };
         let mut outputs: Vec<Box<dyn Output>> = Vec::new();
@@ -222,6 +215,13 @@ pub fn run(args: SimArgs) -> Result<i32> {
             }
             Some(robot.add_recorder(recorder)?)
         };
+        // Only now, with every channel declared (see `Recorder::new`), is a client told where to connect.
+        if let Some(server) = &live {
+            eprintln!(
+                "robel sim: Foxglove live view on {} (Foxglove: Open connection, Foxglove WebSocket)",
+                server.url()
+            );
+        }
         let mut policy = FixedModality::new(&args.modality);
         let result = robot.navigate(goal, &mut policy, &mut log, &AtomicBool::new(false))?;
         let actors = robot.actor_reports();

@@ -18,6 +18,7 @@
 //! modality. [`hold`] then keeps a modality that has not yet run
 //! `min_run_s`, whatever was decided.
 
+use schemars::JsonSchema;
 use serde::Serialize;
 
 use std::sync::TryLockError;
@@ -29,15 +30,17 @@ use super::{
 use crate::rng::Rng;
 
 /// Q(s0, a) of one modality, and how often it was run in s0.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
 pub struct ModalityValue {
     pub modality: String,
+    /// Unbounded (never reaching a goal) is written as null, as JSON has no infinity.
+    #[schemars(with = "Option<f64>")]
     pub q: f64,
     pub samples: u64,
 }
 
 /// Why a modality was chosen.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Reason {
     /// Initial expansion: the running modality was kept, or a random one drawn.
@@ -47,7 +50,14 @@ pub enum Reason {
     /// The modality has fewer than `min_samples` samples in s0.
     UnderSampled { samples: u64, min_samples: u64 },
     /// π(s0) of the value iteration towards S_g.
-    Policy { value: f64, values: Vec<ModalityValue>, explored: usize, sweeps: usize, converged: bool },
+    Policy {
+        #[schemars(with = "Option<f64>")]
+        value: f64,
+        values: Vec<ModalityValue>,
+        explored: usize,
+        sweeps: usize,
+        converged: bool,
+    },
     /// S_g is empty and no arrival is known: one-step look-ahead.
     NoGoal { values: Vec<ModalityValue>, explored: usize },
     /// s0 was never seen (no outcome in Σ): `decided` is the policy (or
@@ -59,8 +69,8 @@ pub enum Reason {
     Held { wanted: String, running_s: f64, min_run_s: f64, decided: Box<Reason> },
 }
 
-/// A decision, serializable for `explain`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// A decision, serializable for `explain` and the live view.
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
 pub struct Decision {
     /// s0's key.
     pub state: String,

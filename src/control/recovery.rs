@@ -17,13 +17,14 @@
 //! covers every modality: under `unattempted` most failures in a long
 //! navigation were global at the first failure.
 
+use schemars::JsonSchema;
 use serde::Serialize;
 
 use super::{Automaton, RecoveryRule, StrategyKind};
 use crate::rng::Rng;
 
 /// What to do after a failure.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Recovery {
     /// Run `modality` from the parent state; `candidates` were the untried ones.

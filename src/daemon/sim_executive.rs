@@ -29,7 +29,7 @@ use crate::modality::ModalitySet;
 use crate::record::{all_topics, LiveServer, Recorder};
 use crate::sim::World;
 use crate::supervisor::{
-    ClockMode, FailureReason, LearningController, ModalityPolicy, NavLog, NavResult, Observation, RobotSetup,
+    Choice, ClockMode, FailureReason, LearningController, ModalityPolicy, NavLog, NavResult, Observation, RobotSetup,
     SigmaStore, SimRobot, SupervisorConfig,
 };
 
@@ -222,10 +222,11 @@ impl SimExecutive {
 /// Serves the robot's bus traffic live to Foxglove on `addr` (`[foxglove] listen`).
 fn serve_foxglove(robot: &mut SimRobot, addr: std::net::SocketAddr) -> crate::Result<()> {
     let server = Arc::new(LiveServer::start(addr)?);
-    tracing::info!(url = server.url(), "Foxglove live view");
     let outputs: Vec<Box<dyn crate::record::Output>> = vec![Box::new(server.output())];
     let recorder = Recorder::new(robot.bus(), &all_topics(), outputs)?;
     robot.add_recorder(recorder)?;
+    // logged once every channel is declared (see `Recorder::new`)
+    tracing::info!(url = server.url(), "Foxglove live view");
     Ok(())
 }
 
@@ -279,6 +280,7 @@ fn robot_thread(
             actors_ns: None,
             monitor: monitor.as_mut(),
             seams: robot.device_seams(),
+            forced_over: None,
         };
         let result = robot.navigate(goal, &mut policy, &mut NavLog::new(), &cancel);
         let missing = policy.monitor.as_deref().map(missing_devices).unwrap_or_default();
@@ -403,6 +405,8 @@ struct DaemonPolicy<'a> {
     actors_ns: Option<u64>,
     monitor: Option<&'a mut DeviceMonitor>,
     seams: crate::external::seam::DeviceSeams,
+    /// The modality forced over the controller's last choice, until that choice is published.
+    forced_over: Option<String>,
 }
 
 /// How often the `actors` snapshot is refreshed while a navigation runs.
@@ -449,7 +453,10 @@ impl ModalityPolicy for DaemonPolicy<'_> {
         let reason = if c.last_choice_was_policy() { "policy" } else { "exploration" };
         drop(c);
         let (chosen, reason) = match forced {
-            Some(f) => (f, "forced"),
+            Some(f) => {
+                self.forced_over = Some(f.clone());
+                (f, "forced")
+            }
             None => (chosen, reason),
         };
         self.publish(obs, &chosen, reason, state);
@@ -500,6 +507,14 @@ impl ModalityPolicy for DaemonPolicy<'_> {
             }
         };
         self.shared.lock().expect("not poisoned").events.push(event);
+    }
+
+    fn take_choice(&mut self) -> Option<Choice> {
+        let choice = self.controller.lock().expect("not poisoned").take_choice()?;
+        Some(match self.forced_over.take() {
+            Some(modality) => Choice::Forced { modality, overridden: Box::new(choice) },
+            None => choice,
+        })
     }
 }
 

@@ -73,6 +73,10 @@ impl ModalityPolicy for RecoveryBudget<'_> {
     fn last_choice_was_policy(&self) -> bool {
         self.inner.last_choice_was_policy()
     }
+
+    fn take_choice(&mut self) -> Option<crate::supervisor::Choice> {
+        self.inner.take_choice()
+    }
 }
 
 #[cfg(test)]

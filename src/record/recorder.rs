@@ -101,9 +101,22 @@ impl Recorder {
                 schema: Schema::new(name, SCHEMA_ENCODING, text),
                 metadata: BTreeMap::from([("service".to_string(), bus.service_name(topic))]),
             })?;
+            // Its drawing's channels too, now: a channel created after a
+            // Foxglove client connected is advertised to it by the SDK before
+            // the SDK records it as advertised, so a client that subscribes at
+            // once is refused ("Unknown channel ID") and never gets it.
+            for m in port.scene_channels() {
+                r.scene_channel(&m)?;
+            }
             r.topics.push(Topic { port, channel });
         }
         Ok(r)
+    }
+
+    /// Declares the channel of `m`'s topic and schema now, before its
+    /// first message (`m`'s data is not written); see [`Recorder::new`] for why.
+    pub fn declare(&mut self, m: &SceneMessage) -> Result<()> {
+        self.scene_channel(m).map(|_| ())
     }
 
     fn add_channel(&mut self, spec: ChannelSpec) -> Result<usize> {

@@ -30,6 +30,10 @@ pub trait RecordPort: Send {
     fn topic(&self) -> &str;
     /// Every sample that arrived since the last call, oldest first.
     fn drain(&mut self, each: &mut dyn FnMut(Sample)) -> Result<usize>;
+    /// The drawing of a sample of this topic (its topics and schemas; the
+    /// data is a default sample's), so that its channels can be declared
+    /// before the first sample arrives.
+    fn scene_channels(&self) -> Vec<SceneMessage>;
 }
 
 /// Publishes JSON-encoded messages of a topic.
@@ -57,6 +61,11 @@ impl<T: JsonMessage + ToScene> RecordPort for Rec<T> {
             v.scene(&mut scene);
             each(Sample { stamp_ns: v.stamp_ns(), json: json::encode(v), scene })
         })
+    }
+    fn scene_channels(&self) -> Vec<SceneMessage> {
+        let mut scene = Vec::new();
+        T::default().scene(&mut scene);
+        scene
     }
 }
 

@@ -24,6 +24,11 @@ fn event_schema() -> &'static Value {
     SCHEMA.get_or_init(crate::record::schema::<NavEvent>)
 }
 
+/// The events' channel, to declare before the first event ([`crate::record::Recorder::declare`]).
+pub fn event_channel() -> SceneMessage {
+    SceneMessage::json(EVENTS_TOPIC, EVENT_SCHEMA, event_schema(), &Value::Null)
+}
+
 /// Writes the events of `events` after the first `*sent` to `recorders`, at
 /// `now_ns`, and counts them as sent.
 pub fn send_events(recorders: &[SharedRecorder], events: &[NavEvent], sent: &mut usize, now_ns: u64) -> Result<()> {

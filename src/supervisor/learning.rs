@@ -16,7 +16,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::{FailureReason, ModalityPolicy, Observation};
+use super::{Choice, FailureReason, ModalityPolicy, Observation};
 use crate::control::{
     colour_runs, decide, hold, recover, transition_cost, Automaton, ControlConfig, ControlVariables, Decision,
     Discretizer, Learning, PersistentAutomaton, Reason, Recovery, Route, Running, StrategyKind, Successor, TaskHistory,
@@ -210,6 +210,8 @@ pub struct LearningController {
     failed: BTreeMap<String, Vec<String>>,
     last_state: Option<String>,
     last_decision: Option<Decision>,
+    /// The last decision or recovery, until the navigation publishes it.
+    unsent: Option<Choice>,
     last_was_policy: bool,
     route: Option<Route>,
     /// The modality run before any observation (the last one used).
@@ -243,6 +245,7 @@ impl LearningController {
             failed: BTreeMap::new(),
             last_state: None,
             last_decision: None,
+            unsent: None,
             last_was_policy: false,
             route: None,
             fallback,
@@ -362,6 +365,7 @@ impl LearningController {
             }
         }
         let modality = d.modality.clone();
+        self.unsent = Some(Choice::Decision(d.clone()));
         self.last_decision = Some(d);
         modality
     }
@@ -500,7 +504,10 @@ impl ModalityPolicy for LearningController {
         tracing::info!(%parent, %reason, "failure; recovering from the parent state");
         let (attempted, failed) = (modalities_from(&self.attempted, &parent), modalities_from(&self.failed, &parent));
         let history = TaskHistory { attempted: &attempted, failed: &failed };
-        match recover(self.sigma.automaton(), &parent, history, self.strategy, self.config.recovery, &mut self.rng) {
+        let recovery =
+            recover(self.sigma.automaton(), &parent, history, self.strategy, self.config.recovery, &mut self.rng);
+        self.unsent = Some(Choice::Recovery(recovery.clone()));
+        match recovery {
             Recovery::Retry { modality, .. } => {
                 self.attempted.entry(parent.clone()).or_default().push(modality.clone());
                 *self.counts.choices.entry(modality.clone()).or_default() += 1;
@@ -539,6 +546,10 @@ impl ModalityPolicy for LearningController {
 
     fn last_choice_was_policy(&self) -> bool {
         self.last_was_policy
+    }
+
+    fn take_choice(&mut self) -> Option<Choice> {
+        self.unsent.take()
     }
 }
 

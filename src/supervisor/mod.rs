@@ -4,6 +4,7 @@
 //! robot's own signals, and recovers. [`SimRobot`] puts it together with
 //! the simulator for `robel sim`, the experiments and the daemon.
 
+mod decision_topic;
 mod event_topic;
 mod factory;
 mod learning;
@@ -15,7 +16,10 @@ mod ports;
 mod robot;
 mod route_distance;
 
-pub use event_topic::{send_events, EVENTS_TOPIC, EVENT_SCHEMA};
+pub use decision_topic::{
+    decision_channel, decision_message, send_decision, Choice, DecisionMessage, DECISION_SCHEMA, DECISION_TOPIC,
+};
+pub use event_topic::{event_channel, send_events, EVENTS_TOPIC, EVENT_SCHEMA};
 pub use factory::{DeviceSource, ProcessContext, RobotFactory};
 pub use learning::{ChoiceCounts, ChosenBy, FailureEvent, LearningController, SigmaStore};
 pub use log::{NavEvent, NavLog};

@@ -47,7 +47,7 @@ pub struct NavigationHook<'a> {
     /// Log the pose estimate as the trajectory (a robot without a
     /// simulator has no ground truth).
     pub score_with_estimate: bool,
-    /// Where each event of the log is written as it happens.
+    /// Where each event of the log, and each choice of the policy, is written as it happens.
     pub event_recorders: Vec<SharedRecorder>,
     events_sent: usize,
 }
@@ -144,6 +144,9 @@ impl ControlHook for NavigationHook<'_> {
 
     fn control(&mut self, now_ns: u64, graph: &mut ActorGraph) -> Result<LoopEnd> {
         let end = self.control_step(now_ns, graph);
+        if let Some(choice) = self.policy.take_choice() {
+            super::send_decision(&self.event_recorders, secs(now_ns - self.started_ns), &choice, now_ns)?;
+        }
         self.send_events(now_ns)?;
         end
     }

@@ -49,6 +49,12 @@ pub trait ModalityPolicy {
     fn last_choice_was_policy(&self) -> bool {
         false
     }
+    /// The choice made since the last call, with its reason, if any (for
+    /// [`DECISION_TOPIC`](super::DECISION_TOPIC)); a navigation makes at
+    /// most one per control step.
+    fn take_choice(&mut self) -> Option<super::Choice> {
+        None
+    }
 }
 
 /// One modality for the whole navigation; a failure ends it. A switch can

@@ -415,8 +415,11 @@ impl SimRobot {
     /// Runs `recorder` (built on [`SimRobot::bus`]) as an always-running
     /// actor that drains the bus every tick, after writing the world's map
     /// and obstacles to it once; each navigation's events are written to it
-    /// as they happen ([`EVENTS_TOPIC`](super::EVENTS_TOPIC)).
+    /// as they happen ([`EVENTS_TOPIC`](super::EVENTS_TOPIC)), and the
+    /// controller's choices ([`DECISION_TOPIC`](super::DECISION_TOPIC)).
     pub fn add_recorder(&mut self, mut recorder: Recorder) -> Result<SharedRecorder> {
+        recorder.declare(&super::event_channel())?;
+        recorder.declare(&super::decision_channel())?;
         let obstacles: Vec<Outline> = self.world.obstacles.iter().map(|o| outline(&o.shape)).collect();
         recorder.write_static(&map_scene(self.clock.now_ns(), &self.world.map, &obstacles), self.clock.now_ns())?;
         let recorder = SharedRecorder::new(recorder);
