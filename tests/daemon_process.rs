@@ -636,13 +636,12 @@ fn learning_events_reach_subscribers_and_the_cli_prints_them() {
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
-    // The subscriber is registered once its own connection counts as a client.
+    // The event is sent once the daemon counts the subscription.
     let begun = Instant::now();
-    while d.client().request(json!({"cmd": "status"})).unwrap()["status"]["daemon"]["clients"].as_u64() < Some(2) {
+    while d.client().request(json!({"cmd": "status"})).unwrap()["status"]["daemon"]["subscribers"].as_u64() < Some(1) {
         assert!(begun.elapsed() < Duration::from_secs(20));
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(100));
     let out = Command::new(ROBEL).args(["learning", "off", "--socket"]).arg(&d.socket).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let mut line = String::new();

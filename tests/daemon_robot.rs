@@ -95,12 +95,17 @@ fn after_kill_9_the_restarted_daemon_cleans_up_and_keeps_what_it_acknowledged() 
     let mut c = connect(dir.path());
     let target = near_goal(&mut c);
     assert_eq!(c.request(json!({"cmd": "navigate", "target": target})).unwrap()["ok"], true);
-    // Let it learn a little, then read what it has made durable.
+    // Let it learn a little (three transitions, or what the navigation made
+    // once it ended), then read what it has made durable.
     let begun = Instant::now();
     let mut acknowledged = 0;
-    while acknowledged < 3 && begun.elapsed() < Duration::from_secs(60) {
+    loop {
         std::thread::sleep(Duration::from_millis(300));
         acknowledged = automaton_observations(&mut c);
+        let idle = c.request(json!({"cmd": "status"})).unwrap()["status"]["robot"]["task"]["state"] == "idle";
+        if acknowledged >= 3 || (idle && acknowledged >= 1) || begun.elapsed() > Duration::from_secs(60) {
+            break;
+        }
     }
     assert!(acknowledged >= 1, "no transition learned within a minute");
     assert!(shm_segments(&prefix) > 0, "the running robot has iceoryx2 segments");

@@ -186,11 +186,12 @@ fn a_driver_that_dies_fails_the_navigation_naming_the_service() {
     // not at a fixed time that, under load, may come before the robot has started.
     let killer = std::thread::spawn(move || {
         let mut scans = watcher.subscriber_on::<LaserScan>("laser_scan").unwrap();
-        let begun = std::time::Instant::now();
-        while !scans.refresh().unwrap() && begun.elapsed() < Duration::from_secs(30) {
+        // five scans taken in by the robot: it has been driving on them for a while
+        let (begun, mut taken) = (std::time::Instant::now(), 0);
+        while taken < 5 && begun.elapsed() < Duration::from_secs(30) {
+            taken += scans.drain(|_| ()).unwrap();
             std::thread::sleep(Duration::from_millis(10));
         }
-        std::thread::sleep(Duration::from_millis(500));
         let _ = driver.0.kill();
         let _ = driver.0.wait();
         std::mem::forget(driver);

@@ -132,6 +132,19 @@ fn wait_for_process_actor(name: &str, test: &str) -> u32 {
     panic!("no process actor {name} appeared");
 }
 
+/// Waits (up to 20 s) until `count` speed references reached the bus of
+/// test `test`: the modality, its process actor included, is driving.
+fn wait_for_speed_refs(test: &str, count: usize) {
+    let bus = robel::bus::Bus::open(&format!("tp{test}"), &prefix(test)).unwrap();
+    let mut refs = bus.subscriber_on::<robel::data::SpeedRef>("speed_ref").unwrap();
+    let (until, mut seen) = (Instant::now() + Duration::from_secs(20), 0);
+    while seen < count {
+        assert!(Instant::now() < until, "{seen} speed references within 20 s");
+        seen += refs.drain(|_| ()).unwrap();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 fn signal(pid: u32, sig: i32) {
     // SAFETY: plain syscall.
     assert_eq!(unsafe { libc::kill(pid as i32, sig) }, 0, "kill({pid}, {sig})");
@@ -205,7 +218,7 @@ fn a_process_actor_killed_on_the_real_clock_is_restarted_and_the_navigation_goes
     let killed = std::sync::Mutex::new(None);
     let run = navigate("kill", dir.path(), "M2", ClockMode::Real(RealClock::new()), || {
         let pid = wait_for_process_actor("nd", "kill");
-        std::thread::sleep(Duration::from_millis(1500));
+        wait_for_speed_refs("kill", 10);
         signal(pid, libc::SIGKILL);
         *killed.lock().unwrap() = Some(pid);
     });
@@ -228,7 +241,7 @@ fn a_hung_process_actor_fails_its_step_and_is_replaced() {
     let stopped = std::sync::Mutex::new(None);
     let run = navigate("hang", dir.path(), "M2", ClockMode::Real(RealClock::new()), || {
         let pid = wait_for_process_actor("nd", "hang");
-        std::thread::sleep(Duration::from_millis(1500));
+        wait_for_speed_refs("hang", 10);
         signal(pid, libc::SIGSTOP);
         *stopped.lock().unwrap() = Some(pid);
     });

@@ -104,6 +104,7 @@ impl Daemon {
                 "state_dir": settings.state_dir,
                 "instance": settings.config.robot.instance,
                 "clients": self.clients.load(Ordering::Relaxed),
+                "subscribers": self.events.subscribers(),
                 "max_clients": settings.config.socket.max_clients,
                 "watchdog_s": self.watchdog.map(|d| d.as_secs_f64()),
             },
