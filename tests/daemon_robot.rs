@@ -98,15 +98,14 @@ fn after_kill_9_the_restarted_daemon_cleans_up_and_keeps_what_it_acknowledged() 
     // Let it learn a little (three transitions, or what the navigation made
     // once it ended), then read what it has made durable.
     let begun = Instant::now();
-    let mut acknowledged = 0;
-    loop {
+    let acknowledged = loop {
         std::thread::sleep(Duration::from_millis(300));
-        acknowledged = automaton_observations(&mut c);
+        let acknowledged = automaton_observations(&mut c);
         let idle = c.request(json!({"cmd": "status"})).unwrap()["status"]["robot"]["task"]["state"] == "idle";
         if acknowledged >= 3 || (idle && acknowledged >= 1) || begun.elapsed() > Duration::from_secs(60) {
-            break;
+            break acknowledged;
         }
-    }
+    };
     assert!(acknowledged >= 1, "no transition learned within a minute");
     assert!(shm_segments(&prefix) > 0, "the running robot has iceoryx2 segments");
     d.signal(libc::SIGKILL);

@@ -18,7 +18,7 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
-use super::{key_colour, DecisionMemo, ForwardArcs, Mdp, Predecessors};
+use super::{key_colour, DecisionMemo, ForwardArcs, Mdp, Predecessors, WarmStarts};
 use crate::map::CellColour;
 use crate::{Error, Result};
 
@@ -143,15 +143,15 @@ pub struct CompiledSigma {
 }
 
 /// The last [`CompiledSigma`], dropped whenever Σ changes, and the values of
-/// the last solve (by state id), kept across changes as the next solve's
-/// start. Not part of Σ's value: clones start empty and comparisons ignore it.
+/// the last solves (by goal set and state id), kept across changes as the
+/// next solve's start. Not part of Σ's value: clones start empty and comparisons ignore it.
 #[derive(Default)]
 struct CompiledCache(Mutex<CacheEntries>);
 
 #[derive(Default)]
 struct CacheEntries {
     compiled: Option<Arc<CompiledSigma>>,
-    values: Vec<f64>,
+    values: WarmStarts,
 }
 
 impl Clone for CompiledCache {
@@ -267,28 +267,27 @@ impl Automaton {
         c
     }
 
-    /// The values of the last solve stored with [`Automaton::keep_values`] (by
-    /// state id; states added since have none), for warm-starting the next.
-    pub fn last_values(&self) -> Vec<f64> {
-        self.compiled.lock().values.clone()
+    /// The values to warm-start a solve towards the goal set `goals` from:
+    /// those of the last solve towards the same set, else of the last solve
+    /// (by state id; states added since have none; see [`WarmStarts`]).
+    pub fn last_values(&self, goals: &[u32]) -> Vec<f64> {
+        self.compiled.lock().values.get(goals)
     }
 
-    /// Keeps a solve's values (by state id) for [`Automaton::last_values`].
-    pub fn keep_values(&self, values: &[f64]) {
-        let mut cache = self.compiled.lock();
-        cache.values.clear();
-        cache.values.extend_from_slice(values);
+    /// Keeps a solve's values towards `goals` (by state id) for [`Automaton::last_values`].
+    pub fn keep_values(&self, goals: &[u32], values: &[f64]) {
+        self.compiled.lock().values.keep(goals, values.to_vec());
     }
 
-    /// [`Automaton::last_values`] without a copy: the kept values are taken
-    /// (none are left until [`Automaton::put_values`]).
-    pub fn take_values(&self) -> Vec<f64> {
-        std::mem::take(&mut self.compiled.lock().values)
+    /// [`Automaton::last_values`] without a copy when `goals` were solved
+    /// before: those values are taken (until [`Automaton::put_values`]).
+    pub fn take_values(&self, goals: &[u32]) -> Vec<f64> {
+        self.compiled.lock().values.take(goals)
     }
 
     /// [`Automaton::keep_values`] without a copy.
-    pub fn put_values(&self, values: Vec<f64>) {
-        self.compiled.lock().values = values;
+    pub fn put_values(&self, goals: &[u32], values: Vec<f64>) {
+        self.compiled.lock().values.keep(goals, values);
     }
 
     /// The number of recorded transitions (the sum of all counts).

@@ -224,7 +224,7 @@ fn policy_decision(
     // warm-started from the last decision's values (Σ and S_g change little between decisions),
     // solving into the spare buffer; π is read at the source only: the values suffice
     memo.last.plan = reused;
-    let start = if held { sigma.take_values() } else { sigma.last_values() };
+    let start = if held { sigma.take_values(&goal_ids) } else { sigma.last_values(&goal_ids) };
     let mut values = std::mem::take(&mut memo.spare_values);
     plan.start_values(mdp.len(), &start, &mut values, &options);
     // a sweep that would change nothing: its first full sweep's change is 0, below the tolerance
@@ -241,10 +241,10 @@ fn policy_decision(
     let q = modality_values(sigma, mdp, source, &values);
     let value = values[source as usize];
     if held {
-        sigma.put_values(values);
+        sigma.put_values(&goal_ids, values);
         memo.spare_values = start;
     } else {
-        sigma.keep_values(&values);
+        sigma.keep_values(&goal_ids, &values);
     }
     let modality = best(&q);
     let reason = Reason::Policy { value, values: q, explored, sweeps, converged };

@@ -54,10 +54,10 @@ fn policy_decision(
     for &s in &projection.explored {
         active[s as usize] = true;
     }
-    let start = sigma.last_values();
+    let start = sigma.last_values(&projection.goals);
     let options = SolveOptions::from_config(config);
     let solution = solve_from(mdp, &compiled.preds, &projection.goals, Some(&active), &start, &options);
-    sigma.keep_values(&solution.values);
+    sigma.keep_values(&projection.goals, &solution.values);
     let values = modality_values(sigma, mdp, source, &solution.values);
     let modality = best(&values);
     let reason = Reason::Policy {

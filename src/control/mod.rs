@@ -65,6 +65,7 @@ pub mod synthetic;
 pub mod synthetic_generic;
 mod unmapped;
 mod variables;
+mod warm_start;
 
 pub use angular::angular_variation;
 pub use automaton::{ActionStats, Automaton, CompiledSigma, ModalityId, OutcomeStats, StateEntry, StateId, Successor};
@@ -96,3 +97,4 @@ pub use state::{key_colour, key_modality, ControlState};
 pub use strategy::{expansion_choice, exploration_choice, Exploration, Learning};
 pub use unmapped::unmapped_share;
 pub use variables::ControlVariables;
+pub use warm_start::{WarmStarts, KEPT_GOAL_SETS};
