@@ -229,7 +229,7 @@ fn a_full_disk_is_reported_to_clients_and_the_daemon_restarts_on_its_journal() {
     assert_eq!(rc, 3, "robel status fails while learned data is not saved: {err}");
     assert!(err.contains("not being saved"), "{err}");
 
-    std::fs::remove_file(filler).unwrap();
+    fs.unfill(&filler);
     let kinds = navigate_and_wait(&mut c, &mut events);
     assert!(kinds.iter().any(|k| k == "learning_recovered"), "saving works again: {kinds:?}");
     let status = c.request(json!({"cmd": "status"})).unwrap();

@@ -62,7 +62,7 @@ fn a_failed_append_on_a_full_disk_leaves_only_whole_lines() {
     assert!(text.ends_with('\n'), "no partial line is left: ...{:?}", &text[text.len().saturating_sub(80)..]);
     assert_eq!(text.lines().count() as u64, acknowledged, "every line on disk is an acknowledged entry");
 
-    std::fs::remove_file(filler).unwrap();
+    fs.unfill(&filler);
     for i in 0..3 {
         acknowledged = record(&mut p, 20_000 + i).unwrap();
     }

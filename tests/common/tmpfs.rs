@@ -50,6 +50,15 @@ impl Tmpfs {
         let _ = f.sync_all();
         path
     }
+
+    /// Frees the space [`Tmpfs::fill`] took: the filler is emptied, then
+    /// removed. Emptying frees its pages at once, even while a process
+    /// forked by a test running beside this one still holds it open (until
+    /// that child execs), which removing alone would not.
+    pub fn unfill(&self, filler: &Path) {
+        std::fs::OpenOptions::new().write(true).open(filler).unwrap().set_len(0).unwrap();
+        std::fs::remove_file(filler).unwrap();
+    }
 }
 
 impl Drop for Tmpfs {
