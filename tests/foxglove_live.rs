@@ -45,9 +45,9 @@ struct LiveClient {
 }
 
 impl LiveClient {
-    /// Connects to `url`, waits until every one of `topics` is advertised
-    /// (checking each advertised schema against `schemas`) and subscribes to
-    /// them, subscription id i for `topics[i]`.
+    /// Connects to `url`, waits until every one of `topics` (topic, schema
+    /// name, message encoding) is advertised with its schema and encoding,
+    /// and subscribes to them, subscription id i for `topics[i]`.
     async fn subscribe(url: &str, topics: &[(&str, &str, &str)]) -> Result<LiveClient, String> {
         let mut request = url.into_client_request().unwrap();
         request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());

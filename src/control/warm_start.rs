@@ -25,33 +25,33 @@ fn key(goals: &[u32]) -> Vec<u32> {
 }
 
 impl WarmStarts {
-    fn position(&self, goals: &[u32]) -> Option<usize> {
-        let k = key(goals);
-        self.entries.iter().position(|(g, _)| *g == k)
+    fn position(&self, key: &[u32]) -> Option<usize> {
+        self.entries.iter().position(|(g, _)| g == key)
     }
 
     /// A copy of the values to start a solve towards `goals` from (empty when none was kept).
     pub fn get(&self, goals: &[u32]) -> Vec<f64> {
-        let i = self.position(goals).unwrap_or(0);
+        let i = self.position(&key(goals)).unwrap_or(0);
         self.entries.get(i).map(|(_, v)| v.clone()).unwrap_or_default()
     }
 
     /// [`WarmStarts::get`] without a copy when `goals` were solved before (their
     /// values are taken out until [`WarmStarts::keep`] puts the new ones back).
     pub fn take(&mut self, goals: &[u32]) -> Vec<f64> {
-        match self.position(goals) {
+        match self.position(&key(goals)) {
             Some(i) => self.entries.remove(i).1,
-            None => self.get(goals),
+            None => self.entries.first().map(|(_, v)| v.clone()).unwrap_or_default(),
         }
     }
 
     /// Keeps the values of a solve towards `goals`, as the most recent; the
     /// oldest goal set beyond [`KEPT_GOAL_SETS`] is forgotten.
     pub fn keep(&mut self, goals: &[u32], values: Vec<f64>) {
-        if let Some(i) = self.position(goals) {
+        let key = key(goals);
+        if let Some(i) = self.position(&key) {
             self.entries.remove(i);
         }
-        self.entries.insert(0, (key(goals), values));
+        self.entries.insert(0, (key, values));
         self.entries.truncate(KEPT_GOAL_SETS);
     }
 }

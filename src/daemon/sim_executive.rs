@@ -405,7 +405,7 @@ struct DaemonPolicy<'a> {
     actors_ns: Option<u64>,
     monitor: Option<&'a mut DeviceMonitor>,
     seams: crate::external::seam::DeviceSeams,
-    /// The modality forced over the controller's last choice, until that choice is published.
+    /// The modality forced at the last control step, if any (published over the controller's decision).
     forced_over: Option<String>,
 }
 
@@ -452,11 +452,9 @@ impl ModalityPolicy for DaemonPolicy<'_> {
         let state = c.last_state().map(str::to_string);
         let reason = if c.last_choice_was_policy() { "policy" } else { "exploration" };
         drop(c);
+        self.forced_over.clone_from(&forced);
         let (chosen, reason) = match forced {
-            Some(f) => {
-                self.forced_over = Some(f.clone());
-                (f, "forced")
-            }
+            Some(f) => (f, "forced"),
             None => (chosen, reason),
         };
         self.publish(obs, &chosen, reason, state);
@@ -511,9 +509,12 @@ impl ModalityPolicy for DaemonPolicy<'_> {
 
     fn take_choice(&mut self) -> Option<Choice> {
         let choice = self.controller.lock().expect("not poisoned").take_choice()?;
-        Some(match self.forced_over.take() {
-            Some(modality) => Choice::Forced { modality, overridden: Box::new(choice) },
-            None => choice,
+        // `force` overrides decisions, not recoveries (`recover` runs the controller's)
+        Some(match (choice, self.forced_over.clone()) {
+            (decision @ Choice::Decision(_), Some(modality)) => {
+                Choice::Forced { modality, overridden: Box::new(decision) }
+            }
+            (choice, _) => choice,
         })
     }
 }

@@ -194,6 +194,14 @@ pub struct FailureEvent {
     pub charged: bool,
 }
 
+/// A choice not yet published ([`ModalityPolicy::take_choice`]).
+#[derive(Debug)]
+enum Unsent {
+    /// The last decision.
+    Decision,
+    Recovery(Recovery),
+}
+
 /// The learning controller.
 pub struct LearningController {
     pub sigma: SigmaStore,
@@ -210,8 +218,10 @@ pub struct LearningController {
     failed: BTreeMap<String, Vec<String>>,
     last_state: Option<String>,
     last_decision: Option<Decision>,
-    /// The last decision or recovery, until the navigation publishes it.
-    unsent: Option<Choice>,
+    /// The last choice, until the navigation publishes it: a decision is
+    /// [`Self::last_decision`], copied only when taken (a decision's S_g can
+    /// be thousands of keys, and most runs publish nothing).
+    unsent: Option<Unsent>,
     last_was_policy: bool,
     route: Option<Route>,
     /// The modality run before any observation (the last one used).
@@ -365,7 +375,7 @@ impl LearningController {
             }
         }
         let modality = d.modality.clone();
-        self.unsent = Some(Choice::Decision(d.clone()));
+        self.unsent = Some(Unsent::Decision);
         self.last_decision = Some(d);
         modality
     }
@@ -506,7 +516,7 @@ impl ModalityPolicy for LearningController {
         let history = TaskHistory { attempted: &attempted, failed: &failed };
         let recovery =
             recover(self.sigma.automaton(), &parent, history, self.strategy, self.config.recovery, &mut self.rng);
-        self.unsent = Some(Choice::Recovery(recovery.clone()));
+        self.unsent = Some(Unsent::Recovery(recovery.clone()));
         match recovery {
             Recovery::Retry { modality, .. } => {
                 self.attempted.entry(parent.clone()).or_default().push(modality.clone());
@@ -549,7 +559,10 @@ impl ModalityPolicy for LearningController {
     }
 
     fn take_choice(&mut self) -> Option<Choice> {
-        self.unsent.take()
+        match self.unsent.take()? {
+            Unsent::Decision => self.last_decision.clone().map(Choice::Decision),
+            Unsent::Recovery(r) => Some(Choice::Recovery(r)),
+        }
     }
 }
 

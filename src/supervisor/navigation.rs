@@ -144,7 +144,8 @@ impl ControlHook for NavigationHook<'_> {
 
     fn control(&mut self, now_ns: u64, graph: &mut ActorGraph) -> Result<LoopEnd> {
         let end = self.control_step(now_ns, graph);
-        if let Some(choice) = self.policy.take_choice() {
+        // taken only when someone listens: a choice is built when taken
+        if let Some(choice) = self.event_recorders.first().and_then(|_| self.policy.take_choice()) {
             super::send_decision(&self.event_recorders, secs(now_ns - self.started_ns), &choice, now_ns)?;
         }
         self.send_events(now_ns)?;

@@ -51,7 +51,7 @@ pub trait ModalityPolicy {
     }
     /// The choice made since the last call, with its reason, if any (for
     /// [`DECISION_TOPIC`](super::DECISION_TOPIC)); a navigation makes at
-    /// most one per control step.
+    /// most one per control step, and asks only when it has recorders.
     fn take_choice(&mut self) -> Option<super::Choice> {
         None
     }
